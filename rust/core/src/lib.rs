@@ -14,6 +14,7 @@
 #![forbid(unsafe_code)]
 
 pub mod composition;
+pub mod design;
 pub mod error;
 pub mod fit;
 pub mod fresnel;

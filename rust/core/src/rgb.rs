@@ -47,3 +47,70 @@ impl Mul<f64> for Rgb {
         self.map(|v| v * s)
     }
 }
+
+/// Hue (degrees, [0, 360)), saturation and lightness ([0, 1]) of an RGB triple with components in
+/// [0, 1] (the HSL double hexcone). Hue is 0 where it is undefined (a grey), saturation 0 where
+/// it is undefined (black or white).
+pub fn rgb_to_hsl(c: Rgb) -> [f64; 3] {
+    let (max, min) = (c.max_component(), c.min_component());
+    let l = 0.5 * (max + min);
+    let d = max - min;
+    if d <= 0.0 {
+        return [0.0, 0.0, l];
+    }
+    let s = d / (1.0 - (2.0 * l - 1.0).abs());
+    let [r, g, b] = c.0;
+    let h = if max == r {
+        ((g - b) / d).rem_euclid(6.0)
+    } else if max == g {
+        (b - r) / d + 2.0
+    } else {
+        (r - g) / d + 4.0
+    };
+    [60.0 * h, s.min(1.0), l]
+}
+
+/// The inverse of [`rgb_to_hsl`].
+pub fn hsl_to_rgb(hsl: [f64; 3]) -> Rgb {
+    let [h, s, l] = hsl;
+    let c = (1.0 - (2.0 * l - 1.0).abs()) * s;
+    let hp = (h / 60.0).rem_euclid(6.0);
+    let x = c * (1.0 - ((hp % 2.0) - 1.0).abs());
+    let (r, g, b) = match hp as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = l - 0.5 * c;
+    Rgb([r + m, g + m, b + m])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hsl_of_the_primaries_and_back() {
+        let cases = [
+            (Rgb([1.0, 0.0, 0.0]), [0.0, 1.0, 0.5]),
+            (Rgb([0.0, 1.0, 0.0]), [120.0, 1.0, 0.5]),
+            (Rgb([0.0, 0.0, 1.0]), [240.0, 1.0, 0.5]),
+            (Rgb([0.5, 0.5, 0.5]), [0.0, 0.0, 0.5]),
+            // CSS Color 4 example: hsl(210, 50%, 20%) = rgb(25.5, 51, 76.5)/255.
+            (Rgb([0.1, 0.2, 0.3]), [210.0, 0.5, 0.2]),
+        ];
+        for (rgb, hsl) in cases {
+            let got = rgb_to_hsl(rgb);
+            for k in 0..3 {
+                assert!((got[k] - hsl[k]).abs() < 1e-12, "{rgb:?}: {got:?} vs {hsl:?}");
+            }
+            let back = hsl_to_rgb(hsl);
+            for k in 0..3 {
+                assert!((back[k] - rgb[k]).abs() < 1e-12, "{hsl:?}: {back:?} vs {rgb:?}");
+            }
+        }
+    }
+}

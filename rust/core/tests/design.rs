@@ -1,0 +1,243 @@
+//! Appearance design (issue 3, must-shows 1 and 2): a property test over random feasible paints
+//! and random single-attribute moves, and each attribute moving the BRDF the way its name says.
+
+use flakelab_core::design::{attributes, project, violations, Attribute, Design, LIMITS};
+use flakelab_core::geometry::specular_centred;
+use flakelab_core::synth::SplitMix64;
+use flakelab_core::{Composition, Rgb};
+
+fn limit(name: &str) -> (f64, f64) {
+    let l = LIMITS.iter().find(|l| l.parameter == name).unwrap();
+    (l.lo, l.hi)
+}
+
+fn log_uniform(rng: &mut SplitMix64, lo: f64, hi: f64) -> f64 {
+    (rng.range(lo.ln(), hi.ln())).exp()
+}
+
+/// A random paint inside every limit (the limits are a box in composition space).
+fn random_paint(rng: &mut SplitMix64) -> Composition {
+    let u = |rng: &mut SplitMix64, n: &str| {
+        let (lo, hi) = limit(n);
+        rng.range(lo, hi)
+    };
+    let (dlo, dhi) = limit("delta");
+    let (wlo, whi) = limit("w");
+    let a = Rgb([u(rng, "substrate_albedo"), u(rng, "substrate_albedo"), u(rng, "substrate_albedo")]);
+    let r = Rgb([u(rng, "flake_reflectance"), u(rng, "flake_reflectance"), u(rng, "flake_reflectance")]);
+    let (slo, shi) = limit("flake_area");
+    let (area, thickness) = (log_uniform(rng, slo, shi), u(rng, "thickness"));
+    // Flake coverage D⟨S⟩h from 0.01 to 4 layers: beyond, the substrate is hidden (a_eff ∝
+    // e^{−2τh} < 1e-3) and its colour is not a design attribute any more.
+    let coverage = log_uniform(rng, 0.01, 4.0);
+    let density = (coverage * 1e9 / (area * thickness)).min(limit("flake_density").1);
+    Composition::new(u(rng, "eta"), log_uniform(rng, wlo, whi), log_uniform(rng, dlo, dhi), a, r, density, area, thickness).unwrap()
+}
+
+/// A target for `a`: anywhere in what it can take, so that many moves hit a limit.
+fn random_target(rng: &mut SplitMix64, a: Attribute, x: &flakelab_core::design::Attributes) -> f64 {
+    match a {
+        Attribute::ShadeHue | Attribute::GlitterHue => rng.range(0.0, 360.0),
+        Attribute::ShadeSaturation | Attribute::GlitterSaturation => rng.range(0.02, 1.0),
+        Attribute::ShadeLightness | Attribute::GlitterIntensity => rng.range(0.02, 0.98),
+        Attribute::GlossSpread | Attribute::GlitterSpread => log_uniform(rng, 0.05, 40.0),
+        Attribute::SparkleDensity => {
+            // Below the physical end: no more flakes seen than tile the surface.
+            let tile = 1e6 / (0.25 * std::f64::consts::PI * x.get(Attribute::SparkleSize).powi(2));
+            (x.get(a) * log_uniform(rng, 0.1, 10.0)).min(0.999 * tile)
+        }
+        Attribute::SparkleSize => log_uniform(rng, 2.0, 100.0),
+    }
+}
+
+fn close(x: f64, y: f64, rel: f64) -> bool {
+    (x - y).abs() <= rel * x.abs().max(y.abs()).max(1e-3)
+}
+
+#[test]
+fn property_single_attribute_moves_keep_the_others_and_the_limits() {
+    let mut rng = SplitMix64(0x5eed_d351_9000);
+    let (mut moves, mut clamped) = (0, 0);
+    for _paint in 0..300 {
+        let mut d = Design::new(random_paint(&mut rng)).unwrap();
+        for _step in 0..12 {
+            let a = Attribute::ALL[(rng.next_u64() % 10) as usize];
+            let before = attributes(d.composition());
+            let target = random_target(&mut rng, a, &before);
+            let m = d.set(a, target).unwrap();
+            moves += 1;
+            let c = *d.composition();
+            assert!(violations(&c).is_empty(), "move {a:?} → {target} left the limits: {:?}", violations(&c));
+            let after = attributes(&c);
+            // The moved attribute: round trip attribute → composition → attribute.
+            assert!(close(after.get(a), m.after, 1e-9), "{a:?}: asked {}, paint has {}", m.after, after.get(a));
+            match &m.binding {
+                None => assert!(close(m.after, target, 1e-12), "{a:?} not clamped but {} ≠ {target}", m.after),
+                Some(b) => {
+                    clamped += 1;
+                    // Clamped to the end of the feasible range, on the side of the target.
+                    let end = if target > m.before { m.range.hi } else { m.range.lo };
+                    assert!(close(m.after, end, 1e-6), "{a:?}: clamped at {} but the range ends at {end}", m.after);
+                    assert!(!b.parameter.is_empty());
+                }
+            }
+            assert!(m.range.lo <= m.after + 1e-9 && m.after <= m.range.hi + 1e-9, "{m:?}");
+            for o in Attribute::ALL {
+                if o != a {
+                    assert!(close(after.get(o), before.get(o), 1e-6), "moving {a:?} to {target} changed {o:?}: {} → {}", before.get(o), after.get(o));
+                }
+            }
+        }
+    }
+    println!("{moves} moves, {clamped} clamped by a limit");
+    assert!(clamped > moves / 10 && clamped < moves * 9 / 10, "the draws should exercise both kinds ({clamped} of {moves})");
+}
+
+#[test]
+fn the_feasible_range_is_exactly_where_the_limits_allow() {
+    let mut rng = SplitMix64(77);
+    for _ in 0..100 {
+        let d = Design::new(random_paint(&mut rng)).unwrap();
+        for a in Attribute::ALL {
+            let r = d.range(a);
+            for (end, binding, out) in [(r.lo, &r.lo_binding, -1.0), (r.hi, &r.hi_binding, 1.0)] {
+                // At the end: feasible. A little beyond a bound end: infeasible.
+                let mut at = d;
+                let m = at.set(a, end).unwrap();
+                assert!(m.binding.is_none() || close(m.after, end, 1e-9), "{a:?} end {end}: {m:?}");
+                if binding.is_some() {
+                    let beyond = end + out * 1e-6 * end.abs().max(1e-3);
+                    let mut past = d;
+                    if let Ok(m) = past.set(a, beyond) {
+                        assert!(m.binding.is_some(), "{a:?}: {beyond} past the end {end} should bind");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn projection_lands_inside_every_limit() {
+    let c = Composition::new(1.24, 0.6, 0.5, Rgb([0.99, 0.5, 0.001]), Rgb([1.0, 0.5, 0.2]), 2e7, 5.0, 3.0).unwrap();
+    let (p, v) = project(&c);
+    let names: Vec<&str> = v.iter().map(|b| b.parameter.as_str()).collect();
+    assert_eq!(
+        names,
+        ["eta", "w", "delta", "substrate_albedo.r", "flake_reflectance.r", "substrate_albedo.b", "flake_density", "flake_area", "thickness"]
+    );
+    assert!(violations(&p).is_empty());
+}
+
+// ---- must-show 2: each attribute moves the BRDF the way its name says --------------------------
+
+fn design() -> Design {
+    Design::new(Composition::new(1.5, 0.03, 0.02, Rgb([0.4, 0.15, 0.08]), Rgb([0.6, 0.55, 0.5]), 2.0e5, 201.0, 15.0).unwrap()).unwrap()
+}
+
+/// π·BRDF, by term, at 45° illumination and aspecular angle γ in the plane of incidence.
+fn at(d: &Design, gamma: f64) -> flakelab_core::model::Terms {
+    let (wi, wo) = specular_centred(45.0, gamma.abs(), if gamma > 0.0 { 0.0 } else { 180.0 });
+    d.composition().effective().terms(wi, wo)
+}
+
+fn lum(c: Rgb) -> f64 {
+    0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+}
+
+#[test]
+fn wider_glitter_spread_lowers_and_widens_the_flake_lobe() {
+    let d0 = design();
+    let mut d1 = d0;
+    d1.set(Attribute::GlitterSpread, 12.0).unwrap();
+    let peak = |d: &Design| lum(at(d, 0.0).glitter);
+    assert!(peak(&d1) < 0.5 * peak(&d0), "peak {} → {}", peak(&d0), peak(&d1));
+    // Far in the wings the wider lobe is brighter.
+    assert!(lum(at(&d1, 75.0).glitter) > 2.0 * lum(at(&d0, 75.0).glitter));
+    // Gloss and shade untouched.
+    assert_eq!(at(&d1, 0.0).gloss, at(&d0, 0.0).gloss);
+    assert!((lum(at(&d1, 110.0).shade) / lum(at(&d0, 110.0).shade) - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn shade_colour_changes_only_the_far_from_specular_values() {
+    let d0 = design();
+    let mut d1 = d0;
+    assert!(d1.set(Attribute::ShadeHue, 200.0).unwrap().binding.is_none());
+    assert!(d1.set(Attribute::ShadeLightness, 0.22).unwrap().binding.is_none());
+    let total = |d: &Design, g: f64| at(d, g).total();
+    for g in [-15.0, 0.0, 15.0, 25.0, 45.0, 75.0, 110.0] {
+        let (a, b) = (at(&d0, g), at(&d1, g));
+        assert_eq!(a.gloss, b.gloss);
+        for k in 0..3 {
+            assert!((a.glitter[k] / b.glitter[k] - 1.0).abs() < 1e-12, "glitter moved at {g}°");
+        }
+    }
+    // Near the highlight the paint barely changes, far from it the colour is the new one.
+    let rel = |g: f64, k: usize| (total(&d1, g)[k] / total(&d0, g)[k] - 1.0).abs();
+    assert!(rel(0.0, 1) < 0.02 && rel(0.0, 2) < 0.02, "{} {}", rel(0.0, 1), rel(0.0, 2));
+    assert!(rel(110.0, 2) > 1.0, "{}", rel(110.0, 2));
+    // The reading at aspecular 45° is the shade colour asked for (without the lobes' tails).
+    let s = at(&d1, 45.0).shade * std::f64::consts::PI;
+    let hsl = flakelab_core::rgb::rgb_to_hsl(s);
+    assert!((hsl[0] - 200.0).abs() < 1e-9 && (hsl[2] - 0.22).abs() < 1e-12, "{hsl:?}");
+}
+
+#[test]
+fn wider_gloss_spread_lowers_and_widens_the_highlight() {
+    let d0 = design();
+    let mut d1 = d0;
+    d1.set(Attribute::GlossSpread, 4.0).unwrap();
+    assert!(at(&d1, 0.0).gloss < 0.2 * at(&d0, 0.0).gloss);
+    assert!(at(&d1, 6.0).gloss > 10.0 * at(&d0, 6.0).gloss);
+    assert!((lum(at(&d1, 0.0).glitter) / lum(at(&d0, 0.0).glitter) - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn glitter_intensity_brightens_the_flake_lobe_and_keeps_the_shade() {
+    let d0 = design();
+    let mut d1 = d0;
+    let m = d1.set(Attribute::GlitterIntensity, d0.attributes().get(Attribute::GlitterIntensity) * 1.15).unwrap();
+    assert!(m.binding.is_none(), "{m:?}");
+    assert!(lum(at(&d1, 0.0).glitter) > 1.1 * lum(at(&d0, 0.0).glitter));
+    for g in [45.0, 75.0, 110.0] {
+        let (a, b) = (at(&d0, g).shade, at(&d1, g).shade);
+        for k in 0..3 {
+            assert!((a[k] / b[k] - 1.0).abs() < 1e-9, "shade moved at {g}°: {a:?} → {b:?}");
+        }
+    }
+    // It did so by raising the substrate's albedo under the denser flake layer.
+    for k in 0..3 {
+        assert!(d1.composition().substrate_albedo[k] > d0.composition().substrate_albedo[k]);
+    }
+}
+
+#[test]
+fn glitter_hue_turns_the_lobe_colour() {
+    let d0 = design();
+    let mut d1 = d0;
+    d1.set(Attribute::GlitterSaturation, 0.6).unwrap();
+    d1.set(Attribute::GlitterHue, 240.0).unwrap();
+    let g = at(&d1, 0.0).glitter;
+    assert!(g[2] > g[0] && g[2] > g[1], "a blue lobe: {g:?}");
+    assert!((lum(at(&d0, 110.0).shade) / lum(at(&d1, 110.0).shade) - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn sparkle_density_and_size_leave_the_brdf_alone() {
+    let d0 = design();
+    let mut d1 = d0;
+    d1.set(Attribute::SparkleDensity, d0.attributes().get(Attribute::SparkleDensity) * 0.5).unwrap();
+    d1.set(Attribute::SparkleSize, 25.0).unwrap();
+    let (e0, e1) = (d0.composition().effective(), d1.composition().effective());
+    for g in [-15.0, 0.0, 15.0, 25.0, 45.0, 75.0, 110.0] {
+        let (a, b) = (at(&d0, g).total(), at(&d1, g).total());
+        for k in 0..3 {
+            assert!((a[k] / b[k] - 1.0).abs() < 1e-9, "BRDF moved at {g}°");
+        }
+    }
+    // Fewer, larger flakes: the composition did change, as the sparkle needs.
+    assert!(d1.composition().flake_area > d0.composition().flake_area);
+    assert!((e0.r_eff[0] / e1.r_eff[0] - 1.0).abs() < 1e-9);
+}
+
