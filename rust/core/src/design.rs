@@ -239,16 +239,19 @@ impl Frame {
     }
 }
 
-fn check(parameter: &str, k: usize, v: f64) -> std::result::Result<(), Binding> {
+fn check(parameter: &'static str, channel: Option<usize>, k: usize, v: f64) -> std::result::Result<(), Binding> {
     let lim = &LIMITS[k];
     let tol = 1e-12 * (1.0 + lim.hi.abs());
-    if !(v >= lim.lo - tol) {
-        return Err(Binding { parameter: parameter.to_string(), side: "lower", limit: lim.lo, needed: v });
+    if v >= lim.lo - tol && v <= lim.hi + tol {
+        return Ok(());
     }
-    if !(v <= lim.hi + tol) {
-        return Err(Binding { parameter: parameter.to_string(), side: "upper", limit: lim.hi, needed: v });
-    }
-    Ok(())
+    // Only a crossed limit builds its message.
+    let parameter = match channel {
+        Some(c) => format!("{parameter}.{}", CH[c]),
+        None => parameter.to_string(),
+    };
+    let (side, limit) = if v <= lim.hi + tol { ("lower", lim.lo) } else { ("upper", lim.hi) };
+    Err(Binding { parameter, side, limit, needed: v })
 }
 
 const CH: [&str; 3] = ["r", "g", "b"];
@@ -259,9 +262,9 @@ fn composition_of(x: &Attributes, frame: &Frame) -> std::result::Result<Composit
     let eta = frame.eta;
     let w = x.get(GlossSpread).to_radians();
     let delta = x.get(GlitterSpread).to_radians().powi(2);
-    check("eta", ETA, eta)?;
-    check("w", W, w)?;
-    check("delta", DELTA, delta)?;
+    check("eta", None, ETA, eta)?;
+    check("w", None, W, w)?;
+    check("delta", None, DELTA, delta)?;
     let a_eff = hsl_to_rgb([x.get(ShadeHue), x.get(ShadeSaturation), x.get(ShadeLightness)]) * (1.0 / frame.shade_factor);
     let g = hsl_to_rgb([x.get(GlitterHue), x.get(GlitterSaturation), x.get(GlitterIntensity)]);
     // Flake layer: τh = −½ ln(1 − g) per channel (Eq. 5, with g = 2 R_eff).
@@ -273,7 +276,7 @@ fn composition_of(x: &Attributes, frame: &Frame) -> std::result::Result<Composit
         tau_h[c] = -0.5 * (-g[c].max(0.0)).ln_1p();
     }
     let area = flake_area_of(x.get(SparkleSize));
-    check("flake_area", S, area)?;
+    check("flake_area", None, S, area)?;
     // Visible flakes N = (1 − e^{−c})/⟨S⟩ → coverage c = D⟨S⟩h = −ln(1 − N⟨S⟩).
     let n_s = x.get(SparkleDensity) / UM2_PER_MM2 * area;
     if n_s >= 1.0 {
@@ -284,18 +287,18 @@ fn composition_of(x: &Attributes, frame: &Frame) -> std::result::Result<Composit
     let dh = coverage * UM3_PER_MM3 / area;
     let thickness = frame.thickness.max(dh / LIMITS[D].hi).clamp(LIMITS[H].lo, LIMITS[H].hi);
     let density = dh / thickness;
-    check("flake_density", D, density)?;
+    check("flake_density", None, D, density)?;
     let mut r = Rgb::ZERO;
     let mut a = Rgb::ZERO;
     let eta2 = eta * eta;
     for c in 0..3 {
         r[c] = if tau_h[c] == 0.0 { 0.0 } else { tau_h[c] / coverage };
-        check(&format!("flake_reflectance.{}", CH[c]), R, r[c])?;
+        check("flake_reflectance", Some(c), R, r[c])?;
         // a = e^{2τh} η² a_eff / (1 + ½ η² a_eff (e^{2τh} + 2F − 1))   (Eq. 5)
         let e2 = (2.0 * tau_h[c]).exp();
         let ae = a_eff[c];
         a[c] = e2 * eta2 * ae / (1.0 + 0.5 * eta2 * ae * (e2 + 2.0 * frame.f - 1.0));
-        check(&format!("substrate_albedo.{}", CH[c]), A, a[c])?;
+        check("substrate_albedo", Some(c), A, a[c])?;
     }
     let clamp01 = |v: Rgb| v.map(|x| x.clamp(0.0, 1.0));
     Ok(Composition { eta, w, delta, substrate_albedo: clamp01(a), flake_reflectance: clamp01(r), flake_density: density, flake_area: area, thickness })
@@ -309,16 +312,16 @@ pub fn violations(c: &Composition) -> Vec<Binding> {
             out.push(b);
         }
     };
-    push(check("eta", ETA, c.eta));
-    push(check("w", W, c.w));
-    push(check("delta", DELTA, c.delta));
+    push(check("eta", None, ETA, c.eta));
+    push(check("w", None, W, c.w));
+    push(check("delta", None, DELTA, c.delta));
     for k in 0..3 {
-        push(check(&format!("substrate_albedo.{}", CH[k]), A, c.substrate_albedo[k]));
-        push(check(&format!("flake_reflectance.{}", CH[k]), R, c.flake_reflectance[k]));
+        push(check("substrate_albedo", Some(k), A, c.substrate_albedo[k]));
+        push(check("flake_reflectance", Some(k), R, c.flake_reflectance[k]));
     }
-    push(check("flake_density", D, c.flake_density));
-    push(check("flake_area", S, c.flake_area));
-    push(check("thickness", H, c.thickness));
+    push(check("flake_density", None, D, c.flake_density));
+    push(check("flake_area", None, S, c.flake_area));
+    push(check("thickness", None, H, c.thickness));
     out
 }
 
@@ -351,8 +354,8 @@ pub struct Range {
     pub hi_binding: Option<Binding>,
 }
 
-/// Bisection steps for a range end: (domain width) · 2⁻⁴⁸ is below 1e-12 of any domain here.
-const BISECTIONS: usize = 48;
+/// Bisection steps for a range end: (domain width) · 2⁻⁴² is below 1e-10 of any domain here.
+const BISECTIONS: usize = 42;
 
 /// Largest step from `from` (feasible) towards `to` that stays feasible, with the binding limit.
 fn reach(x: &Attributes, a: Attribute, from: f64, to: f64, frame: &Frame) -> (f64, Option<Binding>, Composition) {
@@ -368,20 +371,25 @@ fn reach(x: &Attributes, a: Attribute, from: f64, to: f64, frame: &Frame) -> (f6
     y.set(a, from);
     let mut best = composition_of(&y, frame).expect("reach starts from a feasible paint");
     if matches!(a, ShadeHue | GlitterHue) {
-        // The feasible hues need not be one interval (the box of limits seen through the
-        // hexcone): walk the path in steps of at most 1° to the first infeasible hue.
-        let steps = ((to - from).abs().ceil() as usize).max(1);
+        // The feasible hues need not be one interval. Within one 60° sextant of the hexcone
+        // every channel is linear in the hue, and each limit bounds one channel from one side
+        // (a and r are monotone in it), so there the feasible hues are an interval: walk the
+        // path sextant by sextant to the first one whose end is infeasible, and bisect in it.
+        let dir = if to > from { 1.0 } else { -1.0 };
+        let mut seg_start = from;
         let mut found = false;
-        for k in 1..=steps {
-            let v = from + (to - from) * k as f64 / steps as f64;
-            y.set(a, v);
+        while (to - seg_start) * dir > 0.0 {
+            let next_edge = if dir > 0.0 { (seg_start / 60.0).floor() * 60.0 + 60.0 } else { (seg_start / 60.0).ceil() * 60.0 - 60.0 };
+            let seg_end = if (next_edge - to) * dir > 0.0 { to } else { next_edge };
+            y.set(a, seg_end);
             match composition_of(&y, frame) {
                 Ok(c) => {
-                    ok = v;
+                    ok = seg_end;
                     best = c;
+                    seg_start = seg_end;
                 }
                 Err(b) => {
-                    bad = v;
+                    bad = seg_end;
                     binding = Some(b);
                     found = true;
                     break;

@@ -14,7 +14,8 @@
 
 use crate::fresnel::{fresnel, gauss_legendre_nodes};
 use crate::geometry::specular_centred;
-use crate::model::Effective;
+use crate::model::{fresnel_entering, Effective};
+use wide::f64x4;
 use crate::rgb::Rgb;
 use serde::{Deserialize, Serialize};
 
@@ -153,7 +154,66 @@ pub struct GlossReading {
     pub gloss_units: f64,
 }
 
+/// Nodes and weights of 4-point Gauss–Legendre on [−1, 1] (positive half).
+const GL4_X: [f64; 2] = [0.3399810435848563, 0.8611363115940526];
+const GL4_W: [f64; 2] = [0.6521451548625461, 0.3478548451374538];
+
+/// Up to 24 (node, weight) pairs on an axis of the aperture.
+struct AxisNodes {
+    n: usize,
+    v: [(f64, f64); 24],
+}
+
+impl AxisNodes {
+    fn push(&mut self, x: f64, w: f64) {
+        self.v[self.n] = (x, w);
+        self.n += 1;
+    }
+    fn gl4(&mut self, lo: f64, hi: f64, scale: f64) {
+        let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+        for k in 0..2 {
+            self.push(mid - half * GL4_X[k], scale * half * GL4_W[k]);
+            self.push(mid + half * GL4_X[k], scale * half * GL4_W[k]);
+        }
+    }
+    /// [−h, h] for a lobe of width `w` at 0: 16 nodes on [−c, c], c = min(6w, 0.9h), and 4 on
+    /// each side. With `half`, only x ≥ 0 with doubled weights (for an integrand even in x).
+    fn lobe(h: f64, w: f64, half: bool) -> AxisNodes {
+        let mut a = AxisNodes { n: 0, v: [(0.0, 0.0); 24] };
+        let c = (6.0 * w).min(0.9 * h);
+        let scale = if half { 2.0 } else { 1.0 };
+        if !half {
+            a.gl4(-h, -c, 1.0);
+        }
+        gauss_legendre_nodes(-c, c, 1, |x, wt| {
+            if !half {
+                a.push(x, wt);
+            } else if x > 0.0 {
+                a.push(x, scale * wt);
+            }
+        });
+        a.gl4(c, h, scale);
+        a
+    }
+    /// [−h, h] (or [0, h] doubled) for a smooth integrand: 4 nodes.
+    fn smooth(h: f64, half: bool) -> AxisNodes {
+        let mut a = AxisNodes { n: 0, v: [(0.0, 0.0); 24] };
+        if half {
+            a.gl4(0.0, h, 2.0);
+        } else {
+            a.gl4(-h, h, 1.0);
+        }
+        a
+    }
+    fn iter(&self) -> impl Iterator<Item = &(f64, f64)> {
+        self.v[..self.n].iter()
+    }
+}
+
 /// Specular gloss in gloss units at the three ISO 2813 geometries (see the module notes).
+/// The aperture integral is split: the gloss lobe (sharp, width w) on nodes concentrated at the
+/// mirror direction, the coloured terms (smooth over an aperture) on a 4 × 4 rule; the plane of
+/// incidence is a mirror plane of the model, so only half the aperture across it is visited.
 pub fn gloss_units(p: &Effective) -> Vec<GlossReading> {
     GLOSS_GEOMETRIES
         .iter()
@@ -165,31 +225,51 @@ pub fn gloss_units(p: &Effective) -> Vec<GlossReading> {
             // ∫ over the aperture of BRDF cos ϑ dω, the aperture a rectangle in (α in plane,
             // β across): wo = cos β (cos α s + sin α e1) + sin β y, dω = cos β dα dβ.
             let (ha, hb) = ((0.5 * along).to_radians(), (0.5 * across).to_radians());
-            // Quadrature that resolves a gloss lobe of width w at the centre of the aperture.
-            let nodes = |h: f64| {
-                let c = (8.0 * p.w).min(0.9 * h);
-                let mut v = Vec::new();
-                for (lo, hi) in [(-h, -c), (-c, c), (c, h)] {
-                    gauss_legendre_nodes(lo, hi, 3, |x, w| v.push((x, w)));
-                }
-                v
+            let wo_at = |alpha: f64, beta: f64| {
+                let (sa, ca) = alpha.sin_cos();
+                let (sb, cb) = beta.sin_cos();
+                ([cb * (ca * mirror[0] + sa * e1[0]), sb, cb * (ca * mirror[2] + sa * e1[2])], ca * cb, cb)
             };
-            let (na, nb) = (nodes(ha), nodes(hb));
+            let (inv_w2, norm) = (1.0 / (p.w * p.w), 1.0 / (2.0 * std::f64::consts::PI * p.w * p.w));
             let mut flux = 0.0;
-            for &(alpha, wa) in &na {
-                for &(beta, wb) in &nb {
-                    let (sa, ca) = alpha.sin_cos();
-                    let (sb, cb) = beta.sin_cos();
-                    let wo = [cb * (ca * mirror[0] + sa * e1[0]), sb, cb * (ca * mirror[2] + sa * e1[2])];
+            // The gloss lobe: r_η(θd) exp((cos Θ − 1)/w²)/(2πw²), cos Θ = wo · mirror = cos α cos β.
+            let (na, nb) = (AxisNodes::lobe(ha, p.w, false), AxisNodes::lobe(hb, p.w, true));
+            // Four β nodes at a time (f64x4); padding nodes carry weight 0.
+            let lanes = nb.n.div_ceil(4);
+            let (mut sbv, mut cbv, mut wbv) = ([[0.0; 4]; 6], [[1.0; 4]; 6], [[0.0; 4]; 6]);
+            for (k, &(beta, wb)) in nb.iter().enumerate() {
+                let (sb, cb) = beta.sin_cos();
+                (sbv[k / 4][k % 4], cbv[k / 4][k % 4], wbv[k / 4][k % 4]) = (sb, cb, wb * cb);
+            }
+            let _ = sbv; // sin β enters only through wo_y, which wi (in the x–z plane) does not see
+            let (eta, inv_eta) = (f64x4::splat(p.eta), f64x4::splat(1.0 / p.eta));
+            let (one, half, zero) = (f64x4::splat(1.0), f64x4::splat(0.5), f64x4::splat(0.0));
+            for &(alpha, wa) in na.iter() {
+                let (sa, ca) = alpha.sin_cos();
+                let (px, pz) = (ca * mirror[0] + sa * e1[0], ca * mirror[2] + sa * e1[2]);
+                let mut row = zero;
+                for l in 0..lanes {
+                    let cb = f64x4::from(cbv[l]);
+                    let (wo_x, wo_z) = (cb * f64x4::splat(px), cb * f64x4::splat(pz));
+                    let cos_d = (half * (one + f64x4::splat(wi[0]) * wo_x + f64x4::splat(wi[2]) * wo_z)).max(zero).sqrt();
+                    let r = fresnel_entering(cos_d, eta, inv_eta).0;
+                    let lobe = ((f64x4::splat(ca) * cb - one) * f64x4::splat(inv_w2)).exp();
+                    row += f64x4::from(wbv[l]) * r * lobe * wo_z.max(zero);
+                }
+                flux += wa * row.reduce_add() * norm / cos_sigma;
+            }
+            // Shade and glitter. Gloss meters have a photopic detector: they enter by luminance.
+            let (na, nb) = (AxisNodes::smooth(ha, false), AxisNodes::smooth(hb, true));
+            for &(alpha, wa) in na.iter() {
+                for &(beta, wb) in nb.iter() {
+                    let (wo, _, cb) = wo_at(alpha, beta);
                     if wo[2] > 0.0 {
                         let t = p.terms(wi, wo);
                         let coloured = t.glitter + t.shade;
-                        let f = t.gloss / cos_sigma + LUMA.iter().zip(coloured.0).map(|(k, v)| k * v).sum::<f64>();
-                        flux += wa * wb * cb * f * wo[2];
+                        flux += wa * wb * cb * LUMA.iter().zip(coloured.0).map(|(k, v)| k * v).sum::<f64>() * wo[2];
                     }
                 }
             }
-            // Gloss meters have a photopic detector: the coloured terms enter by their luminance.
             let glass = fresnel(cos_sigma, BLACK_GLASS_INDEX);
             GlossReading { incidence_deg: sigma, gloss_units: 100.0 * flux / glass }
         })
@@ -256,6 +336,58 @@ mod tests {
         [6.7747, -0.2908, -2.4247, 5.8714, -0.0985, -2.2286, 0.6377],
         [2.0776, 0.0795, -1.1350, 0.9033, -0.0636, -0.5514, 0.9082],
     ];
+
+    /// The aperture integral by brute force (144 × 144 nodes of the full model), to check the
+    /// split quadrature of [`gloss_units`].
+    fn gloss_units_reference(p: &Effective) -> Vec<f64> {
+        GLOSS_GEOMETRIES
+            .iter()
+            .map(|&(sigma, along, across)| {
+                let s = sigma.to_radians();
+                let (wi, mirror) = specular_centred(sigma, 0.0, 0.0);
+                let e1 = [s.cos(), 0.0, s.sin()];
+                let (ha, hb) = ((0.5 * along).to_radians(), (0.5 * across).to_radians());
+                let nodes = |h: f64| {
+                    let c = (8.0 * p.w).min(0.9 * h);
+                    let mut v = Vec::new();
+                    for (lo, hi) in [(-h, -c), (-c, c), (c, h)] {
+                        gauss_legendre_nodes(lo, hi, 3, |x, w| v.push((x, w)));
+                    }
+                    v
+                };
+                let mut flux = 0.0;
+                for &(alpha, wa) in &nodes(ha) {
+                    for &(beta, wb) in &nodes(hb) {
+                        let (sa, ca) = alpha.sin_cos();
+                        let (sb, cb) = beta.sin_cos();
+                        let wo = [cb * (ca * mirror[0] + sa * e1[0]), sb, cb * (ca * mirror[2] + sa * e1[2])];
+                        let t = p.terms(wi, wo);
+                        let f = t.gloss / wi[2] + LUMA.iter().zip((t.glitter + t.shade).0).map(|(k, v)| k * v).sum::<f64>();
+                        flux += wa * wb * cb * f * wo[2];
+                    }
+                }
+                100.0 * flux / fresnel(wi[2], BLACK_GLASS_INDEX)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn split_gloss_quadrature_matches_brute_force() {
+        let mut rng = crate::synth::SplitMix64(9);
+        for _ in 0..40 {
+            let p = Effective::new(
+                Rgb([rng.range(0.0, 0.8), rng.range(0.0, 0.8), rng.range(0.0, 0.8)]),
+                Rgb([rng.range(0.0, 0.4), rng.range(0.0, 0.4), rng.range(0.0, 0.4)]),
+                rng.range(1.0, 25.0).to_radians().powi(2),
+                rng.range(1.4, 1.6),
+                rng.range(0.3, 20.0).to_radians(),
+            )
+            .unwrap();
+            for (fast, slow) in gloss_units(&p).iter().zip(gloss_units_reference(&p)) {
+                assert!((fast.gloss_units - slow).abs() < 0.02 + 1e-3 * slow, "{p:?}: {} vs {slow}", fast.gloss_units);
+            }
+        }
+    }
 
     #[test]
     fn ciede2000_matches_the_published_test_pairs() {

@@ -219,7 +219,7 @@ impl Invariants<f64x4> {
 /// cosine `c`, the refracted cosine, and the derivatives of both with respect to η. The same
 /// value as [`fresnel`], sharing its square root with the refraction.
 #[inline(always)]
-fn fresnel_entering<T: Real>(c: T, eta: T, inv_eta: T) -> (T, T, T, T) {
+pub(crate) fn fresnel_entering<T: Real>(c: T, eta: T, inv_eta: T) -> (T, T, T, T) {
     let one = T::splat(1.0);
     let two = T::splat(2.0);
     let c = c.clamp01();
