@@ -18,7 +18,7 @@ VPY50 := $(VENV50)/bin/python
 $(VPY):
 	$(PY) -m venv $(VENV)
 	$(VPY) -m pip install --quiet --upgrade pip
-	$(VPY) -m pip install --quiet "maturin>=1.7,<2" pytest "bpy==4.5.*"
+	$(VPY) -m pip install --quiet "maturin>=1.7,<2" pytest numpy "bpy==4.5.*"
 
 $(VPY50):
 	$(PY) -m venv $(VENV50)
@@ -46,6 +46,7 @@ test: wheel $(VPY50)
 bench: wheel
 	$(VPY) -m pip install --quiet numpy scipy
 	cargo bench --bench fit
+	cargo bench --bench design
 	$(VPY) rust/bindings/bench/fit_vs_scipy.py
 	$(VPY) rust/bindings/bench/merl_memory.py
 

@@ -5,6 +5,7 @@
 mod errors;
 
 use errors::to_py;
+use flakelab_core::design as design_core;
 use flakelab_core::fit::{closed_form, Loss};
 use flakelab_core::jobs::{self, FitJob};
 use flakelab_core::measurement::{self, ReadOptions};
@@ -208,6 +209,44 @@ fn delta_e(paint_a: &str, paint_b: &str) -> PyResult<Vec<(f64, f64)>> {
     Ok(flakelab_core::instrument::delta_e_per_angle(&a.effective, &b.effective))
 }
 
+fn json<T: serde::Serialize>(v: &T) -> PyResult<String> {
+    serde_json::to_string(v).map_err(|e| errors::FlakelabError::new_err(e.to_string()))
+}
+
+/// Applies `sets` ("name=value", "shade_hsl=h,s,l", …) in order to a paint; returns the new
+/// paint's JSON and the design report's JSON (moves, limits that bound, feasible ranges).
+#[pyfunction]
+fn design(py: Python<'_>, paint_json: &str, sets: Vec<String>) -> PyResult<(String, String)> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    let requests = sets.iter().map(|t| design_core::parse_set(t)).collect::<Result<Vec<_>, _>>().map_err(to_py)?;
+    let (out, report) = py.detach(|| design_core::design_paint(&paint, &requests)).map_err(to_py)?;
+    Ok((out.to_json(), json(&report)?))
+}
+
+/// The names of the built-in presets, in order.
+#[pyfunction]
+fn preset_names() -> Vec<&'static str> {
+    flakelab_core::presets::PRESETS.iter().map(|(n, _)| *n).collect()
+}
+
+/// A built-in preset's paint JSON.
+#[pyfunction]
+fn preset(name: &str) -> PyResult<String> {
+    flakelab_core::presets::preset(name).map(|p| p.to_json()).map_err(to_py)
+}
+
+/// The manufacturing limits, as JSON rows {parameter, lo, hi, unit, reason}.
+#[pyfunction]
+fn limits() -> PyResult<String> {
+    json(&design_core::LIMITS)
+}
+
+/// The names of the appearance attributes, in order, with their units.
+#[pyfunction]
+fn attribute_names() -> Vec<(&'static str, &'static str)> {
+    design_core::Attribute::ALL.iter().map(|a| (a.name(), a.unit())).collect()
+}
+
 /// Unpolarised Fresnel reflectance and F(η) (Eq. 4), for checks from Python.
 #[pyfunction]
 fn fresnel(cos_theta: f64, eta: f64) -> f64 {
@@ -245,6 +284,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(closed_form_file, m)?)?;
     m.add_function(wrap_pyfunction!(measure, m)?)?;
     m.add_function(wrap_pyfunction!(delta_e, m)?)?;
+    m.add_function(wrap_pyfunction!(design, m)?)?;
+    m.add_function(wrap_pyfunction!(limits, m)?)?;
+    m.add_function(wrap_pyfunction!(preset_names, m)?)?;
+    m.add_function(wrap_pyfunction!(preset, m)?)?;
+    m.add_function(wrap_pyfunction!(attribute_names, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel, m)?)?;
     m.add_function(wrap_pyfunction!(average_fresnel, m)?)?;
     Ok(())

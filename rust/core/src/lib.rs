@@ -24,6 +24,7 @@ pub mod jobs;
 pub mod measurement;
 pub mod model;
 pub mod paint;
+pub mod presets;
 pub mod real;
 pub mod rgb;
 pub mod synth;

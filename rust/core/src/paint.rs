@@ -2,6 +2,7 @@
 //! It carries no timestamp, so the same input fitted twice gives byte-identical files.
 
 use crate::composition::{Composition, FlakeLoading};
+use crate::design::{attributes, Attributes};
 use crate::error::{Error, Location, Result};
 use crate::fit::FitReport;
 use crate::model::Effective;
@@ -35,6 +36,13 @@ pub struct Paint {
     pub composition_error: Option<String>,
     pub fit: Option<FitReport>,
     pub provenance: Provenance,
+    /// The appearance attributes of the composition (README "Appearance design"), recomputed
+    /// from the composition whenever a paint is made or read; absent without a composition.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attributes: Option<Attributes>,
+    /// The design moves that made this paint from its source, one line each, oldest first.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub design: Vec<String>,
 }
 
 impl Paint {
@@ -44,7 +52,27 @@ impl Paint {
             Ok(c) => (Some(c), None),
             Err(e) => (None, Some(e.to_string())),
         };
-        Paint { format: FORMAT.to_string(), name: name.to_string(), effective, composition, composition_error, fit, provenance }
+        let attributes = composition.as_ref().map(attributes);
+        Paint { format: FORMAT.to_string(), name: name.to_string(), effective, composition, composition_error, fit, provenance, attributes, design: Vec::new() }
+    }
+
+    /// The paint of a new composition made by design from `self`: the effective parameters
+    /// follow (Eq. 3), the fit report is dropped (it described the measured paint, not this
+    /// one), the provenance is kept, and `moves` are appended to the design history.
+    pub fn designed(&self, c: Composition, moves: impl IntoIterator<Item = String>) -> Paint {
+        let mut design = self.design.clone();
+        design.extend(moves);
+        Paint {
+            format: FORMAT.to_string(),
+            name: self.name.clone(),
+            effective: c.effective(),
+            composition: Some(c),
+            composition_error: None,
+            fit: None,
+            provenance: self.provenance.clone(),
+            attributes: Some(attributes(&c)),
+            design,
+        }
     }
 
     pub fn to_json(&self) -> String {
@@ -63,7 +91,7 @@ impl Paint {
             }
             None => return Err(Error::parse(name, Location::File, format!("no \"format\" field; not a Flakelab paint file ({FORMAT})"))),
         }
-        let paint: Paint = serde_json::from_value(value).map_err(|e| Error::parse(name, Location::File, format!("{e}")))?;
+        let mut paint: Paint = serde_json::from_value(value).map_err(|e| Error::parse(name, Location::File, format!("{e}")))?;
         let e = paint.effective;
         Effective::new(e.a_eff, e.r_eff, e.delta, e.eta, e.w).map_err(|err| Error::parse(name, Location::File, format!("effective: {err}")))?;
         if let Some(c) = paint.composition {
@@ -77,6 +105,8 @@ impl Paint {
                 return Err(Error::parse(name, Location::File, "composition and effective parameters disagree (Eq. 3); the file was edited inconsistently"));
             }
         }
+        // The attributes are a read-out of the composition, never an input.
+        paint.attributes = paint.composition.as_ref().map(attributes);
         Ok(paint)
     }
 }

@@ -107,3 +107,31 @@ def paint_text(paint):
 def paint_from_text(text, source="<paint>"):
     """A paint dict from paint file text, validated by the core."""
     return json.loads(_native.parse_paint(text, source))
+
+
+def design(paint, sets):
+    """Apply design moves to a paint dict, in order: each "name=value" (or "shade_hsl=h,s,l",
+    "glitter_hsl=h,s,l"). Returns (new paint dict, report dict: the moves with the limit that
+    bound each, the attributes and every attribute's feasible range)."""
+    text, report = _native.design(json.dumps(paint), list(sets))
+    return json.loads(text), json.loads(report)
+
+
+def limits():
+    """The manufacturing limits: a list of {parameter, lo, hi, unit, reason}."""
+    return json.loads(_native.limits())
+
+
+def attribute_names():
+    """[(name, unit)] of the appearance attributes, in order."""
+    return list(_native.attribute_names())
+
+
+def preset_names():
+    """The names of the built-in presets."""
+    return list(_native.preset_names())
+
+
+def preset(name):
+    """A built-in preset's paint dict."""
+    return json.loads(_native.preset(name))

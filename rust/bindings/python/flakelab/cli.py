@@ -1,4 +1,4 @@
-"""``python -m flakelab``: fit, eval and the built-in demo.
+"""``python -m flakelab``: fit, eval, measure, design, presets and the built-in demo.
 
 Exit status: 0 on success, 2 on bad input (one line naming file, line and reason), never a
 traceback for a user error, never a partial output file (the core writes through a rename).
@@ -99,11 +99,11 @@ def readings_table(r):
 
 
 def cmd_measure(args):
-    text = _native.read_paint(args.paint)
+    text = _load(args.paint)
     readings = json.loads(_native.measure(text))
     other = None
     if args.against:
-        other = _native.read_paint(args.against)
+        other = _load(args.against)
         readings["delta_e00"] = [{"aspecular_deg": g, "delta_e00": d} for g, d in _native.delta_e(text, other)]
     if args.json:
         print(json.dumps(readings, indent=2))
@@ -112,6 +112,77 @@ def cmd_measure(args):
     print(readings_table(readings))
     if other is not None:
         print(f"CIEDE2000 against {args.against}: " + ", ".join(f"{d['aspecular_deg']:g}° {d['delta_e00']:.2f}" for d in readings["delta_e00"]))
+    return 0
+
+
+def _load(spec):
+    """A paint file, or `preset:NAME` for a built-in preset."""
+    if spec.startswith("preset:"):
+        return _native.preset(spec[len("preset:"):])
+    return _native.read_paint(spec)
+
+
+def _num(v):
+    return f"{v:.6g}"
+
+
+def cmd_design(args):
+    if not args.json and not args.output:
+        raise FlakelabError("design: give -o NEW.json or --json")
+    if args.output:
+        _native.check_output_path(args.output)
+    text = _load(args.paint)
+    new_text, report_text = _native.design(text, args.set or [])
+    report = json.loads(report_text)
+    if args.output:
+        _native.write_paint(new_text, args.output)
+    if args.json:
+        sys.stdout.write(new_text)
+        return 0
+    for b in report["projected"]:
+        print(f"  the paint lies outside the manufacturing limits; projected: {b['parameter']} {_num(b['needed'])} → {_num(b['limit'])}")
+    for m in report["moves"]:
+        line = f"  {m['attribute']:<20} {_num(m['before']):>10} → {_num(m['after']):<10}"
+        if m["binding"]:
+            b = m["binding"]
+            line += f" (asked {_num(m['requested'])}; stopped by the {b['side']} limit of {b['parameter']}, {_num(b['limit'])})"
+        r = m["range"]
+        line += f"   feasible now [{_num(r['lo'])}, {_num(r['hi'])}]"
+        print(line)
+    if not report["moves"]:
+        print("  no --set given; attributes and their feasible ranges:")
+        for name, r in report["ranges"].items():
+            print(f"  {name:<20} {_num(report['attributes'][name]):>10}   feasible [{_num(r['lo'])}, {_num(r['hi'])}]")
+    if args.output:
+        print(f"  wrote {args.output}")
+    return 0
+
+
+def cmd_presets(args):
+    names = _native.preset_names()
+    if args.name:
+        if args.name not in names:
+            _native.preset(args.name)  # raises with the list of names
+        text = _native.preset(args.name)
+        if args.output:
+            _native.write_paint(text, args.output)
+            print(f"wrote preset {args.name} to {args.output}")
+        else:
+            sys.stdout.write(text)
+        return 0
+    if args.json:
+        print(json.dumps({n: json.loads(_native.preset(n)) for n in names}, indent=2))
+        return 0
+    print(f"{'preset':<20} {'shade HSL':<22} {'glitter HSL':<22} {'spread':>7} {'gloss':>6}  source")
+    for n in names:
+        p = json.loads(_native.preset(n))
+        a = p["attributes"]
+        src = p["provenance"]["input"].split(":", 1)[1].split(", sampled")[0].strip()
+        print(
+            f"{n:<20} {a['shade_hue']:5.0f}° {a['shade_saturation']:.2f} {a['shade_lightness']:.3f}   "
+            f"{a['glitter_hue']:5.0f}° {a['glitter_saturation']:.2f} {a['glitter_intensity']:.3f}   "
+            f"{a['glitter_spread']:5.2f}° {a['gloss_spread']:5.2f}°  {src}"
+        )
     return 0
 
 
@@ -172,10 +243,23 @@ def build_parser():
     e.add_argument("--drop-invalid", action="store_true")
     e.set_defaults(run=cmd_eval)
     m = sub.add_parser("measure", help="instrument readings: multi-angle CIELAB, flop index, gloss units")
-    m.add_argument("paint")
+    m.add_argument("paint", help="paint file, or preset:NAME")
     m.add_argument("--against", help="a second paint: CIEDE2000 per angle")
     m.add_argument("--json", action="store_true", help="the readings as JSON")
     m.set_defaults(run=cmd_measure)
+    g = sub.add_parser("design", help="set appearance attributes, keeping the others, within the manufacturing limits")
+    g.add_argument("paint", help="paint file, or preset:NAME")
+    g.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="an attribute (shade_hue, shade_saturation, shade_lightness, gloss_spread, glitter_hue, glitter_saturation, "
+                        "glitter_intensity, glitter_spread, sparkle_density, sparkle_size) or shade_hsl=H,S,L / glitter_hsl=H,S,L; repeatable, applied in order")
+    g.add_argument("-o", "--output", help="paint file to write")
+    g.add_argument("--json", action="store_true", help="print the new paint JSON on stdout")
+    g.set_defaults(run=cmd_design)
+    pr = sub.add_parser("presets", help="list the built-in presets, or write one out")
+    pr.add_argument("name", nargs="?", help="a preset to print (or write with -o)")
+    pr.add_argument("-o", "--output", help="paint file to write the preset to")
+    pr.add_argument("--json", action="store_true", help="all presets as JSON")
+    pr.set_defaults(run=cmd_presets)
     d = sub.add_parser("demo", help="the main job on built-in data: sample measurement → fit → model")
     d.add_argument("--out", default="out", help="output folder (default: out)")
     d.set_defaults(run=cmd_demo)
@@ -189,6 +273,10 @@ def main(argv=None):
     except FlakelabError as err:
         print(f"flakelab: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader (e.g. `| head`) stopped reading: not an error of ours.
+        sys.stderr.close()
+        return 0
     except OSError as err:
         print(f"flakelab: error: {err}", file=sys.stderr)
         return 2
