@@ -4,7 +4,7 @@ Each preset is a real paint's BRDF, as published by others as a parameter table
 (rust/bindings/bench/published_paints.py; sources in real_paints_sources.md), sampled on the
 paper's grid (Sect. 8.1), fitted by Flakelab's default fit with the binder's index held at
 η = 1.40, and projected into the manufacturing limits. Why 1.40: with η free the fit runs to
-η ≈ 1.2–1.25 on every one of these paints (their peaks are brighter off the mirror direction,
+η ≈ 1.20–1.25 on six of these seven paints (the red metallic: 1.39) (their peaks are brighter off the mirror direction,
 relative to it, than the Fresnel factor of a real binder allows; README "Presets"), below every
 clear coat's index; 1.40 is the manufacturable index nearest to it and fits better than 1.5
 (and at 1.5 the pearl's fit needs a substrate albedo above 1). The file records the source, both fits' errors and every projection.
