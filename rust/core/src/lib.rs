@@ -20,6 +20,7 @@ pub mod fit;
 pub mod fresnel;
 pub mod geometry;
 pub mod instrument;
+pub mod material;
 pub mod jobs;
 pub mod measurement;
 pub mod model;

@@ -1,0 +1,25 @@
+//! Prints, per preset, the fidelity of the baked material against the model at the issue-4
+//! geometries (ΔE00 of π·BRDF): median, p95, max, and the worst geometries.
+//! Run: cargo run --release --example material_fidelity [-- --detail]
+
+use flakelab_core::material::{bake, fidelity, fidelity_geometries, stats};
+use flakelab_core::presets::{preset, PRESETS};
+
+fn main() {
+    let detail = std::env::args().any(|a| a == "--detail");
+    for (name, _) in PRESETS {
+        let p = preset(name).unwrap().effective;
+        let t0 = std::time::Instant::now();
+        let lut = bake(&p);
+        let bake_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let f = fidelity(&p, &lut);
+        let (m, p95, max) = stats(f.iter().map(|x| x.2).collect());
+        println!("{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2}   bake {bake_ms:.1} ms");
+        if detail {
+            for ((s, g, de), (_, _, wi, wo)) in f.iter().zip(fidelity_geometries()) {
+                let (a, b) = (lut.eval(wi, wo), p.eval(wi, wo));
+                println!("   σ {s:4} γ {g:5}  ΔE {de:6.2}   material {:.4} {:.4} {:.4}   model {:.4} {:.4} {:.4}", a[0], a[1], a[2], b[0], b[1], b[2]);
+            }
+        }
+    }
+}

@@ -1,0 +1,396 @@
+//! The renderer's material: what Cycles' closures compute (a reference implementation, tested
+//! against Cycles renders in `blender_tests/`), and the weights of those closures fitted to the
+//! model per view angle, baked into a lookup table the node group reads.
+//!
+//! No shading node sees the light direction, so the material is a sum of closures whose colours
+//! and roughnesses may depend only on the view angle ϑ (cos ϑ = N·V):
+//!
+//!   f_mat(wi, wo) = G(ϑ) · Beckmann(α_g(ϑ)) + C(ϑ) · Beckmann(α_f(ϑ)) + B(ϑ) · Beckmann(2.2 α_f(ϑ)) + A(ϑ) / π
+//!
+//! with G, C, B, A RGB and three Beckmann microfacet lobes (Cycles' Glossy BSDF, no Fresnel):
+//! the binder's gloss, and the flake lobe as the sum of a narrow and a broad lobe, which follows
+//! the refracted Gaussian seen from air better than one lobe does. For each
+//! of [`LUT_SIZE`] view angles the roughnesses are searched around the model's own widths (gloss
+//! w/√2, flakes η√(2δ), the refracted lobe seen from air) and the colours are the non-negative
+//! least-squares fit, relative error, of the model over light directions in and out of the plane
+//! of incidence. The remaining error — the model's light-side factors tη(σ) and the refracted
+//! lobe's shape, which no view-only weight can follow — is measured by [`fidelity`].
+
+use crate::geometry::specular_centred;
+use crate::instrument::{ciede2000, lab_of_reflectance};
+use crate::model::Effective;
+use crate::rgb::Rgb;
+use std::f64::consts::PI;
+
+/// Cycles' Beckmann microfacet BSDF (Glossy BSDF, `distribution = 'BECKMANN'`, Fresnel 1):
+/// D G₂ / (4 cos σ cos ϑ), D = exp(−tan²θh/α²)/(π α² cos⁴θh), G₂ = 1/(1 + Λ(wi) + Λ(wo)) with
+/// Cycles' rational approximation of the Beckmann Λ; α = roughness².
+pub fn beckmann(wi: [f64; 3], wo: [f64; 3], alpha: f64) -> f64 {
+    let (ci, co) = (wi[2], wo[2]);
+    if ci <= 0.0 || co <= 0.0 {
+        return 0.0;
+    }
+    let h = [wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]];
+    let hl = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+    let ch = h[2] / hl;
+    let a2 = alpha * alpha;
+    let c2 = ch * ch;
+    let tan2 = (1.0 - c2) / c2;
+    let d = (-tan2 / a2).exp() / (PI * a2 * c2 * c2);
+    let lambda = |c: f64| {
+        let t2 = (1.0 - c * c).max(0.0) / (c * c);
+        if t2 <= 0.0 {
+            return 0.0;
+        }
+        let a = 1.0 / (alpha * t2.sqrt());
+        if a < 1.6 {
+            (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a)
+        } else {
+            0.0
+        }
+    };
+    let g = 1.0 / (1.0 + lambda(ci) + lambda(co));
+    d * g / (4.0 * ci * co)
+}
+
+/// View angles of the table: cos ϑ = k/(LUT_SIZE − 1), k = 0 … LUT_SIZE − 1.
+pub const LUT_SIZE: usize = 32;
+/// Rows of the table image: gloss colour, flake colour, broad flake colour, shade colour,
+/// (gloss roughness, flake roughness, broad roughness) — roughness as Cycles takes it, √α.
+pub const LUT_ROWS: usize = 5;
+
+/// The material's closure weights at the view angles of the table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lut {
+    pub gloss: Vec<Rgb>,
+    pub flake: Vec<Rgb>,
+    /// The broad flake lobe (roughness α_f·[`BROAD`]).
+    pub broad: Vec<Rgb>,
+    pub shade: Vec<Rgb>,
+    /// Beckmann α of the gloss and flake lobes.
+    pub alpha_gloss: Vec<f64>,
+    pub alpha_flake: Vec<f64>,
+}
+
+/// One light direction of a view's fit, with its weight.
+struct Probe {
+    wi: [f64; 3],
+    weight: f64,
+}
+
+/// Light directions for the view `wo` (in the x–z plane, x ≥ 0): the plane of incidence densely,
+/// the mirror neighbourhood at the lobes' scale, and the hemisphere coarsely.
+fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
+    let mut v = Vec::new();
+    // In the plane of incidence, light on the far side (the mirror side) and the near side.
+    for k in -40..=40 {
+        let s = (2.0 * k as f64).to_radians();
+        v.push(Probe { wi: [-s.sin(), 0.0, s.cos()], weight: 1.0 });
+    }
+    // Around the mirror direction of wo, at the scale of the two lobes: specular_centred puts
+    // its first direction at polar σ on the +x side (where wo is) and the second around the
+    // mirror of the first — by reciprocity, the light around the mirror of the view.
+    let view_deg = wo[2].clamp(-1.0, 1.0).acos().to_degrees();
+    let scale = (3.0 * p.w.max(p.delta.sqrt() * p.eta)).to_degrees().max(1.0);
+    for i in 1..=12 {
+        let t = scale * i as f64 / 4.0;
+        for j in 0..8 {
+            let (_, l) = specular_centred(view_deg, t, 22.5 * j as f64);
+            if l[2] > 0.02 {
+                v.push(Probe { wi: l, weight: 0.3 });
+            }
+        }
+    }
+    // The hemisphere.
+    for ti in 0..11 {
+        let t = (4.0 + 8.0 * ti as f64).to_radians();
+        for pj in 0..6 {
+            let ph = (15.0 + 30.0 * pj as f64).to_radians();
+            v.push(Probe { wi: [t.sin() * ph.cos(), t.sin() * ph.sin(), t.cos()], weight: 0.1 });
+        }
+    }
+    v
+}
+
+/// Number of closures: gloss, flake, broad flake, shade.
+const NB: usize = 4;
+
+/// Non-negative least squares for NB unknowns: min Σ w (b·x − y)², x ≥ 0, by trying every
+/// active set (the normal matrix is NB × NB).
+fn nnls(ata: [[f64; NB]; NB], aty: [f64; NB]) -> [f64; NB] {
+    let mut best = [0.0; NB];
+    let mut best_q = 0.0; // objective relative to x = 0: −2 aty·x + x·ata·x
+    for mask in 1u32..(1 << NB) {
+        let idx: Vec<usize> = (0..NB).filter(|k| mask & (1 << k) != 0).collect();
+        let n = idx.len();
+        let mut m = nalgebra::DMatrix::<f64>::zeros(n, n);
+        let mut r = nalgebra::DVector::<f64>::zeros(n);
+        for (a, &i) in idx.iter().enumerate() {
+            r[a] = aty[i];
+            for (b, &j) in idx.iter().enumerate() {
+                m[(a, b)] = ata[i][j];
+            }
+        }
+        // A little ridge keeps a degenerate basis (a lobe with no support) solvable.
+        for a in 0..n {
+            m[(a, a)] += 1e-12 * (1.0 + m[(a, a)]);
+        }
+        let Some(sol) = m.lu().solve(&r) else { continue };
+        if sol.iter().any(|&x| x < 0.0) {
+            continue;
+        }
+        let mut x = [0.0; NB];
+        for (a, &i) in idx.iter().enumerate() {
+            x[i] = sol[a];
+        }
+        let q = quad(&ata, &aty, &x);
+        if q < best_q {
+            best_q = q;
+            best = x;
+        }
+    }
+    best
+}
+
+/// −2 aty·x + x·ata·x.
+fn quad(ata: &[[f64; NB]; NB], aty: &[f64; NB], x: &[f64; NB]) -> f64 {
+    let mut q = 0.0;
+    for i in 0..NB {
+        q -= 2.0 * aty[i] * x[i];
+        for j in 0..NB {
+            q += x[i] * ata[i][j] * x[j];
+        }
+    }
+    q
+}
+
+/// The broad flake lobe's roughness relative to the flake lobe's: with it, the sum of two
+/// Beckmann lobes follows the refracted Gaussian's shape seen from air (and its tails).
+pub const BROAD: f64 = 2.2;
+
+/// Floor of the fit's error weights, in 1/sr (a reflectance factor of about 0.01).
+const FLOOR: f64 = 3e-3;
+
+/// The fitted closures of one view angle.
+#[derive(Debug, Clone, Copy)]
+struct ViewFit {
+    cols: [Rgb; NB],
+    alpha_gloss: f64,
+    alpha_flake: f64,
+    cost: f64,
+}
+
+/// Fits the closure weights of one view angle.
+fn fit_view(p: &Effective, cos_view: f64) -> ViewFit {
+    let cv = cos_view.clamp(0.02, 1.0);
+    let wo = [(1.0 - cv * cv).sqrt(), 0.0, cv];
+    let probes = probes(wo, p);
+    let target: Vec<Rgb> = probes.iter().map(|q| p.eval(q.wi, wo)).collect();
+    let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
+    let shade: Vec<f64> = vec![1.0 / PI; probes.len()];
+    // The roughnesses: a coordinate search on multiplicative grids around the model's widths
+    // (the refracted flake lobe seen from air widens towards grazing views, up to several ×).
+    const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
+    const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
+    let basis = |alpha: f64| -> Vec<f64> { probes.iter().map(|q| beckmann(q.wi, wo, alpha.min(1.0))).collect() };
+    let flakes: Vec<Vec<f64>> = SF.iter().map(|&m| basis(af0 * m)).collect();
+    let broads: Vec<Vec<f64>> = SF.iter().map(|&m| basis(af0 * m * BROAD)).collect();
+    let mut best = ViewFit { cols: [Rgb::ZERO; NB], alpha_gloss: ag0, alpha_flake: af0, cost: f64::INFINITY };
+    let consider = |ig: usize, jf: usize, bg: &[f64], best: &mut ViewFit| {
+        let (cols, cost) = solve_colours(&probes, &target, [bg, &flakes[jf], &broads[jf], &shade]);
+        if cost < best.cost {
+            *best = ViewFit { cols: cols.map(Rgb), alpha_gloss: ag0 * SG[ig], alpha_flake: af0 * SF[jf], cost };
+        }
+    };
+    let bg1 = basis(ag0);
+    for jf in 0..SF.len() {
+        consider(0, jf, &bg1, &mut best);
+    }
+    let jf = SF.iter().position(|&m| (af0 * m - best.alpha_flake).abs() < 1e-15).unwrap_or(6);
+    for (ig, &m) in SG.iter().enumerate() {
+        if ig != 0 {
+            consider(ig, jf, &basis(ag0 * m), &mut best);
+        }
+    }
+    best
+}
+
+/// The non-negative colours of the closures for fixed roughnesses, and the weighted cost.
+fn solve_colours(probes: &[Probe], target: &[Rgb], basis: [&[f64]; NB]) -> ([[f64; 3]; NB], f64) {
+    let mut cols = [[0.0; 3]; NB];
+    let mut cost = 0.0;
+    for c in 0..3 {
+        let mut ata = [[0.0; NB]; NB];
+        let mut aty = [0.0; NB];
+        let mut yy = 0.0;
+        for (k, q) in probes.iter().enumerate() {
+            let y = target[k][c];
+            // ΔE00 follows L* ∝ Y^⅓: an error dY weighs as dY / Y^⅔.
+            let w = q.weight * (y + FLOOR).powf(-4.0 / 3.0);
+            let b = [basis[0][k], basis[1][k], basis[2][k], basis[3][k]];
+            for i in 0..NB {
+                aty[i] += w * b[i] * y;
+                for j in 0..NB {
+                    ata[i][j] += w * b[i] * b[j];
+                }
+            }
+            yy += w * y * y;
+        }
+        let x = nnls(ata, aty);
+        cost += yy + quad(&ata, &aty, &x);
+        for i in 0..NB {
+            cols[i][c] = x[i];
+        }
+    }
+    (cols, cost)
+}
+
+/// Bakes the material's table for a paint (the view angles on two threads).
+pub fn bake(p: &Effective) -> Lut {
+    let fits: Vec<ViewFit> = std::thread::scope(|scope| {
+        let half = LUT_SIZE / 2;
+        let other = scope.spawn(move || (half..LUT_SIZE).map(|k| fit_view(p, k as f64 / (LUT_SIZE - 1) as f64)).collect::<Vec<_>>());
+        let mut v: Vec<ViewFit> = (0..half).map(|k| fit_view(p, k as f64 / (LUT_SIZE - 1) as f64)).collect();
+        v.extend(other.join().unwrap_or_default());
+        v
+    });
+    Lut {
+        gloss: fits.iter().map(|f| f.cols[0]).collect(),
+        flake: fits.iter().map(|f| f.cols[1]).collect(),
+        broad: fits.iter().map(|f| f.cols[2]).collect(),
+        shade: fits.iter().map(|f| f.cols[3]).collect(),
+        alpha_gloss: fits.iter().map(|f| f.alpha_gloss).collect(),
+        alpha_flake: fits.iter().map(|f| f.alpha_flake).collect(),
+    }
+}
+
+impl Lut {
+    /// The table as an RGBA float image, row-major from the bottom row (Blender's pixel order):
+    /// rows gloss, flake, shade, (√α_g, √α_f, 0); alpha 1.
+    pub fn pixels(&self) -> Vec<f32> {
+        let mut v = Vec::with_capacity(LUT_SIZE * LUT_ROWS * 4);
+        for row in 0..LUT_ROWS {
+            for k in 0..LUT_SIZE {
+                let c = match row {
+                    0 => self.gloss[k],
+                    1 => self.flake[k],
+                    2 => self.broad[k],
+                    3 => self.shade[k],
+                    _ => Rgb([self.alpha_gloss[k].sqrt(), self.alpha_flake[k].sqrt(), (self.alpha_flake[k] * BROAD).min(1.0).sqrt()]),
+                };
+                v.extend([c[0] as f32, c[1] as f32, c[2] as f32, 1.0]);
+            }
+        }
+        v
+    }
+
+    /// What the node group computes at one pair of directions: the table read as Cycles'
+    /// linear image interpolation does (between the two nearest view angles), then the closures.
+    pub fn eval(&self, wi: [f64; 3], wo: [f64; 3]) -> Rgb {
+        if wi[2] <= 0.0 || wo[2] <= 0.0 {
+            return Rgb::ZERO;
+        }
+        let x = wo[2].clamp(0.0, 1.0) * (LUT_SIZE - 1) as f64;
+        let k = (x.floor() as usize).min(LUT_SIZE - 2);
+        let t = x - k as f64;
+        let mix = |a: Rgb, b: Rgb| a * (1.0 - t) + b * t;
+        // Cycles interpolates the stored roughness √α, as the image holds it.
+        let mixr = |a: f64, b: f64| {
+            let r = a.sqrt() * (1.0 - t) + b.sqrt() * t;
+            r * r
+        };
+        let (g, f, b, s) = (
+            mix(self.gloss[k], self.gloss[k + 1]),
+            mix(self.flake[k], self.flake[k + 1]),
+            mix(self.broad[k], self.broad[k + 1]),
+            mix(self.shade[k], self.shade[k + 1]),
+        );
+        let broad = |a: f64| (a * BROAD).min(1.0);
+        let (ag, af, ab) = (
+            mixr(self.alpha_gloss[k], self.alpha_gloss[k + 1]),
+            mixr(self.alpha_flake[k], self.alpha_flake[k + 1]),
+            mixr(broad(self.alpha_flake[k]), broad(self.alpha_flake[k + 1])),
+        );
+        g * beckmann(wi, wo, ag) + f * beckmann(wi, wo, af) + b * beckmann(wi, wo, ab) + s * (1.0 / PI)
+    }
+}
+
+/// Incidences and in-plane aspecular angles of the fidelity measurement (issue 4): the viewer
+/// at polar angle σ − γ on the light's far side for γ < σ, valid where |σ − γ| < 90°.
+pub const FIDELITY_SIGMA_DEG: [f64; 6] = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0];
+pub const FIDELITY_GAMMA_DEG: [f64; 6] = [-15.0, 15.0, 25.0, 45.0, 75.0, 110.0];
+
+/// The fidelity geometries: (σ, γ, wi, wo), light in the x–z plane at x < 0 … as Cycles' test
+/// scene sets it: light at polar σ towards −x, viewer at signed polar σ − γ (positive: +x, the
+/// mirror side).
+pub fn fidelity_geometries() -> Vec<(f64, f64, [f64; 3], [f64; 3])> {
+    let mut v = Vec::new();
+    for &s in &FIDELITY_SIGMA_DEG {
+        for &g in &FIDELITY_GAMMA_DEG {
+            let view = s - g;
+            if view.abs() >= 90.0 {
+                continue;
+            }
+            let (sr, vr) = (s.to_radians(), view.to_radians());
+            v.push((s, g, [-sr.sin(), 0.0, sr.cos()], [vr.sin(), 0.0, vr.cos()]));
+        }
+    }
+    v
+}
+
+/// CIEDE2000 between two BRDF values as CIELAB of their reflectance factors π·f.
+pub fn delta_e_of_brdf(a: Rgb, b: Rgb) -> f64 {
+    ciede2000(lab_of_reflectance(a * PI), lab_of_reflectance(b * PI))
+}
+
+/// Median, 95th percentile and maximum of a list.
+pub fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let q = |p: f64| {
+        let x = p * (v.len() - 1) as f64;
+        let (i, t) = (x.floor() as usize, x - x.floor());
+        if i + 1 < v.len() { v[i] * (1.0 - t) + v[i + 1] * t } else { v[i] }
+    };
+    (q(0.5), q(0.95), *v.last().unwrap_or(&f64::NAN))
+}
+
+/// ΔE00 of the material (as [`Lut::eval`] computes it) against the model at the fidelity
+/// geometries: (σ, γ, ΔE00) each.
+pub fn fidelity(p: &Effective, lut: &Lut) -> Vec<(f64, f64, f64)> {
+    fidelity_geometries().into_iter().map(|(s, g, wi, wo)| (s, g, delta_e_of_brdf(lut.eval(wi, wo), p.eval(wi, wo)))).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn beckmann_is_normalised_and_reciprocal() {
+        // ∫ D cos θh dω = 1 for the Beckmann distribution: check through the BSDF at normal
+        // incidence, where G₂ ≈ 1 for a narrow lobe: ∫ f cos ϑ dω ≈ 1.
+        let alpha: f64 = 0.1;
+        let wi = [0.0, 0.0, 1.0];
+        let n = 400;
+        let mut sum = 0.0;
+        for i in 0..n {
+            let t = (i as f64 + 0.5) / n as f64 * 0.8;
+            for j in 0..64 {
+                let ph = (j as f64 + 0.5) / 64.0 * 2.0 * PI;
+                let wo = [t.sin() * ph.cos(), t.sin() * ph.sin(), t.cos()];
+                sum += beckmann(wi, wo, alpha) * wo[2] * t.sin() * (0.8 / n as f64) * (2.0 * PI / 64.0);
+            }
+        }
+        assert!((sum - 1.0).abs() < 0.01, "{sum}");
+        let (a, b) = ([0.3, 0.1, 0.95f64.sqrt()], [-0.5, 0.2, 0.71f64.sqrt()]);
+        assert!((beckmann(a, b, 0.2) - beckmann(b, a, 0.2)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_baked_material_follows_the_model() {
+        let p = crate::synth::sample_paint();
+        let lut = bake(&p);
+        let (median, p95, max) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
+        // Issue 4: at most half the naive Principled baseline (median 3.3, p95 23).
+        assert!(median <= 1.6 && p95 <= 11.0, "median {median:.2}, p95 {p95:.2}, max {max:.2}");
+    }
+}
