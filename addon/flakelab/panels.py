@@ -1,11 +1,12 @@
 """The Flakelab panel in Material Properties. Drawing only: every number shown comes from the
 paint stored on the material or from the core."""
 
+import json
 import math
 
 import bpy
 
-from . import native
+from . import native, properties
 
 
 def _rgb(v):
@@ -33,7 +34,9 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
                 box.label(text=line)
             return
         state = context.material.flakelab
-        layout.operator("flakelab.fit_measurement", icon="IMPORT")
+        row = layout.row(align=True)
+        row.operator("flakelab.fit_measurement", icon="IMPORT")
+        row.operator_menu_enum("flakelab.load_preset", "preset", text="Preset", icon="PRESET")
         if state.last_error:
             box = layout.box()
             box.alert = True
@@ -41,13 +44,14 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
             for line in _wrap(state.last_error, 60):
                 box.label(text=line)
         if not state.paint_json:
-            layout.label(text="No paint yet: import a measurement.")
+            layout.label(text="No paint yet: import a measurement or start from a preset.")
             return
         try:
             paint = native.core.paint_from_text(state.paint_json, context.material.name)
         except native.core.FlakelabError as err:
             layout.label(text=f"Stored paint is invalid: {err}", icon="ERROR")
             return
+        _draw_sliders(layout, state)
         e = paint["effective"]
         col = layout.column(align=True)
         col.label(text=f"Paint: {paint['name']}")
@@ -69,13 +73,42 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
                 box.label(text=f"  incidence {g['incidence_deg']:g}°: {g['log_rms']:.3f}")
             for w in f.get("warnings", []):
                 box.label(text=w, icon="INFO")
-        r = native.core.measure(paint)
+        r = json.loads(state.readings_json) if state.readings_json else native.core.measure(paint)
         box = layout.box()
         box.label(text=f"Readings: flop index {r['flop_index']:.2f}")
         for a in r["multi_angle"]:
             lab = a["lab"]
             box.label(text=f"  {a['aspecular_deg']:>5g}°  L* {lab['l']:.1f}  a* {lab['a']:.1f}  b* {lab['b']:.1f}")
         box.label(text="  gloss " + ", ".join(f"{g['incidence_deg']:g}°: {g['gloss_units']:.1f} GU" for g in r["gloss"]))
+
+
+def _draw_sliders(layout, state):
+    """The appearance sliders, each with its feasible range now and the limit that binds there."""
+    try:
+        design = json.loads(state.design_json) if state.design_json else {}
+    except ValueError:
+        design = {}
+    ranges = design.get("ranges", {})
+    bound = {m["attribute"]: m["binding"] for m in design.get("moves", []) if m.get("binding")}
+    box = layout.box()
+    box.label(text="Appearance", icon="SHADING_RENDERED")
+    for name, *_ in properties.SLIDERS:
+        col = box.column(align=True)
+        row = col.row(align=True)
+        if name in bound:
+            row.alert = True
+        row.prop(state, name)
+        r = ranges.get(name)
+        if r:
+            unit = properties.UNITS.get(name, "")
+            lim = [b["parameter"] for b in (r.get("lo_binding"), r.get("hi_binding")) if b]
+            text = f"feasible {r['lo']:.4g} – {r['hi']:.4g}{unit}"
+            if lim:
+                text += "  (limits: " + ", ".join(dict.fromkeys(lim)) + ")"
+            col.label(text=text)
+        if name in bound:
+            b = bound[name]
+            col.label(text=f"stopped by the {b['side']} limit of {b['parameter']} ({b['limit']:g})", icon="ERROR")
 
 
 def _wrap(text, width):

@@ -1,12 +1,73 @@
-"""Paint state on the material: saved in the .blend, restored on reload, undoable."""
+"""Paint state on the material: saved in the .blend, restored on reload, undoable.
+
+The paint file's JSON is the state; the sliders mirror its appearance attributes. Moving a slider
+asks the core for the design move (`flakelab.design`): the new paint, the value actually reached
+(clamped at a manufacturing limit) and every attribute's feasible range, which the panel shows.
+"""
 
 import bpy
 
+from . import native
 
-class FlakelabPaintState(bpy.types.PropertyGroup):
-    paint_json: bpy.props.StringProperty(name="Paint", description="The paint file (flakelab.paint/1) of this material")
-    source: bpy.props.StringProperty(name="Source", description="The measurement or preset the paint came from", subtype="FILE_PATH")
-    last_error: bpy.props.StringProperty(name="Last error", description="Why the last import failed (the paint was left as it was)")
+#: (attribute, label, soft min, soft max, step) — the attributes of rust/core/src/design.rs.
+SLIDERS = (
+    ("shade_hue", "Shade Hue", 0.0, 360.0, 100),
+    ("shade_saturation", "Shade Saturation", 0.0, 1.0, 1),
+    ("shade_lightness", "Shade Lightness", 0.0, 1.0, 1),
+    ("gloss_spread", "Gloss Spread", 0.23, 20.0, 10),
+    ("glitter_hue", "Glitter Hue", 0.0, 360.0, 100),
+    ("glitter_saturation", "Glitter Saturation", 0.0, 1.0, 1),
+    ("glitter_intensity", "Glitter Intensity", 0.0, 1.0, 1),
+    ("glitter_spread", "Glitter Spread", 1.0, 25.0, 10),
+    ("sparkle_density", "Sparkle Density", 0.0, 20000.0, 1000),
+    ("sparkle_size", "Sparkle Size", 5.0, 60.0, 10),
+)
+UNITS = {"shade_hue": "°", "glitter_hue": "°", "gloss_spread": "°", "glitter_spread": "°", "sparkle_density": "/mm²", "sparkle_size": "µm"}
+
+# Set while the add-on writes slider values itself, so that their update callbacks do nothing.
+_syncing = False
+
+
+def _slider_update(name):
+    def update(self, context):
+        if _syncing or native.core is None or not self.paint_json:
+            return
+        from . import paint as paint_ops
+
+        paint_ops.move(self.id_data, name, getattr(self, name))
+
+    return update
+
+
+def sync_sliders(state, attributes):
+    """Writes the paint's attribute values into the sliders without triggering a design move."""
+    global _syncing
+    _syncing = True
+    try:
+        for name, *_ in SLIDERS:
+            if name in attributes:
+                setattr(state, name, attributes[name])
+    finally:
+        _syncing = False
+
+
+def _annotations():
+    ann = {
+        "paint_json": bpy.props.StringProperty(name="Paint", description="The paint file (flakelab.paint/1) of this material"),
+        "source": bpy.props.StringProperty(name="Source", description="The measurement or preset the paint came from"),
+        "last_error": bpy.props.StringProperty(name="Last error", description="Why the last import failed (the paint was left as it was)"),
+        "design_json": bpy.props.StringProperty(name="Design report", description="Feasible ranges and the last binding limit (from the core)"),
+        "readings_json": bpy.props.StringProperty(name="Readings", description="Instrument readings of the paint (from the core)"),
+    }
+    for name, label, lo, hi, step in SLIDERS:
+        ann[name] = bpy.props.FloatProperty(
+            name=label, soft_min=lo, soft_max=hi, step=step, precision=3,
+            description=f"{label} ({UNITS.get(name, 'dimensionless')}); the others stay as they are", update=_slider_update(name),
+        )
+    return ann
+
+
+FlakelabPaintState = type("FlakelabPaintState", (bpy.types.PropertyGroup,), {"__annotations__": _annotations()})
 
 
 def register():

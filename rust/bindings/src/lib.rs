@@ -223,6 +223,40 @@ fn design(py: Python<'_>, paint_json: &str, sets: Vec<String>) -> PyResult<(Stri
     Ok((out.to_json(), json(&report)?))
 }
 
+/// The material's lookup table for a paint: (width, height, RGBA float pixels, bottom row
+/// first — Blender's order). Rows: gloss, flake, broad flake, shade colours; roughnesses.
+#[pyfunction]
+fn material_lut(py: Python<'_>, paint_json: &str) -> PyResult<(usize, usize, Vec<f32>)> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    let lut = py.detach(|| flakelab_core::material::bake(&paint.effective));
+    Ok((flakelab_core::material::LUT_SIZE, flakelab_core::material::LUT_ROWS, lut.pixels()))
+}
+
+/// What the node group computes (the closures of the baked table, by the reference
+/// implementation of Cycles' Beckmann BSDF) at pairs of directions, and the model there.
+#[pyfunction]
+fn material_eval(py: Python<'_>, paint_json: &str, wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>) -> PyResult<(Vec<[f64; 3]>, Vec<[f64; 3]>)> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    Ok(py.detach(|| {
+        let lut = flakelab_core::material::bake(&paint.effective);
+        let m = wi.iter().zip(&wo).map(|(a, b)| lut.eval(*a, *b).0).collect();
+        let f = wi.iter().zip(&wo).map(|(a, b)| paint.effective.eval(*a, *b).0).collect();
+        (m, f)
+    }))
+}
+
+/// Cycles' Beckmann Glossy BSDF (reference implementation) at pairs of directions.
+#[pyfunction]
+fn beckmann(wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>, alpha: f64) -> Vec<f64> {
+    wi.iter().zip(&wo).map(|(a, b)| flakelab_core::material::beckmann(*a, *b, alpha)).collect()
+}
+
+/// CIEDE2000 between BRDF values as CIELAB of their reflectance factors π·f, pairwise.
+#[pyfunction]
+fn delta_e_brdf(a: Vec<[f64; 3]>, b: Vec<[f64; 3]>) -> Vec<f64> {
+    a.iter().zip(&b).map(|(x, y)| flakelab_core::material::delta_e_of_brdf(flakelab_core::Rgb(*x), flakelab_core::Rgb(*y))).collect()
+}
+
 /// The names of the built-in presets, in order.
 #[pyfunction]
 fn preset_names() -> Vec<&'static str> {
@@ -287,6 +321,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design, m)?)?;
     m.add_function(wrap_pyfunction!(limits, m)?)?;
     m.add_function(wrap_pyfunction!(preset_names, m)?)?;
+    m.add_function(wrap_pyfunction!(material_lut, m)?)?;
+    m.add_function(wrap_pyfunction!(material_eval, m)?)?;
+    m.add_function(wrap_pyfunction!(beckmann, m)?)?;
+    m.add_function(wrap_pyfunction!(delta_e_brdf, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add_function(wrap_pyfunction!(attribute_names, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel, m)?)?;

@@ -53,6 +53,46 @@ pub fn beckmann(wi: [f64; 3], wo: [f64; 3], alpha: f64) -> f64 {
     d * g / (4.0 * ci * co)
 }
 
+/// The parts of [`beckmann`] that do not depend on α, for evaluating many roughnesses.
+#[derive(Debug, Clone, Copy)]
+struct BeckmannGeom {
+    tan2_h: f64,
+    /// 1/(π cos⁴θh · 4 cos σ cos ϑ)
+    scale: f64,
+    tan_i: f64,
+    tan_o: f64,
+    valid: bool,
+}
+
+impl BeckmannGeom {
+    fn new(wi: [f64; 3], wo: [f64; 3]) -> BeckmannGeom {
+        let (ci, co) = (wi[2], wo[2]);
+        if ci <= 0.0 || co <= 0.0 {
+            return BeckmannGeom { tan2_h: 0.0, scale: 0.0, tan_i: 0.0, tan_o: 0.0, valid: false };
+        }
+        let h = [wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]];
+        let c2 = h[2] * h[2] / (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]);
+        let tan = |c: f64| ((1.0 - c * c).max(0.0)).sqrt() / c;
+        BeckmannGeom { tan2_h: (1.0 - c2) / c2, scale: 1.0 / (PI * c2 * c2 * 4.0 * ci * co), tan_i: tan(ci), tan_o: tan(co), valid: true }
+    }
+    /// [`beckmann`] at this geometry.
+    #[inline]
+    fn eval(&self, alpha: f64) -> f64 {
+        if !self.valid {
+            return 0.0;
+        }
+        let a2 = alpha * alpha;
+        let lambda = |t: f64| {
+            if t <= 0.0 {
+                return 0.0;
+            }
+            let a = 1.0 / (alpha * t);
+            if a < 1.6 { (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a) } else { 0.0 }
+        };
+        (-self.tan2_h / a2).exp() * self.scale / a2 / (1.0 + lambda(self.tan_i) + lambda(self.tan_o))
+    }
+}
+
 /// View angles of the table: cos ϑ = k/(LUT_SIZE − 1), k = 0 … LUT_SIZE − 1.
 pub const LUT_SIZE: usize = 32;
 /// Rows of the table image: gloss colour, flake colour, broad flake colour, shade colour,
@@ -121,28 +161,23 @@ fn nnls(ata: [[f64; NB]; NB], aty: [f64; NB]) -> [f64; NB] {
     let mut best = [0.0; NB];
     let mut best_q = 0.0; // objective relative to x = 0: −2 aty·x + x·ata·x
     for mask in 1u32..(1 << NB) {
-        let idx: Vec<usize> = (0..NB).filter(|k| mask & (1 << k) != 0).collect();
-        let n = idx.len();
-        let mut m = nalgebra::DMatrix::<f64>::zeros(n, n);
-        let mut r = nalgebra::DVector::<f64>::zeros(n);
-        for (a, &i) in idx.iter().enumerate() {
-            r[a] = aty[i];
-            for (b, &j) in idx.iter().enumerate() {
-                m[(a, b)] = ata[i][j];
+        // The subproblem on the active set, as a fixed-size system: inactive rows and columns
+        // become the identity with a zero right-hand side.
+        let mut m = nalgebra::SMatrix::<f64, NB, NB>::identity();
+        let mut r = nalgebra::SVector::<f64, NB>::zeros();
+        for i in (0..NB).filter(|k| mask & (1 << k) != 0) {
+            r[i] = aty[i];
+            for j in (0..NB).filter(|k| mask & (1 << k) != 0) {
+                m[(i, j)] = ata[i][j];
             }
-        }
-        // A little ridge keeps a degenerate basis (a lobe with no support) solvable.
-        for a in 0..n {
-            m[(a, a)] += 1e-12 * (1.0 + m[(a, a)]);
+            // A little ridge keeps a degenerate basis (a lobe with no support) solvable.
+            m[(i, i)] += 1e-12 * (1.0 + ata[i][i]);
         }
         let Some(sol) = m.lu().solve(&r) else { continue };
         if sol.iter().any(|&x| x < 0.0) {
             continue;
         }
-        let mut x = [0.0; NB];
-        for (a, &i) in idx.iter().enumerate() {
-            x[i] = sol[a];
-        }
+        let x: [f64; NB] = std::array::from_fn(|i| sol[i]);
         let q = quad(&ata, &aty, &x);
         if q < best_q {
             best_q = q;
@@ -186,25 +221,37 @@ fn fit_view(p: &Effective, cos_view: f64) -> ViewFit {
     let wo = [(1.0 - cv * cv).sqrt(), 0.0, cv];
     let probes = probes(wo, p);
     let target: Vec<Rgb> = probes.iter().map(|q| p.eval(q.wi, wo)).collect();
+    // ΔE00 follows L* ∝ Y^⅓: an error dY weighs as dY / Y^⅔.
+    let weights: Vec<Rgb> = probes.iter().zip(&target).map(|(q, y)| y.map(|v| q.weight * (v + FLOOR).powf(-4.0 / 3.0))).collect();
+    let geoms: Vec<BeckmannGeom> = probes.iter().map(|q| BeckmannGeom::new(q.wi, wo)).collect();
     let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
     let shade: Vec<f64> = vec![1.0 / PI; probes.len()];
     // The roughnesses: a coordinate search on multiplicative grids around the model's widths
     // (the refracted flake lobe seen from air widens towards grazing views, up to several ×).
     const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
     const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
-    let basis = |alpha: f64| -> Vec<f64> { probes.iter().map(|q| beckmann(q.wi, wo, alpha.min(1.0))).collect() };
-    let flakes: Vec<Vec<f64>> = SF.iter().map(|&m| basis(af0 * m)).collect();
-    let broads: Vec<Vec<f64>> = SF.iter().map(|&m| basis(af0 * m * BROAD)).collect();
+    let basis = |alpha: f64| -> Vec<f64> { geoms.iter().map(|g| g.eval(alpha.min(1.0))).collect() };
+    // Flake bases on demand (the search visits about 10 of the 15 multipliers).
+    let flakes: Vec<std::cell::OnceCell<(Vec<f64>, Vec<f64>)>> = SF.iter().map(|_| std::cell::OnceCell::new()).collect();
+    let flake = |j: usize| flakes[j].get_or_init(|| (basis(af0 * SF[j]), basis(af0 * SF[j] * BROAD)));
     let mut best = ViewFit { cols: [Rgb::ZERO; NB], alpha_gloss: ag0, alpha_flake: af0, cost: f64::INFINITY };
     let consider = |ig: usize, jf: usize, bg: &[f64], best: &mut ViewFit| {
-        let (cols, cost) = solve_colours(&probes, &target, [bg, &flakes[jf], &broads[jf], &shade]);
+        let (f, b) = flake(jf);
+        let (cols, cost) = solve_colours(&weights, &target, [bg, f, b, &shade]);
         if cost < best.cost {
             *best = ViewFit { cols: cols.map(Rgb), alpha_gloss: ag0 * SG[ig], alpha_flake: af0 * SF[jf], cost };
         }
     };
     let bg1 = basis(ag0);
-    for jf in 0..SF.len() {
+    // Coarse to fine over the flake multipliers (every other one, then the neighbours).
+    for jf in (0..SF.len()).step_by(2) {
         consider(0, jf, &bg1, &mut best);
+    }
+    let coarse = SF.iter().position(|&m| (af0 * m - best.alpha_flake).abs() < 1e-15).unwrap_or(6);
+    for jf in [coarse.wrapping_sub(1), coarse + 1] {
+        if jf < SF.len() {
+            consider(0, jf, &bg1, &mut best);
+        }
     }
     let jf = SF.iter().position(|&m| (af0 * m - best.alpha_flake).abs() < 1e-15).unwrap_or(6);
     for (ig, &m) in SG.iter().enumerate() {
@@ -216,17 +263,15 @@ fn fit_view(p: &Effective, cos_view: f64) -> ViewFit {
 }
 
 /// The non-negative colours of the closures for fixed roughnesses, and the weighted cost.
-fn solve_colours(probes: &[Probe], target: &[Rgb], basis: [&[f64]; NB]) -> ([[f64; 3]; NB], f64) {
+fn solve_colours(weights: &[Rgb], target: &[Rgb], basis: [&[f64]; NB]) -> ([[f64; 3]; NB], f64) {
     let mut cols = [[0.0; 3]; NB];
     let mut cost = 0.0;
     for c in 0..3 {
         let mut ata = [[0.0; NB]; NB];
         let mut aty = [0.0; NB];
         let mut yy = 0.0;
-        for (k, q) in probes.iter().enumerate() {
-            let y = target[k][c];
-            // ΔE00 follows L* ∝ Y^⅓: an error dY weighs as dY / Y^⅔.
-            let w = q.weight * (y + FLOOR).powf(-4.0 / 3.0);
+        for k in 0..target.len() {
+            let (y, w) = (target[k][c], weights[k][c]);
             let b = [basis[0][k], basis[1][k], basis[2][k], basis[3][k]];
             for i in 0..NB {
                 aty[i] += w * b[i] * y;

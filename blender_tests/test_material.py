@@ -1,0 +1,208 @@
+"""The paint material and the appearance sliders in real Blender (issue 4): presets, sliders that
+move only their attribute, clamping at a limit, undo, save/reload, and the fidelity of the Cycles
+material against the model (ΔE00 of π·BRDF on a flat patch under a sun)."""
+
+import json
+import math
+import os
+
+import bpy
+import flakelab
+import pytest
+from flakelab import _native
+
+PRESETS = flakelab.preset_names()
+
+
+def load_preset(obj, mat, name):
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        return bpy.ops.flakelab.load_preset(preset=name)
+
+
+def attributes(mat):
+    return json.loads(mat.flakelab.paint_json)["attributes"]
+
+
+def test_preset_builds_the_material(material):
+    obj, mat = material
+    assert load_preset(obj, mat, "blue-metallic") == {"FINISHED"}
+    types = {n.bl_idname for n in mat.node_tree.nodes}
+    assert {"ShaderNodeGroup", "ShaderNodeTexImage", "ShaderNodeNewGeometry", "ShaderNodeOutputMaterial"} <= types
+    group = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeGroup").node_tree
+    glossy = [n for n in group.nodes if n.type == "BSDF_GLOSSY"]
+    assert len(glossy) == 3 and all(n.distribution == "BECKMANN" for n in glossy)
+    img = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
+    w, h, px = _native.material_lut(mat.flakelab.paint_json)
+    assert tuple(img.size) == (w, h) and img.colorspace_settings.name == "Non-Color"
+    assert list(img.pixels[:8]) == pytest.approx(px[:8], rel=1e-6)
+    for name, value in attributes(mat).items():
+        assert getattr(mat.flakelab, name) == pytest.approx(value, rel=1e-6, abs=1e-6), name
+
+
+@pytest.mark.parametrize("name", [n for n, _ in flakelab.attribute_names()])
+def test_every_slider_moves_only_its_attribute(material, name):
+    obj, mat = material
+    load_preset(obj, mat, "silver-metallic")
+    before = attributes(mat)
+    r = json.loads(mat.flakelab.design_json)["ranges"][name]
+    target = before[name] + 0.3 * (r["hi"] - before[name]) if r["hi"] > before[name] else before[name] + 0.3 * (r["lo"] - before[name])
+    setattr(mat.flakelab, name, target)
+    after = attributes(mat)
+    assert after[name] == pytest.approx(target, rel=1e-6)
+    for k, v in before.items():
+        if k != name:
+            assert after[k] == pytest.approx(v, rel=1e-6, abs=1e-9), f"moving {name} changed {k}"
+    # The material followed: its table is the new paint's.
+    img = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
+    _, _, px = _native.material_lut(mat.flakelab.paint_json)
+    assert list(img.pixels[:64]) == pytest.approx(px[:64], rel=1e-5, abs=1e-7)
+
+
+def test_a_slider_past_a_limit_stops_there_and_says_which(material):
+    obj, mat = material
+    load_preset(obj, mat, "silver-metallic")
+    mat.flakelab.glitter_intensity = 0.99
+    design = json.loads(mat.flakelab.design_json)
+    move = design["moves"][0]
+    assert move["binding"]["parameter"].startswith("flake_reflectance")
+    assert mat.flakelab.glitter_intensity == pytest.approx(move["after"], rel=1e-6) and move["after"] < 0.99
+    assert design["ranges"]["glitter_intensity"]["hi"] == pytest.approx(move["after"], rel=1e-9)
+
+
+def test_undo_restores_the_previous_paint(material):
+    obj, mat = material
+    load_preset(obj, mat, "gold-metallic")
+    before = mat.flakelab.paint_json
+    bpy.ops.ed.undo_push(message="before the move")
+    mat.flakelab.glitter_spread = 12.0
+    bpy.ops.ed.undo_push(message="glitter spread")
+    assert json.loads(bpy.data.materials["Paint"].flakelab.paint_json)["attributes"]["glitter_spread"] == pytest.approx(12.0)
+    bpy.ops.ed.undo()
+    restored = bpy.data.materials["Paint"]
+    assert restored.flakelab.paint_json == before
+    assert restored.flakelab.glitter_spread == pytest.approx(json.loads(before)["attributes"]["glitter_spread"], rel=1e-6)
+
+
+def test_several_paint_materials_save_and_reload(material, tmp_path):
+    obj, mat = material
+    load_preset(obj, mat, "white-pearl")
+    other = bpy.data.materials.new("Other")
+    obj.data.materials.append(other)
+    load_preset(obj, other, "red-metallic")
+    other.flakelab.glitter_spread = 5.0
+    texts = {m.name: m.flakelab.paint_json for m in (mat, other)}
+    path = str(tmp_path / "two.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    for name, text in texts.items():
+        m = bpy.data.materials[name]
+        assert m.flakelab.paint_json == text
+        img = next(n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
+        assert img.packed_file is not None, "the table travels inside the .blend"
+        _, _, px = _native.material_lut(text)
+        assert list(img.pixels[:32]) == pytest.approx(px[:32], rel=1e-5, abs=1e-7)
+
+
+# ---- fidelity: the Cycles material against the model ------------------------------------------
+
+def _look_at(obj, target):
+    from mathutils import Vector
+
+    d = (Vector(target) - obj.location).normalized()
+    obj.rotation_euler = d.to_track_quat("-Z", "Y").to_euler()
+
+
+@pytest.fixture(scope="module")
+def patch_scene(tmp_path_factory):
+    """A flat patch under one sun (angle 0, strength 1 W/m²), black world, orthographic camera,
+    direct light only, 1 sample (a delta light on a flat patch needs no more)."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = 0
+    scene.cycles.sample_clamp_direct = 0.0
+    scene.render.resolution_x = scene.render.resolution_y = 2
+    scene.view_settings.view_transform = "Standard"
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    world = bpy.data.worlds.new("black")
+    scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    bg.inputs[0].default_value = (0, 0, 0, 1)
+    mesh = bpy.data.meshes.new("patch")
+    mesh.from_pydata([(-50, -50, 0), (50, -50, 0), (50, 50, 0), (-50, 50, 0)], [], [(0, 1, 2, 3)])
+    obj = bpy.data.objects.new("patch", mesh)
+    scene.collection.objects.link(obj)
+    mat = bpy.data.materials.new("Paint")
+    mesh.materials.append(mat)
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 0.5
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy = 1.0
+    sun.data.angle = 0.0
+    scene.collection.objects.link(sun)
+    return scene, obj, mat, cam, sun, str(tmp_path_factory.mktemp("renders") / "r.exr")
+
+
+def render_reflectance(scene, cam, sun, path, wi, wo):
+    cam.location = tuple(10 * c for c in wo)
+    _look_at(cam, (0, 0, 0))
+    sun.location = wi
+    _look_at(sun, (0, 0, 0))
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path, check_existing=False)
+    px = list(img.pixels[0:3])
+    bpy.data.images.remove(img)
+    return [p / wi[2] for p in px]  # radiance = BRDF × cos σ × 1 W/m²
+
+
+def geometries():
+    out = []
+    for s in (0, 15, 30, 45, 60, 75):
+        for g in (-15, 15, 25, 45, 75, 110):
+            v = s - g
+            if abs(v) < 90:
+                sr, vr = math.radians(s), math.radians(v)
+                out.append((s, g, (-math.sin(sr), 0.0, math.cos(sr)), (math.sin(vr), 0.0, math.cos(vr))))
+    return out
+
+
+def percentile(v, p):
+    v = sorted(v)
+    x = p * (len(v) - 1)
+    i = int(x)
+    return v[i] if i + 1 >= len(v) else v[i] * (1 - (x - i)) + v[i + 1] * (x - i)
+
+
+FIDELITY = {}
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_cycles_material_matches_the_model(patch_scene, name):
+    """Issue 4 must-show 2: median and p95 of ΔE00 at most half the naive Principled mapping's
+    (≤ 1.6, ≤ 11) for every preset; and Cycles computes what the core's reference says."""
+    scene, obj, mat, cam, sun, path = patch_scene
+    from bl_ext.flakelab_src.flakelab import material
+
+    paint = _native.preset(name)
+    material.apply(mat, flakelab, paint)
+    geo = geometries()
+    cycles = [render_reflectance(scene, cam, sun, path, wi, wo) for _, _, wi, wo in geo]
+    ref, model = _native.material_eval(paint, [g[2] for g in geo], [g[3] for g in geo])
+    de = _native.delta_e_brdf(cycles, model)
+    de_ref = _native.delta_e_brdf(cycles, ref)
+    med, p95, mx = percentile(de, 0.5), percentile(de, 0.95), max(de)
+    worst = max(zip(de, geo), key=lambda t: t[0])[1][:2]
+    FIDELITY[name] = (med, p95, mx)
+    print(f"\n{name}: ΔE00 Cycles vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f} (worst at σ {worst[0]}°, γ {worst[1]}°); "
+          f"Cycles vs the core's reference of it: max {max(de_ref):.4f}")
+    assert max(de_ref) < 0.05, "Cycles does not compute what the reference implementation says"
+    assert med <= 1.6 and p95 <= 11.0, (med, p95, mx)
