@@ -30,7 +30,7 @@ def test_preset_builds_the_material(material):
     assert {"ShaderNodeGroup", "ShaderNodeTexImage", "ShaderNodeNewGeometry", "ShaderNodeOutputMaterial"} <= types
     group = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeGroup").node_tree
     glossy = [n for n in group.nodes if n.type == "BSDF_GLOSSY"]
-    assert len(glossy) == 3 and all(n.distribution == "BECKMANN" for n in glossy)
+    assert len(glossy) == 4 and all(n.distribution == "BECKMANN" for n in glossy)  # gloss, flake, broad, glint
     img = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
     w, h, px = _native.material_lut(mat.flakelab.paint_json)
     assert tuple(img.size) == (w, h) and img.colorspace_settings.name == "Non-Color"
@@ -205,4 +205,47 @@ def test_cycles_material_matches_the_model(patch_scene, name):
     print(f"\n{name}: ΔE00 Cycles vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f} (worst at σ {worst[0]}°, γ {worst[1]}°); "
           f"Cycles vs the core's reference of it: max {max(de_ref):.4f}")
     assert max(de_ref) < 0.05, "Cycles does not compute what the reference implementation says"
+    assert med <= 1.6 and p95 <= 11.0, (med, p95, mx)
+
+
+SPARKLE_PX = 192
+
+
+def render_average(scene, cam, sun, path, wi, wo):
+    """Mean reflectance over a sparkling patch: many flakes per image, one sample per pixel."""
+    cam.location = tuple(10 * c for c in wo)
+    _look_at(cam, (0, 0, 0))
+    sun.location = wi
+    _look_at(sun, (0, 0, 0))
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path, check_existing=False)
+    px = list(img.pixels[:])
+    bpy.data.images.remove(img)
+    n = len(px) // 4
+    return [sum(px[c::4]) / n / wi[2] for c in range(3)]
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_sparkle_averages_to_the_flake_lobe(patch_scene, name):
+    """Issue 4 must-show 2, sparkle on: the patch's average stays within the same bounds."""
+    scene, obj, mat, cam, sun, path = patch_scene
+    from bl_ext.flakelab_src.flakelab import material
+
+    paint = _native.preset(name)
+    material.apply(mat, flakelab, paint, sparkle=True)
+    scene.render.resolution_x = scene.render.resolution_y = SPARKLE_PX
+    old_scale = cam.data.ortho_scale
+    cam.data.ortho_scale = 0.02  # 2 cm: hundreds of thousands of flakes, one sample per pixel
+    try:
+        geo = geometries()
+        cycles = [render_average(scene, cam, sun, path, wi, wo) for _, _, wi, wo in geo]
+    finally:
+        scene.render.resolution_x = scene.render.resolution_y = 2
+        cam.data.ortho_scale = old_scale
+        material.apply(mat, flakelab, paint, sparkle=False)
+    _, model = _native.material_eval(paint, [g[2] for g in geo], [g[3] for g in geo])
+    de = _native.delta_e_brdf(cycles, model)
+    med, p95, mx = percentile(de, 0.5), percentile(de, 0.95), max(de)
+    print(f"\n{name} with sparkle: ΔE00 patch average vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}")
     assert med <= 1.6 and p95 <= 11.0, (med, p95, mx)

@@ -13,6 +13,8 @@ that averaged over many flakes the glints make up the flake lobe. It is off by d
 is the average); `sparkle` in the paint state turns it on.
 """
 
+import json
+
 import bpy
 
 GROUP = "Flakelab Paint Closures"
@@ -28,10 +30,14 @@ def _sock(sockets, identifier):
     raise KeyError(f"no socket {identifier!r} in {[s.identifier for s in sockets]}")
 
 
+SPARKLE_INPUTS = ("Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint")
+
+
 def _group():
-    """The closures, shared by every paint material: inputs are colours and roughnesses."""
+    """The closures, shared by every paint material: inputs are colours, roughnesses and the
+    sparkle's parameters (from the core)."""
     g = bpy.data.node_groups.get(GROUP)
-    if g is not None and g.get("flakelab_version") == 2:
+    if g is not None and g.get("flakelab_version") == 4:
         return g
     if g is None:
         g = bpy.data.node_groups.new(GROUP, "ShaderNodeTree")
@@ -42,34 +48,124 @@ def _group():
         ("Flake Color", "NodeSocketColor"), ("Flake Roughness", "NodeSocketFloat"),
         ("Broad Color", "NodeSocketColor"), ("Broad Roughness", "NodeSocketFloat"),
         ("Shade Color", "NodeSocketColor"),
-    ]:
+    ] + [(n, "NodeSocketFloat") for n in SPARKLE_INPUTS]:
         g.interface.new_socket(name, in_out="INPUT", socket_type=kind)
     g.interface.new_socket("BSDF", in_out="OUTPUT", socket_type="NodeSocketShader")
     gin = g.nodes.new("NodeGroupInput")
     gout = g.nodes.new("NodeGroupOutput")
-    gin.location, gout.location = (-600, 0), (600, 0)
-    lobes = []
-    for k, (col, rough) in enumerate([(0, 1), (2, 3), (4, 5)]):
+    gin.location, gout.location = (-1400, 0), (900, 0)
+    inp = {s.name: s for s in gin.outputs}
+
+    def glossy(color, rough, normal=None, loc=(0, 0)):
         b = g.nodes.new("ShaderNodeBsdfGlossy")
         b.distribution = "BECKMANN"
-        b.location = (-200, 300 - 200 * k)
-        g.links.new(gin.outputs[col], _sock(b.inputs, "Color"))
-        g.links.new(gin.outputs[rough], _sock(b.inputs, "Roughness"))
-        lobes.append(b)
+        b.location = loc
+        g.links.new(color, _sock(b.inputs, "Color"))
+        g.links.new(rough, _sock(b.inputs, "Roughness"))
+        if normal is not None:
+            g.links.new(normal, _sock(b.inputs, "Normal"))
+        return b.outputs[0]
+
+    def mix_rgb(op, a, b, loc):
+        n = g.nodes.new("ShaderNodeVectorMath")  # colours as vectors: component-wise scale
+        n.operation = op
+        n.location = loc
+        g.links.new(a, _sock(n.inputs, "Vector"))
+        if op == "SCALE":
+            g.links.new(b, _sock(n.inputs, "Scale"))
+        else:
+            g.links.new(b, _sock(n.inputs, "Vector_001"))
+        return _sock(n.outputs, "Vector")
+
+    def vmath(op, a, b=None, loc=(0, 0)):
+        n = g.nodes.new("ShaderNodeVectorMath")
+        n.operation = op
+        n.location = loc
+        g.links.new(a, _sock(n.inputs, "Vector"))
+        if b is not None:
+            g.links.new(b, _sock(n.inputs, "Scale" if op == "SCALE" else "Vector_001"))
+        return _sock(n.outputs, "Value" if op == "DOT_PRODUCT" else "Vector")
+
+    m = lambda op, a=None, b=None, c=None, loc=(0, 0): _math(g, op, a, b, c, loc)  # noqa: E731
+
+    # --- sparkle: one glint per flake of a Voronoi grid ------------------------------------
+    tc = g.nodes.new("ShaderNodeTexCoord")
+    tc.location = (-1400, -700)
+    vor = g.nodes.new("ShaderNodeTexVoronoi")
+    vor.voronoi_dimensions = "3D"
+    vor.feature = "F1"
+    vor.distance = "EUCLIDEAN"
+    vor.location = (-1150, -700)
+    g.links.new(_sock(tc.outputs, "Object"), _sock(vor.inputs, "Vector"))
+    g.links.new(inp["Cell Scale"], _sock(vor.inputs, "Scale"))
+    _sock(vor.inputs, "Randomness").default_value = 1.0
+    noise = g.nodes.new("ShaderNodeTexWhiteNoise")
+    noise.noise_dimensions = "3D"
+    noise.location = (-950, -900)
+    g.links.new(_sock(vor.outputs, "Position"), _sock(noise.inputs, "Vector"))
+    sep = g.nodes.new("ShaderNodeSeparateColor")
+    sep.location = (-950, -650)
+    g.links.new(_sock(vor.outputs, "Color"), sep.inputs[0])
+    u1, u2, u3 = sep.outputs[0], sep.outputs[1], sep.outputs[2]
+    u4 = _sock(noise.outputs, "Value")
+
+    def gauss(ua, ub, trig, y):
+        # Box–Muller: √(−2 ln u) · cos/sin(2π u′)
+        ln = m("LOGARITHM", m("MAXIMUM", ua, 1e-7, loc=(-750, y)), 2.718281828459045, loc=(-600, y))
+        rad = m("SQRT", m("MULTIPLY", ln, -2.0, loc=(-450, y)), loc=(-300, y))
+        ang = m(trig, m("MULTIPLY", ub, 6.283185307179586, loc=(-450, y - 60)), loc=(-300, y - 60))
+        return m("MULTIPLY", rad, ang, loc=(-150, y))
+
+    g1, g2, g3 = gauss(u1, u2, "COSINE", -600), gauss(u1, u2, "SINE", -750), gauss(u3, u4, "COSINE", -900)
+    comb = g.nodes.new("ShaderNodeCombineXYZ")
+    comb.location = (0, -750)
+    for sock, v in zip(comb.inputs, (g1, g2, g3)):
+        g.links.new(v, sock)
+    # Slopes of the rest of the lobe's width: α_rest = α_f √(1 − glint²), σ = α_rest/√2 per
+    # component (Beckmann slopes are Gaussian); α_f = roughness².
+    alpha_f = m("POWER", inp["Flake Roughness"], 2.0, loc=(-700, -300))
+    rest = m("SQRT", m("SUBTRACT", 1.0, m("POWER", inp["Glint"], 2.0, loc=(-700, -400)), loc=(-550, -400)), loc=(-400, -400))
+    sigma = m("MULTIPLY", m("MULTIPLY", alpha_f, rest, loc=(-250, -350)), 0.7071067811865476, loc=(-100, -350))
+    geo = g.nodes.new("ShaderNodeNewGeometry")
+    geo.location = (0, -450)
+    nrm = _sock(geo.outputs, "Normal")
+    p = vmath("SCALE", comb.outputs[0], sigma, loc=(150, -700))
+    p_t = vmath("SUBTRACT", p, vmath("SCALE", nrm, vmath("DOT_PRODUCT", p, nrm, loc=(300, -800)), loc=(450, -800)), loc=(600, -700))
+    tilted = vmath("NORMALIZE", vmath("ADD", nrm, p_t, loc=(750, -700)), loc=(900, -700))
+    inside = m("LESS_THAN", _sock(vor.outputs, "Distance"), inp["Flake Radius"], loc=(-950, -450))
+    # Glint colour: the flake lobe's ÷ coverage, inside flakes, when sparkle is on.
+    on = m("MULTIPLY", inside, inp["Sparkle"], loc=(-800, -450))
+    glint_w = m("DIVIDE", on, m("MAXIMUM", inp["Coverage"], 1e-6, loc=(-800, -550)), loc=(-650, -450))
+    # A tilted flake seen from the view V: its radiance is that of a facet whose projected area
+    # on the paint is the flake's, so it is foreshortened by (V·n_t)/((V·N)(N·n_t)).
+    inc = _sock(geo.outputs, "Incoming")
+    fore = m("DIVIDE", vmath("DOT_PRODUCT", inc, tilted, loc=(1050, -850)),
+             m("MAXIMUM", m("MULTIPLY", vmath("DOT_PRODUCT", inc, nrm, loc=(1050, -950)), vmath("DOT_PRODUCT", nrm, tilted, loc=(1050, -1050)), loc=(1200, -1000)), 1e-4, loc=(1300, -1000)),
+             loc=(1400, -900))
+    glint_w = m("MULTIPLY", glint_w, m("MAXIMUM", fore, 0.0, loc=(1500, -900)), loc=(1600, -800))
+    glint_col = mix_rgb("SCALE", inp["Flake Color"], glint_w, (1700, -600))
+    glint_rough = m("MULTIPLY", inp["Flake Roughness"], m("SQRT", inp["Glint"], loc=(-650, -250)), loc=(-500, -300))
+    smooth_col = mix_rgb("SCALE", inp["Flake Color"], m("SUBTRACT", 1.0, inp["Sparkle"], loc=(-650, -100)), (-500, -50))
+
+    lobes = [
+        glossy(inp["Gloss Color"], inp["Gloss Roughness"], loc=(300, 400)),
+        glossy(smooth_col, inp["Flake Roughness"], loc=(300, 200)),
+        glossy(inp["Broad Color"], inp["Broad Roughness"], loc=(300, 0)),
+        glossy(glint_col, glint_rough, tilted, loc=(1050, -500)),
+    ]
     d = g.nodes.new("ShaderNodeBsdfDiffuse")
-    d.location = (-200, -350)
-    g.links.new(gin.outputs[6], _sock(d.inputs, "Color"))
+    d.location = (300, -200)
+    g.links.new(inp["Shade Color"], _sock(d.inputs, "Color"))
     _sock(d.inputs, "Roughness").default_value = 0.0
-    shaders = lobes + [d]
-    acc = shaders[0].outputs[0]
-    for k, sh in enumerate(shaders[1:]):
+    acc = lobes[0]
+    for k, sh in enumerate(lobes[1:] + [d.outputs[0]]):
         add = g.nodes.new("ShaderNodeAddShader")
-        add.location = (150 + 100 * k, 200 - 150 * k)
+        add.location = (600 + 60 * k, 300 - 120 * k)
         g.links.new(acc, _sock(add.inputs, "Shader"))
-        g.links.new(sh.outputs[0], _sock(add.inputs, "Shader_001"))
+        g.links.new(sh, _sock(add.inputs, "Shader_001"))
         acc = add.outputs[0]
     g.links.new(acc, gout.inputs[0])
-    g["flakelab_version"] = 2
+    g["flakelab_version"] = 4
     return g
 
 
@@ -164,10 +260,29 @@ def build(mat, width, height, pixels):
     return img
 
 
-def apply(mat, core, paint_json):
-    """Makes `mat` render `paint_json`: bakes the table in the core, builds or updates the tree."""
+def set_sparkle(mat, sparkle, on):
+    """Writes the sparkle parameters (from the core) into the group node's inputs."""
+    grp = next((n for n in mat.node_tree.nodes if n.type == "GROUP" and n.node_tree and n.node_tree.name.startswith(GROUP)), None)
+    if grp is None:
+        return
+    values = {"Sparkle": 1.0 if on else 0.0, "Cell Scale": sparkle["cells_per_m"], "Flake Radius": sparkle["radius_cells"],
+              "Coverage": sparkle["coverage"], "Glint": sparkle["glint"]}
+    for sock in grp.inputs:
+        if sock.name in values:
+            sock.default_value = values[sock.name]
+
+
+def apply(mat, core, paint_json, sparkle=None):
+    """Makes `mat` render `paint_json`: bakes the table in the core, builds or updates the tree.
+    `sparkle`: True/False, or None for the material's own setting."""
     width, height, pixels = core._native.material_lut(paint_json)
     if mat.get("flakelab_material") == 1 and mat.node_tree is not None and any(n.type == "GROUP" for n in mat.node_tree.nodes):
         lut_image(mat, width, height, pixels)
     else:
         build(mat, width, height, pixels)
+    on = getattr(getattr(mat, "flakelab", None), "sparkle", False) if sparkle is None else sparkle
+    try:
+        params = json.loads(core._native.material_sparkle(paint_json))
+    except core.FlakelabError:
+        params, on = {"cells_per_m": 1.0, "radius_cells": 0.0, "coverage": 1.0, "glint": 1.0}, False
+    set_sparkle(mat, params, on)

@@ -91,7 +91,9 @@ def _draw_sliders(layout, state):
     ranges = design.get("ranges", {})
     bound = {m["attribute"]: m["binding"] for m in design.get("moves", []) if m.get("binding")}
     box = layout.box()
-    box.label(text="Appearance", icon="SHADING_RENDERED")
+    row = box.row()
+    row.label(text="Appearance", icon="SHADING_RENDERED")
+    row.prop(state, "sparkle")
     for name, *_ in properties.SLIDERS:
         col = box.column(align=True)
         row = col.row(align=True)

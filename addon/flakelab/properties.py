@@ -39,6 +39,14 @@ def _slider_update(name):
     return update
 
 
+def _sparkle_update(self, context):
+    if native.core is None or not self.paint_json:
+        return
+    from . import material
+
+    material.apply(self.id_data, native.core, self.paint_json)
+
+
 def sync_sliders(state, attributes):
     """Writes the paint's attribute values into the sliders without triggering a design move."""
     global _syncing
@@ -59,6 +67,10 @@ def _annotations():
         "design_json": bpy.props.StringProperty(name="Design report", description="Feasible ranges and the last binding limit (from the core)"),
         "readings_json": bpy.props.StringProperty(name="Readings", description="Instrument readings of the paint (from the core)"),
     }
+    ann["sparkle"] = bpy.props.BoolProperty(
+        name="Sparkle", default=False, update=_sparkle_update,
+        description="Render discrete flakes (glints) instead of their average, the flake lobe",
+    )
     for name, label, lo, hi, step in SLIDERS:
         ann[name] = bpy.props.FloatProperty(
             name=label, soft_min=lo, soft_max=hi, step=step, precision=3,

@@ -245,6 +245,14 @@ fn material_eval(py: Python<'_>, paint_json: &str, wi: Vec<[f64; 3]>, wo: Vec<[f
     }))
 }
 
+/// The node tree's sparkle parameters for a paint (JSON: cells_per_m, radius_cells, coverage, glint).
+#[pyfunction]
+fn material_sparkle(paint_json: &str) -> PyResult<String> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    let c = paint.composition.ok_or_else(|| errors::ParameterError::new_err(format!("paint '{}' has no composition, so no flakes to sparkle", paint.name)))?;
+    json(&flakelab_core::material::sparkle(&c))
+}
+
 /// Cycles' Beckmann Glossy BSDF (reference implementation) at pairs of directions.
 #[pyfunction]
 fn beckmann(wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>, alpha: f64) -> Vec<f64> {
@@ -323,6 +331,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(preset_names, m)?)?;
     m.add_function(wrap_pyfunction!(material_lut, m)?)?;
     m.add_function(wrap_pyfunction!(material_eval, m)?)?;
+    m.add_function(wrap_pyfunction!(material_sparkle, m)?)?;
     m.add_function(wrap_pyfunction!(beckmann, m)?)?;
     m.add_function(wrap_pyfunction!(delta_e_brdf, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
