@@ -49,6 +49,7 @@ bench: wheel
 	cargo bench --bench design
 	$(VPY) rust/bindings/bench/fit_vs_scipy.py
 	$(VPY) rust/bindings/bench/merl_memory.py
+	$(VPY) blender_tests/bench_ui.py
 
 clean:
 	rm -rf $(VENV) $(VENV50) dist out target

@@ -1,0 +1,137 @@
+"""The default scene, built by script: a rounded, car-like body and a sphere whose curvature shows
+the flop (every angle between the surface and the light and viewer at once), on a grey floor, lit
+by a key, a fill and a rim area light under a dim sky, with the predefined cameras.
+
+Geometry comes from bmesh (no operators, so it builds in `--background` and from any context)."""
+
+import bmesh
+import bpy
+from mathutils import Matrix, Vector
+
+COLLECTION = "Flakelab Scene"
+#: Predefined views: name → (location, target, lens mm).
+CAMERAS = {
+    "front": ((0.0, -7.5, 1.2), (0.0, 0.0, 0.55), 50.0),
+    "side": ((7.8, 0.0, 1.2), (0.0, 0.0, 0.55), 50.0),
+    "three_quarter": ((5.2, -5.6, 2.4), (0.0, 0.0, 0.45), 50.0),
+    # The sphere's highlight from 0.45 m (≈ 0.4 mm, a few flakes, per pixel at 480 px): sparkle shows.
+    "close_up": ((2.44, -1.27, 1.21), (2.26, -1.08, 0.83), 100.0),
+}
+#: The area lights: name → (location, target, size m, power W).
+LIGHTS = {
+    "key": ((4.0, -3.0, 5.0), (0.0, 0.0, 0.5), 2.0, 350.0),
+    "fill": ((-5.0, -2.0, 2.5), (0.0, 0.0, 0.5), 4.0, 90.0),
+    "rim": ((-1.0, 5.0, 3.5), (0.0, 0.0, 0.5), 1.5, 250.0),
+}
+
+
+def _aim(obj, target):
+    d = (Vector(target) - obj.location).normalized()
+    obj.rotation_euler = d.to_track_quat("-Z", "Y").to_euler()
+
+
+def _mesh_object(name, build, collection, smooth=True):
+    mesh = bpy.data.meshes.new(name)
+    bm = bmesh.new()
+    build(bm)
+    if smooth:
+        for f in bm.faces:
+            f.smooth = True
+    bm.to_mesh(mesh)
+    bm.free()
+    obj = bpy.data.objects.new(name, mesh)
+    collection.objects.link(obj)
+    return obj
+
+
+def _body(bm):
+    """A rounded box 2.6 × 1.3 × 0.8 m: a cube pushed towards a superellipsoid, subdivided."""
+    bmesh.ops.create_cube(bm, size=1.0)
+    bmesh.ops.subdivide_edges(bm, edges=bm.edges[:], cuts=10, use_grid_fill=True)
+    for v in bm.verts:
+        p = v.co * 2.0  # in [−1, 1]³
+        # Superellipsoid-like rounding: normalise with a 4-norm, so faces stay flat-ish.
+        n = (abs(p.x) ** 4 + abs(p.y) ** 4 + abs(p.z) ** 4) ** 0.25
+        q = p / max(n, 1e-9)
+        v.co = Vector((1.3 * q.x, 0.65 * q.y, 0.4 * q.z + 0.45 + 0.08 * (1 - q.x * q.x) * max(q.z, 0)))
+
+
+def _sphere(bm):
+    bmesh.ops.create_uvsphere(bm, u_segments=64, v_segments=32, radius=0.45, matrix=Matrix.Translation((2.1, -0.9, 0.45)))
+
+
+def _floor(bm):
+    bmesh.ops.create_grid(bm, x_segments=1, y_segments=1, size=60.0)
+
+
+def build(scene=None, paint_material=None):
+    """Builds (or rebuilds) the default scene in `scene`; the paint objects get `paint_material`.
+    Returns {"paint": [objects], "cameras": {name: camera}, "lights": {...}}."""
+    scene = scene or bpy.context.scene
+    old = bpy.data.collections.get(COLLECTION)
+    if old is not None:
+        for o in list(old.objects):
+            bpy.data.objects.remove(o, do_unlink=True)
+        bpy.data.collections.remove(old)
+    col = bpy.data.collections.new(COLLECTION)
+    scene.collection.children.link(col)
+    body = _mesh_object("Flakelab Body", _body, col)
+    sphere = _mesh_object("Flakelab Sphere", _sphere, col)
+    floor = _mesh_object("Flakelab Floor", _floor, col, smooth=False)
+    grey = bpy.data.materials.get("Flakelab Floor") or bpy.data.materials.new("Flakelab Floor")
+    grey.diffuse_color = (0.18, 0.18, 0.18, 1.0)
+    if bpy.app.version < (5, 0, 0):
+        grey.use_nodes = True
+    bsdf = next((n for n in grey.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled"), None)
+    if bsdf is not None:
+        bsdf.inputs[0].default_value = (0.18, 0.18, 0.18, 1.0)
+        rough = next(s for s in bsdf.inputs if s.identifier == "Roughness")
+        rough.default_value = 0.8
+    floor.data.materials.append(grey)
+    if paint_material is not None:
+        for o in (body, sphere):
+            o.data.materials.append(paint_material)
+    cameras = {}
+    for name, (loc, target, lens) in CAMERAS.items():
+        cam = bpy.data.objects.new(f"Flakelab Camera {name}", bpy.data.cameras.new(f"Flakelab Camera {name}"))
+        cam.location = loc
+        cam.data.lens = lens
+        _aim(cam, target)
+        col.objects.link(cam)
+        cameras[name] = cam
+    scene.camera = cameras["three_quarter"]
+    lights = {}
+    for name, (loc, target, size, power) in LIGHTS.items():
+        light = bpy.data.objects.new(f"Flakelab Light {name}", bpy.data.lights.new(f"Flakelab Light {name}", "AREA"))
+        light.data.size = size
+        light.data.energy = power
+        light.location = loc
+        _aim(light, target)
+        col.objects.link(light)
+        lights[name] = light
+    world = bpy.data.worlds.get("Flakelab Sky") or bpy.data.worlds.new("Flakelab Sky")
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    bg.inputs[0].default_value = (0.06, 0.07, 0.08, 1.0)
+    scene.world = world
+    return {"paint": [body, sphere], "floor": floor, "cameras": cameras, "lights": lights}
+
+
+def configure_render(scene, width, height, samples, engine="CYCLES"):
+    """Small, deterministic Cycles settings (CPU, denoised where Blender has the denoiser)."""
+    scene.render.engine = engine
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    if engine == "CYCLES":
+        scene.cycles.device = "CPU"
+        scene.cycles.samples = samples
+        scene.cycles.seed = 0
+        scene.cycles.use_denoising = bool(getattr(bpy.app.build_options, "openimagedenoise", False))
+        # Glossy paint on a diffuse floor makes caustics that only fireflies can show at
+        # these sample counts: off, and indirect light clamped.
+        scene.cycles.caustics_reflective = False
+        scene.cycles.caustics_refractive = False
+        scene.cycles.sample_clamp_indirect = 5.0
+    scene.view_settings.view_transform = "Standard"
+    scene.render.image_settings.file_format = "PNG"
