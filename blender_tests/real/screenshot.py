@@ -1,0 +1,76 @@
+"""Run in a real Blender with a window (Xvfb): the default scene with a paint material from a
+preset, the Properties editor on the Material tab filling the window with the Flakelab panel
+open; after Blender has drawn, ImageMagick's `import` grabs the screen to the path given after
+`--`, and Blender quits. (Blender's own screenshot operator gives black images under Xvfb.)"""
+
+import subprocess
+import sys
+
+import addon_utils
+import bpy
+
+OUT = sys.argv[sys.argv.index("--") + 1]
+bpy.context.preferences.view.show_splash = False
+addon_utils.enable("bl_ext.user_default.flakelab", default_set=True, handle_error=None)
+from bl_ext.user_default.flakelab import paint as paint_ops  # noqa: E402
+from bl_ext.user_default.flakelab import scene as default_scene  # noqa: E402
+import flakelab  # noqa: E402
+
+mat = bpy.data.materials.new("Silver Paint")
+built = default_scene.build(bpy.context.scene, mat)
+paint_ops.set_paint(mat, flakelab._native.preset("silver-metallic"), source="preset:silver-metallic")
+mat.flakelab.glitter_intensity = 0.99  # a move that stops at a limit, so the panel shows one
+body = built["paint"][0]
+for o in bpy.context.view_layer.objects:
+    o.select_set(False)
+body.select_set(True)
+bpy.context.view_layer.objects.active = body
+state = {"frames": 0}
+
+
+def setup():
+    win = bpy.context.window_manager.windows[0]
+    areas = sorted(win.screen.areas, key=lambda a: a.width * a.height, reverse=True)
+    big = areas[0]  # the 3D viewport of the default layout
+    big.type = "PROPERTIES"
+    return None
+
+
+def material_tab():
+    for a in bpy.context.window_manager.windows[0].screen.areas:
+        if a.type == "PROPERTIES":
+            a.spaces.active.context = "MATERIAL"
+            a.tag_redraw()
+    return None
+
+
+def shoot():
+    state["frames"] += 1
+    if state["frames"] < 4:
+        for a in bpy.context.window_manager.windows[0].screen.areas:
+            a.tag_redraw()
+        return 2.0
+    subprocess.run(["import", "-window", "root", OUT], check=False)
+    bpy.ops.wm.quit_blender()
+    return None
+
+
+bpy.app.timers.register(setup, first_interval=1.0)
+bpy.app.timers.register(material_tab, first_interval=2.0)
+
+
+def scroll_to_panel():
+    """Scrolls the big Properties editor down to the Flakelab panel (below Surface, Settings)."""
+    win = bpy.context.window_manager.windows[0]
+    big = max((a for a in win.screen.areas if a.type == "PROPERTIES"), key=lambda a: a.width * a.height)
+    region = next(r for r in big.regions if r.type == "WINDOW")
+    with bpy.context.temp_override(window=win, screen=win.screen, area=big, region=region):
+        for _ in range(31):
+            bpy.ops.view2d.scroll_down(deltay=100)
+    win.cursor_warp(win.width - 5, 3)  # off the controls: no tooltip in the picture
+    big.tag_redraw()
+    return None
+
+
+bpy.app.timers.register(scroll_to_panel, first_interval=3.0)
+bpy.app.timers.register(shoot, first_interval=5.0)

@@ -1,0 +1,90 @@
+"""The extension in a real Blender binary (issue 4 must-show 1): Debian 13's Blender 4.3 in a
+chroot (Python 3.13, numpy 2, so this also proves the one-wheel claim). The built zip installs
+with `blender --command extension install-file`, enables, works, and its panel draws; a
+screenshot of Blender's window under Xvfb with the panel open is written to
+out/screenshots/blender-4.3-material-panel.png.
+
+Needs root (chroot) and the Debian package mirror the first time (blender_tests/real/
+setup_chroot.sh builds the chroot in /var/tmp/flakelab-trixie, or $FLAKELAB_CHROOT, ≈ 2 min).
+FLAKELAB_SKIP_REAL_BLENDER=1 skips these tests, saying so."""
+
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import bpy
+import pytest
+
+from conftest import ROOT
+
+CHROOT = os.environ.get("FLAKELAB_CHROOT", "/var/tmp/flakelab-trixie")
+HERE = os.path.join(ROOT, "blender_tests", "real")
+SHOT = os.path.join(ROOT, "out", "screenshots", "blender-4.3-material-panel.png")
+
+pytestmark = pytest.mark.skipif(os.environ.get("FLAKELAB_SKIP_REAL_BLENDER") == "1", reason="FLAKELAB_SKIP_REAL_BLENDER=1")
+
+
+def in_chroot(*cmd, timeout=300, env=None):
+    e = ["env", "HOME=/root", "LANG=C.UTF-8", *(f"{k}={v}" for k, v in (env or {}).items())]
+    return subprocess.run(["chroot", CHROOT, *e, *cmd], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    if os.geteuid() != 0:
+        pytest.skip("the real-Blender tests need root (chroot)")
+    r = subprocess.run(["sh", os.path.join(HERE, "setup_chroot.sh"), CHROOT], capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, f"could not set up the Debian 13 chroot: {r.stdout}{r.stderr}"
+    out = tmp_path_factory.mktemp("zip")
+    r = subprocess.run([sys.executable, os.path.join(ROOT, "addon", "build.py"), "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    zip_path = glob.glob(str(out / "flakelab-*.zip"))[0]
+    shutil.copy(zip_path, os.path.join(CHROOT, "tmp", "flakelab.zip"))
+    for f in ("check_install.py", "screenshot.py"):
+        shutil.copy(os.path.join(HERE, f), os.path.join(CHROOT, "tmp", f))
+    shutil.rmtree(os.path.join(CHROOT, "root", ".config", "blender"), ignore_errors=True)
+    r = in_chroot("blender", "--background", "--factory-startup", "--command", "extension", "install-file",
+                  "--repo", "user_default", "--enable", "/tmp/flakelab.zip")
+    assert r.returncode == 0, f"extension install-file failed:\n{r.stdout}\n{r.stderr}"
+    return r
+
+
+def test_zip_installs_enables_and_works_in_blender_4_3(installed):
+    r = in_chroot("blender", "--background", "--factory-startup", "--python-exit-code", "1", "--python", "/tmp/check_install.py")
+    line = next((l for l in r.stdout.splitlines() if l.startswith("FLAKELAB_OK ")), None)
+    assert r.returncode == 0 and line, f"{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    seen = json.loads(line[len("FLAKELAB_OK "):])
+    print(f"\nreal Blender: {seen}")
+    assert seen["blender"].startswith("4.3") and seen["python"].startswith("3.13") and seen["numpy"].startswith("2.")
+    assert "ShaderNodeGroup" in seen["nodes"] and seen["panel_layout_calls"] > 30
+
+
+def test_screenshot_of_the_panel_under_xvfb(installed):
+    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", ":77", "-screen", "0", "1600x900x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(2)
+        shot_in = os.path.join(CHROOT, "tmp", "shot.png")
+        if os.path.exists(shot_in):
+            os.remove(shot_in)
+        r = in_chroot("blender", "--factory-startup", "--python", "/tmp/screenshot.py", "--", "/tmp/shot.png",
+                      env={"DISPLAY": ":77"}, timeout=240)
+        assert os.path.exists(shot_in), f"no screenshot:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
+    os.makedirs(os.path.dirname(SHOT), exist_ok=True)
+    shutil.copy(shot_in, SHOT)
+    img = bpy.data.images.load(SHOT, check_existing=False)
+    w, h = img.size
+    px = list(img.pixels[:])
+    bpy.data.images.remove(img)
+    lum = [px[i] + px[i + 1] + px[i + 2] for i in range(0, len(px), 4 * 97)]
+    mean = sum(lum) / len(lum)
+    std = (sum((v - mean) ** 2 for v in lum) / len(lum)) ** 0.5
+    print(f"\nscreenshot {SHOT}: {w}×{h}, mean {mean:.3f}, std {std:.3f}")
+    assert (w, h) == (1600, 900) and std > 0.05, "the screenshot is blank or uniform"
