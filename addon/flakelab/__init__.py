@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import material, operators, panels, properties
+from . import batch, material, operators, panels, properties
 
 _modules = (properties, operators, panels)
 
@@ -12,13 +12,23 @@ def _pack_tables(*_args):
     material.pack_tables()
 
 
+_cli = None
+
+
 def register():
+    global _cli
     for m in _modules:
         m.register()
     bpy.app.handlers.save_pre.append(_pack_tables)
+    # `blender --background --command flakelab ...` (batch.py)
+    _cli = bpy.utils.register_cli_command("flakelab", batch.main)
 
 
 def unregister():
+    global _cli
+    if _cli is not None:
+        bpy.utils.unregister_cli_command(_cli)
+        _cli = None
     if _pack_tables in bpy.app.handlers.save_pre:
         bpy.app.handlers.save_pre.remove(_pack_tables)
     for m in reversed(_modules):

@@ -1,0 +1,398 @@
+"""`blender --background --command flakelab ...`: batch jobs over many inputs.
+
+    fit MEAS... -o DIR [--eta X]                 one paint JSON per measurement
+    render PAINT.json... -o DIR [--views all|front,side] [--size 640x480] [--samples N] [--sparkle]
+                                                 the predefined views of the default scene, one
+                                                 PNG per view and a contact sheet per paint
+    export PAINT.json... [--library LIB.blend] [--materialx DIR] [--usd DIR]
+                                                 asset library (marked, previewed, catalogued),
+                                                 MaterialX (OpenPBR) and USD materials
+
+`preset:NAME` works wherever a paint file does. One bad input among many is reported (file and
+reason) and skipped; the others finish. Exit status: 0 all done, 1 some inputs failed, 2 usage.
+Each job is a plain command line, so a farm manager (e.g. Flamenco) can run one per paint.
+"""
+
+import argparse
+import json
+import os
+import re
+import sys
+import time
+
+import bpy
+
+from . import native
+
+CATALOG_ID = "0d4a6c1e-5b7f-4a58-9a43-6f1e2b9c7d10"
+CATALOG_PATH = "Flakelab/Paints"
+
+
+class Usage(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise Usage(message)
+
+
+def _stem(name):
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "paint"
+
+
+def _load_paint(spec):
+    core = native.core
+    if spec.startswith("preset:"):
+        return core._native.preset(spec[len("preset:"):])
+    return core._native.read_paint(spec)
+
+
+def _each(inputs, what, job):
+    """Runs job(input) for every input; a failure is reported and skipped. Returns (done, failed)."""
+    done, failed = [], []
+    for item in inputs:
+        t0 = time.perf_counter()
+        try:
+            out = job(item)
+        except (native.core.FlakelabError, OSError, ValueError, RuntimeError) as err:
+            print(f"flakelab {what}: {item}: {err}", file=sys.stderr)
+            failed.append(item)
+            continue
+        print(f"flakelab {what}: {item} → {out}  ({time.perf_counter() - t0:.2f} s)")
+        done.append(out)
+    return done, failed
+
+
+# ---- fit ------------------------------------------------------------------------------------
+
+def cmd_fit(args):
+    os.makedirs(args.output, exist_ok=True)
+
+    def job(path):
+        core = native.core
+        text = core._native.fit_file(path, eta=args.eta)
+        stem = _stem(os.path.splitext(os.path.basename(path))[0])
+        out = os.path.join(args.output, stem + ".json")
+        core._native.write_paint(text, out)
+        return out
+
+    return _each(args.measurements, "fit", job)
+
+
+# ---- render ---------------------------------------------------------------------------------
+
+def _views(spec, cameras):
+    if spec == "all":
+        return list(cameras)
+    names = [v.strip() for v in spec.split(",") if v.strip()]
+    unknown = [v for v in names if v not in cameras]
+    if unknown:
+        raise Usage(f"unknown view(s) {', '.join(unknown)} (the views are: {', '.join(cameras)}, or all)")
+    return names
+
+
+def _size(spec):
+    m = re.fullmatch(r"(\d+)x(\d+)", spec)
+    if not m or not (8 <= int(m.group(1)) <= 8192 and 8 <= int(m.group(2)) <= 8192):
+        raise Usage(f"--size {spec}: expected WIDTHxHEIGHT, 8 to 8192 pixels each")
+    return int(m.group(1)), int(m.group(2))
+
+
+def contact_sheet(paths, out, columns=2):
+    """One image of the views side by side (row-major, first view top left)."""
+    imgs = [bpy.data.images.load(p, check_existing=False) for p in paths]
+    try:
+        w, h = imgs[0].size
+        rows = (len(imgs) + columns - 1) // columns
+        sheet = bpy.data.images.new("flakelab contact sheet", w * columns, h * rows, alpha=False)
+        W = w * columns
+        px = [0.0] * (W * h * rows * 4)
+        for k, img in enumerate(imgs):
+            src = list(img.pixels[:])
+            col, row = k % columns, rows - 1 - k // columns  # Blender's pixels start bottom left
+            for y in range(h):
+                d = ((row * h + y) * W + col * w) * 4
+                px[d : d + w * 4] = src[y * w * 4 : (y + 1) * w * 4]
+        sheet.pixels.foreach_set(px)
+        sheet.filepath_raw = out
+        sheet.file_format = "PNG"
+        sheet.save()
+        bpy.data.images.remove(sheet)
+    finally:
+        for img in imgs:
+            bpy.data.images.remove(img)
+    return out
+
+
+def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progress=None):
+    """Renders the default scene's predefined `views` with the paint into out_dir; returns the
+    image paths and seconds per view. `progress(k, n)` is called before each view; a truthy
+    return cancels."""
+    from . import material, paint as paint_ops, scene as default_scene
+
+    scene = bpy.context.scene
+    mat = bpy.data.materials.get("Flakelab Batch Paint") or bpy.data.materials.new("Flakelab Batch Paint")
+    built = default_scene.build(scene, mat)
+    paint_ops.set_paint(mat, paint_text)
+    mat.flakelab.sparkle = sparkle
+    material.apply(mat, native.core, paint_text, sparkle=sparkle)
+    default_scene.configure_render(scene, size[0], size[1], samples)
+    os.makedirs(out_dir, exist_ok=True)
+    paths, seconds = [], []
+    for k, view in enumerate(views):
+        if progress is not None and progress(k, len(views)):
+            break
+        scene.camera = built["cameras"][view]
+        path = os.path.join(out_dir, f"{view}.png")
+        scene.render.filepath = path
+        t0 = time.perf_counter()
+        bpy.ops.render.render(write_still=True)
+        seconds.append(time.perf_counter() - t0)
+        paths.append(path)
+    return paths, seconds
+
+
+def cmd_render(args):
+    size = _size(args.size)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    from . import scene as default_scene
+
+    views = _views(args.views, default_scene.CAMERAS)
+    os.makedirs(args.output, exist_ok=True)
+
+    def job(spec):
+        text = _load_paint(spec)
+        name = _stem(json.loads(text)["name"])
+        out_dir = os.path.join(args.output, name)
+        paths, seconds = render_views(text, out_dir, views, size, args.samples, args.sparkle)
+        sheet = contact_sheet(paths, os.path.join(out_dir, "contact_sheet.png"))
+        for v, s in zip(views, seconds):
+            print(f"  {name} {v}: {s:.2f} s at {size[0]}×{size[1]}, {args.samples} samples")
+        return sheet
+
+    return _each(args.paints, "render", job)
+
+
+# ---- export ---------------------------------------------------------------------------------
+
+def _material_for(text, name):
+    from . import paint as paint_ops
+
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    paint_ops.set_paint(mat, text)
+    return mat
+
+
+def _preview(mat, size=64):
+    """A rendered preview: the paint on a sphere under the default scene's key light, Cycles."""
+    from . import scene as default_scene
+
+    scene = bpy.data.scenes.new("Flakelab Preview")
+    win_scene = bpy.context.window.scene if bpy.context.window else None
+    try:
+        if bpy.context.window:
+            bpy.context.window.scene = scene
+        default_scene.build(scene, mat)
+        cam = bpy.data.objects.new("Flakelab Preview Camera", bpy.data.cameras.new("Flakelab Preview Camera"))
+        cam.location = (2.1, -2.4, 1.0)
+        default_scene._aim(cam, (2.1, -0.9, 0.45))
+        cam.data.lens = 90
+        scene.collection.objects.link(cam)
+        scene.camera = cam
+        default_scene.configure_render(scene, size, size, 16)
+        path = os.path.join(bpy.app.tempdir or "/tmp", f"flakelab_preview_{_stem(mat.name)}.png")
+        scene.render.filepath = path
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        img = bpy.data.images.load(path, check_existing=False)
+        px = list(img.pixels[:])
+        bpy.data.images.remove(img)
+        prev = mat.preview_ensure()
+        prev.image_size = (size, size)
+        prev.image_pixels_float = px
+    finally:
+        if bpy.context.window and win_scene is not None:
+            bpy.context.window.scene = win_scene
+        coll = bpy.data.collections.get(default_scene.COLLECTION)
+        if coll is not None:
+            for o in list(coll.objects):
+                bpy.data.objects.remove(o, do_unlink=True)
+            bpy.data.collections.remove(coll)
+        bpy.data.scenes.remove(scene)
+
+
+def openpbr_parameters(text):
+    """OpenPBR surface parameters for a paint (from the core's material table at normal view):
+    the coat is the binder (IOR η, roughness of the gloss lobe), the base a mix of a metal (the
+    flake lobe: colour and roughness of the narrow flake lobe) and a diffuse (the shade), by
+    metalness = flake share of the reflectance at normal view. The flakes' view-dependence and
+    sparkle have no place in the standard."""
+    core = native.core
+    w, h, px = core._native.material_lut(text)
+    at = lambda row, k=w - 1: px[(row * w + k) * 4 : (row * w + k) * 4 + 3]  # noqa: E731
+    flake, broad, shade, rough = at(1), at(2), at(3), at(4)
+    paint = json.loads(text)
+    e = paint["effective"]
+    # Reflectance factors at normal view: a Beckmann lobe of colour C reflects ≈ C (its albedo),
+    # the diffuse one A (π·A/π).
+    fl = [flake[c] + broad[c] for c in range(3)]
+    total = [fl[c] + shade[c] for c in range(3)]
+    lum = lambda v: 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2]  # noqa: E731
+    metal = lum(fl) / max(lum(total), 1e-9)
+    base = [min(1.0, (fl[c] + shade[c])) for c in range(3)]
+    return {
+        "base_weight": 1.0,
+        "base_color": base,
+        "base_metalness": metal,
+        "specular_weight": 0.0,
+        "specular_roughness": rough[1],
+        "coat_weight": 1.0,
+        "coat_ior": e["eta"],
+        "coat_roughness": rough[0],
+        "coat_color": [1.0, 1.0, 1.0],
+    }
+
+
+def _site_python():
+    """Blender's bundled MaterialX and pxr live next to its Python's site-packages."""
+    lib = os.path.join(bpy.utils.system_resource("PYTHON"), "lib")
+    if os.path.isdir(lib):
+        for d in os.listdir(lib):
+            sp = os.path.join(lib, d, "site-packages")
+            if d.startswith("python") and os.path.isdir(sp) and sp not in sys.path:
+                sys.path.append(sp)
+
+
+def write_materialx(text, path):
+    _site_python()
+    import MaterialX as mx
+
+    paint = json.loads(text)
+    p = openpbr_parameters(text)
+    doc = mx.createDocument()
+    name = mx.createValidName(paint["name"])
+    shader = doc.addNode("open_pbr_surface", f"{name}_surface", "surfaceshader")
+    for key, v in p.items():
+        inp = shader.addInput(key, "color3" if isinstance(v, list) else "float")
+        if isinstance(v, list):
+            inp.setValue(mx.Color3(*v))
+        else:
+            inp.setValue(float(v))
+    mat = doc.addMaterialNode(f"{name}_material", shader)
+    doc.setDocString(f"Flakelab paint '{paint['name']}' (flakelab.paint/1, Flakelab {paint['provenance']['flakelab_version']})")
+    mat.setAttribute("doc", "the flake lobe's view dependence and sparkle are not representable in OpenPBR")
+    ok, msg = doc.validate()
+    if not ok:
+        raise ValueError(f"MaterialX validation failed: {msg}")
+    mx.writeToXmlFile(doc, path)
+    return path
+
+
+def write_usd(text, path):
+    _site_python()
+    from pxr import Sdf, Usd, UsdShade
+
+    paint = json.loads(text)
+    p = openpbr_parameters(text)
+    stage = Usd.Stage.CreateNew(path)
+    name = _stem(paint["name"]).replace("-", "_").replace(".", "_")
+    mat = UsdShade.Material.Define(stage, f"/Materials/{name}")
+    sh = UsdShade.Shader.Define(stage, f"/Materials/{name}/PreviewSurface")
+    sh.CreateIdAttr("UsdPreviewSurface")
+    col = [p["base_color"][c] for c in range(3)]
+    sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(tuple(col))
+    sh.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(float(p["base_metalness"]))
+    sh.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(float(p["specular_roughness"]))
+    sh.CreateInput("clearcoat", Sdf.ValueTypeNames.Float).Set(1.0)
+    sh.CreateInput("clearcoatRoughness", Sdf.ValueTypeNames.Float).Set(float(p["coat_roughness"]))
+    sh.CreateInput("ior", Sdf.ValueTypeNames.Float).Set(float(p["coat_ior"]))
+    mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
+    stage.GetRootLayer().customLayerData = {"flakelab:paint": paint["name"], "flakelab:version": paint["provenance"]["flakelab_version"]}
+    stage.GetRootLayer().Save()
+    return path
+
+
+def cmd_export(args):
+    if not (args.library or args.materialx or args.usd):
+        raise Usage("export: give --library LIB.blend, --materialx DIR and/or --usd DIR")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    mats = []
+
+    def job(spec):
+        text = _load_paint(spec)
+        name = json.loads(text)["name"]
+        outs = []
+        if args.library:
+            mat = _material_for(text, f"Flakelab {name}")
+            _preview(mat)
+            mat.asset_mark()
+            mat.asset_data.catalog_id = CATALOG_ID
+            mat.asset_data.description = f"Flakelab paint '{name}' ({json.loads(text)['provenance']['input'][:200]})"
+            for tag in ("flakelab", "paint"):
+                mat.asset_data.tags.new(tag, skip_if_exists=True)
+            mats.append(mat)
+            outs.append(args.library)
+        if args.materialx:
+            os.makedirs(args.materialx, exist_ok=True)
+            outs.append(write_materialx(text, os.path.join(args.materialx, _stem(name) + ".mtlx")))
+        if args.usd:
+            os.makedirs(args.usd, exist_ok=True)
+            outs.append(write_usd(text, os.path.join(args.usd, _stem(name) + ".usda")))
+        return ", ".join(outs)
+
+    done, failed = _each(args.paints, "export", job)
+    if args.library and mats:
+        from . import material
+
+        material.pack_tables()
+        lib_dir = os.path.dirname(os.path.abspath(args.library))
+        os.makedirs(lib_dir, exist_ok=True)
+        tmp = args.library + ".tmp.blend"
+        bpy.data.libraries.write(tmp, set(mats), fake_user=True, compress=True)
+        os.replace(tmp, args.library)
+        cats = os.path.join(lib_dir, "blender_assets.cats.txt")
+        with open(cats, "w", encoding="utf-8") as f:
+            f.write("# Blender asset catalog definition file (written by Flakelab)\nVERSION 1\n\n")
+            f.write(f"{CATALOG_ID}:{CATALOG_PATH}:{CATALOG_PATH.replace('/', '-')}\n")
+        print(f"flakelab export: asset library {args.library} ({len(mats)} materials, catalog {CATALOG_PATH})")
+    return done, failed
+
+
+def build_parser():
+    p = _Parser(prog="blender --background --command flakelab", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    f = sub.add_parser("fit", help="one paint JSON per measurement")
+    f.add_argument("measurements", nargs="+")
+    f.add_argument("-o", "--output", required=True)
+    f.add_argument("--eta", type=float)
+    f.set_defaults(run=cmd_fit)
+    r = sub.add_parser("render", help="the predefined views of the default scene")
+    r.add_argument("paints", nargs="+")
+    r.add_argument("-o", "--output", required=True)
+    r.add_argument("--views", default="all")
+    r.add_argument("--size", default="640x480")
+    r.add_argument("--samples", type=int, default=32)
+    r.add_argument("--sparkle", action="store_true")
+    r.set_defaults(run=cmd_render)
+    e = sub.add_parser("export", help="asset library, MaterialX, USD")
+    e.add_argument("paints", nargs="+")
+    e.add_argument("--library")
+    e.add_argument("--materialx")
+    e.add_argument("--usd")
+    e.set_defaults(run=cmd_export)
+    return p
+
+
+def main(argv):
+    """The registered command; returns the exit status."""
+    if native.core is None:
+        print(f"flakelab: {native.LOAD_ERROR}", file=sys.stderr)
+        return 2
+    try:
+        args = build_parser().parse_args(list(argv))
+        done, failed = args.run(args)
+    except Usage as err:
+        print(f"flakelab: usage: {err}", file=sys.stderr)
+        return 2
+    print(f"flakelab {args.command}: {len(done)} done, {len(failed)} failed")
+    return 1 if failed else 0

@@ -1,0 +1,103 @@
+"""The batch command line (issue 5) through the bpy module: the registered `flakelab` command's
+subcommands on fixtures, a bad file among good ones, identical re-runs, the asset library
+appending into a fresh file, MaterialX validation, the USD stage."""
+
+import glob
+import json
+import os
+import sys
+from pathlib import Path
+
+import bpy
+import flakelab
+import pytest
+
+REF = dict(name="ref", a_eff=(0.30, 0.08, 0.05), r_eff=(0.20, 0.12, 0.05), spread_deg=6.0, eta=1.5, w=0.05)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    from bl_ext.flakelab_src.flakelab import batch
+
+    return batch
+
+
+@pytest.fixture(scope="module")
+def measurements(tmp_path_factory):
+    d = tmp_path_factory.mktemp("meas")
+    good = []
+    for k, spread in enumerate((5.0, 9.0)):
+        p = d / f"good{k}.csv"
+        flakelab.write_paper_grid(flakelab.paint_from_effective(**{**REF, "spread_deg": spread}), p, seed=k)
+        good.append(str(p))
+    bad = d / "bad.csv"
+    bad.write_text("sigma_deg,theta_deg,phi_deg,r,g,b\n0,0,0,abc,1,1\n")
+    return good, str(bad)
+
+
+def test_the_command_is_registered(batch):
+    # bpy.utils.register_cli_command gave `blender --command flakelab`; the handler is batch.main.
+    assert batch.main(["frobnicate"]) == 2
+    assert batch.main(["fit", "x.csv"]) == 2  # no -o
+
+
+def test_fit_skips_a_bad_file_and_reruns_identically(batch, measurements, tmp_path, capsys):
+    good, bad = measurements
+    out = tmp_path / "paints"
+    assert batch.main(["fit", good[0], bad, good[1], "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert f"{bad}:2" in err and "not a number" in err
+    files = sorted(glob.glob(str(out / "*.json")))
+    assert [os.path.basename(f) for f in files] == ["good0.json", "good1.json"]
+    first = [Path(f).read_bytes() for f in files]
+    assert batch.main(["fit", good[0], good[1], "-o", str(out)]) == 0
+    assert [Path(f).read_bytes() for f in files] == first, "a re-run must give identical paint files"
+
+
+def test_render_views_and_contact_sheet(batch, tmp_path):
+    out = tmp_path / "renders"
+    assert batch.main(["render", "preset:blue-metallic", "--views", "front,three_quarter", "--size", "64x48", "--samples", "4", "-o", str(out)]) == 0
+    d = out / "blue-metallic"
+    assert sorted(os.listdir(d)) == ["contact_sheet.png", "front.png", "three_quarter.png"]
+    img = bpy.data.images.load(str(d / "contact_sheet.png"), check_existing=False)
+    assert tuple(img.size) == (128, 48)
+    bpy.data.images.remove(img)
+    assert batch.main(["render", "preset:blue-metallic", "--views", "roof", "-o", str(out)]) == 2
+    assert batch.main(["render", "preset:blue-metallic", "--size", "big", "-o", str(out)]) == 2
+
+
+def test_export_library_materialx_usd(batch, tmp_path):
+    lib = tmp_path / "lib" / "paints.blend"
+    mtlx, usd = tmp_path / "mtlx", tmp_path / "usd"
+    rc = batch.main(["export", "preset:gold-metallic", "preset:nonexistent", "preset:white-pearl",
+                     "--library", str(lib), "--materialx", str(mtlx), "--usd", str(usd)])
+    assert rc == 1  # the unknown preset is reported and skipped
+    assert (lib.parent / "blender_assets.cats.txt").read_text().count("Flakelab/Paints") == 1
+    # The library appends into a fresh file with the material intact.
+    bpy.ops.wm.read_homefile(use_empty=True)
+    with bpy.data.libraries.load(str(lib), assets_only=True) as (src, dst):
+        assert sorted(src.materials) == ["Flakelab gold-metallic", "Flakelab white-pearl"]
+        dst.materials = list(src.materials)
+    for m in dst.materials:
+        assert m.asset_data is not None and m.asset_data.catalog_id == batch.CATALOG_ID
+        assert m.preview is not None and max(m.preview.image_pixels_float[:]) > 0.05, "a rendered preview"
+        assert json.loads(m.flakelab.paint_json)["name"] in m.name
+        tex = next(n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage")
+        assert tex.image is not None and tex.image.packed_file is not None
+        assert any(n.type == "GROUP" and n.node_tree is not None for n in m.node_tree.nodes)
+    batch._site_python()
+    import MaterialX as mx
+    from pxr import Usd, UsdShade
+
+    for f in sorted(mtlx.glob("*.mtlx")):
+        doc = mx.createDocument()
+        mx.readFromXmlFile(doc, str(f))
+        ok, msg = doc.validate()
+        assert ok, msg
+        assert doc.getNodes()[0].getCategory() == "open_pbr_surface"
+    stages = sorted(usd.glob("*.usda"))
+    assert len(stages) == 2
+    for f in stages:
+        stage = Usd.Stage.Open(str(f))
+        mats = [p for p in stage.Traverse() if p.IsA(UsdShade.Material)]
+        assert len(mats) == 1 and stage.GetRootLayer().customLayerData["flakelab:version"]
