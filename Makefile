@@ -35,6 +35,7 @@ wheel: $(VPY)
 
 demo: wheel
 	$(VPY) -m flakelab demo --out out
+	$(VPY) addon/main_job.py out
 
 test: wheel $(VPY50)
 	cargo test --workspace --exclude flakelab-bindings

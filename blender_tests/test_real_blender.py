@@ -47,7 +47,9 @@ def installed(tmp_path_factory):
     for f in ("check_install.py", "screenshot.py"):
         shutil.copy(os.path.join(HERE, f), os.path.join(CHROOT, "tmp", f))
     shutil.rmtree(os.path.join(CHROOT, "root", ".config", "blender"), ignore_errors=True)
-    r = in_chroot("blender", "--background", "--factory-startup", "--command", "extension", "install-file",
+    # Not --factory-startup: the enabled extension is saved in the preferences, so that
+    # `--command flakelab` exists in the next runs.
+    r = in_chroot("blender", "--background", "--command", "extension", "install-file",
                   "--repo", "user_default", "--enable", "/tmp/flakelab.zip")
     assert r.returncode == 0, f"extension install-file failed:\n{r.stdout}\n{r.stderr}"
     return r
@@ -88,3 +90,23 @@ def test_screenshot_of_the_panel_under_xvfb(installed):
     std = (sum((v - mean) ** 2 for v in lum) / len(lum)) ** 0.5
     print(f"\nscreenshot {SHOT}: {w}×{h}, mean {mean:.3f}, std {std:.3f}")
     assert (w, h) == (1600, 900) and std > 0.05, "the screenshot is blank or uniform"
+
+
+def test_batch_command_in_blender_4_3(installed, tmp_path):
+    """`blender --background --command flakelab fit ...` for real: a bad file among good ones."""
+    import flakelab
+
+    tmp = os.path.join(CHROOT, "tmp", "flakelab_batch")
+    shutil.rmtree(tmp, ignore_errors=True)
+    os.makedirs(tmp)
+    flakelab.write_paper_grid(flakelab.paint_from_effective("ref", (0.3, 0.08, 0.05), (0.2, 0.12, 0.05), 6.0, 1.5, 0.05), os.path.join(tmp, "good.csv"))
+    with open(os.path.join(tmp, "bad.csv"), "w") as f:
+        f.write("sigma_deg,theta_deg,phi_deg,r,g,b\n0,0,0,abc,1,1\n")
+    r = in_chroot("blender", "--background", "--command", "flakelab", "fit", "/tmp/flakelab_batch/good.csv",
+                  "/tmp/flakelab_batch/bad.csv", "-o", "/tmp/flakelab_batch/paints")
+    print(f"\n{r.stdout[-600:]}{r.stderr[-600:]}")
+    assert r.returncode == 1, f"one of two inputs failed, so exit 1:\n{r.stdout}\n{r.stderr}"
+    assert "bad.csv:2" in r.stderr and "1 done, 1 failed" in r.stdout
+    with open(os.path.join(tmp, "paints", "good.json"), encoding="utf-8") as f:
+        paint = json.load(f)
+    assert paint["format"] == "flakelab.paint/1" and paint["fit"]["samples"] == 733

@@ -11,7 +11,7 @@ from mathutils import Matrix, Vector
 COLLECTION = "Flakelab Scene"
 #: Predefined views: name → (location, target, lens mm).
 CAMERAS = {
-    "front": ((0.0, -7.5, 1.2), (0.0, 0.0, 0.55), 50.0),
+    "front": ((0.55, -8.0, 1.2), (0.55, 0.0, 0.5), 50.0),
     "side": ((7.8, 0.0, 1.2), (0.0, 0.0, 0.55), 50.0),
     "three_quarter": ((5.2, -5.6, 2.4), (0.0, 0.0, 0.45), 50.0),
     # The sphere's highlight from 0.45 m (≈ 0.4 mm, a few flakes, per pixel at 480 px): sparkle shows.

@@ -1,0 +1,44 @@
+"""The rest of the main job (`make demo`), in Blender (the bpy module): the fitted sample paint
+from `python -m flakelab demo` rendered in the default scene's predefined views at 640×480 with a
+contact sheet, and exported as an asset library, MaterialX and USD — through the extension's own
+batch command (`blender --command flakelab`), loaded from the source tree.
+
+    .venv/bin/python addon/main_job.py OUT_DIR
+"""
+
+import os
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives next to the add-on's folder `flakelab`, which must not shadow the installed
+# `flakelab` package (the native core) on sys.path.
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.getcwd()) != HERE]
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="flakelab_main_job_"))
+import bpy  # noqa: E402  (bpy first: it makes addon_utils importable)
+import addon_utils  # noqa: E402
+
+
+def main(out):
+    prefs = bpy.context.preferences.extensions
+    prefs.repos.new(name="flakelab_src", module="flakelab_src", custom_directory=HERE, source="USER")
+    addon_utils.enable("bl_ext.flakelab_src.flakelab", default_set=True)
+    from bl_ext.flakelab_src.flakelab import batch
+
+    paint = os.path.join(out, "sample_paint.json")
+    steps = []
+    t0 = time.perf_counter()
+    rc = batch.main(["render", paint, "--views", "all", "--size", "640x480", "--samples", "32", "-o", os.path.join(out, "views")])
+    steps.append(("render 4 views at 640×480", os.path.join(out, "views"), time.perf_counter() - t0, rc))
+    t0 = time.perf_counter()
+    rc2 = batch.main(["export", paint, "preset:silver-metallic", "preset:white-pearl", "--library", os.path.join(out, "library", "flakelab_paints.blend"),
+                      "--materialx", os.path.join(out, "materialx"), "--usd", os.path.join(out, "usd")])
+    steps.append(("export library, MaterialX, USD", out, time.perf_counter() - t0, rc2))
+    for name, path, s, code in steps:
+        print(f"  {name:<34} {s:7.1f} s  {path}{'' if code == 0 else f'  (exit {code})'}")
+    return max(rc, rc2)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1] if len(sys.argv) > 1 else "out"))
