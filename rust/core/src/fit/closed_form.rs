@@ -104,64 +104,43 @@ pub fn solve(samples: &[Sample], eta: f64, basis: Basis) -> Result<ClosedForm> {
         return Err(Error::Unidentifiable { parameter: "P(beta)".into(), reason: format!("{} samples for {p} basis terms", samples.len()) });
     }
     let n = samples.len();
-    // One pass over the samples accumulates the sums Problems 1 and 2 need, with fb_ik =
-    // f_i b_k(β_i), t_i the shade factors and y_ic the data: T = Σ t², Σ t y, Σ fb t, Σ fb y and
-    // Σ fb fbᵀ. Samples outside the basis' support (β ≥ βmax) have fb = 0 and enter only the
-    // t sums. Then, with g_m = Σ t fb_m / T and R_c = Σ t y_c / T (Problem 1),
-    //   A = qᵀq = Σ fb fbᵀ − T g gᵀ,   F = qᵀy = Σ fb y − T g Rᵀ,   q_mi = fb_mi − t_i g_m,
-    // which is the printed construction without the n × p matrices.
-    let mut fbfb = DMatrix::<f64>::zeros(p, p);
-    let mut fby = DMatrix::<f64>::zeros(p, 3);
-    let mut fbt = DVector::<f64>::zeros(p);
-    let (mut big_t, mut ty, mut yy) = (0.0, [0.0; 3], [0.0; 3]);
+    // Column-major n × p matrix fb_ik = f_i b_k(β_i), shade factors t_i, data y_ic.
+    let mut fb = DMatrix::<f64>::zeros(n, p);
+    let mut t = DVector::<f64>::zeros(n);
+    let y = DMatrix::<f64>::from_fn(n, 3, |i, c| samples[i].value[c]);
     let mut row = vec![0.0; p];
-    let cos_max = if basis.beta_max >= PI { -1.0 } else { basis.beta_max.cos() };
     // Geometry and β four samples at a time.
     for b in (0..n).step_by(4) {
         let lane = |k: usize| samples.get(b + k).map_or(Invariants::PADDING, |s| Invariants::new(s.wi, s.wo));
         let (g, _) = Geometry::from_invariants(&Invariants::pack([0, 1, 2, 3].map(lane)), f64x4::splat(eta));
-        let (cb, te, f) = (g.cos_beta.to_array(), g.t_eta.to_array(), g.f.to_array());
+        let beta = g.cos_beta.min(f64x4::ONE).acos().to_array();
+        let (te, f) = (g.t_eta.to_array(), g.f.to_array());
         for l in 0..4.min(n - b) {
-            let s = &samples[b + l];
-            let ti = te[l] / PI;
-            big_t += ti * ti;
-            for c in 0..3 {
-                ty[c] += ti * s.value[c];
-                yy[c] += s.value[c] * s.value[c];
-            }
-            if cb[l] <= cos_max {
-                continue;
-            }
-            basis.eval_all(cb[l].min(1.0).acos(), &mut row);
+            let i = b + l;
+            t[i] = te[l] / PI;
+            basis.eval_all(beta[l], &mut row);
             for k in 0..p {
-                row[k] *= f[l];
-            }
-            for m in 0..p {
-                let rm = row[m];
-                if rm == 0.0 {
-                    continue;
-                }
-                fbt[m] += rm * ti;
-                for c in 0..3 {
-                    fby[(m, c)] += rm * s.value[c];
-                }
-                for k in 0..=m {
-                    fbfb[(m, k)] += rm * row[k];
-                }
+                fb[(i, k)] = f[l] * row[k];
             }
         }
     }
-    let gm = &fbt / big_t;
-    let rc = ty.map(|v| v / big_t);
+    let big_t = t.norm_squared();
+    // g_m = (1/T) Σ t_i f_i b_mi ;  R_c = (1/T) Σ t_i BRDF_ci   (Problem 1)
+    let gm = fb.tr_mul(&t) / big_t;
+    let rc_v = y.tr_mul(&t) / big_t;
+    let rc = [rc_v[0], rc_v[1], rc_v[2]];
+    // q_mi = f_i b_mi − t_i g_m ;  A = qᵀq ;  F = qᵀ BRDF
+    let q = &fb - &t * gm.transpose();
+    // A is symmetric: its lower triangle only (36 of 64 dot products for p = 8).
     let mut a = DMatrix::<f64>::zeros(p, p);
     for m in 0..p {
         for k in 0..=m {
-            let v = fbfb[(m, k)] - big_t * gm[m] * gm[k];
+            let v = q.column(m).dot(&q.column(k));
             a[(m, k)] = v;
             a[(k, m)] = v;
         }
     }
-    let f = DMatrix::<f64>::from_fn(p, 3, |m, c| fby[(m, c)] - big_t * gm[m] * rc[c]);
+    let f = q.tr_mul(&y);
     // Σ_k A_mk C̃_kc = F_mc (Eq. 11). A is a Gram matrix; a tiny ridge keeps it solvable when two
     // basis functions coincide on the sampled β.
     let ridge = 1e-13 * (0..p).map(|k| a[(k, k)]).fold(0.0, f64::max);
@@ -205,22 +184,12 @@ pub fn solve(samples: &[Sample], eta: f64, basis: Basis) -> Result<ClosedForm> {
     let r_eff = Rgb(rho.map(|r| r * 2.0 * PI * s));
     let coeffs: Vec<f64> = cvec.iter().map(|c| c / (2.0 * PI * s)).collect();
     let delta = 2.0 * PI * coeffs.iter().zip(&jk).map(|(c, j)| c * j).sum::<f64>();
-    // Σ_i (R_c pb_i + t_i a_c − y_ic)² from the sums, pb = fb·coeffs: with u = R_c coeffs,
-    // uᵀ(Σ fb fbᵀ)u + a² T + Σ y² + 2a uᵀ(Σ fb t) − 2 uᵀ(Σ fb y) − 2a Σ t y.
+    let pb = &fb * DVector::from_column_slice(&coeffs);
     let mut residual = 0.0;
-    for c in 0..3 {
-        let u: Vec<f64> = coeffs.iter().map(|k| r_eff[c] * k).collect();
-        let mut quad = 0.0;
-        for m in 0..p {
-            for k in 0..p {
-                let v = if k <= m { fbfb[(m, k)] } else { fbfb[(k, m)] };
-                quad += u[m] * v * u[k];
-            }
+    for i in 0..n {
+        for c in 0..3 {
+            residual += (r_eff[c] * pb[i] + t[i] * a_eff[c] - y[(i, c)]).powi(2);
         }
-        let ut: f64 = (0..p).map(|m| u[m] * fbt[m]).sum();
-        let uy: f64 = (0..p).map(|m| u[m] * fby[(m, c)]).sum();
-        let ac = a_eff[c];
-        residual += (quad + ac * ac * big_t + yy[c] + 2.0 * ac * ut - 2.0 * uy - 2.0 * ac * ty[c]).max(0.0);
     }
     Ok(ClosedForm { a_eff, r_eff, coeffs, basis, delta, residual })
 }
