@@ -51,6 +51,7 @@ bench: wheel
 	$(VPY) rust/bindings/bench/fit_vs_scipy.py
 	$(VPY) rust/bindings/bench/merl_memory.py
 	$(VPY) blender_tests/bench_ui.py
+	$(VPY) blender_tests/bench_render.py 32
 
 clean:
 	rm -rf $(VENV) $(VENV50) dist out target

@@ -33,8 +33,8 @@ def main(out):
     steps.append(("render 4 views at 640×480", os.path.join(out, "views"), time.perf_counter() - t0, rc))
     t0 = time.perf_counter()
     rc2 = batch.main(["export", paint, "preset:silver-metallic", "preset:white-pearl", "--library", os.path.join(out, "library", "flakelab_paints.blend"),
-                      "--materialx", os.path.join(out, "materialx"), "--usd", os.path.join(out, "usd")])
-    steps.append(("export library, MaterialX, USD", out, time.perf_counter() - t0, rc2))
+                      "--materialx", os.path.join(out, "materialx"), "--usd", os.path.join(out, "usd"), "--exr", os.path.join(out, "tables")])
+    steps.append(("export library, MaterialX, USD, EXR", out, time.perf_counter() - t0, rc2))
     for name, path, s, code in steps:
         print(f"  {name:<34} {s:7.1f} s  {path}{'' if code == 0 else f'  (exit {code})'}")
     return max(rc, rc2)

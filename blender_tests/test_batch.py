@@ -68,9 +68,9 @@ def test_render_views_and_contact_sheet(batch, tmp_path):
 
 def test_export_library_materialx_usd(batch, tmp_path):
     lib = tmp_path / "lib" / "paints.blend"
-    mtlx, usd = tmp_path / "mtlx", tmp_path / "usd"
+    mtlx, usd, exr = tmp_path / "mtlx", tmp_path / "usd", tmp_path / "exr"
     rc = batch.main(["export", "preset:gold-metallic", "preset:nonexistent", "preset:white-pearl",
-                     "--library", str(lib), "--materialx", str(mtlx), "--usd", str(usd)])
+                     "--library", str(lib), "--materialx", str(mtlx), "--usd", str(usd), "--exr", str(exr)])
     assert rc == 1  # the unknown preset is reported and skipped
     assert (lib.parent / "blender_assets.cats.txt").read_text().count("Flakelab/Paints") == 1
     # The library appends into a fresh file with the material intact.
@@ -101,3 +101,18 @@ def test_export_library_materialx_usd(batch, tmp_path):
         stage = Usd.Stage.Open(str(f))
         mats = [p for p in stage.Traverse() if p.IsA(UsdShade.Material)]
         assert len(mats) == 1 and stage.GetRootLayer().customLayerData["flakelab:version"]
+    # The baked tables carry their provenance in the EXR header, and the pixels the material uses.
+    tables = sorted(exr.glob("*_table.exr"))
+    assert [t.name for t in tables] == ["gold-metallic_table.exr", "white-pearl_table.exr"]
+    attrs, px = flakelab._native.read_material_exr(str(tables[0]))
+    attrs = dict(attrs)
+    paint = flakelab._native.preset("gold-metallic")
+    assert attrs["flakelab:format"] == "flakelab.material_table/1" and attrs["flakelab:paint"] == "gold-metallic"
+    assert attrs["flakelab:flakelab_version"] == flakelab.__version__ and len(attrs["flakelab:paint_sha256"]) == 64
+    assert "MERL" in attrs["flakelab:source"]
+    assert px == pytest.approx(flakelab._native.material_lut(paint)[2], rel=1e-7)
+    # OpenImageIO (Blender's) reads the same header.
+    import OpenImageIO as oiio
+
+    spec = oiio.ImageInput.open(str(tables[0])).spec()
+    assert spec.getattribute("flakelab:paint") == "gold-metallic"

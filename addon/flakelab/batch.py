@@ -4,9 +4,10 @@
     render PAINT.json... -o DIR [--views all|front,side] [--size 640x480] [--samples N] [--sparkle]
                                                  the predefined views of the default scene, one
                                                  PNG per view and a contact sheet per paint
-    export PAINT.json... [--library LIB.blend] [--materialx DIR] [--usd DIR]
+    export PAINT.json... [--library LIB.blend] [--materialx DIR] [--usd DIR] [--exr DIR]
                                                  asset library (marked, previewed, catalogued),
-                                                 MaterialX (OpenPBR) and USD materials
+                                                 MaterialX (OpenPBR) and USD materials, the
+                                                 material's table as EXR (provenance in its header)
 
 `preset:NAME` works wherever a paint file does. One bad input among many is reported (file and
 reason) and skipped; the others finish. Exit status: 0 all done, 1 some inputs failed, 2 usage.
@@ -313,8 +314,8 @@ def write_usd(text, path):
 
 
 def cmd_export(args):
-    if not (args.library or args.materialx or args.usd):
-        raise Usage("export: give --library LIB.blend, --materialx DIR and/or --usd DIR")
+    if not (args.library or args.materialx or args.usd or args.exr):
+        raise Usage("export: give --library LIB.blend, --materialx DIR, --usd DIR and/or --exr DIR")
     bpy.ops.wm.read_homefile(use_empty=True)
     mats = []
 
@@ -338,6 +339,11 @@ def cmd_export(args):
         if args.usd:
             os.makedirs(args.usd, exist_ok=True)
             outs.append(write_usd(text, os.path.join(args.usd, _stem(name) + ".usda")))
+        if args.exr:
+            os.makedirs(args.exr, exist_ok=True)
+            path = os.path.join(args.exr, _stem(name) + "_table.exr")
+            native.core._native.write_material_exr(text, path)
+            outs.append(path)
         return ", ".join(outs)
 
     done, failed = _each(args.paints, "export", job)
@@ -379,6 +385,7 @@ def build_parser():
     e.add_argument("--library")
     e.add_argument("--materialx")
     e.add_argument("--usd")
+    e.add_argument("--exr")
     e.set_defaults(run=cmd_export)
     return p
 

@@ -253,6 +253,36 @@ fn material_sparkle(paint_json: &str) -> PyResult<String> {
     json(&flakelab_core::material::sparkle(&c))
 }
 
+/// Writes the paint's material table as an EXR with its provenance in the header
+/// (flakelab:format, paint, paint_sha256, source, flakelab_version, rows).
+#[pyfunction]
+fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyResult<()> {
+    use sha2::{Digest, Sha256};
+    let paint = paint_of(paint_json, "<paint>")?;
+    let text = paint.to_json();
+    py.detach(|| {
+        jobs::check_output_path(&path)?;
+        let lut = flakelab_core::material::bake(&paint.effective);
+        let sha: String = Sha256::digest(text.as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
+        let prov = [
+            ("format", "flakelab.material_table/1".to_string()),
+            ("paint", paint.name.clone()),
+            ("paint_sha256", sha),
+            ("source", paint.provenance.input.clone()),
+            ("flakelab_version", flakelab_core::VERSION.to_string()),
+            ("rows", "bottom to top: gloss, flake, broad flake, shade colours; roughness (gloss, flake, broad); u = cos(view angle)".to_string()),
+        ];
+        flakelab_core::material::write_lut_exr(&lut, &path, &prov)
+    })
+    .map_err(to_py)
+}
+
+/// The `flakelab:*` header attributes and the pixels of a material-table EXR.
+#[pyfunction]
+fn read_material_exr(py: Python<'_>, path: String) -> PyResult<(Vec<(String, String)>, Vec<f32>)> {
+    py.detach(|| flakelab_core::material::read_lut_exr(&path)).map_err(to_py)
+}
+
 /// Cycles' Beckmann Glossy BSDF (reference implementation) at pairs of directions.
 #[pyfunction]
 fn beckmann(wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>, alpha: f64) -> Vec<f64> {
@@ -332,6 +362,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(material_lut, m)?)?;
     m.add_function(wrap_pyfunction!(material_eval, m)?)?;
     m.add_function(wrap_pyfunction!(material_sparkle, m)?)?;
+    m.add_function(wrap_pyfunction!(write_material_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(read_material_exr, m)?)?;
     m.add_function(wrap_pyfunction!(beckmann, m)?)?;
     m.add_function(wrap_pyfunction!(delta_e_brdf, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;

@@ -431,6 +431,20 @@ mod tests {
     }
 
     #[test]
+    fn table_exr_round_trips_pixels_and_provenance() {
+        let lut = bake(&crate::synth::sample_paint());
+        let dir = std::env::temp_dir().join(format!("flakelab_exr_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("t.exr").to_string_lossy().to_string();
+        write_lut_exr(&lut, &path, &[("paint", "sample → red".into()), ("version", crate::VERSION.into())]).unwrap();
+        let (attrs, px) = read_lut_exr(&path).unwrap();
+        assert_eq!(px, lut.pixels());
+        assert!(attrs.contains(&("flakelab:paint".to_string(), "sample ? red".to_string())), "{attrs:?}");
+        assert!(attrs.iter().any(|(k, v)| k == "flakelab:version" && v == crate::VERSION));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
     fn jittered_grid_coverage_has_the_small_ball_limit() {
         // Small balls do not overlap: f → (4/3)πr³ (one point per unit cell).
         for r in [0.1, 0.2] {
@@ -525,4 +539,58 @@ pub fn jitter_coverage(r: f64) -> f64 {
     let x = (r / R_MAX).clamp(0.0, 1.0) * (N - 1) as f64;
     let k = (x.floor() as usize).min(N - 2);
     table[k] + (table[k + 1] - table[k]) * (x - k as f64)
+}
+
+/// Writes the material's table as an RGBA float EXR (top row first, as EXR stores it; the same
+/// rows as [`Lut::pixels`]) with `provenance` as text attributes of its header (`flakelab:*`),
+/// atomically. Non-Latin-1 characters (EXR text is bytes) become '?'.
+pub fn write_lut_exr(lut: &Lut, path: &str, provenance: &[(&str, String)]) -> crate::error::Result<()> {
+    use exr::prelude::*;
+    let px = lut.pixels();
+    let (w, h) = (LUT_SIZE, LUT_ROWS);
+    let channels = SpecificChannels::rgba(|Vec2(x, y): Vec2<usize>| {
+        let k = ((h - 1 - y) * w + x) * 4; // EXR's first row is the top
+        (px[k], px[k + 1], px[k + 2], px[k + 3])
+    });
+    let mut layer = Layer::new((w, h), LayerAttributes::named("flakelab_material_table"), Encoding::FAST_LOSSLESS, channels);
+    let latin1 = |s: &str| -> String { s.chars().map(|c| if (c as u32) < 256 { c } else { '?' }).collect() };
+    for (k, v) in provenance {
+        let (Some(key), Some(value)) = (Text::new_or_none(latin1(&format!("flakelab:{k}"))), Text::new_or_none(latin1(v))) else {
+            continue;
+        };
+        layer.attributes.other.insert(key, AttributeValue::Text(value));
+    }
+    let tmp = format!("{path}.tmp.exr");
+    Image::from_layer(layer)
+        .write()
+        .to_file(&tmp)
+        .map_err(|e| crate::error::Error::Io { path: path.to_string(), reason: format!("writing EXR: {e}") })?;
+    std::fs::rename(&tmp, path).map_err(|e| crate::error::Error::io(path, &e))
+}
+
+/// Reads back a table EXR's `flakelab:*` header attributes and pixels (bottom row first).
+pub fn read_lut_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>, Vec<f32>)> {
+    use exr::prelude::*;
+    let bad = |e: exr::error::Error| crate::error::Error::parse(path, crate::error::Location::File, format!("not a readable EXR: {e}"));
+    let image = read_first_rgba_layer_from_file(
+        path,
+        |res, _| (res, vec![0f32; res.width() * res.height() * 4]),
+        |(res, v): &mut (Vec2<usize>, Vec<f32>), Vec2(x, y), (r, g, b, a): (f32, f32, f32, f32)| {
+            let k = ((res.height() - 1 - y) * res.width() + x) * 4;
+            v[k..k + 4].copy_from_slice(&[r, g, b, a]);
+        },
+    )
+    .map_err(bad)?;
+    let attrs = image
+        .layer_data
+        .attributes
+        .other
+        .iter()
+        .filter_map(|(k, v)| match v {
+            AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
+            _ => None,
+        })
+        .filter(|(k, _)| k.starts_with("flakelab:"))
+        .collect();
+    Ok((attrs, image.layer_data.channel_data.pixels.1))
 }
