@@ -1,6 +1,6 @@
 """`blender --background --command flakelab ...`: batch jobs over many inputs.
 
-    fit MEAS... -o DIR [--eta X]                 one paint JSON per measurement
+    fit MEAS... -o DIR [--eta X]                 one paint JSON (and polar plot PNG) per measurement
     render PAINT.json... -o DIR [--views all|front,side] [--size 640x480] [--samples N] [--sparkle]
                                                  the predefined views of the default scene, one
                                                  PNG per view and a contact sheet per paint
@@ -76,6 +76,7 @@ def cmd_fit(args):
         stem = _stem(os.path.splitext(os.path.basename(path))[0])
         out = os.path.join(args.output, stem + ".json")
         core._native.write_paint(text, out)
+        core._native.write_polar_plot(text, path, os.path.join(args.output, stem + ".polar.png"))
         return out
 
     return _each(args.measurements, "fit", job)

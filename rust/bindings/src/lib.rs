@@ -283,6 +283,20 @@ fn read_material_exr(py: Python<'_>, path: String) -> PyResult<(Vec<(String, Str
     py.detach(|| flakelab_core::material::read_lut_exr(&path)).map_err(to_py)
 }
 
+/// Polar plots (one panel per incidence, plane of incidence, log scale) of a measurement against
+/// a paint, as PNG; returns the number of panels.
+#[pyfunction]
+#[pyo3(signature = (paint_json, meas_path, out_path, *, drop_invalid=false))]
+fn write_polar_plot(py: Python<'_>, paint_json: &str, meas_path: String, out_path: String, drop_invalid: bool) -> PyResult<usize> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    py.detach(|| {
+        jobs::check_output_path(&out_path)?;
+        let m = measurement::read_measurement(&meas_path, ReadOptions { drop_invalid, merl_stride: 0 })?;
+        flakelab_core::plot::write_polar_png(&m.samples, &paint.effective, &out_path)
+    })
+    .map_err(to_py)
+}
+
 /// Cycles' Beckmann Glossy BSDF (reference implementation) at pairs of directions.
 #[pyfunction]
 fn beckmann(wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>, alpha: f64) -> Vec<f64> {
@@ -363,6 +377,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(material_eval, m)?)?;
     m.add_function(wrap_pyfunction!(material_sparkle, m)?)?;
     m.add_function(wrap_pyfunction!(write_material_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(write_polar_plot, m)?)?;
     m.add_function(wrap_pyfunction!(read_material_exr, m)?)?;
     m.add_function(wrap_pyfunction!(beckmann, m)?)?;
     m.add_function(wrap_pyfunction!(delta_e_brdf, m)?)?;

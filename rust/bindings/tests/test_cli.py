@@ -239,3 +239,15 @@ def test_fit_samples_in_memory_equals_the_file_fit(sample):
     bad[3] = (1.0, -1.0, 1.0)
     with pytest.raises(flakelab.InputError, match="in-memory samples:4: negative"):
         flakelab.fit_samples(wi, wo, bad)
+
+
+def test_fit_writes_polar_plots(sample, tmp_path):
+    out = tmp_path / "paint.json"
+    r = run("fit", str(sample), "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    plot = tmp_path / "paint.polar.png"
+    data = plot.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[-8:-4] == b"IEND"
+    assert "paint.polar.png" in r.stdout
+    # 3 columns × 2 rows of 256 × 150 panels (σ = 0 … 60 of the paper's grid).
+    assert int.from_bytes(data[16:20], "big") == 768 and int.from_bytes(data[20:24], "big") == 300

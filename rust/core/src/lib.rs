@@ -25,6 +25,7 @@ pub mod jobs;
 pub mod measurement;
 pub mod model;
 pub mod paint;
+pub mod plot;
 pub mod presets;
 pub mod real;
 pub mod rgb;

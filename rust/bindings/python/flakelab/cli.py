@@ -65,8 +65,11 @@ def cmd_fit(args):
     text = _native.fit_file(args.measurement, eta=args.eta, loss=args.loss, drop_invalid=args.drop_invalid, name=args.name)
     seconds = time.perf_counter() - t0
     paint = json.loads(text)
+    plot = None
     if args.output:
         _native.write_paint(text, args.output)
+        plot = os.path.splitext(args.output)[0] + ".polar.png"
+        _native.write_polar_plot(text, args.measurement, plot, drop_invalid=args.drop_invalid)
     if args.json:
         sys.stdout.write(text)
     else:
@@ -74,7 +77,7 @@ def cmd_fit(args):
         if paint["provenance"]["dropped_invalid"]:
             print(f"  dropped {paint['provenance']['dropped_invalid']} rows below the horizon (--drop-invalid)")
         if args.output:
-            print(f"  wrote {args.output}")
+            print(f"  wrote {args.output} and {plot} (measured vs fitted, per incidence, log scale)")
     return 0
 
 
@@ -203,6 +206,10 @@ def cmd_demo(args):
     paint_path = os.path.join(out, "sample_paint.json")
     _native.write_paint(text, paint_path)
     steps.append(("fit", paint_path, time.perf_counter() - t1))
+    t3 = time.perf_counter()
+    plot = os.path.join(out, "sample_paint.polar.png")
+    _native.write_polar_plot(text, meas, plot)
+    steps.append(("polar plots", plot, time.perf_counter() - t3))
     t2 = time.perf_counter()
     model = os.path.join(out, "sample_model.csv")
     _native.eval_file(text, meas, model)
