@@ -116,3 +116,23 @@ def test_export_library_materialx_usd(batch, tmp_path):
 
     spec = oiio.ImageInput.open(str(tables[0])).spec()
     assert spec.getattribute("flakelab:paint") == "gold-metallic"
+
+
+def test_render_views_operator_with_a_collection_of_cameras(material, tmp_path):
+    """The panel's operator on the user's own cameras (a collection), with progress."""
+    obj, mat = material
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        bpy.ops.flakelab.load_preset(preset="white-pearl")
+    coll = bpy.data.collections.new("Shots")
+    bpy.context.scene.collection.children.link(coll)
+    for name, loc in (("A", (0, -3, 1)), ("B", (3, 0, 1))):
+        cam = bpy.data.objects.new(name, bpy.data.cameras.new(name))
+        cam.location = loc
+        coll.objects.link(cam)
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        r = bpy.ops.flakelab.render_views("EXEC_DEFAULT", directory=str(tmp_path), collection="Shots", size="32x24", samples=2)
+    assert r == {"FINISHED"}
+    assert sorted(os.listdir(tmp_path)) == ["A.png", "B.png", "contact_sheet.png"]
+    # A missing collection is reported (bpy.ops raises the operator's error report).
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat), pytest.raises(RuntimeError, match="no collection named 'Nope'"):
+        bpy.ops.flakelab.render_views("EXEC_DEFAULT", directory=str(tmp_path), collection="Nope")

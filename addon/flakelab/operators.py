@@ -1,6 +1,8 @@
 """Operators: import a measurement and fit it. The numbers come from the core; this file only
 moves them between files, the core and the material."""
 
+import os
+
 import bpy
 from bpy_extras.io_utils import ImportHelper
 
@@ -83,7 +85,112 @@ class FLAKELAB_OT_apply_material(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material)
+class FLAKELAB_OT_render_views(bpy.types.Operator):
+    """Render the predefined views (the default scene's cameras, or a collection's cameras in
+    this scene) with Cycles: one image per view and a contact sheet. Esc cancels between views"""
+
+    bl_idname = "flakelab.render_views"
+    bl_label = "Render Predefined Views"
+
+    directory: bpy.props.StringProperty(name="Output folder", subtype="DIR_PATH", default="//flakelab_views/")
+    collection: bpy.props.StringProperty(name="Cameras of collection", description="Empty: build the default scene and use its cameras")
+    size: bpy.props.StringProperty(name="Size", default="640x480")
+    samples: bpy.props.IntProperty(name="Samples", default=32, min=1)
+
+    _timer = None
+
+    @classmethod
+    def poll(cls, context):
+        return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
+
+    def _plan(self, context):
+        from . import batch, scene as default_scene
+
+        self.out = bpy.path.abspath(self.directory)
+        os.makedirs(self.out, exist_ok=True)
+        w, h = batch._size(self.size)
+        sc = context.scene
+        if self.collection:
+            coll = bpy.data.collections.get(self.collection)
+            if coll is None:
+                raise ValueError(f"no collection named '{self.collection}'")
+            cams = sorted((o for o in coll.all_objects if o.type == "CAMERA"), key=lambda o: o.name)
+            if not cams:
+                raise ValueError(f"collection '{self.collection}' has no cameras")
+            self.cameras = [(c.name, c) for c in cams]
+        else:
+            built = default_scene.build(sc, context.material)
+            self.cameras = list(built["cameras"].items())
+        default_scene.configure_render(sc, w, h, self.samples)
+        self.paths = []
+        self.k = 0
+
+    def _render_one(self, context):
+        name, cam = self.cameras[self.k]
+        sc = context.scene
+        sc.camera = cam
+        path = os.path.join(self.out, f"{bpy.path.clean_name(name)}.png")
+        sc.render.filepath = path
+        bpy.ops.render.render(write_still=True)
+        self.paths.append(path)
+        self.k += 1
+
+    def _finish(self, context, cancelled=False):
+        from . import batch
+
+        sheet = None
+        if self.paths:
+            sheet = batch.contact_sheet(self.paths, os.path.join(self.out, "contact_sheet.png"))
+        context.window_manager.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        msg = f"Rendered {len(self.paths)} of {len(self.cameras)} views to {self.out}" + (" (cancelled)" if cancelled else "")
+        self.report({"WARNING" if cancelled else "INFO"}, msg + (f"; contact sheet {sheet}" if sheet else ""))
+        return {"CANCELLED"} if cancelled else {"FINISHED"}
+
+    def _progress(self, context):
+        context.window_manager.progress_update(self.k)
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Flakelab: rendering view {self.k + 1} of {len(self.cameras)} (Esc cancels)")
+
+    def execute(self, context):
+        try:
+            self._plan(context)
+        except (ValueError, OSError) as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        context.window_manager.progress_begin(0, len(self.cameras))
+        while self.k < len(self.cameras):
+            self._progress(context)
+            self._render_one(context)
+        return self._finish(context)
+
+    def invoke(self, context, event):
+        try:
+            self._plan(context)
+        except (ValueError, OSError) as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, len(self.cameras))
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            context.window_manager.event_timer_remove(self._timer)
+            return self._finish(context, cancelled=True)
+        if event.type == "TIMER":
+            if self.k >= len(self.cameras):
+                context.window_manager.event_timer_remove(self._timer)
+                return self._finish(context)
+            self._progress(context)
+            self._render_one(context)
+        return {"PASS_THROUGH"}
+
+
+classes = (FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views)
 
 
 def register():

@@ -52,6 +52,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
             layout.label(text=f"Stored paint is invalid: {err}", icon="ERROR")
             return
         _draw_sliders(layout, state)
+        layout.operator("flakelab.render_views", icon="RENDER_STILL")
         e = paint["effective"]
         col = layout.column(align=True)
         col.label(text=f"Paint: {paint['name']}")
