@@ -249,3 +249,44 @@ def test_sparkle_averages_to_the_flake_lobe(patch_scene, name):
     med, p95, mx = percentile(de, 0.5), percentile(de, 0.95), max(de)
     print(f"\n{name} with sparkle: ΔE00 patch average vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}")
     assert med <= 1.6 and p95 <= 11.0, (med, p95, mx)
+
+
+EXPORT_ERROR = {}
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_export_error_against_the_model(patch_scene, name):
+    """Issue 5: the error of the MaterialX/USD export (OpenPBR parameters; rendered as the
+    equivalent Principled BSDF v2, which OpenPBR was modelled on) against the model, measured as
+    the material's fidelity is. Printed; asserted to be measured and worse than the material's own
+    (the export cannot follow the view dependence)."""
+    scene, obj, mat, cam, sun, path = patch_scene
+    from bl_ext.flakelab_src.flakelab import batch
+
+    paint = _native.preset(name)
+    p = batch.openpbr_parameters(paint)
+    pm = bpy.data.materials.get("Export") or bpy.data.materials.new("Export")
+    if bpy.app.version < (5, 0, 0):
+        pm.use_nodes = True
+    bsdf = next(n for n in pm.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    ins = {s.identifier: s for s in bsdf.inputs}
+    ins["Base Color"].default_value = (*p["base_color"], 1.0)
+    ins["Metallic"].default_value = p["base_metalness"]
+    ins["Roughness"].default_value = p["specular_roughness"]
+    ins["Specular IOR Level"].default_value = 0.5 * p["specular_weight"]
+    ins["Coat Weight"].default_value = p["coat_weight"]
+    ins["Coat IOR"].default_value = p["coat_ior"]
+    ins["Coat Roughness"].default_value = p["coat_roughness"]
+    obj.data.materials[0] = pm
+    try:
+        geo = geometries()
+        cycles = [render_reflectance(scene, cam, sun, path, wi, wo) for _, _, wi, wo in geo]
+    finally:
+        obj.data.materials[0] = mat
+    _, model = _native.material_eval(paint, [g[2] for g in geo], [g[3] for g in geo])
+    de = _native.delta_e_brdf(cycles, model)
+    med, p95, mx = percentile(de, 0.5), percentile(de, 0.95), max(de)
+    EXPORT_ERROR[name] = (med, p95, mx)
+    print(f"\n{name} export (OpenPBR as Principled v2): ΔE00 vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}")
+    assert all(math.isfinite(v) for v in de)
+    assert med > 1.6 or p95 > 11.0 or med >= FIDELITY.get(name, (0,))[0], "the export should not beat the fitted material"
