@@ -16,15 +16,15 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 # `flakelab` package (the native core) on sys.path.
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.getcwd()) != HERE]
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="flakelab_main_job_"))
-import bpy  # noqa: E402  (bpy first: it makes addon_utils importable)
-import addon_utils  # noqa: E402
+import bpy  # noqa: E402,F401  (the bpy module; run_batch loads the add-on)
 
 
 def main(out):
-    prefs = bpy.context.preferences.extensions
-    prefs.repos.new(name="flakelab_src", module="flakelab_src", custom_directory=HERE, source="USER")
-    addon_utils.enable("bl_ext.flakelab_src.flakelab", default_set=True)
-    from bl_ext.flakelab_src.flakelab import batch
+    sys.path.insert(0, HERE)  # for run_batch (after the wheel's flakelab was found first)
+    import run_batch
+
+    batch = run_batch.load()
+    t_all = time.perf_counter()
 
     paint = os.path.join(out, "sample_paint.json")
     steps = []
@@ -37,6 +37,7 @@ def main(out):
     steps.append(("export library, MaterialX, USD, EXR", out, time.perf_counter() - t0, rc2))
     for name, path, s, code in steps:
         print(f"  {name:<34} {s:7.1f} s  {path}{'' if code == 0 else f'  (exit {code})'}")
+    print(f"  {'Blender part of the main job':<34} {time.perf_counter() - t_all:7.1f} s")
     return max(rc, rc2)
 
 
