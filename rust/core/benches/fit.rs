@@ -26,7 +26,13 @@ fn bench_fit(c: &mut Criterion) {
     // The closed-form step alone (Problems 1 and 2 for the lobe-following basis).
     let spread = closed_form::estimate_spread(&clean.samples, 1.5);
     let basis = closed_form::Basis { beta_max: closed_form::BETA_MAX_SPREADS * spread, terms: 8, non_negative: true };
-    c.bench_function("closed_form_step", |b| b.iter(|| closed_form::solve(black_box(&clean.samples), 1.5, basis).unwrap()));
+    // Problems 1 and 2 on the samples' prepared geometry (t, f, β at η, computed once per
+    // measurement and η: the spread search and every basis reuse it), the preparation alone,
+    // and both from the raw samples.
+    let prep = closed_form::prepare(&clean.samples, 1.5);
+    c.bench_function("closed_form_step", |b| b.iter(|| closed_form::solve_prepared(black_box(&prep), basis).unwrap()));
+    c.bench_function("closed_form_prepare", |b| b.iter(|| closed_form::prepare(black_box(&clean.samples), 1.5)));
+    c.bench_function("closed_form_step_from_samples", |b| b.iter(|| closed_form::solve(black_box(&clean.samples), 1.5, basis).unwrap()));
 }
 
 fn bench_eval(c: &mut Criterion) {

@@ -97,40 +97,70 @@ impl ClosedForm {
     }
 }
 
-/// Problems 1 and 2 for a given η and basis.
-pub fn solve(samples: &[Sample], eta: f64, basis: Basis) -> Result<ClosedForm> {
-    let p = basis.terms;
-    if p == 0 || samples.len() < p + 2 {
-        return Err(Error::Unidentifiable { parameter: "P(beta)".into(), reason: format!("{} samples for {p} basis terms", samples.len()) });
-    }
+/// The η-dependent geometry of every sample (shade factor t_i, flake factor f_i, β_i) and the
+/// data, computed once: Problems 1 and 2 reuse it for every basis, the spread search for every δ.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub eta: f64,
+    t: DVector<f64>,
+    f: Vec<f64>,
+    cos_beta: Vec<f64>,
+    beta: Vec<f64>,
+    y: DMatrix<f64>,
+}
+
+/// Prepares the samples' geometry at η (four samples at a time).
+pub fn prepare(samples: &[Sample], eta: f64) -> Prepared {
     let n = samples.len();
-    // Column-major n × p matrix fb_ik = f_i b_k(β_i), shade factors t_i, data y_ic.
-    let mut fb = DMatrix::<f64>::zeros(n, p);
     let mut t = DVector::<f64>::zeros(n);
-    let y = DMatrix::<f64>::from_fn(n, 3, |i, c| samples[i].value[c]);
-    let mut row = vec![0.0; p];
-    // Geometry and β four samples at a time.
+    let (mut f, mut cos_beta, mut beta) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     for b in (0..n).step_by(4) {
         let lane = |k: usize| samples.get(b + k).map_or(Invariants::PADDING, |s| Invariants::new(s.wi, s.wo));
         let (g, _) = Geometry::from_invariants(&Invariants::pack([0, 1, 2, 3].map(lane)), f64x4::splat(eta));
-        let beta = g.cos_beta.min(f64x4::ONE).acos().to_array();
-        let (te, f) = (g.t_eta.to_array(), g.f.to_array());
+        let cb = g.cos_beta.min(f64x4::ONE);
+        let (bt, cbt) = (cb.acos().to_array(), cb.to_array());
+        let (te, fv) = (g.t_eta.to_array(), g.f.to_array());
         for l in 0..4.min(n - b) {
             let i = b + l;
             t[i] = te[l] / PI;
-            basis.eval_all(beta[l], &mut row);
-            for k in 0..p {
-                fb[(i, k)] = f[l] * row[k];
-            }
+            f[i] = fv[l];
+            cos_beta[i] = cbt[l];
+            beta[i] = bt[l];
+        }
+    }
+    let y = DMatrix::<f64>::from_fn(n, 3, |i, c| samples[i].value[c]);
+    Prepared { eta, t, f, cos_beta, beta, y }
+}
+
+/// Problems 1 and 2 for a given η and basis.
+pub fn solve(samples: &[Sample], eta: f64, basis: Basis) -> Result<ClosedForm> {
+    solve_prepared(&prepare(samples, eta), basis)
+}
+
+/// Problems 1 and 2 (Eqs. 7–13) on prepared geometry.
+pub fn solve_prepared(prep: &Prepared, basis: Basis) -> Result<ClosedForm> {
+    let p = basis.terms;
+    let n = prep.f.len();
+    if p == 0 || n < p + 2 {
+        return Err(Error::Unidentifiable { parameter: "P(beta)".into(), reason: format!("{n} samples for {p} basis terms") });
+    }
+    // Column-major n × p matrix fb_ik = f_i b_k(β_i), shade factors t_i, data y_ic.
+    let (t, y) = (&prep.t, &prep.y);
+    let mut fb = DMatrix::<f64>::zeros(n, p);
+    let mut row = vec![0.0; p];
+    for i in 0..n {
+        basis.eval_all(prep.beta[i], &mut row);
+        for k in 0..p {
+            fb[(i, k)] = prep.f[i] * row[k];
         }
     }
     let big_t = t.norm_squared();
     // g_m = (1/T) Σ t_i f_i b_mi ;  R_c = (1/T) Σ t_i BRDF_ci   (Problem 1)
-    let gm = fb.tr_mul(&t) / big_t;
-    let rc_v = y.tr_mul(&t) / big_t;
+    let gm = fb.tr_mul(t) / big_t;
+    let rc_v = y.tr_mul(t) / big_t;
     let rc = [rc_v[0], rc_v[1], rc_v[2]];
     // q_mi = f_i b_mi − t_i g_m ;  A = qᵀq ;  F = qᵀ BRDF
-    let q = &fb - &t * gm.transpose();
+    let q = &fb - t * gm.transpose();
     // A is symmetric: its lower triangle only (36 of 64 dot products for p = 8).
     let mut a = DMatrix::<f64>::zeros(p, p);
     for m in 0..p {
@@ -140,7 +170,7 @@ pub fn solve(samples: &[Sample], eta: f64, basis: Basis) -> Result<ClosedForm> {
             a[(k, m)] = v;
         }
     }
-    let f = q.tr_mul(&y);
+    let f = q.tr_mul(y);
     // Σ_k A_mk C̃_kc = F_mc (Eq. 11). A is a Gram matrix; a tiny ridge keeps it solvable when two
     // basis functions coincide on the sampled β.
     let ridge = 1e-13 * (0..p).map(|k| a[(k, k)]).fold(0.0, f64::max);
@@ -245,9 +275,10 @@ fn nnls_quadratic(a: &DMatrix<f64>, b: &DVector<f64>) -> Vec<f64> {
 /// one-dimensional search over the Gaussian P(β) (linear least squares in a_eff, R_eff for each
 /// δ, as in Problem 1), then βmax = `BETA_MAX_SPREADS`·√δ̂ (at most 90°), p = 8, C_k ≥ 0.
 pub fn solve_adaptive(samples: &[Sample], eta: f64) -> Result<ClosedForm> {
-    let spread = estimate_spread(samples, eta);
+    let prep = prepare(samples, eta);
+    let spread = estimate_spread_prepared(&prep);
     let basis = Basis { beta_max: (BETA_MAX_SPREADS * spread).min(FRAC_PI_2), terms: 8, non_negative: true };
-    solve(samples, eta, basis)
+    solve_prepared(&prep, basis)
 }
 
 /// βmax in units of the estimated spread √δ̂.
@@ -255,26 +286,33 @@ pub const BETA_MAX_SPREADS: f64 = 4.0;
 
 /// Golden-section search of ln δ for the Gaussian P(β) minimising Eq. 8; returns √δ̂ (radians).
 pub fn estimate_spread(samples: &[Sample], eta: f64) -> f64 {
-    let geo: Vec<Geometry> = samples.iter().map(|s| Geometry::new(s.wi, s.wo, eta)).collect();
-    let shade: Vec<f64> = geo.iter().map(|g| g.t_eta / PI).collect();
+    estimate_spread_prepared(&prepare(samples, eta))
+}
+
+/// [`estimate_spread`] on prepared geometry.
+pub fn estimate_spread_prepared(prep: &Prepared) -> f64 {
+    let n = prep.f.len();
+    let shade = prep.t.as_slice();
     // Sums that do not depend on δ.
     let (mut sss, mut ssy, mut syy) = (0.0, [0.0; 3], [0.0; 3]);
-    for (sv, s) in shade.iter().zip(samples) {
+    for i in 0..n {
+        let sv = shade[i];
         sss += sv * sv;
         for c in 0..3 {
-            ssy[c] += sv * s.value[c];
-            syy[c] += s.value[c] * s.value[c];
+            let v = prep.y[(i, c)];
+            ssy[c] += sv * v;
+            syy[c] += v * v;
         }
     }
     let objective = |ln_delta: f64| -> f64 {
         let lobes = Lobes::new(1.0, ln_delta.exp());
         let (mut sgg, mut sgs, mut sgy) = (0.0, 0.0, [0.0; 3]);
-        for ((g, sv), s) in geo.iter().zip(&shade).zip(samples) {
-            let gv = g.f * lobes.flake(g.cos_beta);
+        for i in 0..n {
+            let gv = prep.f[i] * lobes.flake(prep.cos_beta[i]);
             sgg += gv * gv;
-            sgs += gv * sv;
+            sgs += gv * shade[i];
             for c in 0..3 {
-                sgy[c] += gv * s.value[c];
+                sgy[c] += gv * prep.y[(i, c)];
             }
         }
         let det = sgg * sss - sgs * sgs;
