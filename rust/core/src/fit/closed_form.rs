@@ -128,8 +128,14 @@ pub fn prepare(samples: &[Sample], eta: f64) -> Prepared {
             beta[i] = bt[l];
         }
     }
-    let y = DMatrix::<f64>::from_fn(n, 3, |i, c| samples[i].value[c]);
-    Prepared { eta, t, f, cos_beta, beta, y }
+    // Sorted by β, so that a basis' support (β < βmax) is a prefix of the samples (each solve
+    // then works on a contiguous block).
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_unstable_by(|&a, &b| beta[a].total_cmp(&beta[b]));
+    let y = DMatrix::<f64>::from_fn(n, 3, |i, c| samples[order[i]].value[c]);
+    let t = DVector::from_iterator(n, order.iter().map(|&i| t[i]));
+    let pick = |v: &[f64]| order.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+    Prepared { eta, f: pick(&f), cos_beta: pick(&cos_beta), beta: pick(&beta), t, y }
 }
 
 /// Problems 1 and 2 for a given η and basis.
@@ -144,33 +150,48 @@ pub fn solve_prepared(prep: &Prepared, basis: Basis) -> Result<ClosedForm> {
     if p == 0 || n < p + 2 {
         return Err(Error::Unidentifiable { parameter: "P(beta)".into(), reason: format!("{n} samples for {p} basis terms") });
     }
-    // Column-major n × p matrix fb_ik = f_i b_k(β_i), shade factors t_i, data y_ic.
+    // The basis vanishes for β ≥ βmax: only the samples inside the support — a prefix, the
+    // prepared samples being sorted by β — have fb ≠ 0.
     let (t, y) = (&prep.t, &prep.y);
-    let mut fb = DMatrix::<f64>::zeros(n, p);
-    let mut row = vec![0.0; p];
-    for i in 0..n {
-        basis.eval_all(prep.beta[i], &mut row);
+    let m_in = prep.beta.partition_point(|&b| b < basis.beta_max);
+    // Column-major m_in × p matrix fb_ik = f_i b_k(β_i), b_k = q^(k+1), q = (1 − (β/βmax)²)²,
+    // written column by column.
+    let mut fb = DMatrix::<f64>::zeros(m_in, p);
+    {
+        let inv = 1.0 / basis.beta_max;
+        let qv: Vec<f64> = prep.beta[..m_in].iter().map(|&b| (1.0 - (b * inv).powi(2)).powi(2)).collect();
+        let mut cur: Vec<f64> = prep.f[..m_in].iter().zip(&qv).map(|(f, q)| f * q).collect();
         for k in 0..p {
-            fb[(i, k)] = prep.f[i] * row[k];
+            fb.column_mut(k).copy_from_slice(&cur);
+            for (c, q) in cur.iter_mut().zip(&qv) {
+                *c *= q;
+            }
         }
     }
+    let (t_in, y_in) = (t.rows(0, m_in), y.rows(0, m_in));
     let big_t = t.norm_squared();
     // g_m = (1/T) Σ t_i f_i b_mi ;  R_c = (1/T) Σ t_i BRDF_ci   (Problem 1)
-    let gm = fb.tr_mul(t) / big_t;
-    let rc_v = y.tr_mul(t) / big_t;
-    let rc = [rc_v[0], rc_v[1], rc_v[2]];
-    // q_mi = f_i b_mi − t_i g_m ;  A = qᵀq ;  F = qᵀ BRDF
-    let q = &fb - t * gm.transpose();
+    let gm = fb.tr_mul(&t_in) / big_t;
+    let ty_all = y.tr_mul(t);
+    let rc = [ty_all[0] / big_t, ty_all[1] / big_t, ty_all[2] / big_t];
+    // q_mi = f_i b_mi − t_i g_m ;  A = qᵀq ;  F = qᵀ BRDF. With Σ_i t_i fb_i = T g these are
+    //   A = fbᵀfb − T g gᵀ,   F = fbᵀy − T g Rᵀ,
+    // sums over the support only, without forming q.
     // A is symmetric: its lower triangle only (36 of 64 dot products for p = 8).
     let mut a = DMatrix::<f64>::zeros(p, p);
     for m in 0..p {
         for k in 0..=m {
-            let v = q.column(m).dot(&q.column(k));
+            let v = fb.column(m).dot(&fb.column(k)) - big_t * gm[m] * gm[k];
             a[(m, k)] = v;
             a[(k, m)] = v;
         }
     }
-    let f = q.tr_mul(y);
+    let mut f = fb.tr_mul(&y_in);
+    for m in 0..p {
+        for c in 0..3 {
+            f[(m, c)] -= big_t * gm[m] * rc[c];
+        }
+    }
     // Σ_k A_mk C̃_kc = F_mc (Eq. 11). A is a Gram matrix; a tiny ridge keeps it solvable when two
     // basis functions coincide on the sampled β.
     let ridge = 1e-13 * (0..p).map(|k| a[(k, k)]).fold(0.0, f64::max);
@@ -217,8 +238,9 @@ pub fn solve_prepared(prep: &Prepared, basis: Basis) -> Result<ClosedForm> {
     let pb = &fb * DVector::from_column_slice(&coeffs);
     let mut residual = 0.0;
     for i in 0..n {
+        let lobe = if i < m_in { pb[i] } else { 0.0 };
         for c in 0..3 {
-            residual += (r_eff[c] * pb[i] + t[i] * a_eff[c] - y[(i, c)]).powi(2);
+            residual += (r_eff[c] * lobe + t[i] * a_eff[c] - y[(i, c)]).powi(2);
         }
     }
     Ok(ClosedForm { a_eff, r_eff, coeffs, basis, delta, residual })
