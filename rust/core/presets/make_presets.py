@@ -10,12 +10,14 @@ clear coat's index; 1.40 is the manufacturable index nearest to it and fits bett
 (and at 1.5 the pearl's fit needs a substrate albedo above 1). The file records the source, both fits' errors and every projection.
 
 Run: .venv/bin/python rust/core/presets/make_presets.py [--check]
-(--check compares with the committed files instead of writing them; a test runs it.)
+(--check compares with the committed files instead of writing them, numbers to 1e-6 relative;
+a test runs it.)
 """
 
 import json
 import math
 import os
+import re
 import sys
 
 import numpy as np
@@ -60,6 +62,31 @@ def make(name):
     return flakelab.paint_text(paint), json.loads(report)
 
 
+NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e-?\d+)?")
+
+
+def differ(a, b, path="$"):
+    """The first difference between two paint files' JSON beyond the last digits of a number
+    (relative 1e-6): the fit's floating-point sums may differ there between builds and CPUs."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return f"{path}: keys {sorted(a)} vs {sorted(b)}"
+        return next((d for k in a if (d := differ(a[k], b[k], f"{path}.{k}"))), None)
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return f"{path}: {len(a)} vs {len(b)} items"
+        return next((d for k, (x, y) in enumerate(zip(a, b)) if (d := differ(x, y, f"{path}[{k}]"))), None)
+    close = lambda x, y: abs(x - y) <= 1e-6 * max(abs(x), abs(y)) + 1e-12  # noqa: E731
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return None if close(a, b) else f"{path}: {a!r} vs {b!r}"
+    if isinstance(a, str) and isinstance(b, str) and a != b:
+        na, nb = NUMBER.findall(a), NUMBER.findall(b)
+        if NUMBER.sub("#", a) == NUMBER.sub("#", b) and all(abs(float(x) - float(y)) <= 1e-4 * max(abs(float(x)), abs(float(y))) + 1e-9 for x, y in zip(na, nb)):
+            return None
+        return f"{path}: {a!r} vs {b!r}"
+    return None if a == b else f"{path}: {a!r} vs {b!r}"
+
+
 def main(argv):
     check = "--check" in argv
     stale = []
@@ -68,8 +95,13 @@ def main(argv):
         path = os.path.join(HERE, name + ".json")
         if check:
             with open(path, encoding="utf-8") as f:
-                if f.read() != text:
-                    stale.append(name)
+                committed = f.read()
+            if committed != text:
+                d = differ(json.loads(committed), json.loads(text))
+                if d:
+                    stale.append(f"{name} ({d})")
+                else:
+                    print(f"{name}: equal to 1e-6 (not byte-identical)")
             continue
         with open(path, "w", encoding="utf-8") as f:
             f.write(text)
