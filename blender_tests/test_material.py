@@ -151,7 +151,8 @@ def patch_scene(tmp_path_factory):
     return scene, obj, mat, cam, sun, str(tmp_path_factory.mktemp("renders") / "r.exr")
 
 
-def render_reflectance(scene, cam, sun, path, wi, wo):
+def render_pixels(scene, cam, sun, path, wi, wo):
+    """Renders the patch seen from wo under the sun from wi; the image's RGBA pixels."""
     cam.location = tuple(10 * c for c in wo)
     _look_at(cam, (0, 0, 0))
     sun.location = wi
@@ -159,9 +160,14 @@ def render_reflectance(scene, cam, sun, path, wi, wo):
     scene.render.filepath = path
     bpy.ops.render.render(write_still=True)
     img = bpy.data.images.load(path, check_existing=False)
-    px = list(img.pixels[0:3])
+    px = list(img.pixels[:])
     bpy.data.images.remove(img)
-    return [p / wi[2] for p in px]  # radiance = BRDF × cos σ × 1 W/m²
+    return px
+
+
+def render_reflectance(scene, cam, sun, path, wi, wo):
+    px = render_pixels(scene, cam, sun, path, wi, wo)
+    return [p / wi[2] for p in px[0:3]]  # radiance = BRDF × cos σ × 1 W/m²
 
 
 def geometries():
@@ -213,15 +219,7 @@ SPARKLE_PX = 192
 
 def render_average(scene, cam, sun, path, wi, wo):
     """Mean reflectance over a sparkling patch: many flakes per image, one sample per pixel."""
-    cam.location = tuple(10 * c for c in wo)
-    _look_at(cam, (0, 0, 0))
-    sun.location = wi
-    _look_at(sun, (0, 0, 0))
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    img = bpy.data.images.load(path, check_existing=False)
-    px = list(img.pixels[:])
-    bpy.data.images.remove(img)
+    px = render_pixels(scene, cam, sun, path, wi, wo)
     n = len(px) // 4
     return [sum(px[c::4]) / n / wi[2] for c in range(3)]
 

@@ -224,35 +224,8 @@ def _preview(mat, size=64):
 
 
 def openpbr_parameters(text):
-    """OpenPBR surface parameters for a paint (from the core's material table at normal view):
-    the coat is the binder (IOR η, roughness of the gloss lobe), the base a mix of a metal (the
-    flake lobe: colour and roughness of the narrow flake lobe) and a diffuse (the shade), by
-    metalness = flake share of the reflectance at normal view. The flakes' view-dependence and
-    sparkle have no place in the standard."""
-    core = native.core
-    w, h, px = core._native.material_lut(text)
-    at = lambda row, k=w - 1: px[(row * w + k) * 4 : (row * w + k) * 4 + 3]  # noqa: E731
-    flake, broad, shade, rough = at(1), at(2), at(3), at(4)
-    paint = json.loads(text)
-    e = paint["effective"]
-    # Reflectance factors at normal view: a Beckmann lobe of colour C reflects ≈ C (its albedo),
-    # the diffuse one A (π·A/π).
-    fl = [flake[c] + broad[c] for c in range(3)]
-    total = [fl[c] + shade[c] for c in range(3)]
-    lum = lambda v: 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2]  # noqa: E731
-    metal = lum(fl) / max(lum(total), 1e-9)
-    base = [min(1.0, (fl[c] + shade[c])) for c in range(3)]
-    return {
-        "base_weight": 1.0,
-        "base_color": base,
-        "base_metalness": metal,
-        "specular_weight": 0.0,
-        "specular_roughness": rough[1],
-        "coat_weight": 1.0,
-        "coat_ior": e["eta"],
-        "coat_roughness": rough[0],
-        "coat_color": [1.0, 1.0, 1.0],
-    }
+    """OpenPBR surface parameters for a paint, decided in the core (`material::openpbr`)."""
+    return json.loads(native.core._native.openpbr_parameters(text))
 
 
 def _site_python():

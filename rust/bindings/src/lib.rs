@@ -297,6 +297,14 @@ fn write_polar_plot(py: Python<'_>, paint_json: &str, meas_path: String, out_pat
     .map_err(to_py)
 }
 
+/// OpenPBR surface parameters of a paint (JSON), for the MaterialX and USD exports.
+#[pyfunction]
+fn openpbr_parameters(py: Python<'_>, paint_json: &str) -> PyResult<String> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    let p = py.detach(|| flakelab_core::material::openpbr(&paint.effective, &flakelab_core::material::bake(&paint.effective)));
+    json(&p)
+}
+
 /// Cycles' Beckmann Glossy BSDF (reference implementation) at pairs of directions.
 #[pyfunction]
 fn beckmann(wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>, alpha: f64) -> Vec<f64> {
@@ -377,6 +385,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(material_eval, m)?)?;
     m.add_function(wrap_pyfunction!(material_sparkle, m)?)?;
     m.add_function(wrap_pyfunction!(write_material_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(openpbr_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(write_polar_plot, m)?)?;
     m.add_function(wrap_pyfunction!(read_material_exr, m)?)?;
     m.add_function(wrap_pyfunction!(beckmann, m)?)?;

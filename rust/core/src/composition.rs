@@ -127,12 +127,9 @@ impl Composition {
         let mut a = Rgb::ZERO;
         let mut r = Rgb::ZERO;
         for c in 0..3 {
-            let e2 = (2.0 * tau_h[c]).exp();
             let ae = eff.a_eff[c];
-            // a = e^{2hτ} η² a_eff / (1 + ½ η² a_eff (e^{2hτ} + 2F − 1))   (Eq. 5)
-            let denom = 1.0 + 0.5 * eta2 * ae * (e2 + 2.0 * f - 1.0);
-            a[c] = e2 * eta2 * ae / denom;
-            if a[c] > 1.0 + 1e-12 || denom <= 0.0 {
+            a[c] = substrate_albedo(ae, tau_h[c], eta2, f);
+            if !(a[c] <= 1.0 + 1e-12) {
                 return Err(Error::param(
                     &format!("a_eff.{}", "rgb".as_bytes()[c] as char),
                     ae,
@@ -161,6 +158,18 @@ impl Composition {
     pub fn loading(&self) -> (f64, f64, f64) {
         (self.flake_density, self.flake_area, self.thickness)
     }
+}
+
+/// The substrate albedo under flakes of optical thickness τh that gives the effective albedo
+/// a_eff: a = e^{2τh} η² a_eff / (1 + ½ η² a_eff (e^{2τh} + 2F − 1))   (Eq. 5); `eta2` = η²,
+/// `f` = F(η). Infinite (or negative) where no substrate gives a_eff.
+pub(crate) fn substrate_albedo(a_eff: f64, tau_h: f64, eta2: f64, f: f64) -> f64 {
+    let e2 = (2.0 * tau_h).exp();
+    let denom = 1.0 + 0.5 * eta2 * a_eff * (e2 + 2.0 * f - 1.0);
+    if denom <= 0.0 {
+        return f64::INFINITY;
+    }
+    e2 * eta2 * a_eff / denom
 }
 
 /// τh = −½ ln(1 − 2 R_eff) per channel (Eq. 5).

@@ -28,7 +28,7 @@
 //! smaller flakes at the same intensity lower r. A move that would leave the limits is clamped to
 //! the nearest feasible value of that attribute, and the result names the limit that binds.
 
-use crate::composition::Composition;
+use crate::composition::{substrate_albedo, Composition};
 use crate::error::{Error, Result};
 use crate::fresnel::{average_fresnel_internal, fresnel};
 use crate::rgb::{hsl_to_rgb, rgb_to_hsl, Rgb};
@@ -294,10 +294,7 @@ fn composition_of(x: &Attributes, frame: &Frame) -> std::result::Result<Composit
     for c in 0..3 {
         r[c] = if tau_h[c] == 0.0 { 0.0 } else { tau_h[c] / coverage };
         check("flake_reflectance", Some(c), R, r[c])?;
-        // a = e^{2τh} η² a_eff / (1 + ½ η² a_eff (e^{2τh} + 2F − 1))   (Eq. 5)
-        let e2 = (2.0 * tau_h[c]).exp();
-        let ae = a_eff[c];
-        a[c] = e2 * eta2 * ae / (1.0 + 0.5 * eta2 * ae * (e2 + 2.0 * frame.f - 1.0));
+        a[c] = substrate_albedo(a_eff[c], tau_h[c], eta2, frame.f); // Eq. 5
         check("substrate_albedo", Some(c), A, a[c])?;
     }
     let clamp01 = |v: Rgb| v.map(|x| x.clamp(0.0, 1.0));

@@ -594,3 +594,39 @@ pub fn read_lut_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>, 
         .collect();
     Ok((attrs, image.layer_data.channel_data.pixels.1))
 }
+
+/// OpenPBR surface parameters for a paint, from its material table at normal view: the coat is
+/// the binder (IOR η, the gloss lobe's roughness); the base mixes a metal (the flake lobes) and a
+/// diffuse (the shade) by metalness = the flakes' share of the reflectance's luminance, with
+/// `base_color` their sum (a Beckmann lobe of colour C reflects ≈ C, the diffuse one A). The
+/// flakes' view dependence and sparkle have no place in the standard.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct OpenPbr {
+    pub base_weight: f64,
+    pub base_color: [f64; 3],
+    pub base_metalness: f64,
+    pub specular_weight: f64,
+    pub specular_roughness: f64,
+    pub coat_weight: f64,
+    pub coat_ior: f64,
+    pub coat_roughness: f64,
+    pub coat_color: [f64; 3],
+}
+
+pub fn openpbr(p: &Effective, lut: &Lut) -> OpenPbr {
+    let k = LUT_SIZE - 1; // normal view
+    let flakes = lut.flake[k] + lut.broad[k];
+    let total = flakes + lut.shade[k];
+    let lum = |v: Rgb| 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2];
+    OpenPbr {
+        base_weight: 1.0,
+        base_color: total.map(|v| v.min(1.0)).0,
+        base_metalness: lum(flakes) / lum(total).max(1e-9),
+        specular_weight: 0.0,
+        specular_roughness: lut.alpha_flake[k].sqrt(),
+        coat_weight: 1.0,
+        coat_ior: p.eta,
+        coat_roughness: lut.alpha_gloss[k].sqrt(),
+        coat_color: [1.0; 3],
+    }
+}
