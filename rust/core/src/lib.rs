@@ -26,6 +26,7 @@ pub mod measurement;
 pub mod model;
 pub mod paint;
 pub mod plot;
+pub mod preview;
 pub mod presets;
 pub mod real;
 pub mod rgb;

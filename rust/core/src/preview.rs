@@ -1,0 +1,480 @@
+//! The exact fast preview of a predefined view ([Ershov2004] Sect. 8): a view's G-buffer
+//! ([`gbuffer`]) is shaded by the model of Eq. 1 itself, every paint pixel × every light:
+//!
+//!   L(pixel) = Σ_l f(wi_l, wo) · E_l,   E_l = the light's irradiance E·cos·V from the pass,
+//!
+//! so a slider move re-shades whole images in milliseconds, and the designer sees the paint the
+//! fit and the composition describe, not the Cycles material's approximation of it.
+//!
+//! Work per frame is split by what it depends on. Everything that depends on the directions only
+//! (cosines, the light's angular size) is computed when the G-buffer is loaded; what depends on η
+//! too (Fresnel factors, refracted cosines, cos β) when η changes — a design move never changes
+//! η; the frame itself evaluates the two lobes (w, δ) and sums the colours (R_eff, a_eff):
+//! two exponentials per pixel and light, eight pixels at a time, on every core.
+//!
+//! Deviations, each an approximation of a finite light by its centre direction, named:
+//! 1. A light of angular radius α (an area light, a sun's disc, a region of the environment) is
+//!    shaded at its centre direction with the lobes widened by the light's spread, the Gaussian
+//!    rule for a lobe convolved with a uniform disc: w_e² = w² + α²/4 for the gloss, and
+//!    δ_e = δ + (α²/4)·(cos σ / (2η cos σ̄))² for the flakes (the refracted half vector moves by
+//!    half the refracted light's angle). For a point or a sun of angle 0 (α = 0) the preview is
+//!    Eq. 1 exactly; the fidelity test measures the rest.
+//! 2. Sparkle: the flake term of a pixel is the mean over the flakes in its footprint. The number
+//!    of flakes that mirror light l into the pixel is Poisson with mean λ = N_px · P_e(β) · Ω_h
+//!    (N_px visible flakes in the footprint, Ω_h the light's solid angle mapped to refracted half
+//!    vectors), so the pixel shows the flake term × K/λ, K ~ Poisson(λ) (deterministic per pixel
+//!    and light). Its mean is the flake term; its contrast fades as 1/√λ when the view is far.
+
+pub mod envmap;
+pub mod gbuffer;
+pub mod tonemap;
+
+use crate::model::{flake_norm, Effective, Geometry, Invariants};
+use crate::rgb::Rgb;
+use gbuffer::{GBuffer, Light};
+use std::f64::consts::PI;
+use wide::{f32x8, CmpGt};
+
+const LANES: usize = 8;
+
+/// Per pixel and light, what depends on the directions only.
+#[derive(Debug, Clone, Copy, Default)]
+struct Directions {
+    cos_sigma: f64,
+    cos_theta: f64,
+    /// wi · wo.
+    dot: f64,
+    /// The light's angular radius squared (α²) seen from the pixel.
+    alpha2: f64,
+    /// Solid angle of the light (sr), at least [`MIN_LIGHT_SOLID_ANGLE`].
+    omega: f64,
+    irradiance: [f32; 3],
+}
+
+/// A point light has no size, but a flake mirrors a light over a cone of the flake's own
+/// roughness: the sparkle's solid angle is at least that of a 1° cone.
+const MIN_LIGHT_SOLID_ANGLE: f64 = PI * (PI / 180.0) * (PI / 180.0);
+
+/// Eight pixels × one light, prepared for one η (structure of arrays, f32).
+#[derive(Debug, Clone, Copy, Default)]
+struct Block {
+    e: [[f32; LANES]; 3],
+    /// r_η(θd), the gloss Fresnel factor.
+    r_gloss: [f32; LANES],
+    /// cos Θ − 1 (≤ 0), from f64 so that it keeps its digits near the mirror direction.
+    cs1: [f32; LANES],
+    /// α²/4, the gloss widening.
+    gloss_a2: [f32; LANES],
+    /// f = t_η / (4η² cos σ̄ cos ϑ̄).
+    f: [f32; LANES],
+    /// cos β − 1.
+    cb1: [f32; LANES],
+    /// The flake widening (deviation 1).
+    flake_a2: [f32; LANES],
+    /// N_px / n_vis · Ω_h: λ = n_vis · this · P_e(β) (deviation 2).
+    sparkle: [f32; LANES],
+    /// Standard normal deviate and its uniform, fixed per pixel and light.
+    z: [f32; LANES],
+    u: [f32; LANES],
+}
+
+/// The options of one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameOptions {
+    /// Visible flakes per mm² (the `sparkle_density` attribute); `None`: no sparkle.
+    pub sparkle_density: Option<f64>,
+    /// Threads (0: all cores).
+    pub threads: usize,
+}
+
+impl Default for FrameOptions {
+    fn default() -> Self {
+        FrameOptions { sparkle_density: None, threads: 0 }
+    }
+}
+
+/// A loaded view, ready to shade any paint.
+pub struct Preview {
+    pub width: usize,
+    pub height: usize,
+    lights: usize,
+    /// Paint pixels (row-major index, top row first), padded to whole blocks with `u32::MAX`.
+    pixels: Vec<u32>,
+    directions: Vec<Directions>,
+    /// Footprint of each paint pixel on the surface (mm²).
+    footprint: Vec<f64>,
+    backdrop: Vec<[f32; 3]>,
+    eta: f64,
+    blocks: Vec<Block>,
+    /// Per block of pixels: Σ_l E_l t_η/π per channel (the shade term without a_eff).
+    shade: Vec<[[f32; LANES]; 3]>,
+    /// Per block: the frame's result.
+    out: Vec<[[f32; LANES]; 3]>,
+    /// The frame, linear RGBA, top row first.
+    pub linear: Vec<f32>,
+    pub rgba8: Vec<u8>,
+}
+
+fn sub(a: [f32; 3], b: [f64; 3]) -> [f64; 3] {
+    [b[0] - a[0] as f64, b[1] - a[1] as f64, b[2] - a[2] as f64]
+}
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn norm(a: [f64; 3]) -> ([f64; 3], f64) {
+    let l = dot(a, a).sqrt();
+    ([a[0] / l, a[1] / l, a[2] / l], l)
+}
+
+/// A small integer hash (splitmix64) → uniform in (0, 1).
+fn uniform(seed: u64) -> f64 {
+    let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^= z >> 31;
+    ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+}
+
+/// Φ⁻¹(u), the standard normal quantile (Acklam's rational approximation, relative error < 1.2e-9).
+pub fn normal_quantile(u: f64) -> f64 {
+    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
+    const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
+    const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
+    const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
+    let tail = |q: f64| (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0);
+    if u < 0.02425 {
+        tail((-2.0 * u.ln()).sqrt())
+    } else if u > 1.0 - 0.02425 {
+        -tail((-2.0 * (1.0 - u).ln()).sqrt())
+    } else {
+        let q = u - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
+}
+
+impl Preview {
+    /// Loads a G-buffer: the directions to every light from every paint pixel.
+    pub fn new(gb: &GBuffer) -> Preview {
+        let (w, h) = (gb.meta.width, gb.meta.height);
+        let cam = &gb.meta.camera;
+        let mut pixels: Vec<u32> = (0..w * h).filter(|&i| gb.mask[i] > 0.0).map(|i| i as u32).collect();
+        let n_real = pixels.len();
+        while pixels.len() % LANES != 0 {
+            pixels.push(u32::MAX);
+        }
+        let nl = gb.meta.lights.len();
+        let mut directions = vec![Directions::default(); pixels.len() * nl];
+        let mut footprint = vec![0.0; pixels.len()];
+        for (k, &px) in pixels[..n_real].iter().enumerate() {
+            let i = px as usize;
+            let p = gb.position[i];
+            let (n, _) = norm([gb.normal[i][0] as f64, gb.normal[i][1] as f64, gb.normal[i][2] as f64]);
+            let (wo, dist) = if cam.ortho { ([-cam.forward[0], -cam.forward[1], -cam.forward[2]], 1.0) } else { norm(sub(p, cam.position)) };
+            let cos_theta = dot(n, wo);
+            // The pixel's footprint: its solid angle (smaller off-axis by cos³) × distance² / cos ϑ.
+            let off_axis = -dot(wo, cam.forward);
+            let area_m2 = if cam.ortho {
+                cam.pixel_scale * cam.pixel_scale / cos_theta.max(1e-3)
+            } else {
+                cam.pixel_scale * cam.pixel_scale * off_axis.powi(3).max(0.0) * dist * dist / cos_theta.max(1e-3)
+            };
+            footprint[k] = area_m2 * 1e6;
+            for (l, light) in gb.meta.lights.iter().enumerate() {
+                let (wi, alpha2) = match light {
+                    Light::Point { position, radius, .. } => {
+                        let (d, r) = norm(sub(p, *position));
+                        (d, (radius / r.max(1e-9)).powi(2))
+                    }
+                    Light::Area { position, normal: ln, area, .. } => {
+                        let (d, r) = norm(sub(p, *position));
+                        // Solid angle A·cos/r² as a disc: α² = Ω/π.
+                        let cos_l = (-dot(d, *ln)).max(0.0);
+                        (d, area * cos_l / (PI * r * r).max(1e-18))
+                    }
+                    Light::Sun { direction, angle, .. } => (*direction, (0.5 * angle).powi(2)),
+                };
+                directions[k * nl + l] = Directions {
+                    cos_sigma: dot(n, wi),
+                    cos_theta,
+                    dot: dot(wi, wo),
+                    alpha2,
+                    omega: (PI * alpha2).max(MIN_LIGHT_SOLID_ANGLE),
+                    irradiance: gb.irradiance[l][i],
+                };
+            }
+        }
+        let blocks_n = pixels.len() / LANES;
+        Preview {
+            width: w,
+            height: h,
+            lights: nl,
+            pixels,
+            directions,
+            footprint,
+            backdrop: gb.backdrop.clone(),
+            eta: f64::NAN,
+            blocks: vec![Block::default(); blocks_n * nl],
+            shade: vec![[[0.0; LANES]; 3]; blocks_n],
+            out: vec![[[0.0; LANES]; 3]; blocks_n],
+            linear: vec![0.0; w * h * 4],
+            rgba8: vec![0; w * h * 4],
+        }
+    }
+
+    /// Paint pixels in the view.
+    pub fn paint_pixels(&self) -> usize {
+        self.pixels.iter().filter(|&&p| p != u32::MAX).count()
+    }
+
+    /// Bytes the loaded view holds (the prepared blocks dominate: 4·(9 + 6) bytes per pixel and light).
+    pub fn memory_bytes(&self) -> usize {
+        self.blocks.len() * std::mem::size_of::<Block>()
+            + self.directions.len() * std::mem::size_of::<Directions>()
+            + self.shade.len() * 2 * std::mem::size_of::<[[f32; LANES]; 3]>()
+            + self.pixels.len() * 12
+            + self.backdrop.len() * 12
+            + self.linear.len() * 4
+            + self.rgba8.len()
+    }
+
+    /// The η-dependent part (Fresnel factors, refracted cosines, β), once per η.
+    fn prepare(&mut self, eta: f64) {
+        if self.eta == eta {
+            return;
+        }
+        let nl = self.lights;
+        for (b, shade) in self.shade.iter_mut().enumerate() {
+            *shade = [[0.0; LANES]; 3];
+            for l in 0..nl {
+                let blk = &mut self.blocks[b * nl + l];
+                *blk = Block::default();
+                for lane in 0..LANES {
+                    let k = b * LANES + lane;
+                    if self.pixels[k] == u32::MAX {
+                        continue;
+                    }
+                    let d = self.directions[k * nl + l];
+                    if d.cos_sigma <= 0.0 || d.cos_theta <= 0.0 {
+                        continue; // below the horizon of the shading normal: no light (Eq. 1's domain)
+                    }
+                    let (cs, ct) = (d.cos_sigma.min(1.0), d.cos_theta.min(1.0));
+                    let inv = Invariants {
+                        cos_sigma: cs,
+                        cos_theta: ct,
+                        cos_theta_spec: 2.0 * cs * ct - d.dot,
+                        cos_d: (0.5 * (1.0 + d.dot)).max(0.0).sqrt(),
+                        t2: (2.0 + 2.0 * d.dot - (cs + ct) * (cs + ct)).max(0.0),
+                    };
+                    let (g, _) = Geometry::from_invariants(&inv, eta);
+                    // Refracted cosines for the widening and the half-vector solid angle.
+                    let cs_in = (1.0 - (1.0 - cs * cs) / (eta * eta)).max(1e-12).sqrt();
+                    let ct_in = (1.0 - (1.0 - ct * ct) / (eta * eta)).max(1e-12).sqrt();
+                    let dot_in = (d.dot - cs * ct) / (eta * eta) + cs_in * ct_in;
+                    let cos_d_in = (0.5 * (1.0 + dot_in)).max(1e-6).sqrt();
+                    let slope = cs / (2.0 * eta * cs_in);
+                    // dω_h/dω_i: refraction cos σ/(η² cos σ̄), reflection's 1/(4 cos θd).
+                    let jac = cs / (eta * eta * cs_in) / (4.0 * cos_d_in);
+                    for c in 0..3 {
+                        blk.e[c][lane] = d.irradiance[c];
+                        shade[c][lane] += d.irradiance[c] * (g.t_eta / PI) as f32;
+                    }
+                    blk.r_gloss[lane] = g.r_gloss as f32;
+                    blk.cs1[lane] = (inv.cos_theta_spec - 1.0).min(0.0) as f32;
+                    blk.gloss_a2[lane] = (0.25 * d.alpha2) as f32;
+                    blk.f[lane] = g.f as f32;
+                    blk.cb1[lane] = (g.cos_beta - 1.0).min(0.0) as f32;
+                    blk.flake_a2[lane] = (0.25 * d.alpha2 * slope * slope) as f32;
+                    blk.sparkle[lane] = (self.footprint[k] * d.omega * jac) as f32;
+                    let u = uniform(((self.pixels[k] as u64) << 8) ^ l as u64);
+                    blk.u[lane] = u as f32;
+                    blk.z[lane] = normal_quantile(u) as f32;
+                }
+            }
+        }
+        self.eta = eta;
+    }
+
+    /// Shades the view with a paint: fills [`Preview::linear`] (RGBA, linear Rec.709, top row
+    /// first; alpha 1) and returns it. No allocation after the first frame of an η.
+    pub fn shade(&mut self, p: &Effective, opts: FrameOptions) -> &[f32] {
+        self.prepare(p.eta);
+        let consts = FrameConsts::new(p, opts.sparkle_density);
+        let nl = self.lights;
+        let threads = if opts.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { opts.threads };
+        let blocks_n = self.shade.len();
+        let per = blocks_n.div_ceil(threads.max(1)).max(1);
+        let (blocks, shade) = (&self.blocks, &self.shade);
+        if threads <= 1 || blocks_n < 64 {
+            shade_blocks(&consts, blocks, shade, &mut self.out, nl);
+        } else {
+            std::thread::scope(|s| {
+                let mut rest = &mut self.out[..];
+                let mut start = 0;
+                while !rest.is_empty() {
+                    let take = per.min(rest.len());
+                    let (mine, tail) = rest.split_at_mut(take);
+                    rest = tail;
+                    let (b, sh) = (&blocks[start * nl..(start + take) * nl], &shade[start..start + take]);
+                    let c = &consts;
+                    if rest.is_empty() {
+                        shade_blocks(c, b, sh, mine, nl); // the last share on this thread
+                    } else {
+                        s.spawn(move || shade_blocks(c, b, sh, mine, nl));
+                    }
+                    start += take;
+                }
+            });
+        }
+        for (i, px) in self.backdrop.iter().enumerate() {
+            self.linear[4 * i..4 * i + 4].copy_from_slice(&[px[0], px[1], px[2], 1.0]);
+        }
+        for (k, &px) in self.pixels.iter().enumerate() {
+            if px == u32::MAX {
+                continue;
+            }
+            let (b, lane) = (k / LANES, k % LANES);
+            let i = px as usize * 4;
+            for c in 0..3 {
+                self.linear[i + c] = self.out[b][c][lane];
+            }
+        }
+        &self.linear
+    }
+
+    /// [`Preview::shade`] then Blender's "Standard" view transform to 8-bit sRGB (RGBA).
+    pub fn shade_rgba8(&mut self, p: &Effective, opts: FrameOptions, exposure: f64) -> &[u8] {
+        self.shade(p, opts);
+        let scale = 2f64.powf(exposure) as f32;
+        let lut = tonemap::standard();
+        for (o, v) in self.rgba8.chunks_exact_mut(4).zip(self.linear.chunks_exact(4)) {
+            o[0] = lut.encode(v[0] * scale);
+            o[1] = lut.encode(v[1] * scale);
+            o[2] = lut.encode(v[2] * scale);
+            o[3] = 255;
+        }
+        &self.rgba8
+    }
+}
+
+/// What a frame's kernel needs from the paint.
+struct FrameConsts {
+    w2: f32,
+    delta: f32,
+    /// 1/(2π Z(δ)).
+    flake_norm: f32,
+    r: [f32; 3],
+    a: [f32; 3],
+    /// Visible flakes per mm² (0: no sparkle).
+    density: f32,
+}
+
+impl FrameConsts {
+    fn new(p: &Effective, density: Option<f64>) -> FrameConsts {
+        FrameConsts {
+            w2: (p.w * p.w) as f32,
+            delta: p.delta as f32,
+            flake_norm: (1.0 / (2.0 * PI * flake_norm(p.delta))) as f32,
+            r: p.r_eff.0.map(|v| v as f32),
+            a: p.a_eff.0.map(|v| v as f32),
+            density: density.unwrap_or(0.0).max(0.0) as f32,
+        }
+    }
+}
+
+/// λ above which K/λ is drawn from the normal approximation 1 + z/√λ.
+const POISSON_NORMAL: f32 = 24.0;
+
+/// The kernel: Eq. 1 × irradiance summed over the lights, eight pixels at a time.
+fn shade_blocks(c: &FrameConsts, blocks: &[Block], shade: &[[[f32; LANES]; 3]], out: &mut [[[f32; LANES]; 3]], nl: usize) {
+    let v = f32x8::from;
+    let s = f32x8::splat;
+    let (w2, delta) = (s(c.w2), s(c.delta));
+    let inv_2pi = s((0.5 / PI) as f32);
+    let flake_norm = s(c.flake_norm);
+    let r = c.r.map(s);
+    let a = c.a.map(s);
+    let density = s(c.density);
+    let sparkle = c.density > 0.0;
+    for (b, o) in out.iter_mut().enumerate() {
+        let mut acc = [0, 1, 2].map(|ch| v(shade[b][ch]) * a[ch]);
+        for blk in &blocks[b * nl..(b + 1) * nl] {
+            // Gloss, widened by the light's spread (deviation 1): r_η · exp((cos Θ − 1)/w_e²)/(2π w_e²).
+            let we2 = w2 + v(blk.gloss_a2);
+            let inv_we2 = f32x8::ONE / we2; // a division: recip() is a 12-bit estimate
+            let gloss = v(blk.r_gloss) * (v(blk.cs1) * inv_we2).exp() * inv_2pi * inv_we2;
+            // Flakes: f · exp((cos β − 1)/δ_e)/(2π δ_e Z(δ)).
+            let de = delta + v(blk.flake_a2);
+            let inv_de = f32x8::ONE / de;
+            let pe = (v(blk.cb1) * inv_de).exp() * flake_norm * inv_de;
+            let mut flake = v(blk.f) * pe;
+            if sparkle {
+                flake *= sparkle_factor(density * v(blk.sparkle) * pe, v(blk.z), v(blk.u));
+            }
+            let e = blk.e.map(v);
+            for ch in 0..3 {
+                acc[ch] += e[ch] * (gloss + flake * r[ch]);
+            }
+        }
+        *o = acc.map(|x| x.to_array());
+    }
+}
+
+/// K/λ with K ~ Poisson(λ) at the fixed quantile u (its normal deviate z for large λ).
+#[inline]
+fn sparkle_factor(lambda: f32x8, z: f32x8, u: f32x8) -> f32x8 {
+    let big = lambda.cmp_gt(f32x8::from(POISSON_NORMAL));
+    let normal = (f32x8::ONE + z / lambda.max(f32x8::from(1e-6)).sqrt()).max(f32x8::ZERO);
+    if big.all() {
+        return normal;
+    }
+    // Inverse CDF by counting: K = #{k ≥ 0 : u > F(k)}, F the Poisson CDF, k up to 64.
+    let mut pk = (-lambda.min(f32x8::from(POISSON_NORMAL))).exp();
+    let mut cdf = pk;
+    let mut k = f32x8::ZERO;
+    for j in 1..64 {
+        let more = u.cmp_gt(cdf);
+        if !more.any() {
+            break;
+        }
+        k += more.blend(f32x8::ONE, f32x8::ZERO);
+        pk *= lambda * f32x8::from(1.0 / j as f32);
+        cdf += pk;
+    }
+    let small = k / lambda.max(f32x8::from(1e-12));
+    big.blend(normal, small)
+}
+
+/// Reference shading, scalar f64, for any BRDF `f(wi, wo)` in the pixel's local frame: the
+/// preview's definition written plainly (no widening, no sparkle). The tests compare the kernel
+/// with it, and it shades the G-buffer with the Cycles material's BSDF to split the errors.
+pub fn shade_reference(gb: &GBuffer, f: impl Fn([f64; 3], [f64; 3]) -> Rgb) -> Vec<[f64; 3]> {
+    let cam = &gb.meta.camera;
+    (0..gb.meta.width * gb.meta.height)
+        .map(|i| {
+            if gb.mask[i] == 0.0 {
+                return gb.backdrop[i].map(|v| v as f64);
+            }
+            let p = gb.position[i];
+            let (n, _) = norm(gb.normal[i].map(|v| v as f64));
+            let wo = if cam.ortho { cam.forward.map(|v| -v) } else { norm(sub(p, cam.position)).0 };
+            // A local frame with z = n.
+            let t = if n[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+            let (tx, _) = norm([t[0] - n[0] * dot(t, n), t[1] - n[1] * dot(t, n), t[2] - n[2] * dot(t, n)]);
+            let ty = [n[1] * tx[2] - n[2] * tx[1], n[2] * tx[0] - n[0] * tx[2], n[0] * tx[1] - n[1] * tx[0]];
+            let local = |d: [f64; 3]| [dot(d, tx), dot(d, ty), dot(d, n)];
+            let mut acc = [0.0; 3];
+            for (l, light) in gb.meta.lights.iter().enumerate() {
+                let wi = match light {
+                    Light::Point { position, .. } | Light::Area { position, .. } => norm(sub(p, *position)).0,
+                    Light::Sun { direction, .. } => *direction,
+                };
+                let v = f(local(wi), local(wo));
+                for c in 0..3 {
+                    acc[c] += v[c] * gb.irradiance[l][i][c] as f64;
+                }
+            }
+            acc
+        })
+        .collect()
+}

@@ -1,0 +1,168 @@
+//! An environment map importance-sampled into a fixed set of distant lights: median cut
+//! [Debevec2005] on the equirectangular image in Cycles' mapping, each region's energy split at
+//! its median along its longer angular side until there are `k` regions. Each region becomes a
+//! light at its energy centroid carrying its irradiance ∫ L dω (normal incidence, RGB) and its
+//! solid angle, so a uniform sky gives `k` lights of equal solid angle.
+
+use crate::error::{Error, Result};
+use std::f64::consts::PI;
+
+/// One distant light of the environment.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct EnvLight {
+    /// Unit vector towards the light (world, z up).
+    pub direction: [f64; 3],
+    /// ∫ L dω over the region (RGB): the irradiance it gives a surface facing it.
+    pub irradiance: [f64; 3],
+    /// The region's solid angle (sr).
+    pub solid_angle: f64,
+}
+
+/// Direction of pixel (x + 0.5, y + 0.5) of a `w × h` equirectangular image stored bottom row
+/// first (Blender's `Image.pixels`): Cycles' mapping u = (π − φ)/2π, v = 1/2 + elevation/π.
+pub fn equirect_direction(x: f64, y: f64, w: usize, h: usize) -> [f64; 3] {
+    let phi = PI - 2.0 * PI * (x / w as f64);
+    let el = PI * (y / h as f64 - 0.5);
+    [el.cos() * phi.cos(), el.cos() * phi.sin(), el.sin()]
+}
+
+/// `rgb`: `w·h·channels` floats (channels 3 or 4), bottom row first.
+pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) -> Result<Vec<EnvLight>> {
+    if w == 0 || h == 0 || !(channels == 3 || channels == 4) || rgb.len() != w * h * channels {
+        return Err(Error::param("environment", rgb.len() as f64, format!("expected {w}×{h}×{channels} floats")));
+    }
+    if k == 0 || k > 1024 {
+        return Err(Error::param("directions", k as f64, "must lie in [1, 1024]"));
+    }
+    // Per pixel: radiance × solid angle (dω = (2π/w)(π/h) cos el).
+    let d_omega = |y: usize| (2.0 * PI / w as f64) * (PI / h as f64) * (PI * ((y as f64 + 0.5) / h as f64 - 0.5)).cos();
+    let mut energy = vec![[0.0f64; 3]; w * h];
+    let mut lum = vec![0.0f64; w * h];
+    for y in 0..h {
+        let dw = d_omega(y);
+        for x in 0..w {
+            let i = y * w + x;
+            let px = &rgb[i * channels..i * channels + 3];
+            if px.iter().any(|v| !v.is_finite() || *v < 0.0) {
+                return Err(Error::param("environment", px[0] as f64, format!("pixel ({x}, {y}) is negative or not finite")));
+            }
+            energy[i] = [px[0] as f64 * dw, px[1] as f64 * dw, px[2] as f64 * dw];
+            lum[i] = 0.2126 * energy[i][0] + 0.7152 * energy[i][1] + 0.0722 * energy[i][2] + 1e-300 * dw;
+        }
+    }
+    // Regions [x0, x1) × [y0, y1), split the most energetic first (ties: the first).
+    let sum = |r: &(usize, usize, usize, usize)| -> f64 { (r.2..r.3).flat_map(|y| (r.0..r.1).map(move |x| (x, y))).map(|(x, y)| lum[y * w + x]).sum() };
+    let mut regions = vec![(0usize, w, 0usize, h)];
+    while regions.len() < k {
+        let (idx, _) = regions
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.1 - r.0 > 1 || r.3 - r.2 > 1)
+            .map(|(i, r)| (i, sum(r)))
+            .fold((usize::MAX, -1.0), |a, b| if b.1 > a.1 { b } else { a });
+        if idx == usize::MAX {
+            break; // every region is one pixel
+        }
+        let r = regions.remove(idx);
+        // Longer side in angle: width scaled by cos of the region's middle elevation.
+        let mid_el = PI * (0.5 * (r.2 + r.3) as f64 / h as f64 - 0.5);
+        let wide = (r.1 - r.0) as f64 * (2.0 / w as f64) * mid_el.cos() >= (r.3 - r.2) as f64 / h as f64 && r.1 - r.0 > 1 || r.3 - r.2 == 1;
+        let total = sum(&r);
+        let (a, b) = if wide {
+            let mut acc = 0.0;
+            let mut cut = r.0 + 1;
+            for x in r.0..r.1 - 1 {
+                acc += (r.2..r.3).map(|y| lum[y * w + x]).sum::<f64>();
+                cut = x + 1;
+                if acc >= 0.5 * total {
+                    break;
+                }
+            }
+            ((r.0, cut, r.2, r.3), (cut, r.1, r.2, r.3))
+        } else {
+            let mut acc = 0.0;
+            let mut cut = r.2 + 1;
+            for y in r.2..r.3 - 1 {
+                acc += (r.0..r.1).map(|x| lum[y * w + x]).sum::<f64>();
+                cut = y + 1;
+                if acc >= 0.5 * total {
+                    break;
+                }
+            }
+            ((r.0, r.1, r.2, cut), (r.0, r.1, cut, r.3))
+        };
+        regions.insert(idx, b);
+        regions.insert(idx, a);
+    }
+    Ok(regions
+        .iter()
+        .map(|r| {
+            let (mut e, mut omega, mut c) = ([0.0; 3], 0.0, [0.0; 3]);
+            for y in r.2..r.3 {
+                for x in r.0..r.1 {
+                    let i = y * w + x;
+                    let d = equirect_direction(x as f64 + 0.5, y as f64 + 0.5, w, h);
+                    for j in 0..3 {
+                        e[j] += energy[i][j];
+                        c[j] += d[j] * lum[i];
+                    }
+                    omega += d_omega(y);
+                }
+            }
+            let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+            let direction = if n > 0.0 { c.map(|v| v / n) } else { equirect_direction(0.5 * (r.0 + r.1) as f64, 0.5 * (r.2 + r.3) as f64, w, h) };
+            EnvLight { direction, irradiance: e, solid_angle: omega }
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uniform_sky_splits_into_equal_solid_angles_whose_sum_is_the_sphere() {
+        let (w, h) = (64, 32);
+        let px = vec![0.5f32; w * h * 3];
+        let lights = median_cut(&px, w, h, 3, 16).unwrap();
+        assert_eq!(lights.len(), 16);
+        let total: f64 = lights.iter().map(|l| l.solid_angle).sum();
+        assert!((total - 4.0 * PI).abs() < 0.01, "{total}"); // the midpoint rule on 32 rows
+        for l in &lights {
+            assert!((l.solid_angle - 4.0 * PI / 16.0).abs() < 0.12 * 4.0 * PI / 16.0, "{}", l.solid_angle);
+            assert!((l.irradiance[0] - 0.5 * l.solid_angle).abs() < 1e-9);
+        }
+        // The energy centroids of a uniform sky are spread over both hemispheres evenly.
+        let mean_z: f64 = lights.iter().map(|l| l.direction[2]).sum::<f64>() / 16.0;
+        assert!(mean_z.abs() < 0.05, "{mean_z}");
+    }
+
+    #[test]
+    fn a_bright_spot_gets_its_own_light_in_its_direction() {
+        let (w, h) = (128, 64);
+        let mut px = vec![0.01f32; w * h * 4];
+        let (sx, sy) = (40usize, 48usize); // a sun 45° up
+        for y in sy - 1..=sy {
+            for x in sx - 1..=sx {
+                px[(y * w + x) * 4] = 1000.0;
+                px[(y * w + x) * 4 + 1] = 1000.0;
+                px[(y * w + x) * 4 + 2] = 1000.0;
+            }
+        }
+        let lights = median_cut(&px, w, h, 4, 16).unwrap();
+        let sun = equirect_direction(sx as f64, sy as f64, w, h);
+        let best = lights.iter().max_by(|a, b| a.irradiance[0].total_cmp(&b.irradiance[0])).unwrap();
+        let cos = best.direction.iter().zip(sun).map(|(a, b)| a * b).sum::<f64>();
+        assert!(cos > 0.995, "brightest light {:?} vs sun {sun:?}", best.direction);
+        assert!(best.solid_angle < 0.05, "the sun's region stays small: {}", best.solid_angle);
+    }
+
+    #[test]
+    fn cycles_mapping_centre_of_image_looks_along_minus_x() {
+        // u = 0.5 (image centre) is φ = 0 in Cycles' equirect: direction +x? u = (π − φ)/2π → φ = 0.
+        let d = equirect_direction(0.5, 0.5, 1, 1);
+        assert!((d[0] - 1.0).abs() < 1e-12 && d[2].abs() < 1e-12);
+        let up = equirect_direction(0.5, 1.0, 1, 1);
+        assert!((up[2] - 1.0).abs() < 1e-12);
+    }
+}

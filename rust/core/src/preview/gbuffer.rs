@@ -1,0 +1,346 @@
+//! The per-view G-buffer of the exact preview ([Ershov2004] Sect. 8: "for every view and every
+//! pixel, all data required by the local illumination model is precomputed and stored to a disc"):
+//! what a Cycles pass writes (position, shading normal, the paint mask, and per light the
+//! irradiance it delivers with visibility), converted once into Flakelab's own EXR
+//! (`flakelab.gbuffer/1`) with the view's camera and light rig in its header.
+//!
+//! Blender's multilayer EXR is read in both layouts (BLENDER_NOTES.md): 4.5 writes one part with
+//! short pass names (`ViewLayer.IndexOB.X`), 5.0 one part per pass with long names
+//! (`ViewLayer.Object Index.X`). Light groups are `ViewLayer.Combined_<group>.{R,G,B}` in both.
+//! The pass renders every object with a white Lambertian override and direct light only, so a
+//! light group's value is E·cos·V/π: π times it is the irradiance the preview multiplies the BRDF
+//! by (Cycles integrates area lights, spot cones, falloff and shadows into it).
+
+use crate::error::{Error, Location, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::f32::consts::PI;
+
+pub const FORMAT: &str = "flakelab.gbuffer/1";
+
+/// The view's camera, in world space (metres).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    pub position: [f64; 3],
+    /// Unit vector along the view axis (Blender's camera −Z).
+    pub forward: [f64; 3],
+    /// Orthographic: every pixel sees along `forward`.
+    pub ortho: bool,
+    /// Perspective: the angle one pixel subtends at the image centre (radians); orthographic: the
+    /// width of one pixel (metres). Sets the pixel's footprint on the paint for the sparkle.
+    pub pixel_scale: f64,
+}
+
+/// A light of the rig as the preview needs it: where the light is (for the direction from each
+/// pixel) and how large it looks (for the widening of the lobes). Its strength, colour, shape,
+/// falloff and shadowing are all in the irradiance pass.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Light {
+    /// A point or spot light at `position` with `radius` (m).
+    Point { name: String, position: [f64; 3], radius: f64 },
+    /// An area light: centre, the unit direction it emits into, and its area (m²).
+    Area { name: String, position: [f64; 3], normal: [f64; 3], area: f64 },
+    /// A distant light (sun, or one direction of the environment): unit vector towards it, and its
+    /// angular diameter (radians).
+    Sun { name: String, direction: [f64; 3], angle: f64 },
+}
+
+impl Light {
+    pub fn name(&self) -> &str {
+        match self {
+            Light::Point { name, .. } | Light::Area { name, .. } | Light::Sun { name, .. } => name,
+        }
+    }
+}
+
+/// The header of a G-buffer: what it was made from and for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Meta {
+    pub format: String,
+    /// The predefined view (camera) it belongs to.
+    pub view: String,
+    /// A digest of everything the pass depends on (geometry, cameras, lights, world, resolution),
+    /// computed by the caller; a cache whose key differs from the scene's is stale.
+    pub scene_key: String,
+    pub width: usize,
+    pub height: usize,
+    pub camera: Camera,
+    /// The light groups' order is this list's order: light k is `Combined_<group_prefix>k`.
+    pub lights: Vec<Light>,
+    /// Object index (pass_index) that marks the painted objects in the pass.
+    #[serde(default = "one")]
+    pub paint_index: u32,
+    #[serde(default)]
+    pub group_prefix: String,
+    #[serde(default)]
+    pub made_by: String,
+}
+
+fn one() -> u32 {
+    1
+}
+
+/// A view's G-buffer in memory: images `width × height`, top row first (as EXR stores them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GBuffer {
+    pub meta: Meta,
+    /// 1 where the pixel shows the paint.
+    pub mask: Vec<f32>,
+    pub position: Vec<[f32; 3]>,
+    pub normal: Vec<[f32; 3]>,
+    /// What the pixel shows where it is not paint (the floor, the sky), linear RGB.
+    pub backdrop: Vec<[f32; 3]>,
+    /// Per light, per pixel: irradiance E·cos·V (linear RGB, W/m² in Blender's units).
+    pub irradiance: Vec<Vec<[f32; 3]>>,
+}
+
+fn parse_err(path: &str, reason: impl Into<String>) -> Error {
+    Error::parse(path, Location::File, reason)
+}
+
+/// Every channel of every part, by its full name (`layer.channel` where the channel name does
+/// not already carry the layer's), as f32.
+fn read_channels(path: &str) -> Result<(usize, usize, HashMap<String, Vec<f32>>, Vec<(String, String)>)> {
+    use exr::prelude::*;
+    let image = read_all_flat_layers_from_file(path).map_err(|e| match e {
+        exr::error::Error::Io(io) if io.kind() == std::io::ErrorKind::NotFound => crate::error::Error::io(path, &io),
+        e => parse_err(path, format!("not a readable EXR (truncated or damaged?): {e}")),
+    })?;
+    let mut size = None;
+    let mut channels = HashMap::new();
+    let mut attrs = Vec::new();
+    for layer in image.layer_data.iter() {
+        let s = (layer.size.width(), layer.size.height());
+        if *size.get_or_insert(s) != s {
+            return Err(parse_err(path, format!("parts of different sizes ({}×{} and {}×{})", s.0, s.1, size.unwrap().0, size.unwrap().1)));
+        }
+        for (k, v) in layer.attributes.other.iter() {
+            if let AttributeValue::Text(t) = v {
+                attrs.push((k.to_string(), t.to_string()));
+            }
+        }
+        let prefix = layer.attributes.layer_name.as_ref().map(|t| t.to_string());
+        for ch in layer.channel_data.list.iter() {
+            let name = ch.name.to_string();
+            let full = match &prefix {
+                Some(p) if !name.starts_with(&format!("{p}.")) => format!("{p}.{name}"),
+                _ => name,
+            };
+            let data: Vec<f32> = match &ch.sample_data {
+                FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
+                FlatSamples::F32(v) => v.clone(),
+                FlatSamples::U32(v) => v.iter().map(|&x| x as f32).collect(),
+            };
+            channels.insert(full, data);
+        }
+    }
+    let (w, h) = size.ok_or_else(|| parse_err(path, "an EXR without image parts"))?;
+    Ok((w, h, channels, attrs))
+}
+
+/// Finds a pass's channels in a Blender EXR: `<any view layer>.<one of names>.<c>`.
+fn find_pass<'a>(path: &str, ch: &'a HashMap<String, Vec<f32>>, names: &[&str], comps: &[&str]) -> Result<Vec<&'a Vec<f32>>> {
+    let mut out = Vec::new();
+    for c in comps {
+        let hit = ch.iter().find(|(k, _)| names.iter().any(|n| k.ends_with(&format!(".{n}.{c}")) || *k == &format!("{n}.{c}")));
+        match hit {
+            Some((_, v)) => out.push(v),
+            None => {
+                return Err(parse_err(path, format!("no {} pass (channel {}.{c}) — was the pass enabled?", names[0], names.join("|"))));
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn triples(v: &[&Vec<f32>], scale: f32) -> Vec<[f32; 3]> {
+    (0..v[0].len()).map(|i| [v[0][i] * scale, v[1][i] * scale, v[2][i] * scale]).collect()
+}
+
+impl GBuffer {
+    /// Converts Blender's pass (`passes`: Position, Normal, Object Index and one light group per
+    /// light, rendered with the white override and direct light only) and, optionally, the
+    /// view's ordinary render (`backdrop`, its Combined pass) into a G-buffer. `meta` is the
+    /// JSON of [`Meta`].
+    pub fn from_blender(passes: &str, backdrop: Option<&str>, meta: &str) -> Result<GBuffer> {
+        let meta: Meta = serde_json::from_str(meta).map_err(|e| parse_err("<g-buffer meta>", format!("{e}")))?;
+        meta.validate("<g-buffer meta>")?;
+        let (w, h, ch, _) = read_channels(passes)?;
+        if (w, h) != (meta.width, meta.height) {
+            return Err(parse_err(passes, format!("{w}×{h} pixels, the view is {}×{}", meta.width, meta.height)));
+        }
+        let position = triples(&find_pass(passes, &ch, &["Position"], &["X", "Y", "Z"])?, 1.0);
+        let normal = triples(&find_pass(passes, &ch, &["Normal"], &["X", "Y", "Z"])?, 1.0);
+        let index = find_pass(passes, &ch, &["IndexOB", "Object Index"], &["X"])?[0];
+        let mask: Vec<f32> = index.iter().map(|&i| if (i - meta.paint_index as f32).abs() < 0.5 { 1.0 } else { 0.0 }).collect();
+        let mut irradiance = Vec::new();
+        for k in 0..meta.lights.len() {
+            let group = format!("Combined_{}{k}", meta.group_prefix);
+            let pass = triples(&find_pass(passes, &ch, &[&group], &["R", "G", "B"])?, PI);
+            irradiance.push(pass.iter().zip(&mask).map(|(e, &m)| if m > 0.0 { *e } else { [0.0; 3] }).collect());
+        }
+        let backdrop = match backdrop {
+            Some(b) => {
+                let (bw, bh, bch, _) = read_channels(b)?;
+                if (bw, bh) != (w, h) {
+                    return Err(parse_err(b, format!("{bw}×{bh} pixels, the pass has {w}×{h}")));
+                }
+                let c = find_pass(b, &bch, &["Combined"], &["R", "G", "B"])?;
+                triples(&c, 1.0).into_iter().zip(&mask).map(|(c, &m)| if m > 0.0 { [0.0; 3] } else { c }).collect()
+            }
+            None => vec![[0.0; 3]; w * h],
+        };
+        let g = GBuffer { meta, mask, position, normal, backdrop, irradiance };
+        g.validate(passes)?;
+        Ok(g)
+    }
+
+    /// Checks what the shading relies on: finite values and unit normals at paint pixels.
+    fn validate(&self, path: &str) -> Result<()> {
+        let n = self.meta.width * self.meta.height;
+        let sizes_ok = self.mask.len() == n
+            && self.position.len() == n
+            && self.normal.len() == n
+            && self.backdrop.len() == n
+            && self.irradiance.len() == self.meta.lights.len()
+            && self.irradiance.iter().all(|v| v.len() == n);
+        if !sizes_ok {
+            return Err(parse_err(path, "channels of inconsistent sizes"));
+        }
+        for i in 0..n {
+            let (x, y) = (i % self.meta.width, i / self.meta.width);
+            if !self.backdrop[i].iter().all(|v| v.is_finite()) {
+                return Err(parse_err(path, format!("pixel ({x}, {y}): backdrop not finite")));
+            }
+            if self.mask[i] == 0.0 {
+                continue;
+            }
+            let nn = self.normal[i];
+            let len = (nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2]).sqrt();
+            if !self.position[i].iter().all(|v| v.is_finite()) || !(len > 0.5 && len < 1.5) {
+                return Err(parse_err(path, format!("pixel ({x}, {y}): position or normal not usable (|n| = {len})")));
+            }
+            if self.irradiance.iter().any(|l| !l[i].iter().all(|v| v.is_finite() && *v >= 0.0)) {
+                return Err(parse_err(path, format!("pixel ({x}, {y}): an irradiance is negative or not finite")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the G-buffer as Flakelab's EXR (f32, ZIP), atomically: a reader never sees half a file.
+    pub fn write(&self, path: &str) -> Result<()> {
+        use exr::prelude::*;
+        let (w, h) = (self.meta.width, self.meta.height);
+        let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
+        let mut push = |name: String, v: Vec<f32>| list.push(AnyChannel::new(name.as_str(), FlatSamples::F32(v)));
+        push("mask".into(), self.mask.clone());
+        for (c, axis) in ["X", "Y", "Z"].iter().enumerate() {
+            push(format!("P.{axis}"), self.position.iter().map(|p| p[c]).collect());
+            push(format!("N.{axis}"), self.normal.iter().map(|p| p[c]).collect());
+        }
+        for (c, rgb) in ["R", "G", "B"].iter().enumerate() {
+            push(format!("backdrop.{rgb}"), self.backdrop.iter().map(|p| p[c]).collect());
+            for (k, l) in self.irradiance.iter().enumerate() {
+                push(format!("E{k:02}.{rgb}"), l.iter().map(|p| p[c]).collect());
+            }
+        }
+        let mut layer = Layer::new((w, h), LayerAttributes::named("flakelab_gbuffer"), Encoding::SMALL_LOSSLESS, AnyChannels::sort(list));
+        let meta = ascii_json(&serde_json::to_string(&self.meta).expect("meta serialises"));
+        layer.attributes.other.insert(Text::from("flakelab:meta"), AttributeValue::Text(Text::from(meta.as_str())));
+        let tmp = format!("{path}.tmp{}.exr", std::process::id());
+        Image::from_layer(layer)
+            .write()
+            .to_file(&tmp)
+            .map_err(|e| crate::error::Error::Io { path: path.to_string(), reason: format!("writing EXR: {e}") })?;
+        std::fs::rename(&tmp, path).map_err(|e| crate::error::Error::io(path, &e))
+    }
+
+    /// Reads a G-buffer written by [`GBuffer::write`]; a missing, truncated or foreign file is an
+    /// error naming the file and the reason (the caller rebuilds it).
+    pub fn read(path: &str) -> Result<GBuffer> {
+        let (w, h, ch, attrs) = read_channels(path)?;
+        let ch: HashMap<String, Vec<f32>> = ch.into_iter().map(|(k, v)| (k.strip_prefix("flakelab_gbuffer.").map(str::to_string).unwrap_or(k), v)).collect();
+        let meta = attrs
+            .iter()
+            .find(|(k, _)| k == "flakelab:meta")
+            .ok_or_else(|| parse_err(path, format!("not a Flakelab G-buffer (no flakelab:meta header; expected {FORMAT})")))?;
+        let meta: Meta = serde_json::from_str(&meta.1).map_err(|e| parse_err(path, format!("header flakelab:meta: {e}")))?;
+        meta.validate(path)?;
+        if (w, h) != (meta.width, meta.height) {
+            return Err(parse_err(path, format!("{w}×{h} pixels, its header says {}×{}", meta.width, meta.height)));
+        }
+        let get = |name: &str| ch.get(name).ok_or_else(|| parse_err(path, format!("missing channel {name}")));
+        let tri = |p: &str| -> Result<Vec<[f32; 3]>> {
+            let names: Vec<String> = if p.starts_with('E') || p == "backdrop" {
+                ["R", "G", "B"].iter().map(|c| format!("{p}.{c}")).collect()
+            } else {
+                ["X", "Y", "Z"].iter().map(|c| format!("{p}.{c}")).collect()
+            };
+            let v = [get(&names[0])?, get(&names[1])?, get(&names[2])?];
+            Ok(triples(&v, 1.0))
+        };
+        let irradiance = (0..meta.lights.len()).map(|k| tri(&format!("E{k:02}"))).collect::<Result<Vec<_>>>()?;
+        let g = GBuffer { mask: get("mask")?.clone(), position: tri("P")?, normal: tri("N")?, backdrop: tri("backdrop")?, irradiance, meta };
+        g.validate(path)?;
+        Ok(g)
+    }
+
+    /// [`GBuffer::read`], and stale unless it was made for `scene_key` (the scene's digest now).
+    pub fn read_for(path: &str, scene_key: &str) -> Result<GBuffer> {
+        let g = GBuffer::read(path)?;
+        if g.meta.scene_key != scene_key {
+            return Err(parse_err(path, format!("stale: made for scene {}, the scene is now {scene_key}", g.meta.scene_key)));
+        }
+        Ok(g)
+    }
+
+    /// Bytes of the pixel data in memory.
+    pub fn memory_bytes(&self) -> usize {
+        let n = self.meta.width * self.meta.height;
+        n * 4 * (1 + 3 + 3 + 3 + 3 * self.irradiance.len())
+    }
+}
+
+impl Meta {
+    fn validate(&self, path: &str) -> Result<()> {
+        if self.format != FORMAT {
+            return Err(parse_err(path, format!("format {:?}, expected {FORMAT:?}", self.format)));
+        }
+        if self.width == 0 || self.height == 0 || self.width * self.height > 64 << 20 {
+            return Err(parse_err(path, format!("image size {}×{} out of range", self.width, self.height)));
+        }
+        let unit = |v: &[f64; 3]| v.iter().all(|x| x.is_finite()) && ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() - 1.0).abs() < 1e-3;
+        let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
+        if !finite(&self.camera.position) || !unit(&self.camera.forward) || !(self.camera.pixel_scale > 0.0 && self.camera.pixel_scale.is_finite()) {
+            return Err(parse_err(path, "camera: position, unit forward vector and a positive pixel scale needed"));
+        }
+        for l in &self.lights {
+            let ok = match l {
+                Light::Point { position, radius, .. } => finite(position) && *radius >= 0.0 && radius.is_finite(),
+                Light::Area { position, normal, area, .. } => finite(position) && unit(normal) && *area >= 0.0 && area.is_finite(),
+                Light::Sun { direction, angle, .. } => unit(direction) && *angle >= 0.0 && *angle < std::f64::consts::PI,
+            };
+            if !ok {
+                return Err(parse_err(path, format!("light {:?}: position/direction/size not valid", l.name())));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// JSON with every non-ASCII character escaped (EXR text attributes are bytes).
+fn ascii_json(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if c.is_ascii() {
+            out.push(c);
+        } else {
+            let mut buf = [0u16; 2];
+            for u in c.encode_utf16(&mut buf) {
+                out.push_str(&format!("\\u{:04x}", u));
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,242 @@
+//! The exact preview's kernel against the model (Eq. 1) and its own plain reference, on
+//! G-buffers built here in closed form (a flat patch, a sphere); the cache file's faults.
+
+use flakelab_core::material::fidelity_geometries;
+use flakelab_core::model::Effective;
+use flakelab_core::preview::gbuffer::{Camera, GBuffer, Light, Meta, FORMAT};
+use flakelab_core::preview::{shade_reference, FrameOptions, Preview};
+use flakelab_core::presets::preset;
+use flakelab_core::Rgb;
+
+fn meta(w: usize, h: usize, camera: Camera, lights: Vec<Light>) -> Meta {
+    Meta { format: FORMAT.into(), view: "test".into(), scene_key: "k1".into(), width: w, height: h, camera, lights, paint_index: 1, group_prefix: String::new(), made_by: "test".into() }
+}
+
+fn unit(v: [f64; 3]) -> [f64; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    v.map(|x| x / l)
+}
+
+/// A flat patch z = 0 seen by an orthographic camera along −wo, lit by a sun from wi with
+/// irradiance `e0` at normal incidence: E = e0·cos σ at every pixel.
+fn flat_patch(wi: [f64; 3], wo: [f64; 3], e0: [f32; 3]) -> GBuffer {
+    let (w, h) = (8, 6);
+    let cam = Camera { position: [wo[0] * 5.0, wo[1] * 5.0, wo[2] * 5.0], forward: wo.map(|v| -v), ortho: true, pixel_scale: 1e-3 };
+    let m = meta(w, h, cam, vec![Light::Sun { name: "sun".into(), direction: wi, angle: 0.0 }]);
+    let n = w * h;
+    let cos = wi[2] as f32;
+    GBuffer {
+        meta: m,
+        mask: (0..n).map(|i| if i % 7 == 3 { 0.0 } else { 1.0 }).collect(),
+        position: (0..n).map(|i| [(i % w) as f32 * 1e-3, (i / w) as f32 * 1e-3, 0.0]).collect(),
+        normal: vec![[0.0, 0.0, 1.0]; n],
+        backdrop: vec![[0.25, 0.5, 0.75]; n],
+        irradiance: vec![(0..n).map(|i| if i % 7 == 3 { [0.0; 3] } else { e0.map(|v| v * cos) }).collect()],
+    }
+}
+
+/// A unit sphere at the origin seen by a perspective camera on −y, lit by the given lights, each
+/// with irradiance e_l·max(cos, 0) (a convex body shadows itself only by the cosine).
+fn sphere(w: usize, h: usize, lights: Vec<(Light, [f32; 3])>) -> GBuffer {
+    let eye = [0.3, -4.0, 0.5];
+    let forward = unit([-0.3, 4.0, -0.5]);
+    let up0 = [0.0, 0.0, 1.0];
+    let right = unit([forward[1] * up0[2] - forward[2] * up0[1], forward[2] * up0[0] - forward[0] * up0[2], forward[0] * up0[1] - forward[1] * up0[0]]);
+    let up = [right[1] * forward[2] - right[2] * forward[1], right[2] * forward[0] - right[0] * forward[2], right[0] * forward[1] - right[1] * forward[0]];
+    let px = 0.6 / w as f64; // radians per pixel at the centre
+    let cam = Camera { position: eye, forward, ortho: false, pixel_scale: px };
+    let n = w * h;
+    let mut g = GBuffer {
+        meta: meta(w, h, cam, lights.iter().map(|l| l.0.clone()).collect()),
+        mask: vec![0.0; n],
+        position: vec![[0.0; 3]; n],
+        normal: vec![[0.0, 0.0, 1.0]; n],
+        backdrop: vec![[0.1, 0.1, 0.1]; n],
+        irradiance: vec![vec![[0.0; 3]; n]; lights.len()],
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let (sx, sy) = ((x as f64 + 0.5 - w as f64 / 2.0) * px, (h as f64 / 2.0 - y as f64 - 0.5) * px);
+            let d = unit([0, 1, 2].map(|c| forward[c] + sx * right[c] + sy * up[c]));
+            // |eye + t d| = 1
+            let b = eye.iter().zip(d).map(|(e, d)| e * d).sum::<f64>();
+            let c = eye.iter().map(|e| e * e).sum::<f64>() - 1.0;
+            let disc = b * b - c;
+            if disc <= 0.0 {
+                continue;
+            }
+            let t = -b - disc.sqrt();
+            let p = [0, 1, 2].map(|k| eye[k] + t * d[k]);
+            let i = y * w + x;
+            g.mask[i] = 1.0;
+            g.position[i] = p.map(|v| v as f32);
+            g.normal[i] = p.map(|v| v as f32);
+            for (l, (light, e)) in lights.iter().enumerate() {
+                let wi = match light {
+                    Light::Sun { direction, .. } => *direction,
+                    Light::Point { position, .. } | Light::Area { position, .. } => unit([0, 1, 2].map(|k| position[k] - p[k])),
+                };
+                let cos = (wi[0] * p[0] + wi[1] * p[1] + wi[2] * p[2]).max(0.0) as f32;
+                g.irradiance[l][i] = e.map(|v| v * cos);
+            }
+        }
+    }
+    g
+}
+
+fn paints() -> Vec<Effective> {
+    ["silver-metallic", "blue-metallic", "white-pearl", "solid-yellow"].iter().map(|n| preset(n).unwrap().effective).collect()
+}
+
+#[test]
+fn flat_patch_pixels_equal_the_brdf_times_cos_times_light_to_1e4() {
+    let e0 = [3.0f32, 2.0, 1.5];
+    let mut worst = 0.0f64;
+    for p in paints() {
+        for (s, g, wi, wo) in fidelity_geometries() {
+            let gb = flat_patch(wi, wo, e0);
+            let mut pv = Preview::new(&gb);
+            let img = pv.shade(&p, FrameOptions::default()).to_vec();
+            let f = p.eval(wi, wo);
+            for i in 0..gb.mask.len() {
+                for c in 0..3 {
+                    let got = img[4 * i + c] as f64;
+                    let want = if gb.mask[i] > 0.0 { f[c] * e0[c] as f64 * wi[2] } else { gb.backdrop[i][c] as f64 };
+                    let rel = (got - want).abs() / want.abs().max(1e-30);
+                    worst = worst.max(rel);
+                    assert!(rel < 1e-4, "σ {s} γ {g} channel {c}: preview {got:e}, model {want:e}");
+                }
+            }
+        }
+    }
+    println!("flat patch: worst relative difference {worst:.2e}");
+}
+
+#[test]
+fn sphere_kernel_equals_the_plain_reference_for_points_and_suns() {
+    let lights = vec![
+        (Light::Sun { name: "sun".into(), direction: unit([0.5, -0.6, 0.7]), angle: 0.0 }, [2.0, 2.0, 1.8]),
+        (Light::Point { name: "p".into(), position: [-3.0, -2.0, 1.0], radius: 0.0 }, [0.7, 0.8, 1.0]),
+        (Light::Sun { name: "low".into(), direction: unit([-0.2, -0.1, -0.3]), angle: 0.0 }, [0.5, 0.5, 0.5]),
+    ];
+    let gb = sphere(96, 72, lights);
+    for p in paints() {
+        let reference = shade_reference(&gb, |wi, wo| p.eval(wi, wo));
+        for threads in [1, 2, 3] {
+            let mut pv = Preview::new(&gb);
+            let img = pv.shade(&p, FrameOptions { threads, ..Default::default() }).to_vec();
+            let peak = reference.iter().flatten().fold(0.0f64, |a, &b| a.max(b));
+            for (i, r) in reference.iter().enumerate() {
+                for c in 0..3 {
+                    let got = img[4 * i + c] as f64;
+                    // Relative to the value, with a floor of 1e-6 of the frame's peak (f32 storage).
+                    assert!((got - r[c]).abs() <= 1e-4 * r[c].abs() + 1e-6 * peak, "pixel {i} channel {c}: {got:e} vs {:e}", r[c]);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_small_area_light_shades_like_a_point_and_a_large_one_spreads_the_highlight_keeping_its_energy() {
+    let p = preset("silver-metallic").unwrap().effective;
+    let at = [2.0, -3.0, 2.5];
+    let to_centre = unit(at.map(|v| -v));
+    let area = |a: f64| vec![(Light::Area { name: "a".into(), position: at, normal: to_centre, area: a }, [10.0, 10.0, 10.0])];
+    let point = vec![(Light::Point { name: "p".into(), position: at, radius: 0.0 }, [10.0, 10.0, 10.0])];
+    let shade = |l| {
+        let gb = sphere(128, 96, l);
+        let mut pv = Preview::new(&gb);
+        pv.shade(&p, FrameOptions::default()).to_vec()
+    };
+    let (pt, tiny, big) = (shade(point), shade(area(1e-6)), shade(area(1.0)));
+    let sum = |v: &[f32]| v.chunks(4).map(|c| c[1] as f64).sum::<f64>();
+    let peak = |v: &[f32]| v.chunks(4).map(|c| c[1]).fold(0.0f32, f32::max);
+    for (a, b) in pt.iter().zip(&tiny) {
+        assert!((a - b).abs() <= 1e-4 * a.abs() + 1e-7);
+    }
+    // A 1 m² light at 4.7 m (α ≈ 7°) against w ≈ 0.2 of this paint: the peak drops, the total
+    // over the image (the highlight's energy) stays within a few per cent.
+    println!("area light: peak {} → {}, energy ratio {:.4}", peak(&pt), peak(&big), sum(&big) / sum(&pt));
+    assert!(peak(&big) < peak(&pt), "{} vs {}", peak(&big), peak(&pt));
+    let (s0, s1) = (sum(&pt), sum(&big));
+    assert!((s1 / s0 - 1.0).abs() < 0.03, "energy {s0} → {s1}");
+}
+
+#[test]
+fn sparkle_keeps_the_mean_and_fades_with_distance() {
+    let p = preset("silver-metallic").unwrap().effective;
+    let density = preset("silver-metallic").unwrap().attributes.unwrap().get(flakelab_core::design::Attribute::SparkleDensity);
+    let sun = vec![(Light::Sun { name: "sun".into(), direction: unit([0.3, -0.7, 0.6]), angle: 0.01 }, [3.0, 3.0, 3.0])];
+    let mut gb = sphere(160, 120, sun);
+    let contrast = |gb: &GBuffer| {
+        let mut pv = Preview::new(gb);
+        let plain = pv.shade(&p, FrameOptions::default()).to_vec();
+        let sp = pv.shade(&p, FrameOptions { sparkle_density: Some(density), ..Default::default() }).to_vec();
+        let (mut a, mut b, mut dev) = (0.0, 0.0, 0.0);
+        for (x, y) in plain.chunks(4).zip(sp.chunks(4)) {
+            a += x[1] as f64;
+            b += y[1] as f64;
+            dev += ((y[1] - x[1]) as f64).powi(2);
+        }
+        (b / a, (dev / plain.len() as f64 * 4.0).sqrt() / (a / plain.len() as f64 * 4.0))
+    };
+    // A close view (1 mm² pixels hold a few hundred flakes): visible sparkle, mean kept.
+    gb.meta.camera.pixel_scale = 2e-4;
+    let (mean_close, c_close) = contrast(&gb);
+    // Far (pixels 100× larger in area): the contrast falls by about 10×.
+    gb.meta.camera.pixel_scale = 2e-3;
+    let (mean_far, c_far) = contrast(&gb);
+    println!("sparkle: mean ratio close {mean_close:.4} far {mean_far:.4}, contrast close {c_close:.3} far {c_far:.3}");
+    assert!((mean_close - 1.0).abs() < 0.05, "mean ratio close {mean_close}");
+    assert!((mean_far - 1.0).abs() < 0.02, "mean ratio far {mean_far}");
+    assert!(c_close > 0.05, "close contrast {c_close}");
+    assert!(c_far < c_close / 5.0, "contrast close {c_close}, far {c_far}");
+}
+
+#[test]
+fn cache_file_round_trips_and_faults_are_named() {
+    let gb = sphere(40, 30, vec![(Light::Sun { name: "Sonne ☀".into(), direction: unit([0.3, -0.7, 0.6]), angle: 0.02 }, [1.0, 2.0, 3.0])]);
+    let dir = std::env::temp_dir().join(format!("flakelab_gbuffer_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("front.exr").to_string_lossy().to_string();
+    gb.write(&path).unwrap();
+    let back = GBuffer::read(&path).unwrap();
+    assert_eq!(back, gb);
+    // Truncated: an error naming the file, never a partial image.
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let e = GBuffer::read(&path).unwrap_err().to_string();
+    assert!(e.contains("front.exr") && e.contains("not a readable EXR"), "{e}");
+    // Missing.
+    std::fs::remove_file(&path).unwrap();
+    let e = GBuffer::read(&path).unwrap_err().to_string();
+    assert!(e.contains("front.exr"), "{e}");
+    // Another EXR (no flakelab header).
+    flakelab_core::material::write_lut_exr(&flakelab_core::material::bake(&paints()[0]), &path, &[]).unwrap();
+    let e = GBuffer::read(&path).unwrap_err().to_string();
+    assert!(e.contains("not a Flakelab G-buffer"), "{e}");
+    // Stale: a key that is not the scene's.
+    gb.write(&path).unwrap();
+    let e = GBuffer::read_for(&path, "k2").unwrap_err().to_string();
+    assert!(e.contains("stale"), "{e}");
+    assert!(GBuffer::read_for(&path, "k1").is_ok());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn backdrop_shows_where_there_is_no_paint_and_rgb_is_not_mixed() {
+    let gb = flat_patch(unit([-0.3, 0.0, 0.9]), unit([0.2, 0.0, 0.95]), [1.0, 0.0, 0.0]);
+    let p = paints()[1];
+    let mut pv = Preview::new(&gb);
+    let img = pv.shade(&p, FrameOptions::default()).to_vec();
+    for i in 0..gb.mask.len() {
+        if gb.mask[i] == 0.0 {
+            assert_eq!(&img[4 * i..4 * i + 3], &[0.25, 0.5, 0.75]);
+        } else {
+            assert!(img[4 * i] > 0.0 && img[4 * i + 1] == 0.0 && img[4 * i + 2] == 0.0);
+        }
+        assert_eq!(img[4 * i + 3], 1.0);
+    }
+    let _ = Rgb::ZERO;
+}
