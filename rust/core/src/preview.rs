@@ -48,7 +48,6 @@ struct Directions {
     alpha2: f64,
     /// Solid angle of the light (sr), at least [`MIN_LIGHT_SOLID_ANGLE`].
     omega: f64,
-    irradiance: [f32; 3],
 }
 
 /// A point light has no size, but a flake mirrors a light over a cone of the flake's own
@@ -71,6 +70,11 @@ struct Block {
     cb1: [f32; LANES],
     /// The flake widening (deviation 1).
     flake_a2: [f32; LANES],
+}
+
+/// The sparkle's part of a [`Block`], apart so that a frame without sparkle does not read it.
+#[derive(Debug, Clone, Copy, Default)]
+struct SparkleBlock {
     /// N_px / n_vis · Ω_h: λ = n_vis · this · P_e(β) (deviation 2).
     sparkle: [f32; LANES],
     /// Standard normal deviate and its uniform, fixed per pixel and light.
@@ -98,14 +102,16 @@ pub struct Preview {
     pub width: usize,
     pub height: usize,
     lights: usize,
+    camera: gbuffer::Camera,
+    rig: Vec<Light>,
     /// Paint pixels (row-major index, top row first), padded to whole blocks with `u32::MAX`.
     pixels: Vec<u32>,
-    directions: Vec<Directions>,
-    /// Footprint of each paint pixel on the surface (mm²).
-    footprint: Vec<f64>,
+    /// Position and shading normal of each paint pixel.
+    surface: Vec<([f32; 3], [f32; 3])>,
     backdrop: Vec<[f32; 3]>,
     eta: f64,
     blocks: Vec<Block>,
+    sparkle: Vec<SparkleBlock>,
     /// Per block of pixels: Σ_l E_l t_η/π per channel (the shade term without a_eff).
     shade: Vec<[[f32; LANES]; 3]>,
     /// Per block: the frame's result.
@@ -154,72 +160,81 @@ pub fn normal_quantile(u: f64) -> f64 {
 }
 
 impl Preview {
-    /// Loads a G-buffer: the directions to every light from every paint pixel.
+    /// Loads a G-buffer: its paint pixels' surface points and irradiances, blocked by eight.
     pub fn new(gb: &GBuffer) -> Preview {
         let (w, h) = (gb.meta.width, gb.meta.height);
-        let cam = &gb.meta.camera;
         let mut pixels: Vec<u32> = (0..w * h).filter(|&i| gb.mask[i] > 0.0).map(|i| i as u32).collect();
-        let n_real = pixels.len();
         while pixels.len() % LANES != 0 {
             pixels.push(u32::MAX);
         }
         let nl = gb.meta.lights.len();
-        let mut directions = vec![Directions::default(); pixels.len() * nl];
-        let mut footprint = vec![0.0; pixels.len()];
-        for (k, &px) in pixels[..n_real].iter().enumerate() {
+        let blocks_n = pixels.len() / LANES;
+        let mut blocks = vec![Block::default(); blocks_n * nl];
+        let mut surface = vec![([0.0f32; 3], [0.0f32, 0.0, 1.0]); pixels.len()];
+        for (k, &px) in pixels.iter().enumerate() {
+            if px == u32::MAX {
+                continue;
+            }
             let i = px as usize;
-            let p = gb.position[i];
-            let (n, _) = norm([gb.normal[i][0] as f64, gb.normal[i][1] as f64, gb.normal[i][2] as f64]);
-            let (wo, dist) = if cam.ortho { ([-cam.forward[0], -cam.forward[1], -cam.forward[2]], 1.0) } else { norm(sub(p, cam.position)) };
-            let cos_theta = dot(n, wo);
-            // The pixel's footprint: its solid angle (smaller off-axis by cos³) × distance² / cos ϑ.
-            let off_axis = -dot(wo, cam.forward);
-            let area_m2 = if cam.ortho {
-                cam.pixel_scale * cam.pixel_scale / cos_theta.max(1e-3)
-            } else {
-                cam.pixel_scale * cam.pixel_scale * off_axis.powi(3).max(0.0) * dist * dist / cos_theta.max(1e-3)
-            };
-            footprint[k] = area_m2 * 1e6;
-            for (l, light) in gb.meta.lights.iter().enumerate() {
-                let (wi, alpha2) = match light {
-                    Light::Point { position, radius, .. } => {
-                        let (d, r) = norm(sub(p, *position));
-                        (d, (radius / r.max(1e-9)).powi(2))
-                    }
-                    Light::Area { position, normal: ln, area, .. } => {
-                        let (d, r) = norm(sub(p, *position));
-                        // Solid angle A·cos/r² as a disc: α² = Ω/π.
-                        let cos_l = (-dot(d, *ln)).max(0.0);
-                        (d, area * cos_l / (PI * r * r).max(1e-18))
-                    }
-                    Light::Sun { direction, angle, .. } => (*direction, (0.5 * angle).powi(2)),
-                };
-                directions[k * nl + l] = Directions {
-                    cos_sigma: dot(n, wi),
-                    cos_theta,
-                    dot: dot(wi, wo),
-                    alpha2,
-                    omega: (PI * alpha2).max(MIN_LIGHT_SOLID_ANGLE),
-                    irradiance: gb.irradiance[l][i],
-                };
+            surface[k] = (gb.position[i], gb.normal[i]);
+            for l in 0..nl {
+                for c in 0..3 {
+                    blocks[(k / LANES) * nl + l].e[c][k % LANES] = gb.irradiance[l][i][c];
+                }
             }
         }
-        let blocks_n = pixels.len() / LANES;
         Preview {
             width: w,
             height: h,
             lights: nl,
+            camera: gb.meta.camera.clone(),
+            rig: gb.meta.lights.clone(),
             pixels,
-            directions,
-            footprint,
+            surface,
             backdrop: gb.backdrop.clone(),
             eta: f64::NAN,
-            blocks: vec![Block::default(); blocks_n * nl],
+            blocks,
+            sparkle: vec![SparkleBlock::default(); blocks_n * nl],
             shade: vec![[[0.0; LANES]; 3]; blocks_n],
             out: vec![[[0.0; LANES]; 3]; blocks_n],
             linear: vec![0.0; w * h * 4],
             rgba8: vec![0; w * h * 4],
         }
+    }
+
+    /// The directions at paint pixel `k` for every light (f64, from the f32 surface point), and
+    /// the pixel's footprint on the surface (mm²).
+    fn directions(&self, k: usize, out: &mut Vec<Directions>) -> f64 {
+        let cam = &self.camera;
+        let (p, n32) = self.surface[k];
+        let (n, _) = norm(n32.map(|v| v as f64));
+        let (wo, dist) = if cam.ortho { (cam.forward.map(|v| -v), 1.0) } else { norm(sub(p, cam.position)) };
+        let cos_theta = dot(n, wo);
+        // The pixel's footprint: its solid angle (smaller off-axis by cos³) × distance² / cos ϑ.
+        let off_axis = -dot(wo, cam.forward);
+        let area_m2 = if cam.ortho {
+            cam.pixel_scale * cam.pixel_scale / cos_theta.max(1e-3)
+        } else {
+            cam.pixel_scale * cam.pixel_scale * off_axis.powi(3).max(0.0) * dist * dist / cos_theta.max(1e-3)
+        };
+        out.clear();
+        for light in &self.rig {
+            let (wi, alpha2) = match light {
+                Light::Point { position, radius, .. } => {
+                    let (d, r) = norm(sub(p, *position));
+                    (d, (radius / r.max(1e-9)).powi(2))
+                }
+                Light::Area { position, normal: ln, area, .. } => {
+                    let (d, r) = norm(sub(p, *position));
+                    // Solid angle A·cos/r² as a disc: α² = Ω/π.
+                    let cos_l = (-dot(d, *ln)).max(0.0);
+                    (d, area * cos_l / (PI * r * r).max(1e-18))
+                }
+                Light::Sun { direction, angle, .. } => (*direction, (0.5 * angle).powi(2)),
+            };
+            out.push(Directions { cos_sigma: dot(n, wi), cos_theta, dot: dot(wi, wo), alpha2, omega: (PI * alpha2).max(MIN_LIGHT_SOLID_ANGLE) });
+        }
+        area_m2 * 1e6
     }
 
     /// Paint pixels in the view.
@@ -229,8 +244,8 @@ impl Preview {
 
     /// Bytes the loaded view holds (the prepared blocks dominate: 4·(9 + 6) bytes per pixel and light).
     pub fn memory_bytes(&self) -> usize {
-        self.blocks.len() * std::mem::size_of::<Block>()
-            + self.directions.len() * std::mem::size_of::<Directions>()
+        self.blocks.len() * (std::mem::size_of::<Block>() + std::mem::size_of::<SparkleBlock>())
+            + self.surface.len() * 24
             + self.shade.len() * 2 * std::mem::size_of::<[[f32; LANES]; 3]>()
             + self.pixels.len() * 12
             + self.backdrop.len() * 12
@@ -244,17 +259,23 @@ impl Preview {
             return;
         }
         let nl = self.lights;
-        for (b, shade) in self.shade.iter_mut().enumerate() {
-            *shade = [[0.0; LANES]; 3];
-            for l in 0..nl {
-                let blk = &mut self.blocks[b * nl + l];
-                *blk = Block::default();
-                for lane in 0..LANES {
-                    let k = b * LANES + lane;
-                    if self.pixels[k] == u32::MAX {
-                        continue;
+        let mut dirs = Vec::with_capacity(nl);
+        for b in 0..self.shade.len() {
+            self.shade[b] = [[0.0; LANES]; 3];
+            for lane in 0..LANES {
+                let k = b * LANES + lane;
+                for l in 0..nl {
+                    let (blk, sp) = (&mut self.blocks[b * nl + l], &mut self.sparkle[b * nl + l]);
+                    for f in [&mut blk.r_gloss, &mut blk.cs1, &mut blk.gloss_a2, &mut blk.f, &mut blk.cb1, &mut blk.flake_a2, &mut sp.sparkle, &mut sp.z, &mut sp.u] {
+                        f[lane] = 0.0;
                     }
-                    let d = self.directions[k * nl + l];
+                }
+                if self.pixels[k] == u32::MAX {
+                    continue;
+                }
+                let footprint = self.directions(k, &mut dirs);
+                for (l, d) in dirs.iter().enumerate() {
+                    let (blk, sp) = (&mut self.blocks[b * nl + l], &mut self.sparkle[b * nl + l]);
                     if d.cos_sigma <= 0.0 || d.cos_theta <= 0.0 {
                         continue; // below the horizon of the shading normal: no light (Eq. 1's domain)
                     }
@@ -276,8 +297,7 @@ impl Preview {
                     // dω_h/dω_i: refraction cos σ/(η² cos σ̄), reflection's 1/(4 cos θd).
                     let jac = cs / (eta * eta * cs_in) / (4.0 * cos_d_in);
                     for c in 0..3 {
-                        blk.e[c][lane] = d.irradiance[c];
-                        shade[c][lane] += d.irradiance[c] * (g.t_eta / PI) as f32;
+                        self.shade[b][c][lane] += blk.e[c][lane] * (g.t_eta / PI) as f32;
                     }
                     blk.r_gloss[lane] = g.r_gloss as f32;
                     blk.cs1[lane] = (inv.cos_theta_spec - 1.0).min(0.0) as f32;
@@ -285,10 +305,10 @@ impl Preview {
                     blk.f[lane] = g.f as f32;
                     blk.cb1[lane] = (g.cos_beta - 1.0).min(0.0) as f32;
                     blk.flake_a2[lane] = (0.25 * d.alpha2 * slope * slope) as f32;
-                    blk.sparkle[lane] = (self.footprint[k] * d.omega * jac) as f32;
+                    sp.sparkle[lane] = (footprint * d.omega * jac) as f32;
                     let u = uniform(((self.pixels[k] as u64) << 8) ^ l as u64);
-                    blk.u[lane] = u as f32;
-                    blk.z[lane] = normal_quantile(u) as f32;
+                    sp.u[lane] = u as f32;
+                    sp.z[lane] = normal_quantile(u) as f32;
                 }
             }
         }
@@ -304,9 +324,9 @@ impl Preview {
         let threads = if opts.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { opts.threads };
         let blocks_n = self.shade.len();
         let per = blocks_n.div_ceil(threads.max(1)).max(1);
-        let (blocks, shade) = (&self.blocks, &self.shade);
+        let (blocks, sparkle, shade) = (&self.blocks, &self.sparkle, &self.shade);
         if threads <= 1 || blocks_n < 64 {
-            shade_blocks(&consts, blocks, shade, &mut self.out, nl);
+            shade_blocks(&consts, blocks, sparkle, shade, &mut self.out, nl);
         } else {
             std::thread::scope(|s| {
                 let mut rest = &mut self.out[..];
@@ -315,12 +335,13 @@ impl Preview {
                     let take = per.min(rest.len());
                     let (mine, tail) = rest.split_at_mut(take);
                     rest = tail;
-                    let (b, sh) = (&blocks[start * nl..(start + take) * nl], &shade[start..start + take]);
+                    let range = start * nl..(start + take) * nl;
+                    let (b, sp, sh) = (&blocks[range.clone()], &sparkle[range], &shade[start..start + take]);
                     let c = &consts;
                     if rest.is_empty() {
-                        shade_blocks(c, b, sh, mine, nl); // the last share on this thread
+                        shade_blocks(c, b, sp, sh, mine, nl); // the last share on this thread
                     } else {
-                        s.spawn(move || shade_blocks(c, b, sh, mine, nl));
+                        s.spawn(move || shade_blocks(c, b, sp, sh, mine, nl));
                     }
                     start += take;
                 }
@@ -386,7 +407,7 @@ impl FrameConsts {
 const POISSON_NORMAL: f32 = 24.0;
 
 /// The kernel: Eq. 1 × irradiance summed over the lights, eight pixels at a time.
-fn shade_blocks(c: &FrameConsts, blocks: &[Block], shade: &[[[f32; LANES]; 3]], out: &mut [[[f32; LANES]; 3]], nl: usize) {
+fn shade_blocks(c: &FrameConsts, blocks: &[Block], sparkles: &[SparkleBlock], shade: &[[[f32; LANES]; 3]], out: &mut [[[f32; LANES]; 3]], nl: usize) {
     let v = f32x8::from;
     let s = f32x8::splat;
     let (w2, delta) = (s(c.w2), s(c.delta));
@@ -398,7 +419,7 @@ fn shade_blocks(c: &FrameConsts, blocks: &[Block], shade: &[[[f32; LANES]; 3]], 
     let sparkle = c.density > 0.0;
     for (b, o) in out.iter_mut().enumerate() {
         let mut acc = [0, 1, 2].map(|ch| v(shade[b][ch]) * a[ch]);
-        for blk in &blocks[b * nl..(b + 1) * nl] {
+        for (j, blk) in blocks[b * nl..(b + 1) * nl].iter().enumerate() {
             // Gloss, widened by the light's spread (deviation 1): r_η · exp((cos Θ − 1)/w_e²)/(2π w_e²).
             let we2 = w2 + v(blk.gloss_a2);
             let inv_we2 = f32x8::ONE / we2; // a division: recip() is a 12-bit estimate
@@ -409,7 +430,8 @@ fn shade_blocks(c: &FrameConsts, blocks: &[Block], shade: &[[[f32; LANES]; 3]], 
             let pe = (v(blk.cb1) * inv_de).exp() * flake_norm * inv_de;
             let mut flake = v(blk.f) * pe;
             if sparkle {
-                flake *= sparkle_factor(density * v(blk.sparkle) * pe, v(blk.z), v(blk.u));
+                let sp = &sparkles[b * nl + j];
+                flake *= sparkle_factor(density * v(sp.sparkle) * pe, v(sp.z), v(sp.u));
             }
             let e = blk.e.map(v);
             for ch in 0..3 {
