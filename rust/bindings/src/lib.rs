@@ -3,6 +3,7 @@
 //! a second definition of them. No `unwrap()` here: a panic would end the user's Blender session.
 
 mod errors;
+mod preview;
 
 use errors::to_py;
 use flakelab_core::design as design_core;
@@ -363,6 +364,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FileError", py.get_type::<errors::FileError>())?;
     m.add("FitError", py.get_type::<errors::FitError>())?;
     m.add_function(wrap_pyfunction!(fit_file, m)?)?;
+    m.add_function(wrap_pyfunction!(preview::gbuffer_from_blender, m)?)?;
+    m.add_function(wrap_pyfunction!(preview::gbuffer_key, m)?)?;
+    m.add_function(wrap_pyfunction!(preview::env_lights, m)?)?;
+    m.add_function(wrap_pyfunction!(preview::shade_reference, m)?)?;
+    m.add_class::<preview::Preview>()?;
     m.add_function(wrap_pyfunction!(fit_samples, m)?)?;
     m.add_function(wrap_pyfunction!(parse_paint, m)?)?;
     m.add_function(wrap_pyfunction!(read_paint, m)?)?;

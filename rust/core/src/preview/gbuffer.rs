@@ -18,6 +18,9 @@ use std::f32::consts::PI;
 
 pub const FORMAT: &str = "flakelab.gbuffer/1";
 
+/// The mask's value at a paint pixel on a silhouette (1 inside the paint, 0 outside).
+pub const EDGE: f32 = 0.5;
+
 /// The view's camera, in world space (metres).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Camera {
@@ -85,7 +88,7 @@ fn one() -> u32 {
 #[derive(Debug, Clone, PartialEq)]
 pub struct GBuffer {
     pub meta: Meta,
-    /// 1 where the pixel shows the paint.
+    /// 1 where the pixel shows the paint, [`EDGE`] on its silhouette, 0 elsewhere.
     pub mask: Vec<f32>,
     pub position: Vec<[f32; 3]>,
     pub normal: Vec<[f32; 3]>,
@@ -172,8 +175,26 @@ impl GBuffer {
         }
         let position = triples(&find_pass(passes, &ch, &["Position"], &["X", "Y", "Z"])?, 1.0);
         let normal = triples(&find_pass(passes, &ch, &["Normal"], &["X", "Y", "Z"])?, 1.0);
+        let mut normal = normal;
         let index = find_pass(passes, &ch, &["IndexOB", "Object Index"], &["X"])?[0];
-        let mask: Vec<f32> = index.iter().map(|&i| if (i - meta.paint_index as f32).abs() < 0.5 { 1.0 } else { 0.0 }).collect();
+        // A pixel on an object's silhouette averages the samples of both sides (the passes are
+        // not point-sampled): its normal is shorter than 1. It stays paint, with its normal
+        // normalised, marked EDGE so that comparisons can leave it out.
+        let mask: Vec<f32> = index
+            .iter()
+            .zip(normal.iter_mut())
+            .map(|(&i, n)| {
+                if (i - meta.paint_index as f32).abs() >= 0.5 {
+                    return 0.0;
+                }
+                let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                if !(len > 0.05) {
+                    return 0.0; // no usable normal: show the backdrop
+                }
+                *n = n.map(|v| v / len);
+                if len > 0.99 { 1.0 } else { EDGE }
+            })
+            .collect();
         let mut irradiance = Vec::new();
         for k in 0..meta.lights.len() {
             let group = format!("Combined_{}{k}", meta.group_prefix);

@@ -1,0 +1,168 @@
+//! The exact preview (core `preview`): G-buffer conversion, the environment's directions, and a
+//! loaded view that shades any paint.
+
+use crate::errors::{self, to_py};
+use flakelab_core::design::Attribute;
+use flakelab_core::paint::Paint;
+use flakelab_core::preview::gbuffer::GBuffer;
+use flakelab_core::preview::{self as core, envmap, FrameOptions};
+use pyo3::buffer::PyBuffer;
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+
+fn paint(text: &str) -> PyResult<Paint> {
+    Paint::from_json(text, "<paint>").map_err(to_py)
+}
+
+/// Converts Blender's pass EXR (and the view's ordinary render as the backdrop) into Flakelab's
+/// G-buffer file at `out`, atomically. Returns a JSON summary (size, paint pixels, lights).
+#[pyfunction]
+#[pyo3(signature = (passes, meta_json, out, backdrop=None))]
+pub fn gbuffer_from_blender(py: Python<'_>, passes: String, meta_json: String, out: String, backdrop: Option<String>) -> PyResult<String> {
+    py.detach(|| {
+        let g = GBuffer::from_blender(&passes, backdrop.as_deref(), &meta_json)?;
+        g.write(&out)?;
+        let paint_pixels = g.mask.iter().filter(|&&m| m > 0.0).count();
+        Ok(serde_json::json!({"width": g.meta.width, "height": g.meta.height, "paint_pixels": paint_pixels, "lights": g.meta.lights.len(), "bytes": g.memory_bytes()}).to_string())
+    })
+    .map_err(to_py)
+}
+
+/// The scene key a G-buffer file was made for (reads the whole file: a damaged one fails here).
+#[pyfunction]
+pub fn gbuffer_key(py: Python<'_>, path: String) -> PyResult<String> {
+    py.detach(|| GBuffer::read(&path).map(|g| g.meta.scene_key)).map_err(to_py)
+}
+
+/// Median cut of an equirectangular environment (float32 buffer, bottom row first, 3 or 4
+/// channels) into `k` distant lights; JSON list of {direction, irradiance, solid_angle}.
+#[pyfunction]
+pub fn env_lights(py: Python<'_>, pixels: &Bound<'_, PyAny>, width: usize, height: usize, channels: usize, k: usize) -> PyResult<String> {
+    let buf = PyBuffer::<f32>::get(pixels).map_err(|e| errors::ParameterError::new_err(format!("environment pixels: {e} (expected a buffer of float32)")))?;
+    let v = buf.to_vec(py)?;
+    py.detach(|| envmap::median_cut(&v, width, height, channels, k).map(|l| serde_json::to_string(&l).unwrap_or_default())).map_err(to_py)
+}
+
+/// A predefined view loaded from its G-buffer file, ready to shade paints.
+#[pyclass(module = "flakelab._native")]
+pub struct Preview {
+    inner: core::Preview,
+    key: String,
+}
+
+#[pymethods]
+impl Preview {
+    /// Loads `path`; with `scene_key`, a file made for another scene state is refused as stale.
+    #[new]
+    #[pyo3(signature = (path, scene_key=None))]
+    fn new(py: Python<'_>, path: String, scene_key: Option<String>) -> PyResult<Preview> {
+        py.detach(|| {
+            let g = match &scene_key {
+                Some(k) => GBuffer::read_for(&path, k)?,
+                None => GBuffer::read(&path)?,
+            };
+            Ok(Preview { inner: core::Preview::new(&g), key: g.meta.scene_key })
+        })
+        .map_err(to_py)
+    }
+
+    #[getter]
+    fn width(&self) -> usize {
+        self.inner.width
+    }
+    #[getter]
+    fn height(&self) -> usize {
+        self.inner.height
+    }
+    #[getter]
+    fn scene_key(&self) -> String {
+        self.key.clone()
+    }
+    #[getter]
+    fn paint_pixels(&self) -> usize {
+        self.inner.paint_pixels()
+    }
+    /// Bytes the loaded view holds in memory.
+    #[getter]
+    fn memory_bytes(&self) -> usize {
+        self.inner.memory_bytes()
+    }
+
+    /// Shades the view with a paint (JSON text): linear RGBA float32 bytes, top row first, or
+    /// bottom row first with `bottom_up` (Blender's `Image.pixels`).
+    #[pyo3(signature = (paint_json, sparkle=false, bottom_up=false, threads=0))]
+    fn shade_linear<'py>(&mut self, py: Python<'py>, paint_json: &str, sparkle: bool, bottom_up: bool, threads: usize) -> PyResult<Bound<'py, PyBytes>> {
+        let p = paint(paint_json)?;
+        let opts = options(&p, sparkle, threads);
+        let (w, h) = (self.inner.width, self.inner.height);
+        let inner = &mut self.inner;
+        let bytes = py.detach(|| {
+            let px = inner.shade(&p.effective, opts);
+            let mut out = Vec::with_capacity(px.len() * 4);
+            for y in 0..h {
+                let row = if bottom_up { h - 1 - y } else { y };
+                for v in &px[row * w * 4..(row + 1) * w * 4] {
+                    out.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            out
+        });
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Shades and applies Blender's Standard view transform: RGBA 8-bit bytes, top row first.
+    #[pyo3(signature = (paint_json, sparkle=false, exposure=0.0, threads=0))]
+    fn shade_rgba8<'py>(&mut self, py: Python<'py>, paint_json: &str, sparkle: bool, exposure: f64, threads: usize) -> PyResult<Bound<'py, PyBytes>> {
+        let p = paint(paint_json)?;
+        let opts = options(&p, sparkle, threads);
+        let inner = &mut self.inner;
+        let bytes = py.detach(|| inner.shade_rgba8(&p.effective, opts, exposure).to_vec());
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Shades and writes a PNG (Standard view transform), atomically.
+    #[pyo3(signature = (paint_json, path, sparkle=false, exposure=0.0))]
+    fn write_png(&mut self, py: Python<'_>, paint_json: &str, path: String, sparkle: bool, exposure: f64) -> PyResult<()> {
+        let p = paint(paint_json)?;
+        let opts = options(&p, sparkle, 0);
+        let (w, h) = (self.inner.width, self.inner.height);
+        let inner = &mut self.inner;
+        py.detach(|| {
+            let px: Vec<[u8; 3]> = inner.shade_rgba8(&p.effective, opts, exposure).chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect();
+            flakelab_core::plot::write_png(&path, w, h, &px)
+        })
+        .map_err(to_py)
+    }
+}
+
+fn options(p: &Paint, sparkle: bool, threads: usize) -> FrameOptions {
+    let density = if sparkle { p.attributes.as_ref().map(|a| a.get(Attribute::SparkleDensity)) } else { None };
+    FrameOptions { sparkle_density: density, threads }
+}
+
+/// The plain reference shading of a G-buffer file (f64, no widening, no sparkle) with the model
+/// (`brdf="model"`) or with the Cycles material's BSDF (`brdf="material"`, the node tree's table
+/// read as Cycles reads it): linear RGB float64 bytes, top row first. Tests split the preview's
+/// difference from a Cycles render into the material's and the lighting's with it.
+#[pyfunction]
+#[pyo3(signature = (path, paint_json, brdf="model"))]
+pub fn shade_reference<'py>(py: Python<'py>, path: String, paint_json: &str, brdf: &str) -> PyResult<Bound<'py, PyBytes>> {
+    let p = paint(paint_json)?;
+    if brdf != "model" && brdf != "material" {
+        return Err(errors::ParameterError::new_err(format!("unknown brdf '{brdf}' (expected 'model' or 'material')")));
+    }
+    let material = brdf == "material";
+    let bytes = py
+        .detach(|| {
+            let g = GBuffer::read(&path)?;
+            let out = if material {
+                let lut = flakelab_core::material::bake(&p.effective);
+                core::shade_reference(&g, |wi, wo| lut.eval(wi, wo))
+            } else {
+                core::shade_reference(&g, |wi, wo| p.effective.eval(wi, wo))
+            };
+            Ok::<_, flakelab_core::Error>(out.iter().flatten().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>())
+        })
+        .map_err(to_py)?;
+    Ok(PyBytes::new(py, &bytes))
+}
