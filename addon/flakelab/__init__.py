@@ -2,9 +2,9 @@
 
 import bpy
 
-from . import batch, material, operators, panels, properties
+from . import batch, material, operators, panels, preview, properties
 
-_modules = (properties, operators, panels)
+_modules = (properties, operators, panels, preview)
 
 
 @bpy.app.handlers.persistent

@@ -4,6 +4,10 @@
     render PAINT.json... -o DIR [--views all|front,side] [--size 640x480] [--samples N] [--sparkle]
                                                  the predefined views of the default scene, one
                                                  PNG per view and a contact sheet per paint
+    preview PAINT.json... -o DIR [--views all|front,side] [--size 640x480] [--sparkle] [--gbuffers DIR]
+                                                 the same views shaded by the exact model from
+                                                 G-buffers (one Cycles pass per view, reused for
+                                                 every paint and every later run)
     export PAINT.json... [--library LIB.blend] [--materialx DIR] [--usd DIR] [--exr DIR]
                                                  asset library (marked, previewed, catalogued),
                                                  MaterialX (OpenPBR) and USD materials, the
@@ -174,6 +178,55 @@ def cmd_render(args):
         return sheet
 
     return _each(args.paints, "render", job)
+
+
+# ---- preview --------------------------------------------------------------------------------
+
+def cmd_preview(args):
+    """The exact preview of the default scene's views: one G-buffer pass per view (cached in
+    --gbuffers, rebuilt when missing, damaged or made for another scene or size), then every
+    paint shaded by the core, no Cycles render per paint."""
+    from . import preview, scene as default_scene
+
+    size = _size(args.size)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    views = _views(args.views, default_scene.CAMERAS)
+    scene = bpy.context.scene
+    mat = bpy.data.materials.get("Flakelab Batch Paint") or bpy.data.materials.new("Flakelab Batch Paint")
+    built = default_scene.build(scene, mat)
+    gdir = args.gbuffers or os.path.join(args.output, "gbuffers")
+    os.makedirs(gdir, exist_ok=True)
+    loaded = {}
+    for view in views:
+        path = os.path.join(gdir, f"{view}.exr")
+        cam = built["cameras"][view]
+        key = preview.scene_key(scene, cam, mat, size)
+        try:
+            loaded[view] = native.core._native.Preview(path, key)
+            print(f"flakelab preview: {view}: G-buffer {path} is current")
+        except native.core.FlakelabError as err:
+            print(f"flakelab preview: {view}: building the G-buffer ({err})")
+            t0 = time.perf_counter()
+            preview.bake(scene, cam, mat, view, size, path)
+            loaded[view] = native.core._native.Preview(path, key)
+            print(f"flakelab preview: {view}: pass {time.perf_counter() - t0:.1f} s")
+
+    def job(spec):
+        text = _load_paint(spec)
+        name = _stem(json.loads(text)["name"])
+        out_dir = os.path.join(args.output, name)
+        os.makedirs(out_dir, exist_ok=True)
+        paths = []
+        for view in views:
+            pv = loaded[view]
+            out = os.path.join(out_dir, f"{view}.png")
+            t0 = time.perf_counter()
+            pv.write_png(text, out, sparkle=args.sparkle)
+            print(f"  {name} {view}: {1e3 * (time.perf_counter() - t0):.1f} ms at {pv.width}×{pv.height}")
+            paths.append(out)
+        return contact_sheet(paths, os.path.join(out_dir, "contact_sheet.png"))
+
+    return _each(args.paints, "preview", job)
 
 
 # ---- export ---------------------------------------------------------------------------------
@@ -354,6 +407,14 @@ def build_parser():
     r.add_argument("--samples", type=int, default=32)
     r.add_argument("--sparkle", action="store_true")
     r.set_defaults(run=cmd_render)
+    v = sub.add_parser("preview", help="the predefined views by the exact model, from G-buffers")
+    v.add_argument("paints", nargs="+")
+    v.add_argument("-o", "--output", required=True)
+    v.add_argument("--views", default="all")
+    v.add_argument("--size", default="640x480")
+    v.add_argument("--sparkle", action="store_true")
+    v.add_argument("--gbuffers", help="folder of the G-buffer files (default: OUTPUT/gbuffers)")
+    v.set_defaults(run=cmd_preview)
     e = sub.add_parser("export", help="asset library, MaterialX, USD")
     e.add_argument("paints", nargs="+")
     e.add_argument("--library")

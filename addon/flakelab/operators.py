@@ -190,7 +190,54 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
         return {"PASS_THROUGH"}
 
 
-classes = (FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views)
+class FLAKELAB_OT_preview(bpy.types.Operator):
+    """Shade the chosen view with this paint by the exact model (the paper's fast preview) into
+    the "Flakelab Preview" image; the first time a view is shown, one Cycles pass records what
+    the shading needs (seconds), after that every slider move re-shades it in milliseconds"""
+
+    bl_idname = "flakelab.preview"
+    bl_label = "Exact Preview"
+
+    rebuild: bpy.props.BoolProperty(name="Rebuild the pass", default=False, options={"SKIP_SAVE"})
+
+    @classmethod
+    def poll(cls, context):
+        return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
+
+    def execute(self, context):
+        from . import preview
+
+        settings = context.scene.flakelab_preview
+        cam = context.scene.objects.get(settings.camera) if settings.camera else None
+        if cam is None or cam.type != "CAMERA":
+            cams = preview.cameras(context.scene)
+            if not cams:
+                self.report({"ERROR"}, "the scene has no camera to preview; add one or build the default scene (Render Predefined Views)")
+                return {"CANCELLED"}
+            cam = context.scene.camera if context.scene.camera in cams else cams[0]
+        wm = context.window_manager
+        wm.progress_begin(0, 2)
+
+        def progress(text):
+            wm.progress_update(1)
+            if context.workspace is not None:
+                context.workspace.status_text_set(f"Flakelab: {text}")
+
+        try:
+            img = preview.refresh(context, context.material, cam, settings.percent, rebuild=self.rebuild, progress=progress)
+        except (native.core.FlakelabError, ValueError, RuntimeError, OSError) as err:
+            self.report({"ERROR"}, f"preview: {err}")
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+            if context.workspace is not None:
+                context.workspace.status_text_set(None)
+        preview.open_in_image_editor(context, img)
+        self.report({"INFO"}, f"Flakelab preview: {preview.last['status']}")
+        return {"FINISHED"}
+
+
+classes = (FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views, FLAKELAB_OT_preview)
 
 
 def register():

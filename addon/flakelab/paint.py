@@ -25,6 +25,9 @@ def set_paint(mat, paint_text, source=None, report=None):
     state.last_error = ""
     properties.sync_sliders(state, report["attributes"])
     material.apply(mat, core, paint_text)
+    from . import preview
+
+    preview.on_paint_changed(mat)
 
 
 def move(mat, name, value):

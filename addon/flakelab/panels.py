@@ -53,6 +53,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
             return
         _draw_sliders(layout, state)
         layout.operator("flakelab.render_views", icon="RENDER_STILL")
+        _draw_preview(layout, context)
         e = paint["effective"]
         col = layout.column(align=True)
         col.label(text=f"Paint: {paint['name']}")
@@ -112,6 +113,27 @@ def _draw_sliders(layout, state):
         if name in bound:
             b = bound[name]
             col.label(text=f"stopped by the {b['side']} limit of {b['parameter']} ({b['limit']:g})", icon="ERROR")
+
+
+def _draw_preview(layout, context):
+    """The exact preview: the view, its size, the button, its state and its image."""
+    from . import preview
+
+    settings = context.scene.flakelab_preview
+    box = layout.box()
+    box.label(text="Exact Preview (the model itself, re-shaded on every move)", icon="IMAGE_DATA")
+    row = box.row(align=True)
+    row.prop_search(settings, "camera", context.scene, "objects", text="View", icon="CAMERA_DATA")
+    row.prop(settings, "percent")
+    row = box.row(align=True)
+    row.operator("flakelab.preview", icon="SHADING_RENDERED")
+    row.operator("flakelab.preview", text="Rebuild Pass", icon="FILE_REFRESH").rebuild = True
+    if preview.last.get("status"):
+        for line in _wrap(preview.last["status"], 70):
+            box.label(text=line)
+    img = bpy.data.images.get(preview.IMAGE)
+    if img is not None and preview.active.get("material") == context.material.name and img.preview is not None:
+        box.template_icon(icon_value=img.preview.icon_id, scale=10.0)
 
 
 def _wrap(text, width):

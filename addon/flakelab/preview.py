@@ -32,6 +32,8 @@ _loaded = {}
 #: Set by the depsgraph handler when geometry, a camera, a light or the world changed.
 _dirty = True
 _keys = {}
+#: Why the last pass was rebuilt (missing, damaged, stale: the core's message).
+last_rebuild_reason = ""
 #: Timings of the last refresh (seconds) and a one-line status for the panel.
 last = {"shade": 0.0, "total": 0.0, "status": ""}
 
@@ -226,6 +228,11 @@ def bake(scene, camera, mat, view, size, path=None, samples=PASS_SAMPLES, backdr
         saved.set(r, "filter_size", 0.01)
         # 1. The backdrop: the view as rendered, the paint objects hidden from the camera only.
         saved.set(c, "samples", backdrop_samples)
+        # Caustics off and indirect light clamped: at a few samples the floor's glossy paths
+        # through the (camera-hidden) paint are fireflies.
+        saved.set(c, "caustics_reflective", False)
+        saved.set(c, "caustics_refractive", False)
+        saved.set(c, "sample_clamp_indirect", 5.0)
         saved.set(c, "use_denoising", bool(getattr(bpy.app.build_options, "openimagedenoise", False)))
         for o in paint_objects:
             saved.set(o, "visible_camera", False)
@@ -283,7 +290,12 @@ def bake(scene, camera, mat, view, size, path=None, samples=PASS_SAMPLES, backdr
             d = Vector(e["direction"])
             o.rotation_euler = (-d).to_track_quat("-Z", "Y").to_euler()
             o.lightgroup = f"{GROUP}{len(lights)}"
-            lights.append({"kind": "sun", "name": f"environment {j} ({env_source})", "direction": list(d.normalized()), "angle": ld.angle})
+            # The preview widens a light's lobes by its angular size (core preview.rs, deviation 1).
+            # A region of the environment is a tile of a tessellation, not a disc in the dark:
+            # widened by its tile size (σ² = Ω/4), the 16 lobes add up to a smooth reflection of
+            # a smooth sky, while a small bright region (a sun) stays sharp.
+            lights.append({"kind": "sun", "name": f"environment {j} ({env_source})", "direction": list(d.normalized()),
+                           "angle": min(2.0 * math.sqrt(e["solid_angle"]), 3.0)})
         black = bpy.data.worlds.new("Flakelab Pass Black")
         temp_data.append(black)
         if bpy.app.version < (5, 0, 0):
@@ -360,6 +372,8 @@ def load(scene, camera, mat, view, size, rebuild=True, progress=None):
     if reason is not None:
         if not rebuild:
             raise native.core.FlakelabError(reason)
+        global last_rebuild_reason
+        last_rebuild_reason = reason
         last["status"] = f"rebuilding the pass: {reason}"
         print(f"Flakelab preview: {last['status']}")
         bake(scene, camera, mat, view, size, path, progress=progress)
@@ -386,9 +400,86 @@ def show(mat, pv, bottom_up=True, sparkle=None):
         img.use_view_as_render = True
     img.pixels.foreach_set(np.frombuffer(data, dtype=np.float32))
     img.update()
+    if not bpy.app.background:
+        img.preview_ensure()
+        img.preview.reload()  # the panel's thumbnail
     t2 = time.perf_counter()
     last.update(shade=t1 - t0, total=t2 - t0)
     return img
+
+
+#: The preview being shown: the material and the view it follows.
+active = {"material": None, "view": None}
+
+
+def view_name(camera):
+    return camera.name[len("Flakelab Camera "):] if camera.name.startswith("Flakelab Camera ") else camera.name
+
+
+def cameras(scene):
+    return sorted((o for o in scene.objects if o.type == "CAMERA"), key=lambda o: o.name)
+
+
+def size_for(scene, percent):
+    r = scene.render
+    f = percent / 100.0
+    return max(8, round(r.resolution_x * f)), max(8, round(r.resolution_y * f))
+
+
+def refresh(context, mat, camera, percent, rebuild=False, progress=None):
+    """Shows the material's paint in the view of `camera`; returns the image. Builds the pass
+    first where needed (seconds); afterwards a refresh is a frame of the core's."""
+    scene = context.scene
+    view = view_name(camera)
+    size = size_for(scene, percent)
+    if rebuild:
+        _loaded.pop(cache_path(view), None)
+        try:
+            os.remove(cache_path(view))
+        except OSError:
+            pass
+    pv = load(scene, camera, mat, view, size, progress=progress)
+    img = show(mat, pv)
+    active.update(material=mat.name, view=view, camera=camera.name, percent=percent)
+    last["status"] = f"{view}: {pv.width}×{pv.height}, {pv.paint_pixels} paint pixels, {pv.memory_bytes / 1e6:.0f} MB; shaded in {1e3 * last['shade']:.1f} ms"
+    return img
+
+
+def on_paint_changed(mat):
+    """Called by paint.set_paint: re-shades the preview when it follows this material."""
+    if active.get("material") != mat.name or not active.get("camera"):
+        return
+    scene = bpy.context.scene
+    cam = scene.objects.get(active["camera"])
+    if cam is None:
+        active.update(material=None, camera=None)
+        return
+    try:
+        refresh(bpy.context, mat, cam, active["percent"])
+    except (native.core.FlakelabError, ValueError, RuntimeError) as err:
+        last["status"] = f"preview not updated: {err}"
+
+
+def open_in_image_editor(context, img):
+    """Shows `img` in every open Image Editor; opens a window with one when there is none."""
+    shown = False
+    wm = context.window_manager
+    for win in wm.windows:
+        for area in win.screen.areas:
+            if area.type == "IMAGE_EDITOR":
+                area.spaces.active.image = img
+                area.tag_redraw()
+                shown = True
+    if shown or bpy.app.background:
+        return shown
+    try:
+        bpy.ops.wm.window_new()
+        area = wm.windows[-1].screen.areas[0]
+        area.type = "IMAGE_EDITOR"
+        area.spaces.active.image = img
+        return True
+    except (RuntimeError, IndexError):
+        return False
 
 
 def _on_depsgraph(scene, depsgraph):

@@ -82,11 +82,43 @@ def _annotations():
 FlakelabPaintState = type("FlakelabPaintState", (bpy.types.PropertyGroup,), {"__annotations__": _annotations()})
 
 
+def _preview_camera_items(self, context):
+    from . import preview
+
+    cams = preview.cameras(context.scene) if context is not None and context.scene is not None else []
+    return [(c.name, preview.view_name(c), f"The view of camera {c.name}") for c in cams] or [("", "(no camera)", "")]
+
+
+def _preview_update(self, context):
+    from . import preview
+
+    mat = bpy.data.materials.get(preview.active.get("material") or "")
+    cam = context.scene.objects.get(self.camera) if self.camera else None
+    if mat is None or cam is None or native.core is None:
+        return
+    try:
+        preview.refresh(context, mat, cam, self.percent)  # switching views: instant once its pass exists
+    except (native.core.FlakelabError, ValueError, RuntimeError, OSError) as err:
+        preview.last["status"] = f"preview not updated: {err}"
+
+
+class FlakelabPreviewSettings(bpy.types.PropertyGroup):
+    camera: bpy.props.StringProperty(name="View", description="The camera whose view the exact preview shows", update=_preview_update)
+    percent: bpy.props.IntProperty(
+        name="Size", default=50, min=5, max=100, subtype="PERCENTAGE", update=_preview_update,
+        description="The preview's size, per cent of the render resolution (a new size needs a new pass)",
+    )
+
+
 def register():
     bpy.utils.register_class(FlakelabPaintState)
+    bpy.utils.register_class(FlakelabPreviewSettings)
     bpy.types.Material.flakelab = bpy.props.PointerProperty(type=FlakelabPaintState)
+    bpy.types.Scene.flakelab_preview = bpy.props.PointerProperty(type=FlakelabPreviewSettings)
 
 
 def unregister():
+    del bpy.types.Scene.flakelab_preview
     del bpy.types.Material.flakelab
+    bpy.utils.unregister_class(FlakelabPreviewSettings)
     bpy.utils.unregister_class(FlakelabPaintState)

@@ -88,6 +88,12 @@ impl Preview {
         self.inner.memory_bytes()
     }
 
+    /// The paint mask, float32 bytes, top row first: 1 paint, 0.5 a silhouette pixel, 0 backdrop.
+    fn mask<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let m = self.inner.mask();
+        PyBytes::new(py, &m.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>())
+    }
+
     /// Shades the view with a paint (JSON text): linear RGBA float32 bytes, top row first, or
     /// bottom row first with `bottom_up` (Blender's `Image.pixels`).
     #[pyo3(signature = (paint_json, sparkle=false, bottom_up=false, threads=0))]
@@ -133,6 +139,15 @@ impl Preview {
         })
         .map_err(to_py)
     }
+}
+
+/// Blender's Standard view transform of linear values (float32 buffer) to 8-bit codes.
+#[pyfunction]
+pub fn standard_view_transform<'py>(py: Python<'py>, values: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyBytes>> {
+    let buf = PyBuffer::<f32>::get(values).map_err(|e| errors::ParameterError::new_err(format!("values: {e} (expected a buffer of float32)")))?;
+    let v = buf.to_vec(py)?;
+    let t = flakelab_core::preview::tonemap::standard();
+    Ok(PyBytes::new(py, &v.iter().map(|&x| t.encode(x)).collect::<Vec<u8>>()))
 }
 
 fn options(p: &Paint, sparkle: bool, threads: usize) -> FrameOptions {

@@ -108,6 +108,8 @@ pub struct Preview {
     pixels: Vec<u32>,
     /// Position and shading normal of each paint pixel.
     surface: Vec<([f32; 3], [f32; 3])>,
+    /// The mask value of each paint pixel.
+    edge_flags: Vec<f32>,
     backdrop: Vec<[f32; 3]>,
     eta: f64,
     blocks: Vec<Block>,
@@ -171,12 +173,14 @@ impl Preview {
         let blocks_n = pixels.len() / LANES;
         let mut blocks = vec![Block::default(); blocks_n * nl];
         let mut surface = vec![([0.0f32; 3], [0.0f32, 0.0, 1.0]); pixels.len()];
+        let mut edge_flags = vec![0.0f32; pixels.len()];
         for (k, &px) in pixels.iter().enumerate() {
             if px == u32::MAX {
                 continue;
             }
             let i = px as usize;
             surface[k] = (gb.position[i], gb.normal[i]);
+            edge_flags[k] = gb.mask[i];
             for l in 0..nl {
                 for c in 0..3 {
                     blocks[(k / LANES) * nl + l].e[c][k % LANES] = gb.irradiance[l][i][c];
@@ -191,6 +195,7 @@ impl Preview {
             rig: gb.meta.lights.clone(),
             pixels,
             surface,
+            edge_flags,
             backdrop: gb.backdrop.clone(),
             eta: f64::NAN,
             blocks,
@@ -235,6 +240,17 @@ impl Preview {
             out.push(Directions { cos_sigma: dot(n, wi), cos_theta, dot: dot(wi, wo), alpha2, omega: (PI * alpha2).max(MIN_LIGHT_SOLID_ANGLE) });
         }
         area_m2 * 1e6
+    }
+
+    /// The G-buffer's mask (1 paint, [`gbuffer::EDGE`] silhouette, 0 backdrop), top row first.
+    pub fn mask(&self) -> Vec<f32> {
+        let mut m = vec![0.0; self.width * self.height];
+        for (k, &px) in self.pixels.iter().enumerate() {
+            if px != u32::MAX {
+                m[px as usize] = self.edge_flags[k];
+            }
+        }
+        m
     }
 
     /// Paint pixels in the view.

@@ -101,6 +101,23 @@ def readings_table(r):
     return "\n".join(lines)
 
 
+def cmd_preview(args):
+    """The exact preview of one view: a G-buffer file (written by the add-on's pass or by
+    `blender --command flakelab preview`) shaded by the model with a paint, as a PNG."""
+    _native.check_output_path(args.output)
+    text = _load(args.paint)
+    t0 = time.perf_counter()
+    pv = _native.Preview(args.gbuffer)
+    t1 = time.perf_counter()
+    pv.write_png(text, args.output, sparkle=args.sparkle, exposure=args.exposure)
+    t2 = time.perf_counter()
+    print(
+        f"wrote {args.output}: {pv.width}×{pv.height}, {pv.paint_pixels} paint pixels, "
+        f"view loaded in {1e3 * (t1 - t0):.0f} ms, shaded and written in {1e3 * (t2 - t1):.1f} ms"
+    )
+    return 0
+
+
 def cmd_measure(args):
     text = _load(args.paint)
     readings = json.loads(_native.measure(text))
@@ -267,6 +284,13 @@ def build_parser():
     pr.add_argument("-o", "--output", help="paint file to write the preset to")
     pr.add_argument("--json", action="store_true", help="all presets as JSON")
     pr.set_defaults(run=cmd_presets)
+    v = sub.add_parser("preview", help="shade a view's G-buffer (EXR) with a paint by the exact model, as a PNG")
+    v.add_argument("gbuffer", help="G-buffer file (flakelab.gbuffer/1 EXR)")
+    v.add_argument("paint", help="paint file, or preset:NAME")
+    v.add_argument("-o", "--output", required=True, help="PNG to write (Blender's Standard view transform)")
+    v.add_argument("--sparkle", action="store_true", help="show the flakes' sparkle where the view is close enough")
+    v.add_argument("--exposure", type=float, default=0.0, help="exposure in stops, as Blender's view settings")
+    v.set_defaults(run=cmd_preview)
     d = sub.add_parser("demo", help="the main job on built-in data: sample measurement → fit → model")
     d.add_argument("--out", default="out", help="output folder (default: out)")
     d.set_defaults(run=cmd_demo)

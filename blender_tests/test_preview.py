@@ -1,0 +1,350 @@
+"""The exact fast preview (issue 6) in real Blender: the G-buffer pass in the layout of this
+Blender (4.5: one part, short names; 5.0: a part per pass, long names), the preview on the
+fidelity test's flat patch against Eq. 1 × cos × light, the default scene against a Cycles render
+of the same view and lights (the difference split into the material's and the lighting's),
+Blender's Standard view transform, the cache's faults, the slider → preview path, the batch and
+the CLI. Images go to out/blender_tests/ (README)."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import bpy
+import flakelab
+import numpy as np
+import pytest
+from flakelab import _native
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUT = os.path.join(ROOT, "out", "blender_tests")
+BV = f"{bpy.app.version[0]}.{bpy.app.version[1]}"
+
+
+def addon(name):
+    import importlib
+
+    return importlib.import_module(f"bl_ext.flakelab_src.flakelab.{name}")
+
+
+def _look_at(obj, target):
+    from mathutils import Vector
+
+    d = (Vector(target) - obj.location).normalized()
+    obj.rotation_euler = d.to_track_quat("-Z", "Y").to_euler()
+
+
+def _black_world(scene):
+    world = bpy.data.worlds.new("black")
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    bg.inputs[0].default_value = (0, 0, 0, 1)
+    scene.world = world
+
+
+def _image(data, w, h, channels=4, dtype=np.float32):
+    return np.frombuffer(data, dtype=dtype).reshape(h, w, channels)
+
+
+# ---- 1. the flat patch: the preview is Eq. 1 × cos × light ----------------------------------
+
+@pytest.mark.parametrize("sigma,gamma", [(0, 15), (30, 25), (45, 75), (60, -15), (75, 110)])
+def test_flat_patch_preview_equals_brdf_times_cos_times_light(tmp_path, sigma, gamma):
+    """A patch under a sun of 2.5 W/m² (angle 0), orthographic camera: every paint pixel of the
+    preview equals f(wi, wo)·2.5·cos σ to 1e-4 — which checks Cycles' pass (π·pass = E cos σ)
+    and the core's kernel together."""
+    preview = addon("preview")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    _black_world(scene)
+    scene.render.resolution_x, scene.render.resolution_y = 12, 8
+    mesh = bpy.data.meshes.new("patch")
+    mesh.from_pydata([(-50, -50, 0), (50, -50, 0), (50, 50, 0), (-50, 50, 0)], [], [(0, 1, 2, 3)])
+    obj = bpy.data.objects.new("patch", mesh)
+    scene.collection.objects.link(obj)
+    mat = bpy.data.materials.new("Paint")
+    mesh.materials.append(mat)
+    s, v = math.radians(sigma), math.radians(sigma - gamma)
+    wi, wo = (-math.sin(s), 0.0, math.cos(s)), (math.sin(v), 0.0, math.cos(v))
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 0.5
+    cam.location = tuple(10 * c for c in wo)
+    scene.collection.objects.link(cam)
+    _look_at(cam, (0, 0, 0))
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy, sun.data.angle = 2.5, 0.0
+    sun.location = wi
+    scene.collection.objects.link(sun)
+    _look_at(sun, (0, 0, 0))
+    text = flakelab.paint_text(flakelab.preset("blue-metallic"))
+    path, summary = preview.bake(scene, cam, mat, "patch", (12, 8), path=str(tmp_path / "patch.exr"), samples=1, backdrop_samples=1)
+    assert summary["paint_pixels"] == 96 and summary["lights"] == 1
+    pv = _native.Preview(path)
+    img = _image(pv.shade_linear(text), 12, 8)
+    f = np.array(flakelab.brdf(flakelab.paint_from_text(text), [wi], [wo])[0])
+    want = f * 2.5 * wi[2]
+    rel = np.abs(img[:, :, :3] / want - 1)
+    assert rel.max() < 1e-4, f"σ {sigma} γ {gamma}: preview {img[0, 0, :3]}, model {want}"
+    assert np.all(img[:, :, 3] == 1)
+
+
+# ---- 2. the default scene against Cycles ----------------------------------------------------
+
+def _delta_e(a, b):
+    """CIEDE2000 per pixel of linear RGB radiances (white = 1), by the core."""
+    return np.array(_native.delta_e_brdf((a / math.pi).tolist(), (b / math.pi).tolist()))
+
+
+def _heat(de, top=10.0):
+    """ΔE00 as a colour ramp: black 0, red 5, yellow 10."""
+    t = np.clip(de / top, 0, 1)[..., None]
+    return np.concatenate([np.clip(2 * t, 0, 1), np.clip(2 * t - 1, 0, 1), np.zeros_like(t)], axis=-1)
+
+
+def _write_png(path, rgb_linear_or_display, display=False):
+    h, w, _ = rgb_linear_or_display.shape
+    img = bpy.data.images.new("out", w, h, alpha=False, float_buffer=not display)
+    if display:
+        img.colorspace_settings.name = "sRGB"
+    px = np.concatenate([rgb_linear_or_display, np.ones((h, w, 1))], axis=-1)[::-1].astype(np.float32)
+    img.pixels.foreach_set(px.ravel())
+    img.filepath_raw = path
+    img.file_format = "PNG"
+    img.save()
+    bpy.data.images.remove(img)
+
+
+COMPARISON = {}
+
+
+@pytest.mark.parametrize("paint", ["blue-metallic", "white-pearl", "silver-metallic"])
+def test_default_scene_preview_against_a_cycles_render(tmp_path, paint):
+    """The three-quarter view at 160×120: the preview against Cycles rendering the same view with
+    the same lights, direct light only, sparkle off. ΔE00 over the paint's inner pixels (the
+    silhouette averages paint and floor in Cycles' passes), split in two by shading the G-buffer
+    plainly with the Cycles material's own BSDF (the core's reference of it):
+      lighting = Cycles vs that shading (the pass, the 16 environment directions, area lights by
+                 their centre), material = that shading vs the model (the material's measured
+                 approximation, issue 4)."""
+    preview, default_scene, paint_ops = addon("preview"), addon("scene"), addon("paint")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    mat = bpy.data.materials.new("Paint")
+    built = default_scene.build(scene, mat)
+    if os.environ.get("FLAKELAB_EXP_BLACK"):
+        _black_world(scene)
+    if os.environ.get("FLAKELAB_EXP_NOLIGHTS"):
+        for n in os.environ["FLAKELAB_EXP_NOLIGHTS"].split(","):
+            built["lights"][n].hide_render = True
+    text = _native.preset(paint)
+    paint_ops.set_paint(mat, text)
+    cam = built["cameras"]["three_quarter"]
+    size = (160, 120)
+    path, _ = preview.bake(scene, cam, mat, "three_quarter", size, path=str(tmp_path / "tq.exr"), samples=64, backdrop_samples=16)
+    pv = _native.Preview(path)
+    fast = _image(pv.shade_linear(text), *size)[:, :, :3].astype(np.float64)
+    mask = _image(pv.mask(), *size, channels=1)[:, :, 0]
+    model = _image(_native.shade_reference(path, text, "model"), *size, 3, np.float64)
+    material = _image(_native.shade_reference(path, text, "material"), *size, 3, np.float64)
+    # The kernel against its plain definition: the widening of the area lights is the only
+    # difference, and it is small away from the highlights.
+    # Cycles: the same view, direct light only, the paint's material without sparkle.
+    default_scene.configure_render(scene, size[0], size[1], 256)
+    scene.camera = cam
+    scene.cycles.max_bounces = 0
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 0.01
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.filepath = str(tmp_path / "cycles.exr")
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(scene.render.filepath, check_existing=False)
+    cycles = np.array(img.pixels[:], dtype=np.float64).reshape(size[1], size[0], 4)[::-1, :, :3]
+    bpy.data.images.remove(img)
+    inner = mask == 1.0
+    # Leave out a pixel next to the silhouette too (its neighbours' footprint in Cycles' filter).
+    inner[1:-1, 1:-1] &= (mask[:-2, 1:-1] == 1) & (mask[2:, 1:-1] == 1) & (mask[1:-1, :-2] == 1) & (mask[1:-1, 2:] == 1)
+    d_total = _delta_e(cycles[inner], fast[inner])
+    d_light = _delta_e(cycles[inner], material[inner])
+    d_mat = _delta_e(material[inner], model[inner])
+    d_widen = _delta_e(model[inner], fast[inner])
+    stats = {k: (float(np.median(v)), float(np.percentile(v, 95))) for k, v in
+             {"cycles_vs_preview": d_total, "lighting": d_light, "material": d_mat, "widening": d_widen}.items()}
+    COMPARISON[paint] = stats
+    print(f"\n{paint} (Blender {BV}), {int(inner.sum())} inner paint pixels, ΔE00 median / p95: " +
+          ", ".join(f"{k} {m:.2f} / {p:.2f}" for k, (m, p) in stats.items()))
+    # The comparison as an image: Cycles | preview | ΔE00 (black 0, red 5, yellow 10).
+    os.makedirs(OUT, exist_ok=True)
+    heat = np.zeros((size[1], size[0], 3))
+    de_full = np.zeros(size[::-1])
+    de_full[inner] = d_total
+    heat[:] = _heat(de_full)
+    disp = lambda x: np.frombuffer(_native.standard_view_transform(np.ascontiguousarray(x, dtype=np.float32).ravel()), dtype=np.uint8).reshape(x.shape) / 255.0
+    sheet = np.concatenate([disp(cycles), disp(fast), heat], axis=1)
+    _write_png(os.path.join(OUT, f"preview_vs_cycles_{paint}_{BV}.png"), sheet, display=True)
+    # Bounds: the preview differs from Cycles by about the material's own approximation error
+    # (issue 4's fidelity bound, median 1.6): it adds at most 0.6 ΔE00 to it in the median.
+    assert stats["cycles_vs_preview"][0] < 2.0, stats
+    assert stats["cycles_vs_preview"][0] < stats["material"][0] + 0.6, stats
+    assert stats["cycles_vs_preview"][1] < 12.0, stats
+
+
+# ---- 3. Blender's Standard view transform ---------------------------------------------------
+
+def test_standard_view_transform_matches_blender(tmp_path):
+    """A float image of 4096 linear values from 1e-5 to 2 saved by Blender through the scene's
+    Standard view transform (no dither): our 8-bit codes equal Blender's."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    scene.render.dither_intensity = 0.0
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_depth = "8"
+    scene.render.image_settings.color_mode = "RGB"
+    w, h = 64, 64
+    vals = np.geomspace(1e-5, 2.0, w * h).astype(np.float32)
+    img = bpy.data.images.new("ramp", w, h, alpha=False, float_buffer=True)
+    px = np.stack([vals, vals[::-1], np.roll(vals, 1000), np.ones_like(vals)], axis=1).astype(np.float32)
+    img.pixels.foreach_set(px.ravel())
+    path = str(tmp_path / "ramp.png")
+    img.save_render(path, scene=scene)
+    back = bpy.data.images.load(path, check_existing=False)
+    got = np.round(np.array(back.pixels[:], dtype=np.float64).reshape(-1, 4)[:, :3] * 255).astype(int)
+    ours = np.frombuffer(_native.standard_view_transform(np.ascontiguousarray(px[:, :3]).ravel()), dtype=np.uint8).reshape(-1, 3).astype(int)
+    diff = np.abs(got - ours)
+    print(f"\nStandard view transform: {int((diff > 0).sum())} of {diff.size} codes differ, max {diff.max()}")
+    assert diff.max() <= 1 and (diff > 0).mean() < 0.01
+
+
+# ---- 4. the cache: missing, damaged, stale --------------------------------------------------
+
+@pytest.fixture
+def small_scene():
+    default_scene, paint_ops, preview = addon("scene"), addon("paint"), addon("preview")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 64, 48
+    mat = bpy.data.materials.new("Paint")
+    built = default_scene.build(scene, mat)
+    paint_ops.set_paint(mat, _native.preset("red-metallic"))
+    preview.active.update(material=None, camera=None)
+    return scene, mat, built
+
+
+def _shade(preview, scene, mat, cam):
+    img = preview.refresh(bpy.context, mat, cam, 100)
+    return np.array(img.pixels[:], dtype=np.float32)
+
+
+def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatch):
+    preview = addon("preview")
+    scene, mat, built = small_scene
+    monkeypatch.setattr(preview, "cache_dir", lambda: str(tmp_path / "cache"))
+    cam = built["cameras"]["front"]
+    path = preview.cache_path("front")
+    settings_before = (scene.render.engine, scene.cycles.samples, scene.world.name, len(bpy.context.view_layer.lightgroups),
+                       bpy.context.view_layer.material_override, bpy.context.view_layer.use_pass_position)
+    # Missing: built, with the reason.
+    first = _shade(preview, scene, mat, cam)
+    assert "no G-buffer yet" in preview.last["status"] or os.path.exists(path)
+    assert os.path.exists(path)
+    assert settings_before == (scene.render.engine, scene.cycles.samples, scene.world.name, len(bpy.context.view_layer.lightgroups),
+                               bpy.context.view_layer.material_override, bpy.context.view_layer.use_pass_position), "the pass left the scene changed"
+    assert not any(o.name.startswith("Flakelab Env") for o in bpy.data.objects)
+    # From memory and from the file: the same image.
+    preview._loaded.clear()
+    assert np.array_equal(_shade(preview, scene, mat, cam), first)
+    # Truncated: detected, rebuilt, never shown.
+    data = open(path, "rb").read()
+    open(path, "wb").write(data[: len(data) // 2])
+    preview._loaded.clear()
+    messages = []
+    monkeypatch.setattr(preview, "bake", _recording(preview.bake, messages))
+    again = _shade(preview, scene, mat, cam)
+    assert messages and "not a readable EXR" in preview.last_rebuild_reason, preview.last_rebuild_reason
+    assert np.allclose(again, first, atol=0.02)  # a new pass (same seed): the same image within render noise
+    # Not an EXR at all.
+    open(path, "wb").write(b"not an image")
+    preview._loaded.clear()
+    _shade(preview, scene, mat, cam)
+    assert "not a readable EXR" in preview.last_rebuild_reason
+    # Stale: the key light moves; the cached file is refused and rebuilt, and the image changes.
+    key = built["lights"]["key"]
+    key.location.x += 2.0
+    bpy.context.view_layer.update()
+    preview._dirty = True
+    moved = _shade(preview, scene, mat, cam)
+    assert "stale" in preview.last_rebuild_reason, preview.last_rebuild_reason
+    assert np.abs(moved - first).max() > 0.05, "the preview did not follow the moved light"
+    assert len(messages) == 3
+
+
+def _recording(bake, messages):
+    def wrapper(*args, **kwargs):
+        messages.append(args[3])
+        return bake(*args, **kwargs)
+
+    return wrapper
+
+
+def test_slider_move_reshades_the_preview(small_scene, tmp_path, monkeypatch):
+    """A slider moves → the preview image is the new paint's shading (no pass rendered)."""
+    preview = addon("preview")
+    scene, mat, built = small_scene
+    monkeypatch.setattr(preview, "cache_dir", lambda: str(tmp_path / "cache"))
+    cam = built["cameras"]["three_quarter"]
+    before = _shade(preview, scene, mat, cam)
+    calls = []
+    monkeypatch.setattr(preview, "bake", lambda *a, **k: calls.append(a))
+    mat.flakelab.shade_hue = (mat.flakelab.shade_hue + 120.0) % 360.0
+    img = bpy.data.images[preview.IMAGE]
+    after = np.array(img.pixels[:], dtype=np.float32)
+    assert not calls, "a slider move rendered a pass"
+    assert np.abs(after - before).max() > 0.01
+    pv = _native.Preview(preview.cache_path("three_quarter"))
+    want = np.frombuffer(pv.shade_linear(mat.flakelab.paint_json, bottom_up=True), dtype=np.float32)
+    assert np.array_equal(after, want)
+    # The operator in the UI path too.
+    with bpy.context.temp_override(material=mat):
+        scene.flakelab_preview.camera = cam.name
+        assert bpy.ops.flakelab.preview() == {"FINISHED"}
+
+
+# ---- 5. batch and CLI ----------------------------------------------------------------------
+
+def test_batch_preview_reuses_the_passes_and_the_cli_shades_a_gbuffer(tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, os.path.join(ROOT, "addon", "run_batch.py"), "preview", "preset:blue-metallic", "preset:gold-metallic",
+           "-o", str(out), "--views", "front,close_up", "--size", "48x36"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr + r.stdout
+    assert (out / "blue-metallic" / "contact_sheet.png").exists() and (out / "gold-metallic" / "front.png").exists()
+    assert r.stdout.count("building the G-buffer") == 2
+    # A second run (another paint) renders no pass.
+    r2 = subprocess.run(cmd[:3] + ["preset:white-pearl"] + cmd[5:], capture_output=True, text=True, timeout=600)
+    assert r2.returncode == 0, r2.stderr
+    assert "building the G-buffer" not in r2.stdout and r2.stdout.count("is current") == 2
+    # The CLI: the same image as the batch wrote.
+    g = out / "gbuffers" / "front.exr"
+    png = tmp_path / "front.png"
+    r3 = subprocess.run([sys.executable, "-m", "flakelab", "preview", str(g), "preset:blue-metallic", "-o", str(png)], capture_output=True, text=True)
+    assert r3.returncode == 0, r3.stderr
+    assert png.read_bytes() == (out / "blue-metallic" / "front.png").read_bytes()
+    # Bad input: exit 2, one line, nothing written.
+    bad = tmp_path / "bad.exr"
+    bad.write_bytes(g.read_bytes()[:1000])
+    for args, words in [([str(bad), "preset:blue-metallic"], "not a readable EXR"),
+                        ([str(tmp_path / "none.exr"), "preset:blue-metallic"], "none.exr"),
+                        ([str(g), "preset:nope"], "nope"),
+                        ([str(g), "preset:blue-metallic", "-o", str(tmp_path / "no" / "x.png")], "no")]:
+        o = args[2:] and [] or ["-o", str(tmp_path / "x.png")]
+        r = subprocess.run([sys.executable, "-m", "flakelab", "preview", *args, *o], capture_output=True, text=True)
+        assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "x.png").exists()
