@@ -261,8 +261,10 @@ def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatc
     preview._loaded.clear()
     assert np.array_equal(_shade(preview, scene, mat, cam), first)
     # Truncated: detected, rebuilt, never shown.
-    data = open(path, "rb").read()
-    open(path, "wb").write(data[: len(data) // 2])
+    from pathlib import Path
+
+    data = Path(path).read_bytes()
+    Path(path).write_bytes(data[: len(data) // 2])
     preview._loaded.clear()
     messages = []
     monkeypatch.setattr(preview, "bake", _recording(preview.bake, messages))
@@ -270,7 +272,7 @@ def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatc
     assert messages and "not a readable EXR" in preview.last_rebuild_reason, preview.last_rebuild_reason
     assert np.allclose(again, first, atol=0.02)  # a new pass (same seed): the same image within render noise
     # Not an EXR at all.
-    open(path, "wb").write(b"not an image")
+    Path(path).write_bytes(b"not an image")
     preview._loaded.clear()
     _shade(preview, scene, mat, cam)
     assert "not a readable EXR" in preview.last_rebuild_reason
@@ -343,7 +345,7 @@ def test_batch_preview_reuses_the_passes_and_the_cli_shades_a_gbuffer(tmp_path):
                         ([str(tmp_path / "none.exr"), "preset:blue-metallic"], "none.exr"),
                         ([str(g), "preset:nope"], "nope"),
                         ([str(g), "preset:blue-metallic", "-o", str(tmp_path / "no" / "x.png")], "no")]:
-        o = args[2:] and [] or ["-o", str(tmp_path / "x.png")]
+        o = [] if "-o" in args else ["-o", str(tmp_path / "x.png")]
         r = subprocess.run([sys.executable, "-m", "flakelab", "preview", *args, *o], capture_output=True, text=True)
         assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1
