@@ -24,8 +24,8 @@ IMAGE = "Flakelab Preview"
 GROUP = "flakelab_"
 #: Directions the environment is importance-sampled into (median cut in the core).
 ENV_DIRECTIONS = 16
-PASS_SAMPLES = 32
-BACKDROP_SAMPLES = 32
+PASS_SAMPLES = 16
+BACKDROP_SAMPLES = 16
 
 #: Loaded views: cache path → native Preview (the current scene's views only).
 _loaded = {}

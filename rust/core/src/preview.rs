@@ -97,17 +97,118 @@ impl Default for FrameOptions {
     }
 }
 
-/// A loaded view, ready to shade any paint.
-pub struct Preview {
-    pub width: usize,
-    pub height: usize,
-    lights: usize,
+/// What the η-dependent preparation reads: the camera, the rig and the paint pixels' surface.
+struct View {
     camera: gbuffer::Camera,
     rig: Vec<Light>,
     /// Paint pixels (row-major index, top row first), padded to whole blocks with `u32::MAX`.
     pixels: Vec<u32>,
     /// Position and shading normal of each paint pixel.
     surface: Vec<([f32; 3], [f32; 3])>,
+}
+
+impl View {
+    /// The directions at paint pixel `k` for every light (f64, from the f32 surface point), and
+    /// the pixel's footprint on the surface (mm²).
+    fn directions(&self, k: usize, out: &mut Vec<Directions>) -> f64 {
+        let cam = &self.camera;
+        let (p, n32) = self.surface[k];
+        let (n, _) = norm(n32.map(|v| v as f64));
+        let (wo, dist) = if cam.ortho { (cam.forward.map(|v| -v), 1.0) } else { norm(sub(p, cam.position)) };
+        let cos_theta = dot(n, wo);
+        // The pixel's footprint: its solid angle (smaller off-axis by cos³) × distance² / cos ϑ.
+        let off_axis = -dot(wo, cam.forward);
+        let area_m2 = if cam.ortho {
+            cam.pixel_scale * cam.pixel_scale / cos_theta.max(1e-3)
+        } else {
+            cam.pixel_scale * cam.pixel_scale * off_axis.powi(3).max(0.0) * dist * dist / cos_theta.max(1e-3)
+        };
+        out.clear();
+        for light in &self.rig {
+            let (wi, alpha2) = match light {
+                Light::Point { position, radius, .. } => {
+                    let (d, r) = norm(sub(p, *position));
+                    (d, (radius / r.max(1e-9)).powi(2))
+                }
+                Light::Area { position, normal: ln, area, .. } => {
+                    let (d, r) = norm(sub(p, *position));
+                    // Solid angle A·cos/r² as a disc: α² = Ω/π.
+                    let cos_l = (-dot(d, *ln)).max(0.0);
+                    (d, area * cos_l / (PI * r * r).max(1e-18))
+                }
+                Light::Sun { direction, angle, .. } => (*direction, (0.5 * angle).powi(2)),
+            };
+            out.push(Directions { cos_sigma: dot(n, wi), cos_theta, dot: dot(wi, wo), alpha2, omega: (PI * alpha2).max(MIN_LIGHT_SOLID_ANGLE) });
+        }
+        area_m2 * 1e6
+    }
+
+    /// [`Preview::prepare`] for the blocks from `b0` on.
+    fn prepare(&self, eta: f64, b0: usize, blocks: &mut [Block], sparkle: &mut [SparkleBlock], shade: &mut [[[f32; LANES]; 3]], nl: usize) {
+        let mut dirs = Vec::with_capacity(nl);
+        for (bl, shade_b) in shade.iter_mut().enumerate() {
+            let b = b0 + bl;
+            *shade_b = [[0.0; LANES]; 3];
+            for lane in 0..LANES {
+                let k = b * LANES + lane;
+                for l in 0..nl {
+                    let (blk, sp) = (&mut blocks[bl * nl + l], &mut sparkle[bl * nl + l]);
+                    for f in [&mut blk.r_gloss, &mut blk.cs1, &mut blk.gloss_a2, &mut blk.f, &mut blk.cb1, &mut blk.flake_a2, &mut sp.sparkle, &mut sp.z, &mut sp.u] {
+                        f[lane] = 0.0;
+                    }
+                }
+                if self.pixels[k] == u32::MAX {
+                    continue;
+                }
+                let footprint = self.directions(k, &mut dirs);
+                for (l, d) in dirs.iter().enumerate() {
+                    let (blk, sp) = (&mut blocks[bl * nl + l], &mut sparkle[bl * nl + l]);
+                    if d.cos_sigma <= 0.0 || d.cos_theta <= 0.0 {
+                        continue; // below the horizon of the shading normal: no light (Eq. 1's domain)
+                    }
+                    let (cs, ct) = (d.cos_sigma.min(1.0), d.cos_theta.min(1.0));
+                    let inv = Invariants {
+                        cos_sigma: cs,
+                        cos_theta: ct,
+                        cos_theta_spec: 2.0 * cs * ct - d.dot,
+                        cos_d: (0.5 * (1.0 + d.dot)).max(0.0).sqrt(),
+                        t2: (2.0 + 2.0 * d.dot - (cs + ct) * (cs + ct)).max(0.0),
+                    };
+                    let (g, _) = Geometry::from_invariants(&inv, eta);
+                    // Refracted cosines for the widening and the half-vector solid angle.
+                    let cs_in = (1.0 - (1.0 - cs * cs) / (eta * eta)).max(1e-12).sqrt();
+                    let ct_in = (1.0 - (1.0 - ct * ct) / (eta * eta)).max(1e-12).sqrt();
+                    let dot_in = (d.dot - cs * ct) / (eta * eta) + cs_in * ct_in;
+                    let cos_d_in = (0.5 * (1.0 + dot_in)).max(1e-6).sqrt();
+                    let slope = cs / (2.0 * eta * cs_in);
+                    // dω_h/dω_i: refraction cos σ/(η² cos σ̄), reflection's 1/(4 cos θd).
+                    let jac = cs / (eta * eta * cs_in) / (4.0 * cos_d_in);
+                    for c in 0..3 {
+                        shade_b[c][lane] += blk.e[c][lane] * (g.t_eta / PI) as f32;
+                    }
+                    blk.r_gloss[lane] = g.r_gloss as f32;
+                    blk.cs1[lane] = (inv.cos_theta_spec - 1.0).min(0.0) as f32;
+                    blk.gloss_a2[lane] = (0.25 * d.alpha2) as f32;
+                    blk.f[lane] = g.f as f32;
+                    blk.cb1[lane] = (g.cos_beta - 1.0).min(0.0) as f32;
+                    blk.flake_a2[lane] = (0.25 * d.alpha2 * slope * slope) as f32;
+                    sp.sparkle[lane] = (footprint * d.omega * jac) as f32;
+                    let u = uniform(((self.pixels[k] as u64) << 8) ^ l as u64);
+                    sp.u[lane] = u as f32;
+                    sp.z[lane] = normal_quantile(u) as f32;
+                }
+            }
+        }
+    }
+
+}
+
+/// A loaded view, ready to shade any paint.
+pub struct Preview {
+    pub width: usize,
+    pub height: usize,
+    lights: usize,
+    view: View,
     /// The mask value of each paint pixel.
     edge_flags: Vec<f32>,
     backdrop: Vec<[f32; 3]>,
@@ -191,10 +292,7 @@ impl Preview {
             width: w,
             height: h,
             lights: nl,
-            camera: gb.meta.camera.clone(),
-            rig: gb.meta.lights.clone(),
-            pixels,
-            surface,
+            view: View { camera: gb.meta.camera.clone(), rig: gb.meta.lights.clone(), pixels, surface },
             edge_flags,
             backdrop: gb.backdrop.clone(),
             eta: f64::NAN,
@@ -207,45 +305,10 @@ impl Preview {
         }
     }
 
-    /// The directions at paint pixel `k` for every light (f64, from the f32 surface point), and
-    /// the pixel's footprint on the surface (mm²).
-    fn directions(&self, k: usize, out: &mut Vec<Directions>) -> f64 {
-        let cam = &self.camera;
-        let (p, n32) = self.surface[k];
-        let (n, _) = norm(n32.map(|v| v as f64));
-        let (wo, dist) = if cam.ortho { (cam.forward.map(|v| -v), 1.0) } else { norm(sub(p, cam.position)) };
-        let cos_theta = dot(n, wo);
-        // The pixel's footprint: its solid angle (smaller off-axis by cos³) × distance² / cos ϑ.
-        let off_axis = -dot(wo, cam.forward);
-        let area_m2 = if cam.ortho {
-            cam.pixel_scale * cam.pixel_scale / cos_theta.max(1e-3)
-        } else {
-            cam.pixel_scale * cam.pixel_scale * off_axis.powi(3).max(0.0) * dist * dist / cos_theta.max(1e-3)
-        };
-        out.clear();
-        for light in &self.rig {
-            let (wi, alpha2) = match light {
-                Light::Point { position, radius, .. } => {
-                    let (d, r) = norm(sub(p, *position));
-                    (d, (radius / r.max(1e-9)).powi(2))
-                }
-                Light::Area { position, normal: ln, area, .. } => {
-                    let (d, r) = norm(sub(p, *position));
-                    // Solid angle A·cos/r² as a disc: α² = Ω/π.
-                    let cos_l = (-dot(d, *ln)).max(0.0);
-                    (d, area * cos_l / (PI * r * r).max(1e-18))
-                }
-                Light::Sun { direction, angle, .. } => (*direction, (0.5 * angle).powi(2)),
-            };
-            out.push(Directions { cos_sigma: dot(n, wi), cos_theta, dot: dot(wi, wo), alpha2, omega: (PI * alpha2).max(MIN_LIGHT_SOLID_ANGLE) });
-        }
-        area_m2 * 1e6
-    }
-
     /// The G-buffer's mask (1 paint, [`gbuffer::EDGE`] silhouette, 0 backdrop), top row first.
     pub fn mask(&self) -> Vec<f32> {
         let mut m = vec![0.0; self.width * self.height];
-        for (k, &px) in self.pixels.iter().enumerate() {
+        for (k, &px) in self.view.pixels.iter().enumerate() {
             if px != u32::MAX {
                 m[px as usize] = self.edge_flags[k];
             }
@@ -255,79 +318,35 @@ impl Preview {
 
     /// Paint pixels in the view.
     pub fn paint_pixels(&self) -> usize {
-        self.pixels.iter().filter(|&&p| p != u32::MAX).count()
+        self.view.pixels.iter().filter(|&&p| p != u32::MAX).count()
     }
 
     /// Bytes the loaded view holds (the prepared blocks dominate: 4·(9 + 6) bytes per pixel and light).
     pub fn memory_bytes(&self) -> usize {
         self.blocks.len() * (std::mem::size_of::<Block>() + std::mem::size_of::<SparkleBlock>())
-            + self.surface.len() * 24
+            + self.view.surface.len() * 24
             + self.shade.len() * 2 * std::mem::size_of::<[[f32; LANES]; 3]>()
-            + self.pixels.len() * 12
+            + self.view.pixels.len() * 12
             + self.backdrop.len() * 12
             + self.linear.len() * 4
             + self.rgba8.len()
     }
 
-    /// The η-dependent part (Fresnel factors, refracted cosines, β), once per η.
+    /// The η-dependent part (Fresnel factors, refracted cosines, β), once per η, on every core.
     fn prepare(&mut self, eta: f64) {
         if self.eta == eta {
             return;
         }
         let nl = self.lights;
-        let mut dirs = Vec::with_capacity(nl);
-        for b in 0..self.shade.len() {
-            self.shade[b] = [[0.0; LANES]; 3];
-            for lane in 0..LANES {
-                let k = b * LANES + lane;
-                for l in 0..nl {
-                    let (blk, sp) = (&mut self.blocks[b * nl + l], &mut self.sparkle[b * nl + l]);
-                    for f in [&mut blk.r_gloss, &mut blk.cs1, &mut blk.gloss_a2, &mut blk.f, &mut blk.cb1, &mut blk.flake_a2, &mut sp.sparkle, &mut sp.z, &mut sp.u] {
-                        f[lane] = 0.0;
-                    }
-                }
-                if self.pixels[k] == u32::MAX {
-                    continue;
-                }
-                let footprint = self.directions(k, &mut dirs);
-                for (l, d) in dirs.iter().enumerate() {
-                    let (blk, sp) = (&mut self.blocks[b * nl + l], &mut self.sparkle[b * nl + l]);
-                    if d.cos_sigma <= 0.0 || d.cos_theta <= 0.0 {
-                        continue; // below the horizon of the shading normal: no light (Eq. 1's domain)
-                    }
-                    let (cs, ct) = (d.cos_sigma.min(1.0), d.cos_theta.min(1.0));
-                    let inv = Invariants {
-                        cos_sigma: cs,
-                        cos_theta: ct,
-                        cos_theta_spec: 2.0 * cs * ct - d.dot,
-                        cos_d: (0.5 * (1.0 + d.dot)).max(0.0).sqrt(),
-                        t2: (2.0 + 2.0 * d.dot - (cs + ct) * (cs + ct)).max(0.0),
-                    };
-                    let (g, _) = Geometry::from_invariants(&inv, eta);
-                    // Refracted cosines for the widening and the half-vector solid angle.
-                    let cs_in = (1.0 - (1.0 - cs * cs) / (eta * eta)).max(1e-12).sqrt();
-                    let ct_in = (1.0 - (1.0 - ct * ct) / (eta * eta)).max(1e-12).sqrt();
-                    let dot_in = (d.dot - cs * ct) / (eta * eta) + cs_in * ct_in;
-                    let cos_d_in = (0.5 * (1.0 + dot_in)).max(1e-6).sqrt();
-                    let slope = cs / (2.0 * eta * cs_in);
-                    // dω_h/dω_i: refraction cos σ/(η² cos σ̄), reflection's 1/(4 cos θd).
-                    let jac = cs / (eta * eta * cs_in) / (4.0 * cos_d_in);
-                    for c in 0..3 {
-                        self.shade[b][c][lane] += blk.e[c][lane] * (g.t_eta / PI) as f32;
-                    }
-                    blk.r_gloss[lane] = g.r_gloss as f32;
-                    blk.cs1[lane] = (inv.cos_theta_spec - 1.0).min(0.0) as f32;
-                    blk.gloss_a2[lane] = (0.25 * d.alpha2) as f32;
-                    blk.f[lane] = g.f as f32;
-                    blk.cb1[lane] = (g.cos_beta - 1.0).min(0.0) as f32;
-                    blk.flake_a2[lane] = (0.25 * d.alpha2 * slope * slope) as f32;
-                    sp.sparkle[lane] = (footprint * d.omega * jac) as f32;
-                    let u = uniform(((self.pixels[k] as u64) << 8) ^ l as u64);
-                    sp.u[lane] = u as f32;
-                    sp.z[lane] = normal_quantile(u) as f32;
-                }
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).max(1);
+        let per = self.shade.len().div_ceil(threads).max(1);
+        let view = &self.view;
+        std::thread::scope(|s| {
+            let parts = self.blocks.chunks_mut(per * nl).zip(self.sparkle.chunks_mut(per * nl)).zip(self.shade.chunks_mut(per));
+            for (j, ((blocks, sparkle), shade)) in parts.enumerate() {
+                s.spawn(move || view.prepare(eta, j * per, blocks, sparkle, shade, nl));
             }
-        }
+        });
         self.eta = eta;
     }
 
@@ -366,7 +385,7 @@ impl Preview {
         for (i, px) in self.backdrop.iter().enumerate() {
             self.linear[4 * i..4 * i + 4].copy_from_slice(&[px[0], px[1], px[2], 1.0]);
         }
-        for (k, &px) in self.pixels.iter().enumerate() {
+        for (k, &px) in self.view.pixels.iter().enumerate() {
             if px == u32::MAX {
                 continue;
             }
