@@ -48,10 +48,12 @@ bench: wheel
 	$(VPY) -m pip install --quiet numpy scipy
 	cargo bench --bench fit
 	cargo bench --bench design
+	cargo bench --bench preview
 	$(VPY) rust/bindings/bench/fit_vs_scipy.py
 	$(VPY) rust/bindings/bench/merl_memory.py
 	$(VPY) blender_tests/bench_ui.py
 	$(VPY) blender_tests/bench_render.py 32
+	$(VPY) blender_tests/bench_preview.py
 
 clean:
 	rm -rf $(VENV) $(VENV50) dist out target
