@@ -44,7 +44,7 @@ def installed(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     zip_path = glob.glob(str(out / "flakelab-*.zip"))[0]
     shutil.copy(zip_path, os.path.join(CHROOT, "tmp", "flakelab.zip"))
-    for f in ("check_install.py", "screenshot.py"):
+    for f in ("check_install.py", "screenshot.py", "screenshot_preview.py"):
         shutil.copy(os.path.join(HERE, f), os.path.join(CHROOT, "tmp", f))
     shutil.rmtree(os.path.join(CHROOT, "root", ".config", "blender"), ignore_errors=True)
     # Not --factory-startup: the enabled extension is saved in the preferences, so that
@@ -90,6 +90,32 @@ def test_screenshot_of_the_panel_under_xvfb(installed):
     std = (sum((v - mean) ** 2 for v in lum) / len(lum)) ** 0.5
     print(f"\nscreenshot {SHOT}: {w}×{h}, mean {mean:.3f}, std {std:.3f}")
     assert (w, h) == (1600, 900) and std > 0.05, "the screenshot is blank or uniform"
+
+
+def test_exact_preview_in_blender_4_3_under_xvfb(installed):
+    """The panel's Exact Preview in the real binary: the pass built in Blender's own process, the
+    image shown in an Image Editor, a slider move re-shading it; the screenshot is written to
+    out/screenshots/blender-4.3-exact-preview.png."""
+    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", ":78", "-screen", "0", "1600x900x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(2)
+        shot_in = os.path.join(CHROOT, "tmp", "shot_preview.png")
+        if os.path.exists(shot_in):
+            os.remove(shot_in)
+        r = in_chroot("blender", "--factory-startup", "--python", "/tmp/screenshot_preview.py", "--", "/tmp/shot_preview.png",
+                      env={"DISPLAY": ":78"}, timeout=400)
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
+    line = next((l for l in r.stdout.splitlines() if l.startswith("FLAKELAB_PREVIEW ")), None)
+    assert line and os.path.exists(shot_in), f"{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    seen = json.loads(line[len("FLAKELAB_PREVIEW "):])
+    print(f"\nreal Blender preview: {seen}")
+    assert seen.get("operator") == ["FINISHED"] and seen["image"] == [384, 288] and seen["shown"], f"{seen}\n{r.stderr[-3000:]}"
+    assert seen["slider_changed_preview"], seen
+    shot = SHOT.replace("material-panel", "exact-preview")
+    shutil.copy(shot_in, shot)
 
 
 def test_batch_command_in_blender_4_3(installed, tmp_path):

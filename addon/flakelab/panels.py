@@ -121,15 +121,14 @@ def _draw_preview(layout, context):
 
     settings = context.scene.flakelab_preview
     box = layout.box()
-    box.label(text="Exact Preview (the model itself, re-shaded on every move)", icon="IMAGE_DATA")
-    row = box.row(align=True)
-    row.prop_search(settings, "camera", context.scene, "objects", text="View", icon="CAMERA_DATA")
-    row.prop(settings, "percent")
+    box.label(text="Exact Preview (the model itself)", icon="IMAGE_DATA")
+    box.prop_search(settings, "camera", context.scene, "objects", text="View", icon="CAMERA_DATA")
+    box.prop(settings, "percent")
     row = box.row(align=True)
     row.operator("flakelab.preview", icon="SHADING_RENDERED")
     row.operator("flakelab.preview", text="Rebuild Pass", icon="FILE_REFRESH").rebuild = True
     if preview.last.get("status"):
-        for line in _wrap(preview.last["status"], 70):
+        for line in _wrap(preview.last["status"], 40):
             box.label(text=line)
     img = bpy.data.images.get(preview.IMAGE)
     if img is not None and preview.active.get("material") == context.material.name and img.preview is not None:

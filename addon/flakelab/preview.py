@@ -25,7 +25,7 @@ GROUP = "flakelab_"
 #: Directions the environment is importance-sampled into (median cut in the core).
 ENV_DIRECTIONS = 16
 PASS_SAMPLES = 16
-BACKDROP_SAMPLES = 16
+BACKDROP_SAMPLES = 32
 
 #: Loaded views: cache path → native Preview (the current scene's views only).
 _loaded = {}
@@ -184,6 +184,19 @@ class _Saved:
                 pass
 
 
+def _remove_lightgroup(vl, name):
+    """Removes the light group the pass added (4.3 has no `lightgroups.remove`: the operator)."""
+    lg = vl.lightgroups.get(name)
+    if lg is None:
+        return
+    if hasattr(vl.lightgroups, "remove"):
+        vl.lightgroups.remove(lg)
+        return
+    vl.active_lightgroup_index = list(vl.lightgroups).index(lg)
+    with bpy.context.temp_override(view_layer=vl):
+        bpy.ops.scene.view_layer_remove_lightgroup()
+
+
 def _exr_multilayer(saved, settings):
     if bpy.app.version >= (5, 0, 0):
         saved.set(settings, "media_type", "MULTI_LAYER_IMAGE")
@@ -321,9 +334,7 @@ def bake(scene, camera, mat, view, size, path=None, samples=PASS_SAMPLES, backdr
     finally:
         saved.restore()
         for name in group_names:
-            lg = vl.lightgroups.get(name)
-            if lg is not None:
-                vl.lightgroups.remove(lg)
+            _remove_lightgroup(vl, name)
         for o in temp_objects:
             bpy.data.objects.remove(o, do_unlink=True)
         for d in temp_data:
@@ -441,7 +452,7 @@ def refresh(context, mat, camera, percent, rebuild=False, progress=None):
     pv = load(scene, camera, mat, view, size, progress=progress)
     img = show(mat, pv)
     active.update(material=mat.name, view=view, camera=camera.name, percent=percent)
-    last["status"] = f"{view}: {pv.width}×{pv.height}, {pv.paint_pixels} paint pixels, {pv.memory_bytes / 1e6:.0f} MB; shaded in {1e3 * last['shade']:.1f} ms"
+    last["status"] = f"{view}: {pv.width}×{pv.height}, {pv.paint_pixels} paint pixels, {pv.memory_bytes / 1e6:.0f} MB in memory; shaded in {1e3 * last['shade']:.1f} ms"
     return img
 
 
