@@ -161,7 +161,7 @@ def _environment_lights(world, k):
         return json.loads(native.core._native.env_lights(px, w, h, ch, k)), image.name
     if max(rgb) <= 0.0:
         return [], "black"
-    w, h = 64, 32
+    w, h = 256, 128
     buf = np.tile(np.asarray(rgb, dtype=np.float32), w * h)
     return json.loads(native.core._native.env_lights(buf, w, h, 3, k)), "uniform"
 

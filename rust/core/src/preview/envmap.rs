@@ -69,26 +69,10 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
         let wide = (r.1 - r.0) as f64 * (2.0 / w as f64) * mid_el.cos() >= (r.3 - r.2) as f64 / h as f64 && r.1 - r.0 > 1 || r.3 - r.2 == 1;
         let total = sum(&r);
         let (a, b) = if wide {
-            let mut acc = 0.0;
-            let mut cut = r.0 + 1;
-            for x in r.0..r.1 - 1 {
-                acc += (r.2..r.3).map(|y| lum[y * w + x]).sum::<f64>();
-                cut = x + 1;
-                if acc >= 0.5 * total {
-                    break;
-                }
-            }
+            let cut = median_cut_at(r.0, r.1, total, |x| (r.2..r.3).map(|y| lum[y * w + x]).sum::<f64>());
             ((r.0, cut, r.2, r.3), (cut, r.1, r.2, r.3))
         } else {
-            let mut acc = 0.0;
-            let mut cut = r.2 + 1;
-            for y in r.2..r.3 - 1 {
-                acc += (r.0..r.1).map(|x| lum[y * w + x]).sum::<f64>();
-                cut = y + 1;
-                if acc >= 0.5 * total {
-                    break;
-                }
-            }
+            let cut = median_cut_at(r.2, r.3, total, |y| (r.0..r.1).map(|x| lum[y * w + x]).sum::<f64>());
             ((r.0, r.1, r.2, cut), (r.0, r.1, cut, r.3))
         };
         regions.insert(idx, b);
@@ -116,20 +100,35 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
         .collect())
 }
 
+/// The cut in (lo, hi) whose energy on the low side is nearest half of `total`.
+fn median_cut_at(lo: usize, hi: usize, total: f64, slice: impl Fn(usize) -> f64) -> usize {
+    let mut acc = 0.0;
+    for i in lo..hi - 1 {
+        let next = acc + slice(i);
+        if next >= 0.5 * total {
+            // Before or after slice i, whichever is nearer the median (never an empty side).
+            return if next - 0.5 * total <= 0.5 * total - acc || i == lo { i + 1 } else { i };
+        }
+        acc = next;
+    }
+    hi - 1
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn uniform_sky_splits_into_equal_solid_angles_whose_sum_is_the_sphere() {
-        let (w, h) = (64, 32);
+        let (w, h) = (256, 128);
         let px = vec![0.5f32; w * h * 3];
         let lights = median_cut(&px, w, h, 3, 16).unwrap();
         assert_eq!(lights.len(), 16);
         let total: f64 = lights.iter().map(|l| l.solid_angle).sum();
-        assert!((total - 4.0 * PI).abs() < 0.01, "{total}"); // the midpoint rule on 32 rows
+        assert!((total - 4.0 * PI).abs() < 1e-3, "{total}"); // the midpoint rule on 128 rows
         for l in &lights {
-            assert!((l.solid_angle - 4.0 * PI / 16.0).abs() < 0.12 * 4.0 * PI / 16.0, "{}", l.solid_angle);
+            // Cuts fall between pixels: equal to a few per cent.
+            assert!((l.solid_angle - 4.0 * PI / 16.0).abs() < 0.05 * 4.0 * PI / 16.0, "{}", l.solid_angle);
             assert!((l.irradiance[0] - 0.5 * l.solid_angle).abs() < 1e-9);
         }
         // The energy centroids of a uniform sky are spread over both hemispheres evenly.
