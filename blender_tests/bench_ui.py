@@ -60,6 +60,7 @@ def main():
 
         class Ctx:
             material = mat
+            scene = bpy.context.scene
 
         class Holder:
             layout = None

@@ -49,6 +49,7 @@ class Holder:
 
 class Ctx:
     material = mat
+    scene = bpy.context.scene
 
 
 panels.FLAKELAB_PT_paint.draw(Holder(), Ctx)
