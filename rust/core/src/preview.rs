@@ -33,6 +33,9 @@ use crate::model::{flake_norm, Effective, Geometry, Invariants};
 use crate::rgb::Rgb;
 use gbuffer::{GBuffer, Light};
 use std::f64::consts::PI;
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::Arc;
+use std::thread::JoinHandle;
 use wide::{f32x8, CmpGt};
 
 const LANES: usize = 8;
@@ -152,7 +155,8 @@ impl View {
             for lane in 0..LANES {
                 let k = b * LANES + lane;
                 for l in 0..nl {
-                    let (blk, sp) = (&mut blocks[bl * nl + l], &mut sparkle[bl * nl + l]);
+                    let mut unused = SparkleBlock::default();
+                    let (blk, sp) = (&mut blocks[bl * nl + l], sparkle.get_mut(bl * nl + l).unwrap_or(&mut unused));
                     for f in [&mut blk.r_gloss, &mut blk.cs1, &mut blk.gloss_a2, &mut blk.f, &mut blk.cb1, &mut blk.flake_a2, &mut sp.sparkle, &mut sp.z, &mut sp.u] {
                         f[lane] = 0.0;
                     }
@@ -162,7 +166,8 @@ impl View {
                 }
                 let footprint = self.directions(k, &mut dirs);
                 for (l, d) in dirs.iter().enumerate() {
-                    let (blk, sp) = (&mut blocks[bl * nl + l], &mut sparkle[bl * nl + l]);
+                    let mut unused = SparkleBlock::default();
+                    let (blk, sp) = (&mut blocks[bl * nl + l], sparkle.get_mut(bl * nl + l).unwrap_or(&mut unused));
                     if d.cos_sigma <= 0.0 || d.cos_theta <= 0.0 {
                         continue; // below the horizon of the shading normal: no light (Eq. 1's domain)
                     }
@@ -203,6 +208,78 @@ impl View {
 
 }
 
+/// `v[r]`, or nothing where `v` is empty (the sparkle's data before a frame asked for it).
+fn part<T>(v: &[T], r: std::ops::Range<usize>) -> &[T] {
+    if v.is_empty() {
+        &[]
+    } else {
+        &v[r]
+    }
+}
+
+/// The η-prepared pixels × lights.
+#[derive(Clone)]
+struct Prepared {
+    blocks: Vec<Block>,
+    sparkle: Vec<SparkleBlock>,
+    /// Per block of pixels: Σ_l E_l t_η/π per channel (the shade term without a_eff).
+    shade: Vec<[[f32; LANES]; 3]>,
+}
+
+type Rows = Vec<[[f32; LANES]; 3]>;
+
+/// One frame's share for a worker: blocks `start..start + take`.
+struct Job {
+    data: Arc<Prepared>,
+    consts: FrameConsts,
+    start: usize,
+    take: usize,
+    nl: usize,
+    out: Rows,
+}
+
+/// A kept thread: frames reach it and come back through bounded channels (no allocation per
+/// frame; its result buffer goes back and forth).
+struct Worker {
+    jobs: Option<SyncSender<Job>>,
+    results: Receiver<Rows>,
+    buffer: Option<Rows>,
+    pending: Option<(usize, usize)>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl Worker {
+    fn start() -> Option<Worker> {
+        let (jobs, job_rx) = sync_channel::<Job>(1);
+        let (result_tx, results) = sync_channel::<Rows>(1);
+        let handle = std::thread::Builder::new()
+            .name("flakelab-preview".into())
+            .spawn(move || {
+                while let Ok(mut job) = job_rx.recv() {
+                    let r = job.start * job.nl..(job.start + job.take) * job.nl;
+                    let d = &job.data;
+                    shade_blocks(&job.consts, &d.blocks[r.clone()], part(&d.sparkle, r), &d.shade[job.start..job.start + job.take], &mut job.out[..job.take], job.nl);
+                    let Job { data, out, .. } = job;
+                    drop(data); // before replying: the next preparation may then change the data in place
+                    if result_tx.send(out).is_err() {
+                        break;
+                    }
+                }
+            })
+            .ok()?;
+        Some(Worker { jobs: Some(jobs), results, buffer: None, pending: None, handle: Some(handle) })
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        self.jobs = None; // closes the channel: the thread's loop ends
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
 /// A loaded view, ready to shade any paint.
 pub struct Preview {
     pub width: usize,
@@ -213,10 +290,10 @@ pub struct Preview {
     edge_flags: Vec<f32>,
     backdrop: Vec<[f32; 3]>,
     eta: f64,
-    blocks: Vec<Block>,
-    sparkle: Vec<SparkleBlock>,
-    /// Per block of pixels: Σ_l E_l t_η/π per channel (the shade term without a_eff).
-    shade: Vec<[[f32; LANES]; 3]>,
+    /// The prepared pixels, shared (read-only) with the frame's worker threads.
+    data: Arc<Prepared>,
+    /// Threads that shade a share of every frame, started on the first frame and kept.
+    workers: Vec<Worker>,
     /// Per block: the frame's result.
     out: Vec<[[f32; LANES]; 3]>,
     /// The frame, linear RGBA, top row first.
@@ -296,9 +373,8 @@ impl Preview {
             edge_flags,
             backdrop: gb.backdrop.clone(),
             eta: f64::NAN,
-            blocks,
-            sparkle: vec![SparkleBlock::default(); blocks_n * nl],
-            shade: vec![[[0.0; LANES]; 3]; blocks_n],
+            data: Arc::new(Prepared { blocks, sparkle: Vec::new(), shade: vec![[[0.0; LANES]; 3]; blocks_n] }),
+            workers: Vec::new(),
             out: vec![[[0.0; LANES]; 3]; blocks_n],
             linear: vec![0.0; w * h * 4],
             rgba8: vec![0; w * h * 4],
@@ -323,9 +399,10 @@ impl Preview {
 
     /// Bytes the loaded view holds (the prepared blocks dominate: 4·(9 + 6) bytes per pixel and light).
     pub fn memory_bytes(&self) -> usize {
-        self.blocks.len() * (std::mem::size_of::<Block>() + std::mem::size_of::<SparkleBlock>())
+        self.data.blocks.len() * std::mem::size_of::<Block>()
+            + self.data.sparkle.len() * std::mem::size_of::<SparkleBlock>()
             + self.view.surface.len() * 24
-            + self.shade.len() * 2 * std::mem::size_of::<[[f32; LANES]; 3]>()
+            + self.data.shade.len() * (2 + self.workers.len()) * std::mem::size_of::<[[f32; LANES]; 3]>()
             + self.view.pixels.len() * 12
             + self.backdrop.len() * 12
             + self.linear.len() * 4
@@ -339,11 +416,21 @@ impl Preview {
         }
         let nl = self.lights;
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).max(1);
-        let per = self.shade.len().div_ceil(threads).max(1);
         let view = &self.view;
+        // No worker holds the data between frames, so this changes it in place.
+        let data = Arc::make_mut(&mut self.data);
+        let per = data.shade.len().div_ceil(threads).max(1);
         std::thread::scope(|s| {
-            let parts = self.blocks.chunks_mut(per * nl).zip(self.sparkle.chunks_mut(per * nl)).zip(self.shade.chunks_mut(per));
-            for (j, ((blocks, sparkle), shade)) in parts.enumerate() {
+            // The sparkle's data exists only once a frame asked for sparkle.
+            let mut sparkle_rest: &mut [SparkleBlock] = &mut data.sparkle;
+            for (j, (blocks, shade)) in data.blocks.chunks_mut(per * nl).zip(data.shade.chunks_mut(per)).enumerate() {
+                let sparkle = if sparkle_rest.is_empty() {
+                    &mut [][..]
+                } else {
+                    let (mine, tail) = std::mem::take(&mut sparkle_rest).split_at_mut(blocks.len());
+                    sparkle_rest = tail;
+                    mine
+                };
                 s.spawn(move || view.prepare(eta, j * per, blocks, sparkle, shade, nl));
             }
         });
@@ -353,34 +440,68 @@ impl Preview {
     /// Shades the view with a paint: fills [`Preview::linear`] (RGBA, linear Rec.709, top row
     /// first; alpha 1) and returns it. No allocation after the first frame of an η.
     pub fn shade(&mut self, p: &Effective, opts: FrameOptions) -> &[f32] {
+        if opts.sparkle_density.is_some() && self.data.sparkle.is_empty() {
+            // The first frame with sparkle: its data, prepared with the rest.
+            Arc::make_mut(&mut self.data).sparkle = vec![SparkleBlock::default(); self.data.blocks.len()];
+            self.eta = f64::NAN;
+        }
         self.prepare(p.eta);
         let consts = FrameConsts::new(p, opts.sparkle_density);
         let nl = self.lights;
         let threads = if opts.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { opts.threads };
-        let blocks_n = self.shade.len();
-        let per = blocks_n.div_ceil(threads.max(1)).max(1);
-        let (blocks, sparkle, shade) = (&self.blocks, &self.sparkle, &self.shade);
+        let blocks_n = self.data.shade.len();
         if threads <= 1 || blocks_n < 64 {
-            shade_blocks(&consts, blocks, sparkle, shade, &mut self.out, nl);
+            let d = &self.data;
+            shade_blocks(&consts, &d.blocks, &d.sparkle, &d.shade, &mut self.out, nl);
         } else {
-            std::thread::scope(|s| {
-                let mut rest = &mut self.out[..];
-                let mut start = 0;
-                while !rest.is_empty() {
-                    let take = per.min(rest.len());
-                    let (mine, tail) = rest.split_at_mut(take);
-                    rest = tail;
-                    let range = start * nl..(start + take) * nl;
-                    let (b, sp, sh) = (&blocks[range.clone()], &sparkle[range], &shade[start..start + take]);
-                    let c = &consts;
-                    if rest.is_empty() {
-                        shade_blocks(c, b, sp, sh, mine, nl); // the last share on this thread
-                    } else {
-                        s.spawn(move || shade_blocks(c, b, sp, sh, mine, nl));
-                    }
-                    start += take;
+            while self.workers.len() < threads - 1 {
+                match Worker::start() {
+                    Some(w) => self.workers.push(w),
+                    None => break, // no thread: the frame runs on fewer
                 }
-            });
+            }
+            let shares = self.workers.len() + 1;
+            let per = blocks_n.div_ceil(shares).max(1);
+            for (j, w) in self.workers.iter_mut().enumerate() {
+                w.pending = None;
+                let start = j * per;
+                if start >= blocks_n {
+                    continue;
+                }
+                let take = per.min(blocks_n - start);
+                let mut out = w.buffer.take().unwrap_or_default();
+                if out.len() < take {
+                    out.resize(take, [[0.0; LANES]; 3]); // the first frame (or a larger share) only
+                }
+                let job = Job { data: Arc::clone(&self.data), consts, start, take, nl, out };
+                match w.jobs.as_ref().map(|tx| tx.send(job)) {
+                    Some(Ok(())) => w.pending = Some((start, take)),
+                    Some(Err(e)) => w.buffer = Some(e.0.out), // the thread is gone: shaded below
+                    None => {}
+                }
+            }
+            let start = ((shares - 1) * per).min(blocks_n);
+            let d = &self.data;
+            let r = start * nl..blocks_n * nl;
+            shade_blocks(&consts, &d.blocks[r.clone()], part(&d.sparkle, r), &d.shade[start..], &mut self.out[start..], nl);
+            for (j, w) in self.workers.iter_mut().enumerate() {
+                let start = j * per;
+                if start >= blocks_n {
+                    continue;
+                }
+                let take = per.min(blocks_n - start);
+                match w.pending.take().map(|_| w.results.recv()) {
+                    Some(Ok(out)) => {
+                        self.out[start..start + take].copy_from_slice(&out[..take]);
+                        w.buffer = Some(out);
+                    }
+                    _ => {
+                        // A worker that failed: its share on this thread.
+                        let r = start * nl..(start + take) * nl;
+                        shade_blocks(&consts, &d.blocks[r.clone()], part(&d.sparkle, r), &d.shade[start..start + take], &mut self.out[start..start + take], nl);
+                    }
+                }
+            }
         }
         for (i, px) in self.backdrop.iter().enumerate() {
             self.linear[4 * i..4 * i + 4].copy_from_slice(&[px[0], px[1], px[2], 1.0]);
@@ -414,6 +535,7 @@ impl Preview {
 }
 
 /// What a frame's kernel needs from the paint.
+#[derive(Clone, Copy)]
 struct FrameConsts {
     w2: f32,
     delta: f32,
