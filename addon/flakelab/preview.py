@@ -24,10 +24,12 @@ IMAGE = "Flakelab Preview"
 GROUP = "flakelab_"
 #: Directions the environment is importance-sampled into (median cut in the core).
 ENV_DIRECTIONS = 16
+#: Loaded views are kept up to this many bytes together (and at most 4).
+MEMORY_LIMIT = 1_500_000_000
 PASS_SAMPLES = 16
 BACKDROP_SAMPLES = 32
 
-#: Loaded views: cache path → native Preview (the current scene's views only).
+#: Loaded views: cache path → native Preview, least recently shown first.
 _loaded = {}
 #: Set by the depsgraph handler when geometry, a camera, a light or the world changed.
 _dirty = True
@@ -371,6 +373,7 @@ def load(scene, camera, mat, view, size, rebuild=True, progress=None):
     _keys[path] = key
     pv = _loaded.get(path)
     if pv is not None and pv.scene_key == key:
+        _loaded[path] = _loaded.pop(path)  # the most recently shown last
         return pv
     reason = None
     if os.path.exists(path):
@@ -389,8 +392,12 @@ def load(scene, camera, mat, view, size, rebuild=True, progress=None):
         print(f"Flakelab preview: {last['status']}")
         bake(scene, camera, mat, view, size, path, progress=progress)
         pv = native.core._native.Preview(path, key)
-    _loaded.clear()  # one view in memory at a time; switching reads its file (≈ 0.1 s)
+    _loaded.pop(path, None)
     _loaded[path] = pv
+    # Views stay loaded (switching back is one frame), the least recently shown ones dropped
+    # beyond 4 views or MEMORY_LIMIT bytes.
+    while len(_loaded) > 1 and (len(_loaded) > 4 or sum(v.memory_bytes for v in _loaded.values()) > MEMORY_LIMIT):
+        _loaded.pop(next(iter(_loaded)))
     return pv
 
 

@@ -242,7 +242,8 @@ struct Job {
 /// frame; its result buffer goes back and forth).
 struct Worker {
     jobs: Option<SyncSender<Job>>,
-    results: Receiver<Rows>,
+    /// In a mutex only to make the preview `Sync` (Python objects must be); never contended.
+    results: std::sync::Mutex<Receiver<Rows>>,
     buffer: Option<Rows>,
     pending: Option<(usize, usize)>,
     handle: Option<JoinHandle<()>>,
@@ -267,7 +268,7 @@ impl Worker {
                 }
             })
             .ok()?;
-        Some(Worker { jobs: Some(jobs), results, buffer: None, pending: None, handle: Some(handle) })
+        Some(Worker { jobs: Some(jobs), results: std::sync::Mutex::new(results), buffer: None, pending: None, handle: Some(handle) })
     }
 }
 
@@ -490,7 +491,7 @@ impl Preview {
                     continue;
                 }
                 let take = per.min(blocks_n - start);
-                match w.pending.take().map(|_| w.results.recv()) {
+                match w.pending.take().map(|_| w.results.lock().map_err(|_| ()).and_then(|rx| rx.recv().map_err(|_| ()))) {
                     Some(Ok(out)) => {
                         self.out[start..start + take].copy_from_slice(&out[..take]);
                         w.buffer = Some(out);
