@@ -162,8 +162,9 @@ pub fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     // minima), then polish on all samples. The competitive grid minima race for a few
     // iterations and only the leader goes on: a start in a wrong basin (the gloss lobe
     // swallowing the flake lobe, η at a bound) is several times worse by then.
-    let coarse: Vec<Sample> = if samples.len() >= 200 { samples.iter().step_by(COARSE_STRIDE).copied().collect() } else { samples.to_vec() };
-    let coarse_data = FitData::new(&coarse, eps);
+    let per = PerSample::new(samples, eps);
+    let stride = if samples.len() >= 200 { COARSE_STRIDE } else { 1 };
+    let coarse_data = FitData::new(samples, &per, stride, eps);
     let mut iterations = 0;
     let mut leader: Option<Lm> = None;
     for p0 in grid_starts(&coarse_data, opts.fixed_eta.unwrap_or(ETA_START)) {
@@ -177,11 +178,12 @@ pub fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
         return Err(Error::Unidentifiable { parameter: "the paint".into(), reason: "no starting point".into() });
     };
     let coarse_fit = levenberg_marquardt(&coarse_data, leader.params, opts, 0.3, MAX_ITERATIONS);
-    let last = levenberg_marquardt(&FitData::new(samples, eps), coarse_fit.params, opts, 0.1, MAX_ITERATIONS);
+    let full_data = FitData::new(samples, &per, 1, eps);
+    let last = levenberg_marquardt(&full_data, coarse_fit.params, opts, 0.1, MAX_ITERATIONS);
     iterations += coarse_fit.iterations + last.iterations;
     let (p, jtj, cost) = (last.params, last.jtj, last.cost);
     let eff = to_effective(&p);
-    let report = build_report(samples, &eff, opts, eps, iterations, &jtj, cost)?;
+    let report = build_report(samples, &full_data, &eff, opts, eps, iterations, &jtj, cost)?;
     let mut eff = eff;
     if report.unidentified.iter().any(|u| u.starts_with("delta")) {
         eff.r_eff = Rgb::ZERO;
@@ -376,20 +378,37 @@ struct FitData {
     eps: f64,
 }
 
-impl FitData {
-    fn new(samples: &[Sample], eps: f64) -> FitData {
-        let blocks = samples.len().div_ceil(4);
-        let (mut inv, mut y, mut ln_y, mut weight) = (Vec::with_capacity(blocks), Vec::new(), Vec::new(), Vec::new());
-        for b in 0..blocks {
-            let lane = |k: usize| samples.get(4 * b + k);
-            let pick = |f: &dyn Fn(&Sample) -> f64, pad: f64| f64x4::from([0, 1, 2, 3].map(|k| lane(k).map_or(pad, f)));
-            // Padding lanes get weight 0 below.
-            inv.push(Invariants::pack([0, 1, 2, 3].map(|k| lane(k).map_or(Invariants::PADDING, |s| Invariants::new(s.wi, s.wo)))));
-            y.push([0, 1, 2].map(|c| pick(&|s| s.value[c], 1.0)));
-            ln_y.push([0, 1, 2].map(|c| pick(&|s| (s.value[c] + eps).ln(), (1.0 + eps).ln())));
-            weight.push(pick(&|_| 1.0, 0.0));
+/// What every stage needs per sample, computed once: the η-independent invariants and ln(y + ε).
+struct PerSample {
+    inv: Vec<Invariants>,
+    ln_y: Vec<[f64; 3]>,
+}
+
+impl PerSample {
+    fn new(samples: &[Sample], eps: f64) -> PerSample {
+        PerSample {
+            inv: samples.iter().map(|s| Invariants::new(s.wi, s.wo)).collect(),
+            ln_y: samples.iter().map(|s| [0, 1, 2].map(|c| (s.value[c] + eps).ln())).collect(),
         }
-        FitData { n: samples.len(), inv, y, ln_y, weight, eps }
+    }
+}
+
+impl FitData {
+    /// The samples `0, stride, 2·stride, …` packed four at a time.
+    fn new(samples: &[Sample], per: &PerSample, stride: usize, eps: f64) -> FitData {
+        let idx: Vec<usize> = (0..samples.len()).step_by(stride).collect();
+        let blocks = idx.len().div_ceil(4);
+        let (mut inv, mut y, mut ln_y, mut weight) = (Vec::with_capacity(blocks), Vec::with_capacity(blocks), Vec::with_capacity(blocks), Vec::with_capacity(blocks));
+        let pad_ln = (1.0 + eps).ln();
+        for b in 0..blocks {
+            let lane = |k: usize| idx.get(4 * b + k).copied();
+            // Padding lanes get weight 0 below.
+            inv.push(Invariants::pack([0, 1, 2, 3].map(|k| lane(k).map_or(Invariants::PADDING, |i| per.inv[i]))));
+            y.push([0, 1, 2].map(|c| f64x4::from([0, 1, 2, 3].map(|k| lane(k).map_or(1.0, |i| samples[i].value[c])))));
+            ln_y.push([0, 1, 2].map(|c| f64x4::from([0, 1, 2, 3].map(|k| lane(k).map_or(pad_ln, |i| per.ln_y[i][c])))));
+            weight.push(f64x4::from([0, 1, 2, 3].map(|k| if lane(k).is_some() { 1.0 } else { 0.0 })));
+        }
+        FitData { n: idx.len(), inv, y, ln_y, weight, eps }
     }
 }
 
@@ -553,11 +572,26 @@ fn levenberg_marquardt(data: &FitData, mut p: P9, opts: FitOptions, tol: f64, ma
 }
 
 /// Step 3: errors, standard errors, identifiability.
-fn build_report(samples: &[Sample], eff: &Effective, opts: FitOptions, eps: f64, iterations: usize, jtj: &M9, cost: f64) -> Result<FitReport> {
-    let values = model_values(eff, samples);
-    let (rel_rms, log_rms) = errors(samples.iter().zip(&values), eps);
+fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOptions, eps: f64, iterations: usize, jtj: &M9, cost: f64) -> Result<FitReport> {
+    let values = fitted_values(eff, samples, data);
+    // Each sample's terms of `errors`, computed once for the totals and the groups (summed in
+    // the same order as `errors` sums them, so the numbers are the same).
+    let terms: Vec<[[f64; 3]; 3]> = samples.iter().zip(&values).map(|(s, m)| error_terms(s, m, eps)).collect();
+    let (rel_rms, log_rms) = sum_errors(terms.iter());
     // Group by incidence angle: the distinct angles when there are few, else 10° bands.
-    let incidence: Vec<f64> = samples.iter().map(|s| (s.incidence_deg() * 10.0).round() / 10.0).collect();
+    // (Neighbouring samples mostly share their incidence: its arc cosine is taken once per run.)
+    let mut last: Option<(f64, f64)> = None;
+    let incidence: Vec<f64> = samples
+        .iter()
+        .map(|s| match last {
+            Some((z, d)) if z.to_bits() == s.wi[2].to_bits() => d,
+            _ => {
+                let d = (s.incidence_deg() * 10.0).round() / 10.0;
+                last = Some((s.wi[2], d));
+                d
+            }
+        })
+        .collect();
     let mut angles = incidence.clone();
     angles.sort_by(f64::total_cmp);
     angles.dedup();
@@ -577,7 +611,7 @@ fn build_report(samples: &[Sample], eff: &Effective, opts: FitOptions, eps: f64,
         .iter()
         .zip(&members)
         .map(|(&k, idx)| {
-            let (r, l) = errors(idx.iter().map(|&i| (&samples[i], &values[i])), eps);
+            let (r, l) = sum_errors(idx.iter().map(|&i| &terms[i]));
             GroupError { incidence_deg: k, samples: idx.len(), rel_rms: r, log_rms: l }
         })
         .collect();
@@ -679,6 +713,58 @@ pub fn model_values(eff: &Effective, samples: &[Sample]) -> Vec<Rgb> {
     out
 }
 
+/// [`model_values`] at the fit's samples, from their invariants already packed in `data` (all
+/// samples, stride 1): the same numbers as [`Effective::eval_batch`] (the same operations per
+/// lane; the last `n mod 4` samples by the scalar path, as there).
+fn fitted_values(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
+    let n = samples.len();
+    debug_assert_eq!(data.n, n);
+    let whole = n / 4 * 4;
+    let lobes = Lobes::new(eff.w, eff.delta);
+    let eta = f64x4::splat(eff.eta);
+    let inv_pi = f64x4::splat(1.0 / PI);
+    let mut out = vec![Rgb::ZERO; n];
+    for (b, inv) in data.inv[..whole / 4].iter().enumerate() {
+        let (g, _) = Geometry::from_invariants(inv, eta);
+        let k = (g.r_gloss * lobes.gloss(g.cos_theta_spec)).to_array();
+        let fp = (g.f * lobes.flake(g.cos_beta)).to_array();
+        let sh = (g.t_eta * inv_pi).to_array();
+        for l in 0..4 {
+            let s = &samples[4 * b + l];
+            if s.wi[2] > 0.0 && s.wo[2] > 0.0 {
+                out[4 * b + l] = Rgb([0, 1, 2].map(|c| k[l] + eff.r_eff[c] * fp[l] + eff.a_eff[c] * sh[l]));
+            }
+        }
+    }
+    let wi: Vec<[f64; 3]> = samples[whole..].iter().map(|s| s.wi).collect();
+    let wo: Vec<[f64; 3]> = samples[whole..].iter().map(|s| s.wo).collect();
+    eff.eval_batch(&wi, &wo, &mut out[whole..]);
+    out
+}
+
+/// Per channel: (m − y)², y², ln((m + ε)/(y + ε))², the terms [`errors`] adds up.
+#[inline]
+fn error_terms(s: &Sample, m: &Rgb, eps: f64) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|c| {
+        let y = s.value[c];
+        [(m[c] - y).powi(2), y * y, ((m[c] + eps) / (y + eps)).ln().powi(2)]
+    })
+}
+
+/// [`errors`] from the terms of [`error_terms`].
+fn sum_errors<'a>(terms: impl Iterator<Item = &'a [[f64; 3]; 3]>) -> (f64, f64) {
+    let (mut se, mut sy, mut sl, mut n) = (0.0, 0.0, 0.0, 0usize);
+    for t in terms {
+        for [e, y, l] in t {
+            se += e;
+            sy += y;
+            sl += l;
+            n += 1;
+        }
+    }
+    ((se / sy.max(1e-300)).sqrt(), (sl / n.max(1) as f64).sqrt())
+}
+
 /// (relative RMS in linear space, RMS of log values) over channels of the given pairs.
 pub fn errors<'a>(pairs: impl Iterator<Item = (&'a Sample, &'a Rgb)>, eps: f64) -> (f64, f64) {
     let (mut se, mut sy, mut sl, mut n) = (0.0, 0.0, 0.0, 0usize);
@@ -692,4 +778,27 @@ pub fn errors<'a>(pairs: impl Iterator<Item = (&'a Sample, &'a Rgb)>, eps: f64) 
         }
     }
     ((se / sy.max(1e-300)).sqrt(), (sl / n.max(1) as f64).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::paper_grid_measurement;
+
+    fn samples() -> Vec<Sample> {
+        let e = Effective::new(Rgb([0.3, 0.08, 0.05]), Rgb([0.2, 0.12, 0.05]), 6f64.to_radians().powi(2), 1.5, 0.05).unwrap();
+        paper_grid_measurement(&e, 0.01, 3).samples
+    }
+
+    /// The report's values are `model_values`' numbers.
+    #[test]
+    fn fitted_values_are_model_values() {
+        let mut s = samples();
+        s.truncate(733); // not a multiple of four: the tail goes the scalar way
+        let eps = log_floor(&s);
+        let data = FitData::new(&s, &PerSample::new(&s, eps), 1, eps);
+        let e = Effective::new(Rgb([0.25, 0.1, 0.07]), Rgb([0.18, 0.1, 0.04]), 5f64.to_radians().powi(2), 1.45, 0.06).unwrap();
+        let (a, b) = (fitted_values(&e, &s, &data), model_values(&e, &s));
+        assert!(a.iter().zip(&b).all(|(x, y)| (0..3).all(|c| x[c].to_bits() == y[c].to_bits())));
+    }
 }
