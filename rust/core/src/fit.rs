@@ -24,6 +24,9 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 pub mod closed_form;
+mod lanes;
+
+use lanes::{Lanes, L4};
 
 /// Which error the default fit minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -417,7 +420,25 @@ impl FitData {
 /// [`Geometry::from_invariants`]. Four samples at a time; the sums are kept per lane and added
 /// in a fixed order at the end, so the result is deterministic.
 fn linearise(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
-    let s = f64x4::splat;
+    #[cfg(target_arch = "x86_64")]
+    if lanes::avx2() {
+        // SAFETY: the CPU has AVX2 (checked at run time), all that `linearise_avx2` requires.
+        #[allow(unsafe_code)]
+        return unsafe { linearise_avx2(data, p, loss, fit_eta) };
+    }
+    linearise_with::<f64x4>(data, p, loss, fit_eta)
+}
+
+/// [`linearise`] compiled for AVX2: the same operations on 256-bit registers, the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn linearise_avx2(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
+    linearise_with::<L4>(data, p, loss, fit_eta)
+}
+
+#[inline(always)]
+fn linearise_with<V: Lanes>(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
+    let s = V::splat;
     let w = p[7].exp();
     let delta = p[8].exp();
     let (inv_w2, inv_delta) = (s(1.0 / (w * w)), s(1.0 / delta));
@@ -430,9 +451,17 @@ fn linearise(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
     let (one, two, inv_pi) = (s(1.0), s(2.0), s(1.0 / PI));
     // Per channel: the lower triangle of the 5×5 block over (a_c, R_c, η, ln w, ln δ), the five
     // gradient entries and the cost.
-    let mut acc = [[f64x4::ZERO; 21]; 3];
-    for (((inv, y), ln_y), &wt) in data.inv.iter().zip(&data.y).zip(&data.ln_y).zip(&data.weight) {
-        let (g, dg) = Geometry::from_invariants(inv, eta);
+    let mut acc = [[V::ZERO; 21]; 3];
+    for (((inv, y), ln_y), wt) in data.inv.iter().zip(&data.y).zip(&data.ln_y).zip(&data.weight) {
+        let inv = Invariants {
+            cos_sigma: V::of(&inv.cos_sigma),
+            cos_theta: V::of(&inv.cos_theta),
+            cos_theta_spec: V::of(&inv.cos_theta_spec),
+            cos_d: V::of(&inv.cos_d),
+            t2: V::of(&inv.t2),
+        };
+        let wt = V::of(wt);
+        let (g, dg) = Geometry::from_invariants(&inv, eta);
         let lobe = lobes.gloss(g.cos_theta_spec);
         let k = g.r_gloss * lobe;
         let pb = lobes.flake(g.cos_beta);
@@ -446,8 +475,8 @@ fn linearise(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
         for c in 0..3 {
             let m = k + r[c] * fp + a[c] * sh;
             let (res, scale) = match loss {
-                Loss::Log => (((m + eps).ln() - ln_y[c]) * wt, wt / (m + eps)),
-                Loss::Linear => ((m - y[c]) * wt, wt),
+                Loss::Log => (((m + eps).ln() - V::of(&ln_y[c])) * wt, wt / (m + eps)),
+                Loss::Linear => ((m - V::of(&y[c])) * wt, wt),
             };
             let j = [
                 sh * scale,
@@ -472,24 +501,20 @@ fn linearise(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
     let mut jtr = P9::zeros();
     let mut cost = 0.0;
     for (c, o) in acc.iter().enumerate() {
-        let sum = |v: f64x4| {
-            let l = v.to_array();
-            (l[0] + l[1]) + (l[2] + l[3])
-        };
         let idx = [c, 3 + c, 6, 7, 8];
         let mut t = 0;
         for x in 0..5 {
             for yy in 0..=x {
-                let v = sum(o[t]);
+                let v = o[t].sum();
                 jtj[(idx[x], idx[yy])] += v;
                 if x != yy {
                     jtj[(idx[yy], idx[x])] += v;
                 }
                 t += 1;
             }
-            jtr[idx[x]] += sum(o[15 + x]);
+            jtr[idx[x]] += o[15 + x].sum();
         }
-        cost += sum(o[20]);
+        cost += o[20].sum();
     }
     Linearised { cost, jtj, jtr }
 }
@@ -788,6 +813,23 @@ mod tests {
     fn samples() -> Vec<Sample> {
         let e = Effective::new(Rgb([0.3, 0.08, 0.05]), Rgb([0.2, 0.12, 0.05]), 6f64.to_radians().powi(2), 1.5, 0.05).unwrap();
         paper_grid_measurement(&e, 0.01, 3).samples
+    }
+
+    /// The AVX2 loop gives the bits of the SSE2 one: the fit does not depend on the CPU.
+    #[test]
+    fn linearise_is_the_same_on_every_cpu() {
+        let s = samples();
+        let eps = log_floor(&s);
+        let data = FitData::new(&s, &PerSample::new(&s, eps), 1, eps);
+        let p = P9::from_column_slice(&[0.3, 0.1, 0.05, 0.2, 0.1, 0.06, 1.47, 0.04f64.ln(), 0.011f64.ln()]);
+        for (loss, fit_eta) in [(Loss::Log, true), (Loss::Log, false), (Loss::Linear, true)] {
+            let a = linearise_with::<f64x4>(&data, &p, loss, fit_eta);
+            let b = linearise(&data, &p, loss, fit_eta);
+            assert_eq!(a.cost.to_bits(), b.cost.to_bits());
+            assert!(a.jtj.iter().zip(b.jtj.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+            assert!(a.jtr.iter().zip(b.jtr.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+        eprintln!("AVX2 path taken: {}", lanes::avx2());
     }
 
     /// The report's values are `model_values`' numbers.

@@ -11,7 +11,9 @@
 //!
 //! References are cited by key; see REFERENCES.md at the repository root.
 
-#![forbid(unsafe_code)]
+// No unsafe code, except the one call of the fit's AVX2 loop after the CPU was checked for it
+// (fit.rs, `linearise`), allowed there by name.
+#![deny(unsafe_code)]
 
 pub mod composition;
 pub mod design;
