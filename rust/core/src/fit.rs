@@ -233,87 +233,7 @@ fn grid_starts(data: &FitData, eta: f64) -> Vec<P9> {
     let d_grid: Vec<f64> = (0..ND)
         .map(|k| (1.0f64 * (35.0f64 / 1.0).powf(k as f64 / (ND - 1) as f64)).to_radians().powi(2))
         .collect();
-    let sum = |v: f64x4| {
-        let l = v.to_array();
-        (l[0] + l[1]) + (l[2] + l[3])
-    };
-    let eps = f64x4::splat(data.eps);
-    let etav = f64x4::splat(eta);
-    let blocks = data.inv.len();
-    // Per block of four: shade factor s, relative weights u_c = 1/(y_c + ε)² (0 for padding).
-    let geo: Vec<Geometry<f64x4>> = data.inv.iter().map(|inv| Geometry::from_invariants(inv, etav).0).collect();
-    let shade: Vec<f64x4> = geo.iter().map(|g| g.t_eta * f64x4::splat(1.0 / PI)).collect();
-    let u: Vec<[f64x4; 3]> = (0..blocks).map(|b| data.y[b].map(|y| data.weight[b] / ((y + eps) * (y + eps)))).collect();
-    let (mut s_ss, mut s_sy, mut s_yy) = ([0.0; 3], [0.0; 3], [0.0; 3]);
-    for c in 0..3 {
-        let (mut a, mut b2, mut c2) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
-        for blk in 0..blocks {
-            let (uu, sv, y) = (u[blk][c], shade[blk], data.y[blk][c]);
-            a += uu * sv * sv;
-            b2 += uu * sv * y;
-            c2 += uu * y * y;
-        }
-        (s_ss[c], s_sy[c], s_yy[c]) = (sum(a), sum(b2), sum(c2));
-    }
-    // Gloss values per w, flake values per δ.
-    let gloss: Vec<Vec<f64x4>> = w_grid
-        .iter()
-        .map(|&w| {
-            let l = Lobes::new(w, 1.0);
-            geo.iter().map(|g| g.r_gloss * l.gloss(g.cos_theta_spec)).collect()
-        })
-        .collect();
-    let glit: Vec<Vec<f64x4>> = d_grid
-        .iter()
-        .map(|&d| {
-            let l = Lobes::new(1.0, d);
-            geo.iter().map(|g| g.f * l.flake(g.cos_beta)).collect()
-        })
-        .collect();
-    // Sums per w: Σu s k, Σu y k, Σu k²; per δ: Σu g², Σu g s, Σu g y.
-    let moments = |v: &[f64x4], c: usize| {
-        let (mut a, mut b2, mut c2) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
-        for blk in 0..blocks {
-            let uv = u[blk][c] * v[blk];
-            a += uv * v[blk];
-            b2 += uv * shade[blk];
-            c2 += uv * data.y[blk][c];
-        }
-        [sum(a), sum(b2), sum(c2)]
-    };
-    let per_w: Vec<[[f64; 3]; 3]> = gloss.iter().map(|k| [0, 1, 2].map(|c| moments(k, c))).collect();
-    let per_d: Vec<[[f64; 3]; 3]> = glit.iter().map(|g| [0, 1, 2].map(|c| moments(g, c))).collect();
-    let mut table = vec![(f64::INFINITY, P9::zeros()); NW * ND];
-    for (j, k) in gloss.iter().enumerate() {
-        for (kk, g) in glit.iter().enumerate() {
-            let mut acc = [f64x4::ZERO; 3]; // Σ u g k
-            for blk in 0..blocks {
-                let gk = g[blk] * k[blk];
-                for c in 0..3 {
-                    acc[c] += u[blk][c] * gk;
-                }
-            }
-            let cross = acc.map(sum);
-            let mut obj = 0.0;
-            let mut p = P9::zeros();
-            for c in 0..3 {
-                let [sgg, sgs, sgy] = per_d[kk][c];
-                let [skk, ssk, syk] = per_w[j][c];
-                let szz = s_yy[c] - 2.0 * syk + skk;
-                let sgz = sgy - cross[c];
-                let ssz = s_sy[c] - ssk;
-                let (r, a, o) = nonneg_2x2(sgg, sgs, s_ss[c], sgz, ssz, szz);
-                obj += o;
-                p[c] = a;
-                p[3 + c] = r;
-            }
-            p[6] = eta;
-            p[7] = w_grid[j].ln();
-            p[8] = d_grid[kk].ln();
-            clamp_params(&mut p, Some(eta));
-            table[j * ND + kk] = (obj, p);
-        }
-    }
+    let table = grid_table(data, eta, &w_grid, &d_grid);
     let mut minima: Vec<(f64, P9)> = Vec::new();
     for j in 0..NW {
         for kk in 0..ND {
@@ -336,6 +256,109 @@ fn grid_starts(data: &FitData, eta: f64) -> Vec<P9> {
     // Only minima that are competitive on the grid are worth a start.
     let best = minima.first().map_or(f64::INFINITY, |m| m.0);
     minima.into_iter().take(STARTS).filter(|m| m.0 <= GRID_RIVAL * best).map(|m| m.1).collect()
+}
+
+/// The grid's table: for every (w, √δ) cell its objective and parameters, row-major in w.
+fn grid_table(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &[f64]) -> Vec<(f64, P9)> {
+    #[cfg(target_arch = "x86_64")]
+    if lanes::avx2() {
+        // SAFETY: the CPU has AVX2 (checked at run time), all that `grid_table_avx2` requires.
+        #[allow(unsafe_code)]
+        return unsafe { grid_table_avx2(data, eta, w_grid, d_grid) };
+    }
+    grid_table_with::<f64x4>(data, eta, w_grid, d_grid)
+}
+
+/// [`grid_table`] compiled for AVX2: the same operations on 256-bit registers, the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn grid_table_avx2(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &[f64]) -> Vec<(f64, P9)> {
+    grid_table_with::<L4>(data, eta, w_grid, d_grid)
+}
+
+#[inline(always)]
+fn grid_table_with<V: Lanes>(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &[f64]) -> Vec<(f64, P9)> {
+    let sum = |v: V| v.sum();
+    let eps = V::splat(data.eps);
+    let etav = V::splat(eta);
+    let blocks = data.inv.len();
+    // Per block of four: shade factor s, relative weights u_c = 1/(y_c + ε)² (0 for padding).
+    let geo: Vec<Geometry<V>> = data.inv.iter().map(|inv| Geometry::from_invariants(&inv_of::<V>(inv), etav).0).collect();
+    let shade: Vec<V> = geo.iter().map(|g| g.t_eta * V::splat(1.0 / PI)).collect();
+    let y: Vec<[V; 3]> = data.y.iter().map(|y| y.map(|v| V::of(&v))).collect();
+    let u: Vec<[V; 3]> = (0..blocks).map(|b| y[b].map(|y| V::of(&data.weight[b]) / ((y + eps) * (y + eps)))).collect();
+    let (mut s_ss, mut s_sy, mut s_yy) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+    for c in 0..3 {
+        let (mut a, mut b2, mut c2) = (V::ZERO, V::ZERO, V::ZERO);
+        for blk in 0..blocks {
+            let (uu, sv, y) = (u[blk][c], shade[blk], y[blk][c]);
+            a += uu * sv * sv;
+            b2 += uu * sv * y;
+            c2 += uu * y * y;
+        }
+        (s_ss[c], s_sy[c], s_yy[c]) = (sum(a), sum(b2), sum(c2));
+    }
+    // Gloss values per w, flake values per δ.
+    let gloss: Vec<Vec<V>> = w_grid
+        .iter()
+        .map(|&w| {
+            let l = Lobes::new(w, 1.0);
+            geo.iter().map(|g| g.r_gloss * l.gloss(g.cos_theta_spec)).collect()
+        })
+        .collect();
+    let glit: Vec<Vec<V>> = d_grid
+        .iter()
+        .map(|&d| {
+            let l = Lobes::new(1.0, d);
+            geo.iter().map(|g| g.f * l.flake(g.cos_beta)).collect()
+        })
+        .collect();
+    // Sums per w: Σu s k, Σu y k, Σu k²; per δ: Σu g², Σu g s, Σu g y.
+    let moments = |v: &[V], c: usize| {
+        let (mut a, mut b2, mut c2) = (V::ZERO, V::ZERO, V::ZERO);
+        for blk in 0..blocks {
+            let uv = u[blk][c] * v[blk];
+            a += uv * v[blk];
+            b2 += uv * shade[blk];
+            c2 += uv * y[blk][c];
+        }
+        [sum(a), sum(b2), sum(c2)]
+    };
+    let per_w: Vec<[[f64; 3]; 3]> = gloss.iter().map(|k| [0, 1, 2].map(|c| moments(k, c))).collect();
+    let per_d: Vec<[[f64; 3]; 3]> = glit.iter().map(|g| [0, 1, 2].map(|c| moments(g, c))).collect();
+    let (nw, nd) = (w_grid.len(), d_grid.len());
+    let mut table = vec![(f64::INFINITY, P9::zeros()); nw * nd];
+    for (j, k) in gloss.iter().enumerate() {
+        for (kk, g) in glit.iter().enumerate() {
+            // Σ u g k, a channel at a time (one accumulator per loop vectorises best).
+            let cross = [0, 1, 2].map(|c| {
+                let mut a = V::ZERO;
+                for ((g, k), u) in g.iter().zip(k).zip(&u) {
+                    a += u[c] * (*g * *k);
+                }
+                sum(a)
+            });
+            let mut obj = 0.0;
+            let mut p = P9::zeros();
+            for c in 0..3 {
+                let [sgg, sgs, sgy] = per_d[kk][c];
+                let [skk, ssk, syk] = per_w[j][c];
+                let szz = s_yy[c] - 2.0 * syk + skk;
+                let sgz = sgy - cross[c];
+                let ssz = s_sy[c] - ssk;
+                let (r, a, o) = nonneg_2x2(sgg, sgs, s_ss[c], sgz, ssz, szz);
+                obj += o;
+                p[c] = a;
+                p[3 + c] = r;
+            }
+            p[6] = eta;
+            p[7] = w_grid[j].ln();
+            p[8] = d_grid[kk].ln();
+            clamp_params(&mut p, Some(eta));
+            table[j * nd + kk] = (obj, p);
+        }
+    }
+    table
 }
 
 /// min over x, y ≥ 0 of Σ(z − x g − y s)² given the sums; returns (x, y, objective).
@@ -436,6 +459,12 @@ fn linearise_avx2(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearis
     linearise_with::<L4>(data, p, loss, fit_eta)
 }
 
+/// Packed invariants in the lane type `V`.
+#[inline(always)]
+fn inv_of<V: Lanes>(inv: &Invariants<f64x4>) -> Invariants<V> {
+    Invariants { cos_sigma: V::of(&inv.cos_sigma), cos_theta: V::of(&inv.cos_theta), cos_theta_spec: V::of(&inv.cos_theta_spec), cos_d: V::of(&inv.cos_d), t2: V::of(&inv.t2) }
+}
+
 #[inline(always)]
 fn linearise_with<V: Lanes>(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
     let s = V::splat;
@@ -453,13 +482,7 @@ fn linearise_with<V: Lanes>(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -
     // gradient entries and the cost.
     let mut acc = [[V::ZERO; 21]; 3];
     for (((inv, y), ln_y), wt) in data.inv.iter().zip(&data.y).zip(&data.ln_y).zip(&data.weight) {
-        let inv = Invariants {
-            cos_sigma: V::of(&inv.cos_sigma),
-            cos_theta: V::of(&inv.cos_theta),
-            cos_theta_spec: V::of(&inv.cos_theta_spec),
-            cos_d: V::of(&inv.cos_d),
-            t2: V::of(&inv.t2),
-        };
+        let inv = inv_of::<V>(inv);
         let wt = V::of(wt);
         let (g, dg) = Geometry::from_invariants(&inv, eta);
         let lobe = lobes.gloss(g.cos_theta_spec);
@@ -829,6 +852,10 @@ mod tests {
             assert!(a.jtj.iter().zip(b.jtj.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
             assert!(a.jtr.iter().zip(b.jtr.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
         }
+        let coarse = FitData::new(&s, &PerSample::new(&s, eps), COARSE_STRIDE, eps);
+        let (w, d) = ([0.01, 0.05, 0.2], [1e-3, 1e-2, 0.1, 0.3]);
+        let (a, b) = (grid_table_with::<f64x4>(&coarse, 1.5, &w, &d), grid_table(&coarse, 1.5, &w, &d));
+        assert!(a.iter().zip(&b).all(|(x, y)| x.0.to_bits() == y.0.to_bits() && x.1.iter().zip(y.1.iter()).all(|(u, v)| u.to_bits() == v.to_bits())));
         eprintln!("AVX2 path taken: {}", lanes::avx2());
     }
 

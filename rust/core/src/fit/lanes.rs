@@ -94,9 +94,11 @@ impl Lanes for L4 {
     fn of(v: &f64x4) -> L4 {
         L4(*v.as_array_ref())
     }
+    /// The accumulator leaves the registers first: seeing the lanes summed in pairs, the
+    /// compiler would otherwise keep accumulators as pairs of 128-bit halves, shuffled.
     #[inline(always)]
     fn sum(self) -> f64 {
-        let l = self.0;
+        let l = std::hint::black_box(self.0);
         (l[0] + l[1]) + (l[2] + l[3])
     }
     #[inline(always)]
