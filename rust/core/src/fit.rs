@@ -21,6 +21,7 @@ use wide::f64x4;
 use crate::rgb::Rgb;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 use std::f64::consts::PI;
 
 pub mod closed_form;
@@ -171,20 +172,21 @@ pub fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     let mut iterations = 0;
     let mut leader: Option<Lm> = None;
     for p0 in grid_starts(&coarse_data, opts.fixed_eta.unwrap_or(ETA_START)) {
-        let run = levenberg_marquardt(&coarse_data, p0, opts, 0.3, RACE_ITERATIONS);
+        let run = levenberg_marquardt(&coarse_data, p0, None, opts, 0.3, RACE_ITERATIONS);
         iterations += run.iterations;
-        if leader.as_ref().map_or(true, |b| run.cost < b.cost) {
+        if leader.as_ref().map_or(true, |b| run.lin.cost < b.lin.cost) {
             leader = Some(run);
         }
     }
     let Some(leader) = leader else {
         return Err(Error::Unidentifiable { parameter: "the paint".into(), reason: "no starting point".into() });
     };
-    let coarse_fit = levenberg_marquardt(&coarse_data, leader.params, opts, 0.3, MAX_ITERATIONS);
+    // The leader goes on from where the race left it (its linearisation there is at hand).
+    let coarse_fit = levenberg_marquardt(&coarse_data, leader.params, Some(leader.lin), opts, 0.3, MAX_ITERATIONS);
     let full_data = FitData::new(samples, &per, 1, eps);
-    let last = levenberg_marquardt(&full_data, coarse_fit.params, opts, 0.1, MAX_ITERATIONS);
+    let last = levenberg_marquardt(&full_data, coarse_fit.params, None, opts, 0.1, MAX_ITERATIONS);
     iterations += coarse_fit.iterations + last.iterations;
-    let (p, jtj, cost) = (last.params, last.jtj, last.cost);
+    let (p, jtj, cost) = (last.params, last.lin.jtj, last.lin.cost);
     let eff = to_effective(&p);
     let report = build_report(samples, &full_data, &eff, opts, eps, iterations, &jtj, cost)?;
     let mut eff = eff;
@@ -195,6 +197,13 @@ pub fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
 }
 
 fn check_specular_coverage(samples: &[Sample]) -> Result<()> {
+    // The arc cosine decreases: the closest sample has the largest cosine, and one arc cosine
+    // decides (the error below names the sample).
+    let mirror_cos = |s: &Sample| (-s.wi[0] * s.wo[0] - s.wi[1] * s.wo[1] + s.wi[2] * s.wo[2]).clamp(-1.0, 1.0);
+    let c_max = samples.iter().map(mirror_cos).fold(f64::NEG_INFINITY, |m, c| if c > m { c } else { m });
+    if c_max >= -1.0 && c_max.acos().to_degrees() <= MAX_SPECULAR_GAP_DEG {
+        return Ok(());
+    }
     let (gap, at) = samples
         .iter()
         .map(|s| {
@@ -283,7 +292,14 @@ fn grid_table_with<V: Lanes>(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &
     let etav = V::splat(eta);
     let blocks = data.inv.len();
     // Per block of four: shade factor s, relative weights u_c = 1/(y_c + ε)² (0 for padding).
-    let geo: Vec<Geometry<V>> = data.inv.iter().map(|inv| Geometry::from_invariants(&inv_of::<V>(inv), etav).0).collect();
+    // The geometry at η, with its derivative for the first Levenberg–Marquardt evaluations there.
+    let both: Vec<(Geometry<V>, Geometry<V>)> = data.inv.iter().map(|inv| Geometry::from_invariants(&inv_of::<V>(inv), etav)).collect();
+    {
+        let mut cache = data.geometry.borrow_mut();
+        cache.blocks = both.iter().map(|(g, dg)| [geo_store(g), geo_store(dg)]).collect();
+        cache.eta = Some(eta.to_bits());
+    }
+    let geo: Vec<Geometry<V>> = both.into_iter().map(|b| b.0).collect();
     let shade: Vec<V> = geo.iter().map(|g| g.t_eta * V::splat(1.0 / PI)).collect();
     let y: Vec<[V; 3]> = data.y.iter().map(|y| y.map(|v| V::of(&v))).collect();
     let u: Vec<[V; 3]> = (0..blocks).map(|b| y[b].map(|y| V::of(&data.weight[b]) / ((y + eps) * (y + eps)))).collect();
@@ -314,30 +330,32 @@ fn grid_table_with<V: Lanes>(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &
         })
         .collect();
     // Sums per w: Σu s k, Σu y k, Σu k²; per δ: Σu g², Σu g s, Σu g y.
-    let moments = |v: &[V], c: usize| {
-        let (mut a, mut b2, mut c2) = (V::ZERO, V::ZERO, V::ZERO);
-        for blk in 0..blocks {
-            let uv = u[blk][c] * v[blk];
-            a += uv * v[blk];
-            b2 += uv * shade[blk];
-            c2 += uv * y[blk][c];
-        }
-        [sum(a), sum(b2), sum(c2)]
-    };
-    let per_w: Vec<[[f64; 3]; 3]> = gloss.iter().map(|k| [0, 1, 2].map(|c| moments(k, c))).collect();
-    let per_d: Vec<[[f64; 3]; 3]> = glit.iter().map(|g| [0, 1, 2].map(|c| moments(g, c))).collect();
+    let per_w: Vec<[[f64; 3]; 3]> = gloss.iter().map(|k| moments(k, &u, &shade, &y)).collect();
+    let per_d: Vec<[[f64; 3]; 3]> = glit.iter().map(|g| moments(g, &u, &shade, &y)).collect();
     let (nw, nd) = (w_grid.len(), d_grid.len());
     let mut table = vec![(f64::INFINITY, P9::zeros()); nw * nd];
+    let mut crosses = vec![[0.0; 3]; nd];
     for (j, k) in gloss.iter().enumerate() {
-        for (kk, g) in glit.iter().enumerate() {
-            // Σ u g k, a channel at a time (one accumulator per loop vectorises best).
-            let cross = [0, 1, 2].map(|c| {
-                let mut a = V::ZERO;
-                for ((g, k), u) in g.iter().zip(k).zip(&u) {
-                    a += u[c] * (*g * *k);
-                }
-                sum(a)
-            });
+        // Σ u g k per channel, for two δ at a time: six independent sums in flight.
+        for kk in (0..nd).step_by(2) {
+            let (g0, g1) = (&glit[kk], &glit[(kk + 1).min(nd - 1)]);
+            let (mut a0, mut a1, mut a2, mut b0, mut b1, mut b2) = (V::ZERO, V::ZERO, V::ZERO, V::ZERO, V::ZERO, V::ZERO);
+            for blk in 0..blocks {
+                let (gk0, gk1, uu) = (g0[blk] * k[blk], g1[blk] * k[blk], &u[blk]);
+                a0 += uu[0] * gk0;
+                a1 += uu[1] * gk0;
+                a2 += uu[2] * gk0;
+                b0 += uu[0] * gk1;
+                b1 += uu[1] * gk1;
+                b2 += uu[2] * gk1;
+            }
+            crosses[kk] = [sum(a0), sum(a1), sum(a2)];
+            if kk + 1 < nd {
+                crosses[kk + 1] = [sum(b0), sum(b1), sum(b2)];
+            }
+        }
+        for kk in 0..nd {
+            let cross = crosses[kk];
             let mut obj = 0.0;
             let mut p = P9::zeros();
             for c in 0..3 {
@@ -359,6 +377,22 @@ fn grid_table_with<V: Lanes>(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &
         }
     }
     table
+}
+
+/// Per channel c: Σu v², Σu v s, Σu v y (u the weights, s the shade factor), the three
+/// channels' sums in one pass.
+#[inline(always)]
+fn moments<V: Lanes>(v: &[V], u: &[[V; 3]], shade: &[V], y: &[[V; 3]]) -> [[f64; 3]; 3] {
+    let mut acc = [[V::ZERO; 3]; 3];
+    for (((v, u), s), y) in v.iter().zip(u).zip(shade).zip(y) {
+        for c in 0..3 {
+            let uv = u[c] * *v;
+            acc[c][0] += uv * *v;
+            acc[c][1] += uv * *s;
+            acc[c][2] += uv * y[c];
+        }
+    }
+    acc.map(|a| a.map(|x| x.sum()))
 }
 
 /// min over x, y ≥ 0 of Σ(z − x g − y s)² given the sums; returns (x, y, objective).
@@ -402,6 +436,16 @@ struct FitData {
     ln_y: Vec<[f64x4; 3]>,
     weight: Vec<f64x4>,
     eps: f64,
+    /// The geometry and its η-derivative per block at the η of the last evaluation: a
+    /// Levenberg–Marquardt step that holds η (fixed, or at its bound) reuses it.
+    geometry: RefCell<GeometryCache>,
+}
+
+#[derive(Default)]
+struct GeometryCache {
+    /// The bits of η that `blocks` were computed at.
+    eta: Option<u64>,
+    blocks: Vec<[Geometry<f64x4>; 2]>,
 }
 
 /// What every stage needs per sample, computed once: the η-independent invariants and ln(y + ε).
@@ -434,7 +478,7 @@ impl FitData {
             ln_y.push([0, 1, 2].map(|c| f64x4::from([0, 1, 2, 3].map(|k| lane(k).map_or(pad_ln, |i| per.ln_y[i][c])))));
             weight.push(f64x4::from([0, 1, 2, 3].map(|k| if lane(k).is_some() { 1.0 } else { 0.0 })));
         }
-        FitData { n: idx.len(), inv, y, ln_y, weight, eps }
+        FitData { n: idx.len(), inv, y, ln_y, weight, eps, geometry: RefCell::default() }
     }
 }
 
@@ -466,6 +510,16 @@ fn inv_of<V: Lanes>(inv: &Invariants<f64x4>) -> Invariants<V> {
 }
 
 #[inline(always)]
+fn geo_store<V: Lanes>(g: &Geometry<V>) -> Geometry<f64x4> {
+    Geometry { cos_theta_spec: g.cos_theta_spec.store(), r_gloss: g.r_gloss.store(), t_eta: g.t_eta.store(), f: g.f.store(), cos_beta: g.cos_beta.store() }
+}
+
+#[inline(always)]
+fn geo_of<V: Lanes>(g: &Geometry<f64x4>) -> Geometry<V> {
+    Geometry { cos_theta_spec: V::of(&g.cos_theta_spec), r_gloss: V::of(&g.r_gloss), t_eta: V::of(&g.t_eta), f: V::of(&g.f), cos_beta: V::of(&g.cos_beta) }
+}
+
+#[inline(always)]
 fn linearise_with<V: Lanes>(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
     let s = V::splat;
     let w = p[7].exp();
@@ -481,10 +535,20 @@ fn linearise_with<V: Lanes>(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -
     // Per channel: the lower triangle of the 5×5 block over (a_c, R_c, η, ln w, ln δ), the five
     // gradient entries and the cost.
     let mut acc = [[V::ZERO; 21]; 3];
-    for (((inv, y), ln_y), wt) in data.inv.iter().zip(&data.y).zip(&data.ln_y).zip(&data.weight) {
-        let inv = inv_of::<V>(inv);
+    let mut cache = data.geometry.borrow_mut();
+    let hit = cache.eta == Some(p[6].to_bits());
+    if !hit {
+        cache.eta = None;
+        cache.blocks.clear();
+        for inv in &data.inv {
+            let (g, dg) = Geometry::from_invariants(&inv_of::<V>(inv), eta);
+            cache.blocks.push([geo_store(&g), geo_store(&dg)]);
+        }
+        cache.eta = Some(p[6].to_bits());
+    }
+    for (((gd, y), ln_y), wt) in cache.blocks.iter().zip(&data.y).zip(&data.ln_y).zip(&data.weight) {
         let wt = V::of(wt);
-        let (g, dg) = Geometry::from_invariants(&inv, eta);
+        let (g, dg) = (geo_of::<V>(&gd[0]), geo_of::<V>(&gd[1]));
         let lobe = lobes.gloss(g.cos_theta_spec);
         let k = g.r_gloss * lobe;
         let pb = lobes.flake(g.cos_beta);
@@ -557,17 +621,17 @@ fn within_std_errors(step: &P9, lin: &Linearised, residuals: usize, tol: f64) ->
 struct Lm {
     params: P9,
     iterations: usize,
-    /// JᵀJ at `params` (for the covariance).
-    jtj: M9,
-    cost: f64,
+    /// The linearisation at `params` (JᵀJ for the covariance; a run going on from here reuses it).
+    lin: Linearised,
 }
 
 /// Step 2: Levenberg–Marquardt with box bounds (projection plus an active set); stops when an
 /// accepted step moves every parameter by less than `tol` of its standard error (further steps
 /// are statistically meaningless).
-fn levenberg_marquardt(data: &FitData, mut p: P9, opts: FitOptions, tol: f64, max_iterations: usize) -> Lm {
+/// `at_start`: the linearisation at `p` on `data` where the caller has it.
+fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<Linearised>, opts: FitOptions, tol: f64, max_iterations: usize) -> Lm {
     let fit_eta = opts.fixed_eta.is_none();
-    let mut lin = linearise(data, &p, opts.loss, fit_eta);
+    let mut lin = at_start.unwrap_or_else(|| linearise(data, &p, opts.loss, fit_eta));
     let mut lambda = 1e-3;
     let mut iterations = 0;
     let mut rejected = 0;
@@ -616,7 +680,7 @@ fn levenberg_marquardt(data: &FitData, mut p: P9, opts: FitOptions, tol: f64, ma
             rejected += 1;
         }
     }
-    Lm { params: p, iterations, jtj: lin.jtj, cost: lin.cost }
+    Lm { params: p, iterations, lin }
 }
 
 /// Step 3: errors, standard errors, identifiability.
@@ -640,14 +704,16 @@ fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOp
             }
         })
         .collect();
+    // (Runs of equal values dropped before sorting: the same distinct values, fewer to sort.)
     let mut angles = incidence.clone();
+    angles.dedup();
     angles.sort_by(f64::total_cmp);
     angles.dedup();
     let few = angles.len() <= 24;
     // The group a sample's incidence falls in: itself when there are few, else the centre of its
     // 10° band (incidences round to at most 90.0, which belongs to the last band).
     let key_of = |deg: f64| if few { deg } else { (deg.min(89.99) / 10.0).floor() * 10.0 + 5.0 };
-    let mut keys: Vec<f64> = incidence.iter().map(|&d| key_of(d)).collect();
+    let mut keys: Vec<f64> = angles.iter().map(|&d| key_of(d)).collect();
     keys.sort_by(f64::total_cmp);
     keys.dedup();
     let group_of = |deg: f64| keys.iter().position(|&k| k == key_of(deg)).unwrap_or(0);
@@ -843,11 +909,17 @@ mod tests {
     fn linearise_is_the_same_on_every_cpu() {
         let s = samples();
         let eps = log_floor(&s);
-        let data = FitData::new(&s, &PerSample::new(&s, eps), 1, eps);
+        let per = PerSample::new(&s, eps);
         let p = P9::from_column_slice(&[0.3, 0.1, 0.05, 0.2, 0.1, 0.06, 1.47, 0.04f64.ln(), 0.011f64.ln()]);
         for (loss, fit_eta) in [(Loss::Log, true), (Loss::Log, false), (Loss::Linear, true)] {
-            let a = linearise_with::<f64x4>(&data, &p, loss, fit_eta);
+            // Fresh data each time: no geometry cached from the other path. The third call
+            // reuses the cached geometry.
+            let a = linearise_with::<f64x4>(&FitData::new(&s, &per, 1, eps), &p, loss, fit_eta);
+            let data = FitData::new(&s, &per, 1, eps);
             let b = linearise(&data, &p, loss, fit_eta);
+            assert!(data.geometry.borrow().eta.is_some());
+            let c = linearise(&data, &p, loss, fit_eta);
+            assert_eq!(b.cost.to_bits(), c.cost.to_bits());
             assert_eq!(a.cost.to_bits(), b.cost.to_bits());
             assert!(a.jtj.iter().zip(b.jtj.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
             assert!(a.jtr.iter().zip(b.jtr.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));

@@ -16,6 +16,7 @@ use wide::f64x4;
 pub(crate) trait Lanes: Real + AddAssign {
     const ZERO: Self;
     fn of(v: &f64x4) -> Self;
+    fn store(self) -> f64x4;
     /// (l0 + l1) + (l2 + l3), the fit's fixed order of summing lanes.
     fn sum(self) -> f64;
     #[allow(dead_code)]
@@ -27,6 +28,10 @@ impl Lanes for f64x4 {
     #[inline(always)]
     fn of(v: &f64x4) -> f64x4 {
         *v
+    }
+    #[inline(always)]
+    fn store(self) -> f64x4 {
+        self
     }
     #[inline(always)]
     fn sum(self) -> f64 {
@@ -93,6 +98,10 @@ impl Lanes for L4 {
     #[inline(always)]
     fn of(v: &f64x4) -> L4 {
         L4(*v.as_array_ref())
+    }
+    #[inline(always)]
+    fn store(self) -> f64x4 {
+        f64x4::from(self.0)
     }
     /// The accumulator leaves the registers first: seeing the lanes summed in pairs, the
     /// compiler would otherwise keep accumulators as pairs of 128-bit halves, shuffled.
