@@ -831,15 +831,35 @@ pub fn model_values(eff: &Effective, samples: &[Sample]) -> Vec<Rgb> {
 /// samples, stride 1): the same numbers as [`Effective::eval_batch`] (the same operations per
 /// lane; the last `n mod 4` samples by the scalar path, as there).
 fn fitted_values(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
+    #[cfg(target_arch = "x86_64")]
+    if lanes::avx2() {
+        // SAFETY: the CPU has AVX2 (checked at run time), all that `fitted_values_avx2` requires.
+        #[allow(unsafe_code)]
+        return unsafe { fitted_values_avx2(eff, samples, data) };
+    }
+    fitted_values_with::<f64x4>(eff, samples, data)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn fitted_values_avx2(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
+    fitted_values_with::<L4>(eff, samples, data)
+}
+
+#[inline(always)]
+fn fitted_values_with<V: Lanes>(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
     let n = samples.len();
     debug_assert_eq!(data.n, n);
     let whole = n / 4 * 4;
     let lobes = Lobes::new(eff.w, eff.delta);
-    let eta = f64x4::splat(eff.eta);
-    let inv_pi = f64x4::splat(1.0 / PI);
+    let eta = V::splat(eff.eta);
+    let inv_pi = V::splat(1.0 / PI);
     let mut out = vec![Rgb::ZERO; n];
+    // The last evaluation's geometry where it was at this η (it mostly is: the accepted step).
+    let cache = data.geometry.borrow();
+    let cached = cache.eta == Some(eff.eta.to_bits());
     for (b, inv) in data.inv[..whole / 4].iter().enumerate() {
-        let (g, _) = Geometry::from_invariants(inv, eta);
+        let g = if cached { geo_of::<V>(&cache.blocks[b][0]) } else { Geometry::from_invariants(&inv_of::<V>(inv), eta).0 };
         let k = (g.r_gloss * lobes.gloss(g.cos_theta_spec)).to_array();
         let fp = (g.f * lobes.flake(g.cos_beta)).to_array();
         let sh = (g.t_eta * inv_pi).to_array();
@@ -941,5 +961,39 @@ mod tests {
         let e = Effective::new(Rgb([0.25, 0.1, 0.07]), Rgb([0.18, 0.1, 0.04]), 5f64.to_radians().powi(2), 1.45, 0.06).unwrap();
         let (a, b) = (fitted_values(&e, &s, &data), model_values(&e, &s));
         assert!(a.iter().zip(&b).all(|(x, y)| (0..3).all(|c| x[c].to_bits() == y[c].to_bits())));
+        // From the geometry cached at this η, and on SSE2.
+        let p = P9::from_column_slice(&[0.25, 0.1, 0.07, 0.18, 0.1, 0.04, e.eta, e.w.ln(), e.delta.ln()]);
+        linearise(&data, &p, Loss::Log, true);
+        let e2 = to_effective(&p);
+        assert_eq!(data.geometry.borrow().eta, Some(e2.eta.to_bits()));
+        let (c, d) = (fitted_values(&e2, &s, &data), fitted_values_with::<f64x4>(&e2, &s, &FitData::new(&s, &PerSample::new(&s, eps), 1, eps)));
+        let m = model_values(&e2, &s);
+        assert!(c.iter().zip(&m).chain(d.iter().zip(&m)).all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())));
+    }
+}
+#[cfg(test)]
+mod probe_tests {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn probe_linearise_speed() {
+        let e = Effective::new(Rgb([0.3, 0.08, 0.05]), Rgb([0.2, 0.12, 0.05]), 6f64.to_radians().powi(2), 1.5, 0.05).unwrap();
+        let s = crate::synth::paper_grid_measurement(&e, 0.01, 3).samples;
+        let eps = log_floor(&s);
+        let data = FitData::new(&s, &PerSample::new(&s, eps), 1, eps);
+        let mut p = P9::from_column_slice(&[0.3, 0.1, 0.05, 0.2, 0.1, 0.06, 1.47, 0.04f64.ln(), 0.011f64.ln()]);
+        let n = 2000;
+        for _ in 0..3 {
+            let t = std::time::Instant::now();
+            for _ in 0..n { std::hint::black_box(linearise(&data, &p, Loss::Log, true)); }
+            let hit = t.elapsed().as_secs_f64() / n as f64 * 1e6;
+            let t = std::time::Instant::now();
+            for i in 0..n { p[6] = 1.47 + 1e-9 * (i % 2) as f64; std::hint::black_box(linearise(&data, &p, Loss::Log, true)); }
+            let miss = t.elapsed().as_secs_f64() / n as f64 * 1e6;
+            let t = std::time::Instant::now();
+            for i in 0..n { p[6] = 1.47 + 1e-9 * (i % 2) as f64; std::hint::black_box(linearise_with::<f64x4>(&data, &p, Loss::Log, true)); }
+            let sse = t.elapsed().as_secs_f64() / n as f64 * 1e6;
+            eprintln!("{} samples: hit {hit:.1} us, miss {miss:.1} us, sse miss {sse:.1} us", s.len());
+        }
     }
 }

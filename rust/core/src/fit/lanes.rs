@@ -19,7 +19,6 @@ pub(crate) trait Lanes: Real + AddAssign {
     fn store(self) -> f64x4;
     /// (l0 + l1) + (l2 + l3), the fit's fixed order of summing lanes.
     fn sum(self) -> f64;
-    #[allow(dead_code)]
     fn to_array(self) -> [f64; 4];
 }
 
