@@ -338,7 +338,8 @@ fn grid_table_with<V: Lanes>(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &
     for (j, k) in gloss.iter().enumerate() {
         // Σ u g k per channel, for two δ at a time: six independent sums in flight.
         for kk in (0..nd).step_by(2) {
-            let (g0, g1) = (&glit[kk], &glit[(kk + 1).min(nd - 1)]);
+            let (g0, g1) = (&glit[kk][..blocks], &glit[(kk + 1).min(nd - 1)][..blocks]);
+            let (k, u) = (&k[..blocks], &u[..blocks]);
             let (mut a0, mut a1, mut a2, mut b0, mut b1, mut b2) = (V::ZERO, V::ZERO, V::ZERO, V::ZERO, V::ZERO, V::ZERO);
             for blk in 0..blocks {
                 let (gk0, gk1, uu) = (g0[blk] * k[blk], g1[blk] * k[blk], &u[blk]);
