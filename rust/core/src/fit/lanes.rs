@@ -152,11 +152,13 @@ impl U4 {
     fn splat(v: u64) -> U4 {
         U4([v; 4])
     }
-    /// wide's blend: the lanes of `t` where the mask is set, else those of `f` (bitwise).
+    /// wide's blend: the lanes of `t` where the mask is set, else those of `f`. A lane select
+    /// (the masks are all ones or all zeros, where wide's bitwise blend gives the same).
     #[inline(always)]
     fn blend(self, t: L4, f: L4) -> L4 {
-        let (t, f) = (t.u(), f.u());
-        f.zip(f.zip(t, |a, b| a ^ b).and(self), |a, b| a ^ b).f()
+        let (m, t, f) = (self.0, t.0, f.0);
+        let pick = |m: u64, t: f64, f: f64| if m != 0 { t } else { f };
+        L4([pick(m[0], t[0], f[0]), pick(m[1], t[1], f[1]), pick(m[2], t[2], f[2]), pick(m[3], t[3], f[3])])
     }
 }
 
@@ -183,11 +185,6 @@ impl L4 {
     #[inline(always)]
     fn lt(self, o: L4) -> U4 {
         o.gt(self)
-    }
-    #[inline(always)]
-    fn is_nan(self) -> U4 {
-        let a = self.0;
-        U4([mask(a[0].is_nan()), mask(a[1].is_nan()), mask(a[2].is_nan()), mask(a[3].is_nan())])
     }
     /// wide's `is_finite`: exponent bits not all ones.
     #[inline(always)]
@@ -296,14 +293,16 @@ impl Real for L4 {
     /// wide's `max` on SSE2: maxpd (`self > o ? self : o`), but `self` where `o` is NaN.
     #[inline(always)]
     fn max(self, o: L4) -> L4 {
-        let m = self.gt(o).blend(self, o);
-        o.is_nan().blend(self, m)
+        let (a, b) = (self.0, o.0);
+        let pick = |a: f64, b: f64| if b.is_nan() || a > b { a } else { b };
+        L4([pick(a[0], b[0]), pick(a[1], b[1]), pick(a[2], b[2]), pick(a[3], b[3])])
     }
     /// wide's `min` on SSE2: minpd (`self < o ? self : o`), but `self` where `o` is NaN.
     #[inline(always)]
     fn min(self, o: L4) -> L4 {
-        let m = self.lt(o).blend(self, o);
-        o.is_nan().blend(self, m)
+        let (a, b) = (self.0, o.0);
+        let pick = |a: f64, b: f64| if b.is_nan() || a < b { a } else { b };
+        L4([pick(a[0], b[0]), pick(a[1], b[1]), pick(a[2], b[2]), pick(a[3], b[3])])
     }
     #[inline(always)]
     fn exp(self) -> L4 {
