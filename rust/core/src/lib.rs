@@ -11,8 +11,8 @@
 //!
 //! References are cited by key; see REFERENCES.md at the repository root.
 
-// No unsafe code, except the one call of the fit's AVX2 loop after the CPU was checked for it
-// (fit.rs, `linearise`), allowed there by name.
+// No unsafe code, except the calls of the fit's AVX2 loops after the CPU was checked for AVX2
+// (fit.rs: `linearise`, `grid_table`, `fitted_values`), each allowed where it is.
 #![deny(unsafe_code)]
 
 pub mod composition;
