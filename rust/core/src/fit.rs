@@ -21,9 +21,13 @@ use wide::f64x4;
 use crate::rgb::Rgb;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 use std::f64::consts::PI;
 
 pub mod closed_form;
+mod lanes;
+
+use lanes::{Lanes, L4};
 
 /// Which error the default fit minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -162,26 +166,29 @@ pub fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     // minima), then polish on all samples. The competitive grid minima race for a few
     // iterations and only the leader goes on: a start in a wrong basin (the gloss lobe
     // swallowing the flake lobe, η at a bound) is several times worse by then.
-    let coarse: Vec<Sample> = if samples.len() >= 200 { samples.iter().step_by(COARSE_STRIDE).copied().collect() } else { samples.to_vec() };
-    let coarse_data = FitData::new(&coarse, eps);
+    let per = PerSample::new(samples, eps);
+    let stride = if samples.len() >= 200 { COARSE_STRIDE } else { 1 };
+    let coarse_data = FitData::new(samples, &per, stride, eps);
     let mut iterations = 0;
     let mut leader: Option<Lm> = None;
     for p0 in grid_starts(&coarse_data, opts.fixed_eta.unwrap_or(ETA_START)) {
-        let run = levenberg_marquardt(&coarse_data, p0, opts, 0.3, RACE_ITERATIONS);
+        let run = levenberg_marquardt(&coarse_data, p0, None, opts, 0.3, RACE_ITERATIONS);
         iterations += run.iterations;
-        if leader.as_ref().map_or(true, |b| run.cost < b.cost) {
+        if leader.as_ref().map_or(true, |b| run.lin.cost < b.lin.cost) {
             leader = Some(run);
         }
     }
     let Some(leader) = leader else {
         return Err(Error::Unidentifiable { parameter: "the paint".into(), reason: "no starting point".into() });
     };
-    let coarse_fit = levenberg_marquardt(&coarse_data, leader.params, opts, 0.3, MAX_ITERATIONS);
-    let last = levenberg_marquardt(&FitData::new(samples, eps), coarse_fit.params, opts, 0.1, MAX_ITERATIONS);
+    // The leader goes on from where the race left it (its linearisation there is at hand).
+    let coarse_fit = levenberg_marquardt(&coarse_data, leader.params, Some(leader.lin), opts, 0.3, MAX_ITERATIONS);
+    let full_data = FitData::new(samples, &per, 1, eps);
+    let last = levenberg_marquardt(&full_data, coarse_fit.params, None, opts, 0.1, MAX_ITERATIONS);
     iterations += coarse_fit.iterations + last.iterations;
-    let (p, jtj, cost) = (last.params, last.jtj, last.cost);
+    let (p, jtj, cost) = (last.params, last.lin.jtj, last.lin.cost);
     let eff = to_effective(&p);
-    let report = build_report(samples, &eff, opts, eps, iterations, &jtj, cost)?;
+    let report = build_report(samples, &full_data, &eff, opts, eps, iterations, &jtj, cost)?;
     let mut eff = eff;
     if report.unidentified.iter().any(|u| u.starts_with("delta")) {
         eff.r_eff = Rgb::ZERO;
@@ -190,6 +197,13 @@ pub fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
 }
 
 fn check_specular_coverage(samples: &[Sample]) -> Result<()> {
+    // The arc cosine decreases: the closest sample has the largest cosine, and one arc cosine
+    // decides (the error below names the sample).
+    let mirror_cos = |s: &Sample| (-s.wi[0] * s.wo[0] - s.wi[1] * s.wo[1] + s.wi[2] * s.wo[2]).clamp(-1.0, 1.0);
+    let c_max = samples.iter().map(mirror_cos).fold(f64::NEG_INFINITY, |m, c| if c > m { c } else { m });
+    if c_max >= -1.0 && c_max.acos().to_degrees() <= MAX_SPECULAR_GAP_DEG {
+        return Ok(());
+    }
     let (gap, at) = samples
         .iter()
         .map(|s| {
@@ -228,87 +242,7 @@ fn grid_starts(data: &FitData, eta: f64) -> Vec<P9> {
     let d_grid: Vec<f64> = (0..ND)
         .map(|k| (1.0f64 * (35.0f64 / 1.0).powf(k as f64 / (ND - 1) as f64)).to_radians().powi(2))
         .collect();
-    let sum = |v: f64x4| {
-        let l = v.to_array();
-        (l[0] + l[1]) + (l[2] + l[3])
-    };
-    let eps = f64x4::splat(data.eps);
-    let etav = f64x4::splat(eta);
-    let blocks = data.inv.len();
-    // Per block of four: shade factor s, relative weights u_c = 1/(y_c + ε)² (0 for padding).
-    let geo: Vec<Geometry<f64x4>> = data.inv.iter().map(|inv| Geometry::from_invariants(inv, etav).0).collect();
-    let shade: Vec<f64x4> = geo.iter().map(|g| g.t_eta * f64x4::splat(1.0 / PI)).collect();
-    let u: Vec<[f64x4; 3]> = (0..blocks).map(|b| data.y[b].map(|y| data.weight[b] / ((y + eps) * (y + eps)))).collect();
-    let (mut s_ss, mut s_sy, mut s_yy) = ([0.0; 3], [0.0; 3], [0.0; 3]);
-    for c in 0..3 {
-        let (mut a, mut b2, mut c2) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
-        for blk in 0..blocks {
-            let (uu, sv, y) = (u[blk][c], shade[blk], data.y[blk][c]);
-            a += uu * sv * sv;
-            b2 += uu * sv * y;
-            c2 += uu * y * y;
-        }
-        (s_ss[c], s_sy[c], s_yy[c]) = (sum(a), sum(b2), sum(c2));
-    }
-    // Gloss values per w, flake values per δ.
-    let gloss: Vec<Vec<f64x4>> = w_grid
-        .iter()
-        .map(|&w| {
-            let l = Lobes::new(w, 1.0);
-            geo.iter().map(|g| g.r_gloss * l.gloss(g.cos_theta_spec)).collect()
-        })
-        .collect();
-    let glit: Vec<Vec<f64x4>> = d_grid
-        .iter()
-        .map(|&d| {
-            let l = Lobes::new(1.0, d);
-            geo.iter().map(|g| g.f * l.flake(g.cos_beta)).collect()
-        })
-        .collect();
-    // Sums per w: Σu s k, Σu y k, Σu k²; per δ: Σu g², Σu g s, Σu g y.
-    let moments = |v: &[f64x4], c: usize| {
-        let (mut a, mut b2, mut c2) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
-        for blk in 0..blocks {
-            let uv = u[blk][c] * v[blk];
-            a += uv * v[blk];
-            b2 += uv * shade[blk];
-            c2 += uv * data.y[blk][c];
-        }
-        [sum(a), sum(b2), sum(c2)]
-    };
-    let per_w: Vec<[[f64; 3]; 3]> = gloss.iter().map(|k| [0, 1, 2].map(|c| moments(k, c))).collect();
-    let per_d: Vec<[[f64; 3]; 3]> = glit.iter().map(|g| [0, 1, 2].map(|c| moments(g, c))).collect();
-    let mut table = vec![(f64::INFINITY, P9::zeros()); NW * ND];
-    for (j, k) in gloss.iter().enumerate() {
-        for (kk, g) in glit.iter().enumerate() {
-            let mut acc = [f64x4::ZERO; 3]; // Σ u g k
-            for blk in 0..blocks {
-                let gk = g[blk] * k[blk];
-                for c in 0..3 {
-                    acc[c] += u[blk][c] * gk;
-                }
-            }
-            let cross = acc.map(sum);
-            let mut obj = 0.0;
-            let mut p = P9::zeros();
-            for c in 0..3 {
-                let [sgg, sgs, sgy] = per_d[kk][c];
-                let [skk, ssk, syk] = per_w[j][c];
-                let szz = s_yy[c] - 2.0 * syk + skk;
-                let sgz = sgy - cross[c];
-                let ssz = s_sy[c] - ssk;
-                let (r, a, o) = nonneg_2x2(sgg, sgs, s_ss[c], sgz, ssz, szz);
-                obj += o;
-                p[c] = a;
-                p[3 + c] = r;
-            }
-            p[6] = eta;
-            p[7] = w_grid[j].ln();
-            p[8] = d_grid[kk].ln();
-            clamp_params(&mut p, Some(eta));
-            table[j * ND + kk] = (obj, p);
-        }
-    }
+    let table = grid_table(data, eta, &w_grid, &d_grid);
     let mut minima: Vec<(f64, P9)> = Vec::new();
     for j in 0..NW {
         for kk in 0..ND {
@@ -331,6 +265,135 @@ fn grid_starts(data: &FitData, eta: f64) -> Vec<P9> {
     // Only minima that are competitive on the grid are worth a start.
     let best = minima.first().map_or(f64::INFINITY, |m| m.0);
     minima.into_iter().take(STARTS).filter(|m| m.0 <= GRID_RIVAL * best).map(|m| m.1).collect()
+}
+
+/// The grid's table: for every (w, √δ) cell its objective and parameters, row-major in w.
+fn grid_table(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &[f64]) -> Vec<(f64, P9)> {
+    #[cfg(target_arch = "x86_64")]
+    if lanes::avx2() {
+        // SAFETY: the CPU has AVX2 (checked at run time), all that `grid_table_avx2` requires.
+        #[allow(unsafe_code)]
+        return unsafe { grid_table_avx2(data, eta, w_grid, d_grid) };
+    }
+    grid_table_with::<f64x4>(data, eta, w_grid, d_grid)
+}
+
+/// [`grid_table`] compiled for AVX2: the same operations on 256-bit registers, the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn grid_table_avx2(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &[f64]) -> Vec<(f64, P9)> {
+    grid_table_with::<L4>(data, eta, w_grid, d_grid)
+}
+
+#[inline(always)]
+fn grid_table_with<V: Lanes>(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &[f64]) -> Vec<(f64, P9)> {
+    let sum = |v: V| v.sum();
+    let eps = V::splat(data.eps);
+    let etav = V::splat(eta);
+    let blocks = data.inv.len();
+    // Per block of four: shade factor s, relative weights u_c = 1/(y_c + ε)² (0 for padding).
+    // The geometry at η, with its derivative for the first Levenberg–Marquardt evaluations there.
+    let both: Vec<(Geometry<V>, Geometry<V>)> = data.inv.iter().map(|inv| Geometry::from_invariants(&inv_of::<V>(inv), etav)).collect();
+    {
+        let mut cache = data.geometry.borrow_mut();
+        cache.blocks = both.iter().map(|(g, dg)| [geo_store(g), geo_store(dg)]).collect();
+        cache.eta = Some(eta.to_bits());
+    }
+    let geo: Vec<Geometry<V>> = both.into_iter().map(|b| b.0).collect();
+    let shade: Vec<V> = geo.iter().map(|g| g.t_eta * V::splat(1.0 / PI)).collect();
+    let y: Vec<[V; 3]> = data.y.iter().map(|y| y.map(|v| V::of(&v))).collect();
+    let u: Vec<[V; 3]> = (0..blocks).map(|b| y[b].map(|y| V::of(&data.weight[b]) / ((y + eps) * (y + eps)))).collect();
+    let (mut s_ss, mut s_sy, mut s_yy) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+    for c in 0..3 {
+        let (mut a, mut b2, mut c2) = (V::ZERO, V::ZERO, V::ZERO);
+        for blk in 0..blocks {
+            let (uu, sv, y) = (u[blk][c], shade[blk], y[blk][c]);
+            a += uu * sv * sv;
+            b2 += uu * sv * y;
+            c2 += uu * y * y;
+        }
+        (s_ss[c], s_sy[c], s_yy[c]) = (sum(a), sum(b2), sum(c2));
+    }
+    // Gloss values per w, flake values per δ.
+    let gloss: Vec<Vec<V>> = w_grid
+        .iter()
+        .map(|&w| {
+            let l = Lobes::new(w, 1.0);
+            geo.iter().map(|g| g.r_gloss * l.gloss(g.cos_theta_spec)).collect()
+        })
+        .collect();
+    let glit: Vec<Vec<V>> = d_grid
+        .iter()
+        .map(|&d| {
+            let l = Lobes::new(1.0, d);
+            geo.iter().map(|g| g.f * l.flake(g.cos_beta)).collect()
+        })
+        .collect();
+    // Sums per w: Σu s k, Σu y k, Σu k²; per δ: Σu g², Σu g s, Σu g y.
+    let per_w: Vec<[[f64; 3]; 3]> = gloss.iter().map(|k| moments(k, &u, &shade, &y)).collect();
+    let per_d: Vec<[[f64; 3]; 3]> = glit.iter().map(|g| moments(g, &u, &shade, &y)).collect();
+    let (nw, nd) = (w_grid.len(), d_grid.len());
+    let mut table = vec![(f64::INFINITY, P9::zeros()); nw * nd];
+    let mut crosses = vec![[0.0; 3]; nd];
+    for (j, k) in gloss.iter().enumerate() {
+        // Σ u g k per channel, for two δ at a time: six independent sums in flight.
+        for kk in (0..nd).step_by(2) {
+            let (g0, g1) = (&glit[kk][..blocks], &glit[(kk + 1).min(nd - 1)][..blocks]);
+            let (k, u) = (&k[..blocks], &u[..blocks]);
+            let (mut a0, mut a1, mut a2, mut b0, mut b1, mut b2) = (V::ZERO, V::ZERO, V::ZERO, V::ZERO, V::ZERO, V::ZERO);
+            for blk in 0..blocks {
+                let (gk0, gk1, uu) = (g0[blk] * k[blk], g1[blk] * k[blk], &u[blk]);
+                a0 += uu[0] * gk0;
+                a1 += uu[1] * gk0;
+                a2 += uu[2] * gk0;
+                b0 += uu[0] * gk1;
+                b1 += uu[1] * gk1;
+                b2 += uu[2] * gk1;
+            }
+            crosses[kk] = [sum(a0), sum(a1), sum(a2)];
+            if kk + 1 < nd {
+                crosses[kk + 1] = [sum(b0), sum(b1), sum(b2)];
+            }
+        }
+        for kk in 0..nd {
+            let cross = crosses[kk];
+            let mut obj = 0.0;
+            let mut p = P9::zeros();
+            for c in 0..3 {
+                let [sgg, sgs, sgy] = per_d[kk][c];
+                let [skk, ssk, syk] = per_w[j][c];
+                let szz = s_yy[c] - 2.0 * syk + skk;
+                let sgz = sgy - cross[c];
+                let ssz = s_sy[c] - ssk;
+                let (r, a, o) = nonneg_2x2(sgg, sgs, s_ss[c], sgz, ssz, szz);
+                obj += o;
+                p[c] = a;
+                p[3 + c] = r;
+            }
+            p[6] = eta;
+            p[7] = w_grid[j].ln();
+            p[8] = d_grid[kk].ln();
+            clamp_params(&mut p, Some(eta));
+            table[j * nd + kk] = (obj, p);
+        }
+    }
+    table
+}
+
+/// Per channel c: Σu v², Σu v s, Σu v y (u the weights, s the shade factor), the three
+/// channels' sums in one pass.
+#[inline(always)]
+fn moments<V: Lanes>(v: &[V], u: &[[V; 3]], shade: &[V], y: &[[V; 3]]) -> [[f64; 3]; 3] {
+    let mut acc = [[V::ZERO; 3]; 3];
+    for (((v, u), s), y) in v.iter().zip(u).zip(shade).zip(y) {
+        for c in 0..3 {
+            let uv = u[c] * *v;
+            acc[c][0] += uv * *v;
+            acc[c][1] += uv * *s;
+            acc[c][2] += uv * y[c];
+        }
+    }
+    acc.map(|a| a.map(|x| x.sum()))
 }
 
 /// min over x, y ≥ 0 of Σ(z − x g − y s)² given the sums; returns (x, y, objective).
@@ -374,22 +437,49 @@ struct FitData {
     ln_y: Vec<[f64x4; 3]>,
     weight: Vec<f64x4>,
     eps: f64,
+    /// The geometry and its η-derivative per block at the η of the last evaluation: a
+    /// Levenberg–Marquardt step that holds η (fixed, or at its bound) reuses it.
+    geometry: RefCell<GeometryCache>,
+}
+
+#[derive(Default)]
+struct GeometryCache {
+    /// The bits of η that `blocks` were computed at.
+    eta: Option<u64>,
+    blocks: Vec<[Geometry<f64x4>; 2]>,
+}
+
+/// What every stage needs per sample, computed once: the η-independent invariants and ln(y + ε).
+struct PerSample {
+    inv: Vec<Invariants>,
+    ln_y: Vec<[f64; 3]>,
+}
+
+impl PerSample {
+    fn new(samples: &[Sample], eps: f64) -> PerSample {
+        PerSample {
+            inv: samples.iter().map(|s| Invariants::new(s.wi, s.wo)).collect(),
+            ln_y: samples.iter().map(|s| [0, 1, 2].map(|c| (s.value[c] + eps).ln())).collect(),
+        }
+    }
 }
 
 impl FitData {
-    fn new(samples: &[Sample], eps: f64) -> FitData {
-        let blocks = samples.len().div_ceil(4);
-        let (mut inv, mut y, mut ln_y, mut weight) = (Vec::with_capacity(blocks), Vec::new(), Vec::new(), Vec::new());
+    /// The samples `0, stride, 2·stride, …` packed four at a time.
+    fn new(samples: &[Sample], per: &PerSample, stride: usize, eps: f64) -> FitData {
+        let idx: Vec<usize> = (0..samples.len()).step_by(stride).collect();
+        let blocks = idx.len().div_ceil(4);
+        let (mut inv, mut y, mut ln_y, mut weight) = (Vec::with_capacity(blocks), Vec::with_capacity(blocks), Vec::with_capacity(blocks), Vec::with_capacity(blocks));
+        let pad_ln = (1.0 + eps).ln();
         for b in 0..blocks {
-            let lane = |k: usize| samples.get(4 * b + k);
-            let pick = |f: &dyn Fn(&Sample) -> f64, pad: f64| f64x4::from([0, 1, 2, 3].map(|k| lane(k).map_or(pad, f)));
+            let lane = |k: usize| idx.get(4 * b + k).copied();
             // Padding lanes get weight 0 below.
-            inv.push(Invariants::pack([0, 1, 2, 3].map(|k| lane(k).map_or(Invariants::PADDING, |s| Invariants::new(s.wi, s.wo)))));
-            y.push([0, 1, 2].map(|c| pick(&|s| s.value[c], 1.0)));
-            ln_y.push([0, 1, 2].map(|c| pick(&|s| (s.value[c] + eps).ln(), (1.0 + eps).ln())));
-            weight.push(pick(&|_| 1.0, 0.0));
+            inv.push(Invariants::pack([0, 1, 2, 3].map(|k| lane(k).map_or(Invariants::PADDING, |i| per.inv[i]))));
+            y.push([0, 1, 2].map(|c| f64x4::from([0, 1, 2, 3].map(|k| lane(k).map_or(1.0, |i| samples[i].value[c])))));
+            ln_y.push([0, 1, 2].map(|c| f64x4::from([0, 1, 2, 3].map(|k| lane(k).map_or(pad_ln, |i| per.ln_y[i][c])))));
+            weight.push(f64x4::from([0, 1, 2, 3].map(|k| if lane(k).is_some() { 1.0 } else { 0.0 })));
         }
-        FitData { n: samples.len(), inv, y, ln_y, weight, eps }
+        FitData { n: idx.len(), inv, y, ln_y, weight, eps, geometry: RefCell::default() }
     }
 }
 
@@ -398,7 +488,41 @@ impl FitData {
 /// [`Geometry::from_invariants`]. Four samples at a time; the sums are kept per lane and added
 /// in a fixed order at the end, so the result is deterministic.
 fn linearise(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
-    let s = f64x4::splat;
+    #[cfg(target_arch = "x86_64")]
+    if lanes::avx2() {
+        // SAFETY: the CPU has AVX2 (checked at run time), all that `linearise_avx2` requires.
+        #[allow(unsafe_code)]
+        return unsafe { linearise_avx2(data, p, loss, fit_eta) };
+    }
+    linearise_with::<f64x4>(data, p, loss, fit_eta)
+}
+
+/// [`linearise`] compiled for AVX2: the same operations on 256-bit registers, the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn linearise_avx2(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
+    linearise_with::<L4>(data, p, loss, fit_eta)
+}
+
+/// Packed invariants in the lane type `V`.
+#[inline(always)]
+fn inv_of<V: Lanes>(inv: &Invariants<f64x4>) -> Invariants<V> {
+    Invariants { cos_sigma: V::of(&inv.cos_sigma), cos_theta: V::of(&inv.cos_theta), cos_theta_spec: V::of(&inv.cos_theta_spec), cos_d: V::of(&inv.cos_d), t2: V::of(&inv.t2) }
+}
+
+#[inline(always)]
+fn geo_store<V: Lanes>(g: &Geometry<V>) -> Geometry<f64x4> {
+    Geometry { cos_theta_spec: g.cos_theta_spec.store(), r_gloss: g.r_gloss.store(), t_eta: g.t_eta.store(), f: g.f.store(), cos_beta: g.cos_beta.store() }
+}
+
+#[inline(always)]
+fn geo_of<V: Lanes>(g: &Geometry<f64x4>) -> Geometry<V> {
+    Geometry { cos_theta_spec: V::of(&g.cos_theta_spec), r_gloss: V::of(&g.r_gloss), t_eta: V::of(&g.t_eta), f: V::of(&g.f), cos_beta: V::of(&g.cos_beta) }
+}
+
+#[inline(always)]
+fn linearise_with<V: Lanes>(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
+    let s = V::splat;
     let w = p[7].exp();
     let delta = p[8].exp();
     let (inv_w2, inv_delta) = (s(1.0 / (w * w)), s(1.0 / delta));
@@ -411,9 +535,21 @@ fn linearise(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
     let (one, two, inv_pi) = (s(1.0), s(2.0), s(1.0 / PI));
     // Per channel: the lower triangle of the 5×5 block over (a_c, R_c, η, ln w, ln δ), the five
     // gradient entries and the cost.
-    let mut acc = [[f64x4::ZERO; 21]; 3];
-    for (((inv, y), ln_y), &wt) in data.inv.iter().zip(&data.y).zip(&data.ln_y).zip(&data.weight) {
-        let (g, dg) = Geometry::from_invariants(inv, eta);
+    let mut acc = [[V::ZERO; 21]; 3];
+    let mut cache = data.geometry.borrow_mut();
+    let hit = cache.eta == Some(p[6].to_bits());
+    if !hit {
+        cache.eta = None;
+        cache.blocks.clear();
+        for inv in &data.inv {
+            let (g, dg) = Geometry::from_invariants(&inv_of::<V>(inv), eta);
+            cache.blocks.push([geo_store(&g), geo_store(&dg)]);
+        }
+        cache.eta = Some(p[6].to_bits());
+    }
+    for (((gd, y), ln_y), wt) in cache.blocks.iter().zip(&data.y).zip(&data.ln_y).zip(&data.weight) {
+        let wt = V::of(wt);
+        let (g, dg) = (geo_of::<V>(&gd[0]), geo_of::<V>(&gd[1]));
         let lobe = lobes.gloss(g.cos_theta_spec);
         let k = g.r_gloss * lobe;
         let pb = lobes.flake(g.cos_beta);
@@ -427,8 +563,8 @@ fn linearise(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
         for c in 0..3 {
             let m = k + r[c] * fp + a[c] * sh;
             let (res, scale) = match loss {
-                Loss::Log => (((m + eps).ln() - ln_y[c]) * wt, wt / (m + eps)),
-                Loss::Linear => ((m - y[c]) * wt, wt),
+                Loss::Log => (((m + eps).ln() - V::of(&ln_y[c])) * wt, wt / (m + eps)),
+                Loss::Linear => ((m - V::of(&y[c])) * wt, wt),
             };
             let j = [
                 sh * scale,
@@ -453,24 +589,20 @@ fn linearise(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
     let mut jtr = P9::zeros();
     let mut cost = 0.0;
     for (c, o) in acc.iter().enumerate() {
-        let sum = |v: f64x4| {
-            let l = v.to_array();
-            (l[0] + l[1]) + (l[2] + l[3])
-        };
         let idx = [c, 3 + c, 6, 7, 8];
         let mut t = 0;
         for x in 0..5 {
             for yy in 0..=x {
-                let v = sum(o[t]);
+                let v = o[t].sum();
                 jtj[(idx[x], idx[yy])] += v;
                 if x != yy {
                     jtj[(idx[yy], idx[x])] += v;
                 }
                 t += 1;
             }
-            jtr[idx[x]] += sum(o[15 + x]);
+            jtr[idx[x]] += o[15 + x].sum();
         }
-        cost += sum(o[20]);
+        cost += o[20].sum();
     }
     Linearised { cost, jtj, jtr }
 }
@@ -490,17 +622,17 @@ fn within_std_errors(step: &P9, lin: &Linearised, residuals: usize, tol: f64) ->
 struct Lm {
     params: P9,
     iterations: usize,
-    /// JᵀJ at `params` (for the covariance).
-    jtj: M9,
-    cost: f64,
+    /// The linearisation at `params` (JᵀJ for the covariance; a run going on from here reuses it).
+    lin: Linearised,
 }
 
 /// Step 2: Levenberg–Marquardt with box bounds (projection plus an active set); stops when an
 /// accepted step moves every parameter by less than `tol` of its standard error (further steps
 /// are statistically meaningless).
-fn levenberg_marquardt(data: &FitData, mut p: P9, opts: FitOptions, tol: f64, max_iterations: usize) -> Lm {
+/// `at_start`: the linearisation at `p` on `data` where the caller has it.
+fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<Linearised>, opts: FitOptions, tol: f64, max_iterations: usize) -> Lm {
     let fit_eta = opts.fixed_eta.is_none();
-    let mut lin = linearise(data, &p, opts.loss, fit_eta);
+    let mut lin = at_start.unwrap_or_else(|| linearise(data, &p, opts.loss, fit_eta));
     let mut lambda = 1e-3;
     let mut iterations = 0;
     let mut rejected = 0;
@@ -549,23 +681,40 @@ fn levenberg_marquardt(data: &FitData, mut p: P9, opts: FitOptions, tol: f64, ma
             rejected += 1;
         }
     }
-    Lm { params: p, iterations, jtj: lin.jtj, cost: lin.cost }
+    Lm { params: p, iterations, lin }
 }
 
 /// Step 3: errors, standard errors, identifiability.
-fn build_report(samples: &[Sample], eff: &Effective, opts: FitOptions, eps: f64, iterations: usize, jtj: &M9, cost: f64) -> Result<FitReport> {
-    let values = model_values(eff, samples);
-    let (rel_rms, log_rms) = errors(samples.iter().zip(&values), eps);
+fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOptions, eps: f64, iterations: usize, jtj: &M9, cost: f64) -> Result<FitReport> {
+    let values = fitted_values(eff, samples, data);
+    // Each sample's terms of `errors`, computed once for the totals and the groups (summed in
+    // the same order as `errors` sums them, so the numbers are the same).
+    let terms: Vec<[[f64; 3]; 3]> = samples.iter().zip(&values).map(|(s, m)| error_terms(s, m, eps)).collect();
+    let (rel_rms, log_rms) = sum_errors(terms.iter());
     // Group by incidence angle: the distinct angles when there are few, else 10° bands.
-    let incidence: Vec<f64> = samples.iter().map(|s| (s.incidence_deg() * 10.0).round() / 10.0).collect();
+    // (Neighbouring samples mostly share their incidence: its arc cosine is taken once per run.)
+    let mut last: Option<(f64, f64)> = None;
+    let incidence: Vec<f64> = samples
+        .iter()
+        .map(|s| match last {
+            Some((z, d)) if z.to_bits() == s.wi[2].to_bits() => d,
+            _ => {
+                let d = (s.incidence_deg() * 10.0).round() / 10.0;
+                last = Some((s.wi[2], d));
+                d
+            }
+        })
+        .collect();
+    // (Runs of equal values dropped before sorting: the same distinct values, fewer to sort.)
     let mut angles = incidence.clone();
+    angles.dedup();
     angles.sort_by(f64::total_cmp);
     angles.dedup();
     let few = angles.len() <= 24;
     // The group a sample's incidence falls in: itself when there are few, else the centre of its
     // 10° band (incidences round to at most 90.0, which belongs to the last band).
     let key_of = |deg: f64| if few { deg } else { (deg.min(89.99) / 10.0).floor() * 10.0 + 5.0 };
-    let mut keys: Vec<f64> = incidence.iter().map(|&d| key_of(d)).collect();
+    let mut keys: Vec<f64> = angles.iter().map(|&d| key_of(d)).collect();
     keys.sort_by(f64::total_cmp);
     keys.dedup();
     let group_of = |deg: f64| keys.iter().position(|&k| k == key_of(deg)).unwrap_or(0);
@@ -577,7 +726,7 @@ fn build_report(samples: &[Sample], eff: &Effective, opts: FitOptions, eps: f64,
         .iter()
         .zip(&members)
         .map(|(&k, idx)| {
-            let (r, l) = errors(idx.iter().map(|&i| (&samples[i], &values[i])), eps);
+            let (r, l) = sum_errors(idx.iter().map(|&i| &terms[i]));
             GroupError { incidence_deg: k, samples: idx.len(), rel_rms: r, log_rms: l }
         })
         .collect();
@@ -679,6 +828,78 @@ pub fn model_values(eff: &Effective, samples: &[Sample]) -> Vec<Rgb> {
     out
 }
 
+/// [`model_values`] at the fit's samples, from their invariants already packed in `data` (all
+/// samples, stride 1): the same numbers as [`Effective::eval_batch`] (the same operations per
+/// lane; the last `n mod 4` samples by the scalar path, as there).
+fn fitted_values(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
+    #[cfg(target_arch = "x86_64")]
+    if lanes::avx2() {
+        // SAFETY: the CPU has AVX2 (checked at run time), all that `fitted_values_avx2` requires.
+        #[allow(unsafe_code)]
+        return unsafe { fitted_values_avx2(eff, samples, data) };
+    }
+    fitted_values_with::<f64x4>(eff, samples, data)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn fitted_values_avx2(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
+    fitted_values_with::<L4>(eff, samples, data)
+}
+
+#[inline(always)]
+fn fitted_values_with<V: Lanes>(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
+    let n = samples.len();
+    debug_assert_eq!(data.n, n);
+    let whole = n / 4 * 4;
+    let lobes = Lobes::new(eff.w, eff.delta);
+    let eta = V::splat(eff.eta);
+    let inv_pi = V::splat(1.0 / PI);
+    let mut out = vec![Rgb::ZERO; n];
+    // The last evaluation's geometry where it was at this η (it mostly is: the accepted step).
+    let cache = data.geometry.borrow();
+    let cached = cache.eta == Some(eff.eta.to_bits());
+    for (b, inv) in data.inv[..whole / 4].iter().enumerate() {
+        let g = if cached { geo_of::<V>(&cache.blocks[b][0]) } else { Geometry::from_invariants(&inv_of::<V>(inv), eta).0 };
+        let k = (g.r_gloss * lobes.gloss(g.cos_theta_spec)).to_array();
+        let fp = (g.f * lobes.flake(g.cos_beta)).to_array();
+        let sh = (g.t_eta * inv_pi).to_array();
+        for l in 0..4 {
+            let s = &samples[4 * b + l];
+            if s.wi[2] > 0.0 && s.wo[2] > 0.0 {
+                out[4 * b + l] = Rgb([0, 1, 2].map(|c| k[l] + eff.r_eff[c] * fp[l] + eff.a_eff[c] * sh[l]));
+            }
+        }
+    }
+    let wi: Vec<[f64; 3]> = samples[whole..].iter().map(|s| s.wi).collect();
+    let wo: Vec<[f64; 3]> = samples[whole..].iter().map(|s| s.wo).collect();
+    eff.eval_batch(&wi, &wo, &mut out[whole..]);
+    out
+}
+
+/// Per channel: (m − y)², y², ln((m + ε)/(y + ε))², the terms [`errors`] adds up.
+#[inline]
+fn error_terms(s: &Sample, m: &Rgb, eps: f64) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|c| {
+        let y = s.value[c];
+        [(m[c] - y).powi(2), y * y, ((m[c] + eps) / (y + eps)).ln().powi(2)]
+    })
+}
+
+/// [`errors`] from the terms of [`error_terms`].
+fn sum_errors<'a>(terms: impl Iterator<Item = &'a [[f64; 3]; 3]>) -> (f64, f64) {
+    let (mut se, mut sy, mut sl, mut n) = (0.0, 0.0, 0.0, 0usize);
+    for t in terms {
+        for [e, y, l] in t {
+            se += e;
+            sy += y;
+            sl += l;
+            n += 1;
+        }
+    }
+    ((se / sy.max(1e-300)).sqrt(), (sl / n.max(1) as f64).sqrt())
+}
+
 /// (relative RMS in linear space, RMS of log values) over channels of the given pairs.
 pub fn errors<'a>(pairs: impl Iterator<Item = (&'a Sample, &'a Rgb)>, eps: f64) -> (f64, f64) {
     let (mut se, mut sy, mut sl, mut n) = (0.0, 0.0, 0.0, 0usize);
@@ -692,4 +913,88 @@ pub fn errors<'a>(pairs: impl Iterator<Item = (&'a Sample, &'a Rgb)>, eps: f64) 
         }
     }
     ((se / sy.max(1e-300)).sqrt(), (sl / n.max(1) as f64).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::paper_grid_measurement;
+
+    fn samples() -> Vec<Sample> {
+        let e = Effective::new(Rgb([0.3, 0.08, 0.05]), Rgb([0.2, 0.12, 0.05]), 6f64.to_radians().powi(2), 1.5, 0.05).unwrap();
+        paper_grid_measurement(&e, 0.01, 3).samples
+    }
+
+    /// The AVX2 loop gives the bits of the SSE2 one: the fit does not depend on the CPU.
+    #[test]
+    fn linearise_is_the_same_on_every_cpu() {
+        let s = samples();
+        let eps = log_floor(&s);
+        let per = PerSample::new(&s, eps);
+        let p = P9::from_column_slice(&[0.3, 0.1, 0.05, 0.2, 0.1, 0.06, 1.47, 0.04f64.ln(), 0.011f64.ln()]);
+        for (loss, fit_eta) in [(Loss::Log, true), (Loss::Log, false), (Loss::Linear, true)] {
+            // Fresh data each time: no geometry cached from the other path. The third call
+            // reuses the cached geometry.
+            let a = linearise_with::<f64x4>(&FitData::new(&s, &per, 1, eps), &p, loss, fit_eta);
+            let data = FitData::new(&s, &per, 1, eps);
+            let b = linearise(&data, &p, loss, fit_eta);
+            assert!(data.geometry.borrow().eta.is_some());
+            let c = linearise(&data, &p, loss, fit_eta);
+            assert_eq!(b.cost.to_bits(), c.cost.to_bits());
+            assert_eq!(a.cost.to_bits(), b.cost.to_bits());
+            assert!(a.jtj.iter().zip(b.jtj.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+            assert!(a.jtr.iter().zip(b.jtr.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+        let coarse = FitData::new(&s, &PerSample::new(&s, eps), COARSE_STRIDE, eps);
+        let (w, d) = ([0.01, 0.05, 0.2], [1e-3, 1e-2, 0.1, 0.3]);
+        let (a, b) = (grid_table_with::<f64x4>(&coarse, 1.5, &w, &d), grid_table(&coarse, 1.5, &w, &d));
+        assert!(a.iter().zip(&b).all(|(x, y)| x.0.to_bits() == y.0.to_bits() && x.1.iter().zip(y.1.iter()).all(|(u, v)| u.to_bits() == v.to_bits())));
+        eprintln!("AVX2 path taken: {}", lanes::avx2());
+    }
+
+    /// The report's values are `model_values`' numbers.
+    #[test]
+    fn fitted_values_are_model_values() {
+        let mut s = samples();
+        s.truncate(733); // not a multiple of four: the tail goes the scalar way
+        let eps = log_floor(&s);
+        let data = FitData::new(&s, &PerSample::new(&s, eps), 1, eps);
+        let e = Effective::new(Rgb([0.25, 0.1, 0.07]), Rgb([0.18, 0.1, 0.04]), 5f64.to_radians().powi(2), 1.45, 0.06).unwrap();
+        let (a, b) = (fitted_values(&e, &s, &data), model_values(&e, &s));
+        assert!(a.iter().zip(&b).all(|(x, y)| (0..3).all(|c| x[c].to_bits() == y[c].to_bits())));
+        // From the geometry cached at this η, and on SSE2.
+        let p = P9::from_column_slice(&[0.25, 0.1, 0.07, 0.18, 0.1, 0.04, e.eta, e.w.ln(), e.delta.ln()]);
+        linearise(&data, &p, Loss::Log, true);
+        let e2 = to_effective(&p);
+        assert_eq!(data.geometry.borrow().eta, Some(e2.eta.to_bits()));
+        let (c, d) = (fitted_values(&e2, &s, &data), fitted_values_with::<f64x4>(&e2, &s, &FitData::new(&s, &PerSample::new(&s, eps), 1, eps)));
+        let m = model_values(&e2, &s);
+        assert!(c.iter().zip(&m).chain(d.iter().zip(&m)).all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())));
+    }
+}
+#[cfg(test)]
+mod probe_tests {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn probe_linearise_speed() {
+        let e = Effective::new(Rgb([0.3, 0.08, 0.05]), Rgb([0.2, 0.12, 0.05]), 6f64.to_radians().powi(2), 1.5, 0.05).unwrap();
+        let s = crate::synth::paper_grid_measurement(&e, 0.01, 3).samples;
+        let eps = log_floor(&s);
+        let data = FitData::new(&s, &PerSample::new(&s, eps), 1, eps);
+        let mut p = P9::from_column_slice(&[0.3, 0.1, 0.05, 0.2, 0.1, 0.06, 1.47, 0.04f64.ln(), 0.011f64.ln()]);
+        let n = 2000;
+        for _ in 0..3 {
+            let t = std::time::Instant::now();
+            for _ in 0..n { std::hint::black_box(linearise(&data, &p, Loss::Log, true)); }
+            let hit = t.elapsed().as_secs_f64() / n as f64 * 1e6;
+            let t = std::time::Instant::now();
+            for i in 0..n { p[6] = 1.47 + 1e-9 * (i % 2) as f64; std::hint::black_box(linearise(&data, &p, Loss::Log, true)); }
+            let miss = t.elapsed().as_secs_f64() / n as f64 * 1e6;
+            let t = std::time::Instant::now();
+            for i in 0..n { p[6] = 1.47 + 1e-9 * (i % 2) as f64; std::hint::black_box(linearise_with::<f64x4>(&data, &p, Loss::Log, true)); }
+            let sse = t.elapsed().as_secs_f64() / n as f64 * 1e6;
+            eprintln!("{} samples: hit {hit:.1} us, miss {miss:.1} us, sse miss {sse:.1} us", s.len());
+        }
+    }
 }

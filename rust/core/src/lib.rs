@@ -11,7 +11,9 @@
 //!
 //! References are cited by key; see REFERENCES.md at the repository root.
 
-#![forbid(unsafe_code)]
+// No unsafe code, except the calls of the fit's AVX2 loops after the CPU was checked for AVX2
+// (fit.rs: `linearise`, `grid_table`, `fitted_values`), each allowed where it is.
+#![deny(unsafe_code)]
 
 pub mod composition;
 pub mod design;
