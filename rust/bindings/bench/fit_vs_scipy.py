@@ -88,9 +88,14 @@ def main():
     core = np.array(flakelab.brdf(ref, wi.tolist(), wo.tolist()))
     assert np.max(np.abs(flakelab_model(p, wi, wo) / core - 1)) < 1e-10, "numpy model differs from the core"
 
+    import scipy
+
+    # scipy's time depends on NumPy's speed on small arrays (NumPy 2 is ~1.5× faster here than
+    # the 1.26 that Blender 4.5's bpy pins): the versions are part of the result.
+    print(f"NumPy {np.__version__}, SciPy {scipy.__version__}, Python {sys.version.split()[0]}")
     print(f"{len(rows)} samples per paint (paper grid, Sect. 8.1); RMS log error (lower is better) and time")
     print(f"{'paint':<30} {'ours':>8} {'scipy best':>10} {'ours ms':>8} {'scipy 1 start ms':>16} {'speed-up':>9}")
-    worse = []
+    worse, ratios = [], []
     for name, vals in paints.items():
         path = os.path.join(tmp, name + ".csv")
         with open(path, "w") as f:
@@ -112,9 +117,13 @@ def main():
         sc_rms = math.sqrt(np.mean((np.log(flakelab_model(best.x, wi, wo) + eps) - np.log(vals + eps)) ** 2))
         one = float(np.median([r[1] for r in results]))
         print(f"{name:<30} {ours['fit']['log_rms']:8.4f} {sc_rms:10.4f} {ours_s * 1e3:8.2f} {one * 1e3:16.1f} {one / ours_s:8.0f}×")
+        ratios.append((one / ours_s, name))
         if ours["fit"]["log_rms"] > sc_rms * (1 + 1e-3):
             worse.append(name)
     print("ours at least as good as the scipy multistart (to 0.1 %) on every paint" if not worse else f"scipy better on: {worse}")
+    lo, lo_name = min(ratios)
+    med = float(np.median([r for r, _ in ratios]))
+    print(f"speed-up over one scipy start: slowest {lo:.0f}× ({lo_name}), median {med:.0f}× (target ≥ 100×: {'met' if lo >= 100 else 'NOT met'})")
     return 0 if not worse else 1
 
 

@@ -47,26 +47,30 @@ fn triples(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[f64; 3]>> {
 }
 
 /// Fits samples given in memory: unit directions `wi`, `wo` (local frame) and BRDF values
-/// (1/sr, RGB), each a flat float64 buffer of 3n numbers. Returns the paint JSON.
+/// (1/sr, RGB), each a flat float64 buffer of 3n numbers. Returns the paint as a dict (the
+/// paint file's content, built here rather than parsed from its text: a fit in a loop should
+/// not spend a tenth of its time in `json.loads`).
 #[pyfunction]
 #[pyo3(signature = (wi, wo, values, *, eta=None, loss="log", name="paint"))]
-fn fit_samples(
-    py: Python<'_>, wi: &Bound<'_, PyAny>, wo: &Bound<'_, PyAny>, values: &Bound<'_, PyAny>, eta: Option<f64>, loss: &str, name: &str,
-) -> PyResult<String> {
+fn fit_samples<'py>(
+    py: Python<'py>, wi: &Bound<'py, PyAny>, wo: &Bound<'py, PyAny>, values: &Bound<'py, PyAny>, eta: Option<f64>, loss: &str, name: &str,
+) -> PyResult<Bound<'py, PyAny>> {
     let (wi, wo, values) = (triples(wi, "wi")?, triples(wo, "wo")?, triples(values, "values")?);
     if wi.len() != wo.len() || wi.len() != values.len() {
         return Err(errors::ParameterError::new_err(format!("wi, wo, values have {}, {}, {} rows", wi.len(), wo.len(), values.len())));
     }
     let opts = flakelab_core::fit::FitOptions { loss: loss_of(loss)?, fixed_eta: eta };
-    py.detach(|| {
+    let value = py.detach(|| {
         let samples = measurement::samples_from_directions(&wi, &wo, &values)?;
         let r = flakelab_core::fit::fit(&samples, opts)?;
         let mut prov = provenance("in-memory samples");
         prov.samples_used = samples.len();
         prov.samples_valid = samples.len();
-        Ok(Paint::new(name, r.effective, Some(r.report), prov).to_json())
+        Ok(serde_json::to_value(Paint::new(name, r.effective, Some(r.report), prov)))
     })
-    .map_err(to_py)
+    .map_err(to_py)?
+    .map_err(|e| errors::FlakelabError::new_err(e.to_string()))?;
+    py_of(py, &value)
 }
 
 /// Validates a paint file's JSON text and returns it normalised (as Flakelab writes it).
@@ -208,6 +212,31 @@ fn measure(paint_json: &str) -> PyResult<String> {
 fn delta_e(paint_a: &str, paint_b: &str) -> PyResult<Vec<(f64, f64)>> {
     let (a, b) = (paint_of(paint_a, "<paint a>")?, paint_of(paint_b, "<paint b>")?);
     Ok(flakelab_core::instrument::delta_e_per_angle(&a.effective, &b.effective))
+}
+
+/// A JSON value as Python objects (what `json.loads` of its text gives, without the text):
+/// objects in their serialisation order, integers as int, other numbers as float.
+fn py_of<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    use pyo3::types::{PyDict, PyList};
+    use serde_json::Value;
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        Value::Number(n) => match (n.as_i64(), n.as_f64()) {
+            (Some(i), _) => i.into_pyobject(py)?.into_any(),
+            (None, Some(f)) => f.into_pyobject(py)?.into_any(),
+            (None, None) => return Err(errors::FlakelabError::new_err(format!("number {n} has no Python form"))),
+        },
+        Value::String(s) => s.into_pyobject(py)?.into_any(),
+        Value::Array(a) => PyList::new(py, a.iter().map(|x| py_of(py, x)).collect::<PyResult<Vec<_>>>()?)?.into_any(),
+        Value::Object(m) => {
+            let d = PyDict::new(py);
+            for (k, x) in m {
+                d.set_item(k, py_of(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
 }
 
 fn json<T: serde::Serialize>(v: &T) -> PyResult<String> {

@@ -182,7 +182,7 @@ pub fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
         return Err(Error::Unidentifiable { parameter: "the paint".into(), reason: "no starting point".into() });
     };
     // The leader goes on from where the race left it (its linearisation there is at hand).
-    let coarse_fit = levenberg_marquardt(&coarse_data, leader.params, Some(leader.lin), opts, 0.3, MAX_ITERATIONS);
+    let coarse_fit = levenberg_marquardt(&coarse_data, leader.params, Some((leader.lin, leader.lambda)), opts, 0.3, MAX_ITERATIONS);
     let full_data = FitData::new(samples, &per, 1, eps);
     let last = levenberg_marquardt(&full_data, coarse_fit.params, None, opts, 0.1, MAX_ITERATIONS);
     iterations += coarse_fit.iterations + last.iterations;
@@ -624,16 +624,18 @@ struct Lm {
     iterations: usize,
     /// The linearisation at `params` (JᵀJ for the covariance; a run going on from here reuses it).
     lin: Linearised,
+    /// The damping the run ended with (a run going on from here starts with it).
+    lambda: f64,
 }
 
-/// Step 2: Levenberg–Marquardt with box bounds (projection plus an active set); stops when an
-/// accepted step moves every parameter by less than `tol` of its standard error (further steps
-/// are statistically meaningless).
-/// `at_start`: the linearisation at `p` on `data` where the caller has it.
-fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<Linearised>, opts: FitOptions, tol: f64, max_iterations: usize) -> Lm {
+/// Step 2: Levenberg–Marquardt with box bounds (projection plus an active set); stops when the
+/// step it would take next moves every parameter by less than `tol` of its standard error
+/// (further steps are statistically meaningless, so the step is not taken and the point it
+/// would lead to is not evaluated), or when an accepted step was that small.
+/// `at_start`: the linearisation at `p` on `data` and the damping, where the caller has them.
+fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<(Linearised, f64)>, opts: FitOptions, tol: f64, max_iterations: usize) -> Lm {
     let fit_eta = opts.fixed_eta.is_none();
-    let mut lin = at_start.unwrap_or_else(|| linearise(data, &p, opts.loss, fit_eta));
-    let mut lambda = 1e-3;
+    let (mut lin, mut lambda) = at_start.unwrap_or_else(|| (linearise(data, &p, opts.loss, fit_eta), 1e-3));
     let mut iterations = 0;
     let mut rejected = 0;
     while iterations < max_iterations && rejected < 12 {
@@ -665,6 +667,11 @@ fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<Linearised>, 
         };
         let mut trial = p + ch.solve(&rhs);
         clamp_params(&mut trial, opts.fixed_eta);
+        // A step too small to matter, proposed after at least one accepted step (the damping
+        // is then small, so this is nearly the Gauss–Newton step): converged at `p`.
+        if iterations > 1 && rejected == 0 && within_std_errors(&(trial - p), &lin, 3 * data.n, tol) {
+            break;
+        }
         let next = linearise(data, &trial, opts.loss, fit_eta);
         if next.cost.is_finite() && next.cost < lin.cost {
             let rel = (lin.cost - next.cost) / lin.cost.max(1e-300);
@@ -681,15 +688,16 @@ fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<Linearised>, 
             rejected += 1;
         }
     }
-    Lm { params: p, iterations, lin }
+    Lm { params: p, iterations, lin, lambda }
 }
 
 /// Step 3: errors, standard errors, identifiability.
 fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOptions, eps: f64, iterations: usize, jtj: &M9, cost: f64) -> Result<FitReport> {
-    let values = fitted_values(eff, samples, data);
+    let (values, ln_ratio) = fitted_values(eff, samples, data);
     // Each sample's terms of `errors`, computed once for the totals and the groups (summed in
-    // the same order as `errors` sums them, so the numbers are the same).
-    let terms: Vec<[[f64; 3]; 3]> = samples.iter().zip(&values).map(|(s, m)| error_terms(s, m, eps)).collect();
+    // the same order as `errors` sums them; the logarithms four at a time, so the numbers are
+    // those of `errors` to rounding).
+    let terms: Vec<[[f64; 3]; 3]> = samples.iter().zip(&values).zip(&ln_ratio).map(|((s, m), l)| error_terms(s, m, l)).collect();
     let (rel_rms, log_rms) = sum_errors(terms.iter());
     // Group by incidence angle: the distinct angles when there are few, else 10° bands.
     // (Neighbouring samples mostly share their incidence: its arc cosine is taken once per run.)
@@ -830,8 +838,9 @@ pub fn model_values(eff: &Effective, samples: &[Sample]) -> Vec<Rgb> {
 
 /// [`model_values`] at the fit's samples, from their invariants already packed in `data` (all
 /// samples, stride 1): the same numbers as [`Effective::eval_batch`] (the same operations per
-/// lane; the last `n mod 4` samples by the scalar path, as there).
-fn fitted_values(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
+/// lane; the last `n mod 4` samples by the scalar path, as there); with them ln(m + ε) − ln(y + ε)
+/// per channel (four at a time, ln(y + ε) from `data`).
+fn fitted_values(eff: &Effective, samples: &[Sample], data: &FitData) -> (Vec<Rgb>, Vec<[f64; 3]>) {
     #[cfg(target_arch = "x86_64")]
     if lanes::avx2() {
         // SAFETY: the CPU has AVX2 (checked at run time), all that `fitted_values_avx2` requires.
@@ -843,12 +852,12 @@ fn fitted_values(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn fitted_values_avx2(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
+fn fitted_values_avx2(eff: &Effective, samples: &[Sample], data: &FitData) -> (Vec<Rgb>, Vec<[f64; 3]>) {
     fitted_values_with::<L4>(eff, samples, data)
 }
 
 #[inline(always)]
-fn fitted_values_with<V: Lanes>(eff: &Effective, samples: &[Sample], data: &FitData) -> Vec<Rgb> {
+fn fitted_values_with<V: Lanes>(eff: &Effective, samples: &[Sample], data: &FitData) -> (Vec<Rgb>, Vec<[f64; 3]>) {
     let n = samples.len();
     debug_assert_eq!(data.n, n);
     let whole = n / 4 * 4;
@@ -874,15 +883,30 @@ fn fitted_values_with<V: Lanes>(eff: &Effective, samples: &[Sample], data: &FitD
     let wi: Vec<[f64; 3]> = samples[whole..].iter().map(|s| s.wi).collect();
     let wo: Vec<[f64; 3]> = samples[whole..].iter().map(|s| s.wo).collect();
     eff.eval_batch(&wi, &wo, &mut out[whole..]);
-    out
+    let eps = V::splat(data.eps);
+    let mut ln_ratio = vec![[0.0; 3]; n];
+    for (b, ln_y) in data.ln_y[..whole / 4].iter().enumerate() {
+        for c in 0..3 {
+            let m = V::of(&f64x4::from([0, 1, 2, 3].map(|l| out[4 * b + l][c])));
+            let r = ((m + eps).ln() - V::of(&ln_y[c])).to_array();
+            for l in 0..4 {
+                ln_ratio[4 * b + l][c] = r[l];
+            }
+        }
+    }
+    for i in whole..n {
+        ln_ratio[i] = [0, 1, 2].map(|c| ((out[i][c] + data.eps) / (samples[i].value[c] + data.eps)).ln());
+    }
+    (out, ln_ratio)
 }
 
-/// Per channel: (m − y)², y², ln((m + ε)/(y + ε))², the terms [`errors`] adds up.
+/// Per channel: (m − y)², y², ln((m + ε)/(y + ε))², the terms [`errors`] adds up (the
+/// logarithm's ratio given).
 #[inline]
-fn error_terms(s: &Sample, m: &Rgb, eps: f64) -> [[f64; 3]; 3] {
+fn error_terms(s: &Sample, m: &Rgb, ln_ratio: &[f64; 3]) -> [[f64; 3]; 3] {
     [0, 1, 2].map(|c| {
         let y = s.value[c];
-        [(m[c] - y).powi(2), y * y, ((m[c] + eps) / (y + eps)).ln().powi(2)]
+        [(m[c] - y).powi(2), y * y, ln_ratio[c] * ln_ratio[c]]
     })
 }
 
@@ -960,14 +984,22 @@ mod tests {
         let eps = log_floor(&s);
         let data = FitData::new(&s, &PerSample::new(&s, eps), 1, eps);
         let e = Effective::new(Rgb([0.25, 0.1, 0.07]), Rgb([0.18, 0.1, 0.04]), 5f64.to_radians().powi(2), 1.45, 0.06).unwrap();
-        let (a, b) = (fitted_values(&e, &s, &data), model_values(&e, &s));
+        let ((a, lr), b) = (fitted_values(&e, &s, &data), model_values(&e, &s));
         assert!(a.iter().zip(&b).all(|(x, y)| (0..3).all(|c| x[c].to_bits() == y[c].to_bits())));
+        // The log ratios four at a time (wide's ln, a difference of logarithms up to ~12 in size) against libm's ln of the ratio.
+        for ((x, m), l) in s.iter().zip(&b).zip(&lr) {
+            for c in 0..3 {
+                let want = ((m[c] + eps) / (x.value[c] + eps)).ln();
+                assert!((l[c] - want).abs() <= 1e-12, "{} vs {want}", l[c]);
+            }
+        }
         // From the geometry cached at this η, and on SSE2.
         let p = P9::from_column_slice(&[0.25, 0.1, 0.07, 0.18, 0.1, 0.04, e.eta, e.w.ln(), e.delta.ln()]);
         linearise(&data, &p, Loss::Log, true);
         let e2 = to_effective(&p);
         assert_eq!(data.geometry.borrow().eta, Some(e2.eta.to_bits()));
-        let (c, d) = (fitted_values(&e2, &s, &data), fitted_values_with::<f64x4>(&e2, &s, &FitData::new(&s, &PerSample::new(&s, eps), 1, eps)));
+        let ((c, lc), (d, ld)) = (fitted_values(&e2, &s, &data), fitted_values_with::<f64x4>(&e2, &s, &FitData::new(&s, &PerSample::new(&s, eps), 1, eps)));
+        assert!(lc.iter().zip(&ld).all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())), "log ratios differ between AVX2 and SSE2");
         let m = model_values(&e2, &s);
         assert!(c.iter().zip(&m).chain(d.iter().zip(&m)).all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())));
     }

@@ -41,7 +41,7 @@ def _doubles(rows):
 def fit_samples(wi, wo, values, *, eta=None, loss="log", name="paint"):
     """Fit samples in memory: n×3 unit directions (z = normal) and n×3 BRDF values (1/sr),
     as nested lists or float64 buffers (e.g. C-contiguous NumPy arrays); returns a paint dict."""
-    return json.loads(_native.fit_samples(_doubles(wi), _doubles(wo), _doubles(values), eta=eta, loss=loss, name=name))
+    return _native.fit_samples(_doubles(wi), _doubles(wo), _doubles(values), eta=eta, loss=loss, name=name)
 
 
 def read_paint(path):
