@@ -33,7 +33,7 @@ use crate::model::{flake_norm, Effective, Geometry, Invariants};
 use crate::rgb::Rgb;
 use gbuffer::{GBuffer, Light};
 use std::f64::consts::PI;
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::{Condvar, Mutex};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use wide::{f32x8, CmpGt};
@@ -238,12 +238,78 @@ struct Job {
     out: Rows,
 }
 
-/// A kept thread: frames reach it and come back through bounded channels (no allocation per
-/// frame; its result buffer goes back and forth).
+/// A one-message mailbox between two threads: a mutex and a condition variable. Waiting on it
+/// allocates nothing (futexes); std's channels allocate a thread's wait context the first time
+/// that thread blocks, which could fall in any frame.
+struct Mailbox<T> {
+    /// The message, and whether the mailbox is closed.
+    slot: Mutex<(Option<T>, bool)>,
+    changed: Condvar,
+}
+
+impl<T> Mailbox<T> {
+    fn new() -> Mailbox<T> {
+        Mailbox { slot: Mutex::new((None, false)), changed: Condvar::new() }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, (Option<T>, bool)> {
+        // Nothing panics while holding the lock, so a poisoned one still holds whole data.
+        self.slot.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Puts a message once the slot is free; gives it back if the mailbox is closed.
+    fn put(&self, v: T) -> Result<(), T> {
+        let mut g = self.lock();
+        while g.0.is_some() && !g.1 {
+            g = self.changed.wait(g).unwrap_or_else(|e| e.into_inner());
+        }
+        if g.1 {
+            return Err(v);
+        }
+        g.0 = Some(v);
+        drop(g);
+        self.changed.notify_all();
+        Ok(())
+    }
+
+    /// Takes the message once there is one; None once the mailbox is closed and empty.
+    fn take(&self) -> Option<T> {
+        let mut g = self.lock();
+        loop {
+            if let Some(v) = g.0.take() {
+                drop(g);
+                self.changed.notify_all();
+                return Some(v);
+            }
+            if g.1 {
+                return None;
+            }
+            g = self.changed.wait(g).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+
+    fn close(&self) {
+        self.lock().1 = true;
+        self.changed.notify_all();
+    }
+}
+
+/// Closes a mailbox when dropped: a worker's mailboxes close with its thread, even by a panic,
+/// so a frame neither waits for its reply nor for room to send it more work; it shades that
+/// share itself.
+struct CloseOnDrop<T>(Arc<Mailbox<T>>);
+
+impl<T> Drop for CloseOnDrop<T> {
+    fn drop(&mut self) {
+        self.0.close();
+    }
+}
+
+/// A kept thread: frames reach it and come back through one-message mailboxes (no allocation
+/// per frame; its result buffer goes back and forth).
 struct Worker {
-    jobs: Option<SyncSender<Job>>,
-    /// In a mutex only to make the preview `Sync` (Python objects must be); never contended.
-    results: std::sync::Mutex<Receiver<Rows>>,
+    jobs: Arc<Mailbox<Job>>,
+    results: Arc<Mailbox<Rows>>,
     buffer: Option<Rows>,
     pending: Option<(usize, usize)>,
     handle: Option<JoinHandle<()>>,
@@ -251,30 +317,30 @@ struct Worker {
 
 impl Worker {
     fn start() -> Option<Worker> {
-        let (jobs, job_rx) = sync_channel::<Job>(1);
-        let (result_tx, results) = sync_channel::<Rows>(1);
+        let (jobs, results) = (Arc::new(Mailbox::<Job>::new()), Arc::new(Mailbox::<Rows>::new()));
+        let (job_rx, result_tx) = (CloseOnDrop(Arc::clone(&jobs)), CloseOnDrop(Arc::clone(&results)));
         let handle = std::thread::Builder::new()
             .name("flakelab-preview".into())
             .spawn(move || {
-                while let Ok(mut job) = job_rx.recv() {
+                while let Some(mut job) = job_rx.0.take() {
                     let r = job.start * job.nl..(job.start + job.take) * job.nl;
                     let d = &job.data;
                     shade_blocks(&job.consts, &d.blocks[r.clone()], part(&d.sparkle, r), &d.shade[job.start..job.start + job.take], &mut job.out[..job.take], job.nl);
                     let Job { data, out, .. } = job;
                     drop(data); // before replying: the next preparation may then change the data in place
-                    if result_tx.send(out).is_err() {
+                    if result_tx.0.put(out).is_err() {
                         break;
                     }
                 }
             })
             .ok()?;
-        Some(Worker { jobs: Some(jobs), results: std::sync::Mutex::new(results), buffer: None, pending: None, handle: Some(handle) })
+        Some(Worker { jobs, results, buffer: None, pending: None, handle: Some(handle) })
     }
 }
 
 impl Drop for Worker {
     fn drop(&mut self) {
-        self.jobs = None; // closes the channel: the thread's loop ends
+        self.jobs.close(); // the thread's loop ends
         if let Some(h) = self.handle.take() {
             let _ = h.join();
         }
@@ -475,10 +541,9 @@ impl Preview {
                     out.resize(take, [[0.0; LANES]; 3]); // the first frame (or a larger share) only
                 }
                 let job = Job { data: Arc::clone(&self.data), consts, start, take, nl, out };
-                match w.jobs.as_ref().map(|tx| tx.send(job)) {
-                    Some(Ok(())) => w.pending = Some((start, take)),
-                    Some(Err(e)) => w.buffer = Some(e.0.out), // the thread is gone: shaded below
-                    None => {}
+                match w.jobs.put(job) {
+                    Ok(()) => w.pending = Some((start, take)),
+                    Err(job) => w.buffer = Some(job.out), // the thread is gone: shaded below
                 }
             }
             let start = ((shares - 1) * per).min(blocks_n);
@@ -491,8 +556,8 @@ impl Preview {
                     continue;
                 }
                 let take = per.min(blocks_n - start);
-                match w.pending.take().map(|_| w.results.lock().map_err(|_| ()).and_then(|rx| rx.recv().map_err(|_| ()))) {
-                    Some(Ok(out)) => {
+                match w.pending.take().and_then(|_| w.results.take()) {
+                    Some(out) => {
                         self.out[start..start + take].copy_from_slice(&out[..take]);
                         w.buffer = Some(out);
                     }
@@ -657,4 +722,33 @@ pub fn shade_reference(gb: &GBuffer, f: impl Fn([f64; 3], [f64; 3]) -> Rgb) -> V
             acc
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_mailbox_passes_messages_in_turn_and_closes_with_its_thread() {
+        let (jobs, replies) = (Arc::new(Mailbox::<u32>::new()), Arc::new(Mailbox::<u32>::new()));
+        let (rx, tx) = (CloseOnDrop(Arc::clone(&jobs)), CloseOnDrop(Arc::clone(&replies)));
+        let t = std::thread::spawn(move || {
+            while let Some(v) = rx.0.take() {
+                if v == 3 {
+                    panic!("a worker that fails (expected in this test)");
+                }
+                tx.0.put(v * 10).unwrap();
+            }
+        });
+        for v in 0..3 {
+            jobs.put(v).unwrap();
+            assert_eq!(replies.take(), Some(v * 10));
+        }
+        // The worker dies on 3: its reply never comes, and both mailboxes close, so neither the
+        // wait for the reply nor the next send blocks for ever.
+        jobs.put(3).unwrap();
+        assert_eq!(replies.take(), None);
+        assert!(t.join().is_err());
+        assert_eq!(jobs.put(4), Err(4));
+    }
 }
