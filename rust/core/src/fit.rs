@@ -660,12 +660,35 @@ fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<(Linearised, 
                 rhs[d] = 0.0;
             }
         }
-        let Some(ch) = a.cholesky() else {
+        let Some(ch) = a.clone().cholesky() else {
             lambda *= 10.0;
             rejected += 1;
             continue;
         };
         let mut trial = p + ch.solve(&rhs);
+        // A step that crosses a bound: the parameters that cross it are held at the bound and
+        // the others solved again with that part of the step given (projecting the first step
+        // alone moves the others as if the held one had gone on, which a parameter near its
+        // bound, η at 1.2 say, pays for with rejected steps).
+        let crossing: Vec<usize> = (0..9).filter(|&d| trial[d] < lo[d] || trial[d] > hi[d]).collect();
+        if !crossing.is_empty() {
+            let mut held = P9::zeros();
+            for &d in &crossing {
+                held[d] = trial[d].clamp(lo[d], hi[d]) - p[d];
+            }
+            let mut rhs2 = rhs - a * held;
+            for &d in &crossing {
+                for e in 0..9 {
+                    a[(d, e)] = 0.0;
+                    a[(e, d)] = 0.0;
+                }
+                a[(d, d)] = 1.0;
+                rhs2[d] = 0.0;
+            }
+            if let Some(ch2) = a.cholesky() {
+                trial = p + held + ch2.solve(&rhs2);
+            }
+        }
         clamp_params(&mut trial, opts.fixed_eta);
         // A step too small to matter, proposed after at least one accepted step (the damping
         // is then small, so this is nearly the Gauss–Newton step): converged at `p`.
