@@ -10,8 +10,9 @@ Sources (numbers copied verbatim; provenance and caveats in real_paints_sources.
 - [Low2012] ABC fits of MERL metallic and pearl paints (jdupuy/dj_brdf, abc::s_data):
   f = kD/π + F(cos θd; η) A/(1 + B(1 − n·h))^C G / (π cos θi cos θo).
 
-Prints per paint: RMS log error and time of ours and of scipy (one start, and the best of the
-multistart), and the speed ratio. scipy is a benchmark dependency only (`make bench` installs it).
+Prints per paint: RMS log error and time of ours and of scipy (one start: the median over the 8
+starts, each timed as the fastest of 3 runs; ours: the fastest of 24 batches of 10, run between
+scipy's runs so that both are timed in the same stretch of time), and the speed ratio. scipy is a benchmark dependency only (`make bench` installs it).
 Run: .venv/bin/python rust/bindings/bench/fit_vs_scipy.py
 """
 
@@ -54,7 +55,7 @@ LO = np.array([0, 0, 0, 0, 0, 0, 1.2, math.log(1e-3), math.log(1e-5)])
 HI = np.array([5, 5, 5, 0.4999, 0.4999, 0.4999, 2.2, math.log(0.5), math.log(1.0)])
 
 
-def scipy_fit(wi, wo, y, eps, starts=8, seed=1):
+def scipy_fit(wi, wo, y, eps, between, starts=8, seed=1):
     rng = np.random.default_rng(seed)
     ly = np.log(y + eps)
 
@@ -68,9 +69,15 @@ def scipy_fit(wi, wo, y, eps, starts=8, seed=1):
             [rng.uniform(0.01, 0.6, 3), rng.uniform(0.01, 0.35, 3), [rng.uniform(1.35, 1.6)],
              [math.log(rng.uniform(0.01, 0.15))], [math.log(math.radians(rng.uniform(2, 20)) ** 2)]]
         )
-        t0 = time.perf_counter()
-        sol = least_squares(res, p0, bounds=(LO, HI), method="trf", x_scale="jac", max_nfev=2000)
-        results.append((sol, time.perf_counter() - t0))
+        # Each start timed three times, the fastest kept (the same rule as ours: a shared
+        # machine's noise only ever adds time).
+        best = math.inf
+        for _ in range(3):
+            between()  # a batch of ours between scipy's runs: both timed over the same seconds
+            t0 = time.perf_counter()
+            sol = least_squares(res, p0, bounds=(LO, HI), method="trf", x_scale="jac", max_nfev=2000)
+            best = min(best, time.perf_counter() - t0)
+        results.append((sol, best))
     return results
 
 
@@ -105,14 +112,20 @@ def main():
         ours = flakelab.fit(path)  # the file path: parse, fit, report (checked equal below)
         # Time the fit on the data in memory, as scipy's is (the arrays are passed as float64 buffers).
         wl, ol, vl = (np.ascontiguousarray(a, dtype=np.float64) for a in (wi, wo, vals))
-        reps = 50
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            mem = flakelab.fit_samples(wl, ol, vl)
-        ours_s = (time.perf_counter() - t0) / reps
-        assert mem["effective"] == ours["effective"], "in-memory and file fits differ"
+        # The fastest batch of 10 fits, the batches run between scipy's runs (this machine's
+        # speed drifts over seconds: both sides are timed in the same stretch of time).
+        ours_s = [math.inf]
+
+        def batch():
+            t0 = time.perf_counter()
+            for _ in range(10):
+                mem = flakelab.fit_samples(wl, ol, vl)
+            ours_s[0] = min(ours_s[0], (time.perf_counter() - t0) / 10)
+            assert mem["effective"] == ours["effective"], "in-memory and file fits differ"
+
         eps = ours["fit"]["log_floor"]
-        results = scipy_fit(wi, wo, vals, eps)
+        results = scipy_fit(wi, wo, vals, eps, batch)
+        ours_s = ours_s[0]
         best = min(results, key=lambda r: r[0].cost)[0]
         sc_rms = math.sqrt(np.mean((np.log(flakelab_model(best.x, wi, wo) + eps) - np.log(vals + eps)) ** 2))
         one = float(np.median([r[1] for r in results]))
