@@ -128,11 +128,22 @@ def _draw_preview(layout, context):
     row.operator("flakelab.preview", icon="SHADING_RENDERED")
     row.operator("flakelab.preview", text="Rebuild Pass", icon="FILE_REFRESH").rebuild = True
     if preview.last.get("status"):
-        for line in _wrap(preview.last["status"], 40):
+        for line in _wrap(preview.last["status"], _chars(context, 40)):
             box.label(text=line)
     img = bpy.data.images.get(preview.IMAGE)
     if img is not None and preview.active.get("material") == context.material.name and img.preview is not None:
         box.template_icon(icon_value=img.preview.icon_id, scale=10.0)
+
+
+def _chars(context, default):
+    """How many characters of label text fit across the panel (Blender clips a longer label)."""
+    region = getattr(context, "region", None)
+    width = getattr(region, "width", 0) or 0
+    if width <= 0:
+        return default
+    scale = context.preferences.system.ui_scale if getattr(context, "preferences", None) else 1.0
+    # ~6.5 px per character of the UI font at scale 1 (measured on a screenshot), less the box's margins.
+    return max(16, int(width / (6.5 * scale)) - 4)
 
 
 def _wrap(text, width):
