@@ -202,6 +202,8 @@ def cmd_preview(args):
         cam = built["cameras"][view]
         key = preview.scene_key(scene, cam, mat, size)
         try:
+            if not os.path.exists(path):
+                raise native.core.FlakelabError(f"{path}: no G-buffer yet")
             loaded[view] = native.core._native.Preview(path, key)
             print(f"flakelab preview: {view}: G-buffer {path} is current")
         except native.core.FlakelabError as err:
