@@ -267,22 +267,33 @@ fn grid_starts(data: &FitData, eta: f64) -> Vec<P9> {
     minima.into_iter().take(STARTS).filter(|m| m.0 <= GRID_RIVAL * best).map(|m| m.1).collect()
 }
 
-/// The grid's table: for every (w, √δ) cell its objective and parameters, row-major in w.
-fn grid_table(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &[f64]) -> Vec<(f64, P9)> {
-    #[cfg(target_arch = "x86_64")]
-    if lanes::avx2() {
-        // SAFETY: the CPU has AVX2 (checked at run time), all that `grid_table_avx2` requires.
-        #[allow(unsafe_code)]
-        return unsafe { grid_table_avx2(data, eta, w_grid, d_grid) };
-    }
-    grid_table_with::<f64x4>(data, eta, w_grid, d_grid)
+/// `fn name(args) -> T` running `generic::<L4>` on AVX2 where the CPU has it, else
+/// `generic::<f64x4>` (SSE2): the same operations, on 256-bit registers where they exist, and the
+/// same bits (`fit/lanes.rs`). Also defines `avx2_name`, the body compiled for AVX2.
+macro_rules! lanes_dispatch {
+    ($(#[$doc:meta])* fn $name:ident / $avx:ident ($($arg:ident: $ty:ty),*) -> $ret:ty = $generic:ident) => {
+        $(#[$doc])*
+        fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            if lanes::avx2() {
+                // SAFETY: the CPU has AVX2 (checked at run time), all that the function requires.
+                #[allow(unsafe_code)]
+                return unsafe { $avx($($arg),*) };
+            }
+            $generic::<f64x4>($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx($($arg: $ty),*) -> $ret {
+            $generic::<L4>($($arg),*)
+        }
+    };
 }
 
-/// [`grid_table`] compiled for AVX2: the same operations on 256-bit registers, the same bits.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn grid_table_avx2(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &[f64]) -> Vec<(f64, P9)> {
-    grid_table_with::<L4>(data, eta, w_grid, d_grid)
+lanes_dispatch! {
+    /// The grid's table: for every (w, √δ) cell its objective and parameters, row-major in w.
+    fn grid_table / grid_table_avx2 (data: &FitData, eta: f64, w_grid: &[f64], d_grid: &[f64]) -> Vec<(f64, P9)> = grid_table_with
 }
 
 #[inline(always)]
@@ -483,25 +494,12 @@ impl FitData {
     }
 }
 
-/// The loss, its gradient Jᵀr and Gauss–Newton matrix JᵀJ at `p`. Each residual depends on five
-/// parameters only (a_c, R_c, η, ln w, ln δ); derivatives are analytic, η's through
-/// [`Geometry::from_invariants`]. Four samples at a time; the sums are kept per lane and added
-/// in a fixed order at the end, so the result is deterministic.
-fn linearise(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
-    #[cfg(target_arch = "x86_64")]
-    if lanes::avx2() {
-        // SAFETY: the CPU has AVX2 (checked at run time), all that `linearise_avx2` requires.
-        #[allow(unsafe_code)]
-        return unsafe { linearise_avx2(data, p, loss, fit_eta) };
-    }
-    linearise_with::<f64x4>(data, p, loss, fit_eta)
-}
-
-/// [`linearise`] compiled for AVX2: the same operations on 256-bit registers, the same bits.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn linearise_avx2(data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised {
-    linearise_with::<L4>(data, p, loss, fit_eta)
+lanes_dispatch! {
+    /// The loss, its gradient Jᵀr and Gauss–Newton matrix JᵀJ at `p`. Each residual depends on five
+    /// parameters only (a_c, R_c, η, ln w, ln δ); derivatives are analytic, η's through
+    /// [`Geometry::from_invariants`]. Four samples at a time; the sums are kept per lane and added
+    /// in a fixed order at the end, so the result is deterministic.
+    fn linearise / linearise_avx2 (data: &FitData, p: &P9, loss: Loss, fit_eta: bool) -> Linearised = linearise_with
 }
 
 /// Packed invariants in the lane type `V`.
@@ -859,24 +857,12 @@ pub fn model_values(eff: &Effective, samples: &[Sample]) -> Vec<Rgb> {
     out
 }
 
-/// [`model_values`] at the fit's samples, from their invariants already packed in `data` (all
-/// samples, stride 1): the same numbers as [`Effective::eval_batch`] (the same operations per
-/// lane; the last `n mod 4` samples by the scalar path, as there); with them ln(m + ε) − ln(y + ε)
-/// per channel (four at a time, ln(y + ε) from `data`).
-fn fitted_values(eff: &Effective, samples: &[Sample], data: &FitData) -> (Vec<Rgb>, Vec<[f64; 3]>) {
-    #[cfg(target_arch = "x86_64")]
-    if lanes::avx2() {
-        // SAFETY: the CPU has AVX2 (checked at run time), all that `fitted_values_avx2` requires.
-        #[allow(unsafe_code)]
-        return unsafe { fitted_values_avx2(eff, samples, data) };
-    }
-    fitted_values_with::<f64x4>(eff, samples, data)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn fitted_values_avx2(eff: &Effective, samples: &[Sample], data: &FitData) -> (Vec<Rgb>, Vec<[f64; 3]>) {
-    fitted_values_with::<L4>(eff, samples, data)
+lanes_dispatch! {
+    /// [`model_values`] at the fit's samples, from their invariants already packed in `data` (all
+    /// samples, stride 1): the same numbers as [`Effective::eval_batch`] (the same operations per
+    /// lane; the last `n mod 4` samples by the scalar path, as there); with them ln(m + ε) − ln(y + ε)
+    /// per channel (four at a time, ln(y + ε) from `data`).
+    fn fitted_values / fitted_values_avx2 (eff: &Effective, samples: &[Sample], data: &FitData) -> (Vec<Rgb>, Vec<[f64; 3]>) = fitted_values_with
 }
 
 #[inline(always)]
