@@ -719,7 +719,7 @@ fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOp
     // the same order as `errors` sums them; the logarithms four at a time, so the numbers are
     // those of `errors` to rounding).
     let terms: Vec<[[f64; 3]; 3]> = samples.iter().zip(&values).zip(&ln_ratio).map(|((s, m), l)| error_terms(s, m, l)).collect();
-    let (rel_rms, log_rms) = sum_errors(terms.iter());
+    let (rel_rms, log_rms) = sum_errors(terms.iter().copied());
     // Group by incidence angle: the distinct angles when there are few, else 10° bands.
     // (Neighbouring samples mostly share their incidence: its arc cosine is taken once per run.)
     let mut last: Option<(f64, f64)> = None;
@@ -755,7 +755,7 @@ fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOp
         .iter()
         .zip(&members)
         .map(|(&k, idx)| {
-            let (r, l) = sum_errors(idx.iter().map(|&i| &terms[i]));
+            let (r, l) = sum_errors(idx.iter().map(|&i| terms[i]));
             GroupError { incidence_deg: k, samples: idx.len(), rel_rms: r, log_rms: l }
         })
         .collect();
@@ -904,9 +904,15 @@ fn fitted_values_with<V: Lanes>(eff: &Effective, samples: &[Sample], data: &FitD
         }
     }
     for i in whole..n {
-        ln_ratio[i] = [0, 1, 2].map(|c| ((out[i][c] + data.eps) / (samples[i].value[c] + data.eps)).ln());
+        ln_ratio[i] = log_ratio(&samples[i], &out[i], data.eps);
     }
     (out, ln_ratio)
+}
+
+/// Per channel: ln((m + ε)/(y + ε)), one by one.
+#[inline]
+fn log_ratio(s: &Sample, m: &Rgb, eps: f64) -> [f64; 3] {
+    [0, 1, 2].map(|c| ((m[c] + eps) / (s.value[c] + eps)).ln())
 }
 
 /// Per channel: (m − y)², y², ln((m + ε)/(y + ε))², the terms [`errors`] adds up (the
@@ -920,7 +926,7 @@ fn error_terms(s: &Sample, m: &Rgb, ln_ratio: &[f64; 3]) -> [[f64; 3]; 3] {
 }
 
 /// [`errors`] from the terms of [`error_terms`].
-fn sum_errors<'a>(terms: impl Iterator<Item = &'a [[f64; 3]; 3]>) -> (f64, f64) {
+fn sum_errors(terms: impl Iterator<Item = [[f64; 3]; 3]>) -> (f64, f64) {
     let (mut se, mut sy, mut sl, mut n) = (0.0, 0.0, 0.0, 0usize);
     for t in terms {
         for [e, y, l] in t {
@@ -935,17 +941,7 @@ fn sum_errors<'a>(terms: impl Iterator<Item = &'a [[f64; 3]; 3]>) -> (f64, f64) 
 
 /// (relative RMS in linear space, RMS of log values) over channels of the given pairs.
 pub fn errors<'a>(pairs: impl Iterator<Item = (&'a Sample, &'a Rgb)>, eps: f64) -> (f64, f64) {
-    let (mut se, mut sy, mut sl, mut n) = (0.0, 0.0, 0.0, 0usize);
-    for (s, m) in pairs {
-        for c in 0..3 {
-            let y = s.value[c];
-            se += (m[c] - y).powi(2);
-            sy += y * y;
-            sl += ((m[c] + eps) / (y + eps)).ln().powi(2);
-            n += 1;
-        }
-    }
-    ((se / sy.max(1e-300)).sqrt(), (sl / n.max(1) as f64).sqrt())
+    sum_errors(pairs.map(|(s, m)| error_terms(s, m, &log_ratio(s, m, eps))))
 }
 
 #[cfg(test)]
@@ -1011,31 +1007,5 @@ mod tests {
         assert!(lc.iter().zip(&ld).all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())), "log ratios differ between AVX2 and SSE2");
         let m = model_values(&e2, &s);
         assert!(c.iter().zip(&m).chain(d.iter().zip(&m)).all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())));
-    }
-}
-#[cfg(test)]
-mod probe_tests {
-    use super::*;
-    #[test]
-    #[ignore]
-    fn probe_linearise_speed() {
-        let e = Effective::new(Rgb([0.3, 0.08, 0.05]), Rgb([0.2, 0.12, 0.05]), 6f64.to_radians().powi(2), 1.5, 0.05).unwrap();
-        let s = crate::synth::paper_grid_measurement(&e, 0.01, 3).samples;
-        let eps = log_floor(&s);
-        let data = FitData::new(&s, &PerSample::new(&s, eps), 1, eps);
-        let mut p = P9::from_column_slice(&[0.3, 0.1, 0.05, 0.2, 0.1, 0.06, 1.47, 0.04f64.ln(), 0.011f64.ln()]);
-        let n = 2000;
-        for _ in 0..3 {
-            let t = std::time::Instant::now();
-            for _ in 0..n { std::hint::black_box(linearise(&data, &p, Loss::Log, true)); }
-            let hit = t.elapsed().as_secs_f64() / n as f64 * 1e6;
-            let t = std::time::Instant::now();
-            for i in 0..n { p[6] = 1.47 + 1e-9 * (i % 2) as f64; std::hint::black_box(linearise(&data, &p, Loss::Log, true)); }
-            let miss = t.elapsed().as_secs_f64() / n as f64 * 1e6;
-            let t = std::time::Instant::now();
-            for i in 0..n { p[6] = 1.47 + 1e-9 * (i % 2) as f64; std::hint::black_box(linearise_with::<f64x4>(&data, &p, Loss::Log, true)); }
-            let sse = t.elapsed().as_secs_f64() / n as f64 * 1e6;
-            eprintln!("{} samples: hit {hit:.1} us, miss {miss:.1} us, sse miss {sse:.1} us", s.len());
-        }
     }
 }
