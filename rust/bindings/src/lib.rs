@@ -1,6 +1,7 @@
 //! Thin pyo3 binding of `flakelab-core`: convert → release the GIL → call the core → convert.
 //! Paints cross the boundary as their JSON text (the paint file format), so Python never holds
-//! a second definition of them. No `unwrap()` here: a panic would end the user's Blender session.
+//! a second definition of them; `fit_samples`, the in-memory fit that loops call, hands over the
+//! same content already as Python objects (`py_of`: what `json.loads` of that text gives). No `unwrap()` here: a panic would end the user's Blender session.
 
 mod errors;
 mod preview;
