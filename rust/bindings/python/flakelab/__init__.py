@@ -8,7 +8,7 @@ file format (``flakelab.paint/1``, see README.md).
 import array
 import json
 
-from . import _native
+from . import _native, names  # noqa: F401  (names: output names from file-derived text)
 from ._native import (  # noqa: F401  (re-exported API)
     PAINT_FORMAT,
     FileError,
