@@ -14,7 +14,10 @@
                                                  material's table as EXR (provenance in its header)
 
 `preset:NAME` works wherever a paint file does. One bad input among many is reported (file and
-reason) and skipped; the others finish. Exit status: 0 all done, 1 some inputs failed, 2 usage.
+reason) and skipped; the others finish. Output names come from the paint's name (fit: the
+measurement file's stem) made safe by `flakelab.names` (README, "Output names"): never a path
+outside the folder given; two inputs of one batch with the same name get `NAME`, `NAME-2`, ...
+and the job says which input got which. Exit status: 0 all done, 1 some inputs failed, 2 usage.
 Each job is a plain command line, so a farm manager (e.g. Flamenco) can run one per paint.
 """
 
@@ -23,6 +26,7 @@ import json
 import os
 import re
 import sys
+import tempfile
 import time
 
 import bpy
@@ -42,8 +46,12 @@ class _Parser(argparse.ArgumentParser):
         raise Usage(message)
 
 
-def _stem(name):
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "paint"
+def _name(names, what, text, item):
+    """The batch's output name for `text` (flakelab.names), printed when it is not the text."""
+    name, note = names.take(text, what)
+    if note:
+        print(f"flakelab {what}: {item}: {note}")
+    return name
 
 
 def _load_paint(spec):
@@ -73,14 +81,16 @@ def _each(inputs, what, job):
 
 def cmd_fit(args):
     os.makedirs(args.output, exist_ok=True)
+    names = native.names.Names(fallback="measurement")
 
     def job(path):
         core = native.core
         text = core._native.fit_file(path, eta=args.eta)
-        stem = _stem(os.path.splitext(os.path.basename(path))[0])
-        out = os.path.join(args.output, stem + ".json")
+        stem = _name(names, "fit", os.path.splitext(os.path.basename(path))[0], path)
+        out = native.names.inside(args.output, stem + ".json")
+        plot = native.names.inside(args.output, stem + ".polar.png")
         core._native.write_paint(text, out)
-        core._native.write_polar_plot(text, path, os.path.join(args.output, stem + ".polar.png"))
+        core._native.write_polar_plot(text, path, plot)
         return out
 
     return _each(args.measurements, "fit", job)
@@ -150,7 +160,7 @@ def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progr
         if progress is not None and progress(k, len(views)):
             break
         scene.camera = built["cameras"][view]
-        path = os.path.join(out_dir, f"{view}.png")
+        path = native.names.inside(out_dir, f"{view}.png")
         scene.render.filepath = path
         t0 = time.perf_counter()
         bpy.ops.render.render(write_still=True)
@@ -166,13 +176,14 @@ def cmd_render(args):
 
     views = _views(args.views, default_scene.CAMERAS)
     os.makedirs(args.output, exist_ok=True)
+    names = native.names.Names()
 
     def job(spec):
         text = _load_paint(spec)
-        name = _stem(json.loads(text)["name"])
-        out_dir = os.path.join(args.output, name)
+        name = _name(names, "render", json.loads(text)["name"], spec)
+        out_dir = native.names.inside(args.output, name)
         paths, seconds = render_views(text, out_dir, views, size, args.samples, args.sparkle)
-        sheet = contact_sheet(paths, os.path.join(out_dir, "contact_sheet.png"))
+        sheet = contact_sheet(paths, native.names.inside(out_dir, "contact_sheet.png"))
         for v, s in zip(views, seconds):
             print(f"  {name} {v}: {s:.2f} s at {size[0]}×{size[1]}, {args.samples} samples")
         return sheet
@@ -198,7 +209,7 @@ def cmd_preview(args):
     os.makedirs(gdir, exist_ok=True)
     loaded = {}
     for view in views:
-        path = os.path.join(gdir, f"{view}.exr")
+        path = native.names.inside(gdir, f"{view}.exr")
         cam = built["cameras"][view]
         key = preview.scene_key(scene, cam, mat, size)
         try:
@@ -213,20 +224,24 @@ def cmd_preview(args):
             loaded[view] = native.core._native.Preview(path, key)
             print(f"flakelab preview: {view}: pass {time.perf_counter() - t0:.1f} s")
 
+    names = native.names.Names()
+    if not args.gbuffers:
+        names.take("gbuffers")  # the default G-buffer folder is no paint's folder
+
     def job(spec):
         text = _load_paint(spec)
-        name = _stem(json.loads(text)["name"])
-        out_dir = os.path.join(args.output, name)
+        name = _name(names, "preview", json.loads(text)["name"], spec)
+        out_dir = native.names.inside(args.output, name)
         os.makedirs(out_dir, exist_ok=True)
         paths = []
         for view in views:
             pv = loaded[view]
-            out = os.path.join(out_dir, f"{view}.png")
+            out = native.names.inside(out_dir, f"{view}.png")
             t0 = time.perf_counter()
             pv.write_png(text, out, sparkle=args.sparkle)
             print(f"  {name} {view}: {1e3 * (time.perf_counter() - t0):.1f} ms at {pv.width}×{pv.height}")
             paths.append(out)
-        return contact_sheet(paths, os.path.join(out_dir, "contact_sheet.png"))
+        return contact_sheet(paths, native.names.inside(out_dir, "contact_sheet.png"))
 
     return _each(args.paints, "preview", job)
 
@@ -236,7 +251,9 @@ def cmd_preview(args):
 def _material_for(text, name):
     from . import paint as paint_ops
 
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    # Always a new material: two paints of one batch with the same name (or the same first 63
+    # bytes, Blender's limit) get two materials, the second named "….001" by Blender.
+    mat = bpy.data.materials.new(name)
     paint_ops.set_paint(mat, text)
     return mat
 
@@ -258,7 +275,8 @@ def _preview(mat, size=64):
         scene.collection.objects.link(cam)
         scene.camera = cam
         default_scene.configure_render(scene, size, size, 16)
-        path = os.path.join(bpy.app.tempdir or "/tmp", f"flakelab_preview_{_stem(mat.name)}.png")
+        tmp = bpy.app.tempdir or tempfile.gettempdir()
+        path = native.names.inside(tmp, f"flakelab_preview_{native.names.safe_name(mat.name)}.png")
         scene.render.filepath = path
         bpy.ops.render.render(write_still=True, scene=scene.name)
         img = bpy.data.images.load(path, check_existing=False)
@@ -325,7 +343,9 @@ def write_usd(text, path):
     paint = json.loads(text)
     p = openpbr_parameters(text)
     stage = Usd.Stage.CreateNew(path)
-    name = _stem(paint["name"]).replace("-", "_").replace(".", "_")
+    name = re.sub(r"[^A-Za-z0-9_]+", "_", paint["name"]).strip("_") or "paint"  # a USD prim name: ASCII, no leading digit
+    if name[0].isdigit():
+        name = "_" + name
     mat = UsdShade.Material.Define(stage, f"/Materials/{name}")
     sh = UsdShade.Shader.Define(stage, f"/Materials/{name}/PreviewSurface")
     sh.CreateIdAttr("UsdPreviewSurface")
@@ -347,10 +367,12 @@ def cmd_export(args):
         raise Usage("export: give --library LIB.blend, --materialx DIR, --usd DIR and/or --exr DIR")
     bpy.ops.wm.read_homefile(use_empty=True)
     mats = []
+    names = native.names.Names()
 
     def job(spec):
         text = _load_paint(spec)
         name = json.loads(text)["name"]
+        stem = _name(names, "export", name, spec)
         outs = []
         if args.library:
             mat = _material_for(text, f"Flakelab {name}")
@@ -361,16 +383,16 @@ def cmd_export(args):
             for tag in ("flakelab", "paint"):
                 mat.asset_data.tags.new(tag, skip_if_exists=True)
             mats.append(mat)
-            outs.append(args.library)
+            outs.append(f"{args.library} (material {mat.name!r})")
         if args.materialx:
             os.makedirs(args.materialx, exist_ok=True)
-            outs.append(write_materialx(text, os.path.join(args.materialx, _stem(name) + ".mtlx")))
+            outs.append(write_materialx(text, native.names.inside(args.materialx, stem + ".mtlx")))
         if args.usd:
             os.makedirs(args.usd, exist_ok=True)
-            outs.append(write_usd(text, os.path.join(args.usd, _stem(name) + ".usda")))
+            outs.append(write_usd(text, native.names.inside(args.usd, stem + ".usda")))
         if args.exr:
             os.makedirs(args.exr, exist_ok=True)
-            path = os.path.join(args.exr, _stem(name) + "_table.exr")
+            path = native.names.inside(args.exr, stem + "_table.exr")
             native.core._native.write_material_exr(text, path)
             outs.append(path)
         return ", ".join(outs)
