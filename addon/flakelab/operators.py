@@ -122,14 +122,25 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
             built = default_scene.build(sc, context.material)
             self.cameras = list(built["cameras"].items())
         default_scene.configure_render(sc, w, h, self.samples)
+        # One file per camera, named from the camera's name (flakelab.names): cameras whose
+        # names make the same file get NAME-2, ...; the contact sheet's name is reserved.
+        names = native.names.Names(fallback="view")
+        names.take("contact_sheet")
+        self.files, self.notes = [], []
+        for name, _cam in self.cameras:
+            stem, note = names.take(name, "camera")
+            self.files.append(native.names.inside(self.out, stem + ".png"))
+            if note:
+                self.notes.append(note)
+                print(f"Flakelab render: {note}")
         self.paths = []
         self.k = 0
 
     def _render_one(self, context):
-        name, cam = self.cameras[self.k]
+        _name, cam = self.cameras[self.k]
         sc = context.scene
         sc.camera = cam
-        path = os.path.join(self.out, f"{bpy.path.clean_name(name)}.png")
+        path = self.files[self.k]
         sc.render.filepath = path
         bpy.ops.render.render(write_still=True)
         self.paths.append(path)
@@ -140,12 +151,14 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
 
         sheet = None
         if self.paths:
-            sheet = batch.contact_sheet(self.paths, os.path.join(self.out, "contact_sheet.png"))
+            sheet = batch.contact_sheet(self.paths, native.names.inside(self.out, "contact_sheet.png"))
         context.window_manager.progress_end()
         if context.workspace is not None:
             context.workspace.status_text_set(None)
         msg = f"Rendered {len(self.paths)} of {len(self.cameras)} views to {self.out}" + (" (cancelled)" if cancelled else "")
-        self.report({"WARNING" if cancelled else "INFO"}, msg + (f"; contact sheet {sheet}" if sheet else ""))
+        msg += f"; contact sheet {sheet}" if sheet else ""
+        msg += "".join(f"; {n}" for n in self.notes)
+        self.report({"WARNING" if cancelled else "INFO"}, msg)
         return {"CANCELLED"} if cancelled else {"FINISHED"}
 
     def _progress(self, context):

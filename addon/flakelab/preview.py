@@ -115,8 +115,12 @@ def cache_dir():
 
 
 def cache_path(view):
-    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in view)
-    return os.path.join(cache_dir(), f"{safe}.exr")
+    """The view's G-buffer file. Its name is the view's (a camera's name, flakelab.names); a name
+    that had to be changed gets a hash of the view, so two such views keep two files."""
+    safe = native.names.safe_name(view, fallback="view")
+    if safe != view:
+        safe += "-" + hashlib.sha256(view.encode("utf-8", "surrogatepass")).hexdigest()[:8]
+    return native.names.inside(cache_dir(), f"{safe}.exr")
 
 
 def _camera_meta(cam, size):
