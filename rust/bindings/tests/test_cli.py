@@ -251,3 +251,38 @@ def test_fit_writes_polar_plots(sample, tmp_path):
     assert "paint.polar.png" in r.stdout
     # 3 columns × 2 rows of 256 × 150 panels (σ = 0 … 60 of the paper's grid).
     assert int.from_bytes(data[16:20], "big") == 768 and int.from_bytes(data[20:24], "big") == 300
+
+
+def _tree(root):
+    return {os.path.relpath(os.path.join(d, n), root) for d, dirs, files in os.walk(root) for n in dirs + files}
+
+
+def test_hostile_names_decide_no_path(sample, tmp_path):
+    """The command line writes only where -o says: a measurement file's stem, a paint's name
+    (`..`, `/etc/x`, `C:\\x`, `con`, 300 characters, a newline, an emoji) and a paint file's
+    content name no path (the polar plot is named from -o)."""
+    meas = tmp_path / "in"
+    meas.mkdir()
+    work = tmp_path / "work" / "out"
+    work.mkdir(parents=True)
+    hostile = ["..", "/etc/x", "C:\\x", "con", "x" * 300, "a\nb", "🎨"]
+    stems = ["con", "a\nb", "🎨", "C:\\x", ". ."]
+    files = []
+    for s in stems:
+        p = meas / f"{s}.csv"
+        p.write_bytes(sample.read_bytes())
+        files.append(p)
+    before = _tree(tmp_path)
+    written = set()
+    for k, (name, src) in enumerate(zip(hostile, files * 2)):
+        out = work / f"p{k}.json"
+        r = run("fit", str(src), "--name", name, "-o", str(out))
+        assert r.returncode == 0, r.stderr
+        assert json.loads(out.read_text())["name"] == name
+        written |= {f"p{k}.json", f"p{k}.polar.png"}
+        r = run("design", str(out), "--set", "shade_hue=30", "-o", str(work / f"d{k}.json"))
+        assert r.returncode == 0, r.stderr
+        written.add(f"d{k}.json")
+    rel = os.path.join("work", "out")
+    assert _tree(tmp_path) - before == {os.path.join(rel, w) for w in written}
+    assert not os.path.exists("/etc/x.json") and not os.path.exists("/etc/x.polar.png")
