@@ -61,6 +61,29 @@ impl fmt::Display for Error {
 
 impl std::error::Error for Error {}
 
+/// The longest excerpt of rejected input a message carries, in characters (escapes included).
+pub const EXCERPT_CHARS: usize = 40;
+
+/// A short, escaped excerpt of rejected input for an error message: at most [`EXCERPT_CHARS`]
+/// characters, control characters and quotes escaped as `{:?}` does (`\n`, `\0`, `\u{1b}`,
+/// `\'`; an escape is never cut in half), and an ellipsis where it was cut. The message adds
+/// its own quotes.
+pub fn excerpt(s: &str) -> String {
+    let mut out = String::new();
+    let mut used = 0;
+    for c in s.chars() {
+        let e: String = c.escape_debug().collect();
+        let n = e.chars().count();
+        if used + n > EXCERPT_CHARS {
+            out.push('…');
+            break;
+        }
+        out.push_str(&e);
+        used += n;
+    }
+    out
+}
+
 /// Checks that `value` is finite and inside `[lo, hi]` (or the open ends where `open` says so).
 pub(crate) fn check_range(name: &str, value: f64, lo: f64, hi: f64, lo_open: bool, hi_open: bool) -> Result<f64> {
     if !value.is_finite() {
@@ -74,4 +97,21 @@ pub(crate) fn check_range(name: &str, value: f64, lo: f64, hi: f64, lo_open: boo
         return Err(Error::param(name, value, format!("must lie in {l}{lo}, {hi}{h}")));
     }
     Ok(value)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn excerpt_is_short_and_escaped() {
+        assert_eq!(excerpt("abc"), "abc");
+        assert_eq!(excerpt("a\nb\0\u{1b}'"), "a\\nb\\0\\u{1b}\\'");
+        let long = "7".repeat(10_000_000);
+        assert_eq!(excerpt(&long), format!("{}…", "7".repeat(EXCERPT_CHARS)));
+        assert_eq!(excerpt(&"7".repeat(EXCERPT_CHARS)), "7".repeat(EXCERPT_CHARS), "at the limit: not cut");
+        // An escape is never cut in half: 40 / 5 = 8 whole `\u{1}`.
+        assert_eq!(excerpt(&"\u{1}".repeat(100)), format!("{}…", "\\u{1}".repeat(8)));
+        assert_eq!(excerpt(&"é".repeat(41)), format!("{}…", "é".repeat(40)));
+    }
 }

@@ -2,7 +2,7 @@
 //! Every problem is reported with the file, the line (or byte offset) and the reason; nothing is
 //! silently dropped unless the caller asked for invalid geometry to be dropped.
 
-use crate::error::{Error, Location, Result};
+use crate::error::{excerpt, Error, Location, Result};
 use crate::geometry::{half_diff, specular_centred, spherical, HORIZON_EPS};
 use crate::rgb::Rgb;
 use sha2::{Digest, Sha256};
@@ -170,10 +170,10 @@ pub fn parse_csv(text: &str, name: &str, opts: ReadOptions) -> Result<Measuremen
         for (k, &col) in index.iter().enumerate() {
             let s = fields[col];
             let v: f64 = s.parse().map_err(|_| {
-                Error::parse(name, Location::Line(ln), format!("column {}: not a number: '{s}'", cols[col]))
+                Error::parse(name, Location::Line(ln), format!("column {}: not a number: '{}'", cols[col], excerpt(s)))
             })?;
             if !v.is_finite() {
-                return Err(Error::parse(name, Location::Line(ln), format!("column {}: value is {s}, not a finite number", cols[col])));
+                return Err(Error::parse(name, Location::Line(ln), format!("column {}: value is {}, not a finite number", cols[col], excerpt(s))));
             }
             vals[k] = v;
         }
@@ -225,9 +225,10 @@ pub fn parse_csv(text: &str, name: &str, opts: ReadOptions) -> Result<Measuremen
 fn match_header(cols: &[String], name: &str, line: usize) -> Result<(GeometryKind, Vec<usize>)> {
     let kinds = [GeometryKind::SpecularCentred, GeometryKind::Spherical, GeometryKind::HalfDiff];
     let want = |k: GeometryKind| k.columns().iter().copied().chain(["r", "g", "b"]).collect::<Vec<_>>();
-    for (i, c) in cols.iter().enumerate() {
-        if cols[..i].contains(c) {
-            return Err(Error::parse(name, Location::Line(line), format!("column '{c}' appears twice in the header")));
+    let mut seen = std::collections::HashSet::new();
+    for c in cols {
+        if !seen.insert(c) {
+            return Err(Error::parse(name, Location::Line(line), format!("column '{}' appears twice in the header", excerpt(c))));
         }
     }
     // The geometry is named by its first angle column.
@@ -240,7 +241,7 @@ fn match_header(cols: &[String], name: &str, line: usize) -> Result<(GeometryKin
             return Err(Error::parse(name, Location::Line(line), format!("missing column '{missing}' for the {} geometry ({})", k.name(), w.join(","))));
         }
         if let Some(extra) = cols.iter().find(|c| !w.contains(&c.as_str())) {
-            return Err(Error::parse(name, Location::Line(line), format!("unknown column '{extra}' (expected {})", w.join(","))));
+            return Err(Error::parse(name, Location::Line(line), format!("unknown column '{}' (expected {})", excerpt(extra), w.join(","))));
         }
         let index = w.iter().map(|c| cols.iter().position(|x| x == c).unwrap_or(0)).collect();
         return Ok((k, index));
@@ -250,7 +251,7 @@ fn match_header(cols: &[String], name: &str, line: usize) -> Result<(GeometryKin
         Location::Line(line),
         format!(
             "unknown header '{}': expected sigma_deg,theta_deg,phi_deg,r,g,b or theta_i_deg,phi_i_deg,theta_o_deg,phi_o_deg,r,g,b",
-            cols.join(",")
+            excerpt(&cols.join(","))
         ),
     ))
 }
@@ -518,6 +519,26 @@ mod tests {
         for (text, want) in cases {
             let err = parse(text).unwrap_err().to_string();
             assert!(err.contains(want), "{text:?}: got '{err}', want '{want}'");
+        }
+    }
+
+    #[test]
+    fn messages_quote_a_short_escaped_excerpt() {
+        let h = "sigma_deg,theta_deg,phi_deg,r,g,b\n";
+        let digits = "9".repeat(10_000_000);
+        let nine40 = "9".repeat(40);
+        let cases = [
+            (format!("{digits}\n30,0,0,1,2,3\n"), format!("unknown header '{nine40}…'")),
+            (format!("{h}{digits},0,0,1,2,3\n"), format!("column sigma_deg: value is {nine40}…, not a finite number")),
+            (format!("{h}30,0,0,1,x{digits},3\n"), format!("column g: not a number: 'x{}…'", "9".repeat(39))),
+            (format!("{h}30,0,0,1,\u{1b}[2J\0,3\n"), "column g: not a number: '\\u{1b}[2J\\0'".to_string()),
+            (format!("sigma_deg,theta_deg,phi_deg,r,g,b,{digits}\n"), format!("unknown column '{nine40}…'")),
+            (format!("{digits},{digits}\n"), format!("column '{nine40}…' appears twice")),
+        ];
+        for (text, want) in cases {
+            let err = parse(&text).unwrap_err().to_string();
+            assert!(err.contains(&want), "got '{}', want '{want}'", &err[..err.len().min(300)]);
+            assert!(err.len() < 300, "a {}-byte message", err.len());
         }
     }
 
