@@ -79,8 +79,17 @@ pub struct ReadOptions {
     pub merl_stride: usize,
 }
 
-/// Reads a measurement file: a MERL binary table (recognised by its header) or a CSV.
+/// Reads a measurement file: a MERL binary table (recognised by its header) or a CSV. A binary
+/// file is judged by its header and length before it is read: a MERL header of other dimensions
+/// is reported as such, and a MERL table of the wrong length, however large, is never loaded.
 pub fn read_measurement(path: &str, opts: ReadOptions) -> Result<Measurement> {
+    let (len, head) = peek(path)?;
+    if let Some(err) = merl::wrong_header(&head, path) {
+        return Err(err);
+    }
+    if merl::looks_like_merl(&head) {
+        merl::check_len(len, path)?;
+    }
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
     if merl::looks_like_merl(&bytes) {
         let table = merl::MerlTable::from_bytes(&bytes, path)?;
@@ -109,6 +118,16 @@ pub fn read_measurement(path: &str, opts: ReadOptions) -> Result<Measurement> {
     let mut m = parse_csv(text, path, opts)?;
     m.sha256 = sha256_hex(&bytes);
     Ok(m)
+}
+
+/// The file's length and its first (up to) `merl::HEADER_BYTES` bytes.
+fn peek(path: &str) -> Result<(u64, Vec<u8>)> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+    let len = f.metadata().map_err(|e| Error::io(path, &e))?.len();
+    let mut head = Vec::with_capacity(merl::HEADER_BYTES);
+    f.take(merl::HEADER_BYTES as u64).read_to_end(&mut head).map_err(|e| Error::io(path, &e))?;
+    Ok((len, head))
 }
 
 /// Samples from directions and values given in memory, validated like a file's rows (the
@@ -372,6 +391,42 @@ pub mod merl {
         bytes.len() >= HEADER_BYTES && dims(bytes) == [90, 90, 180]
     }
 
+    /// The error for a binary header (a NUL byte in it: no CSV has one) that reads as three
+    /// positive dimensions other than 90 90 180: a MERL-like table of another size, named with
+    /// the dimensions it claims, whatever size they add up to (nothing is allocated for them).
+    pub fn wrong_header(head: &[u8], name: &str) -> Option<Error> {
+        if head.len() < HEADER_BYTES || !head[..HEADER_BYTES].contains(&0) {
+            return None;
+        }
+        let d = dims(head);
+        if d == [90, 90, 180] || d.iter().any(|&x| x <= 0) {
+            return None;
+        }
+        Some(header_error(d, name))
+    }
+
+    fn header_error(d: [i32; 3], name: &str) -> Error {
+        // i128: exact for any three i32 (a negative dimension gives a negative count, said as is).
+        let cells = d.iter().map(|&x| x as i128).product::<i128>();
+        Error::parse(
+            name,
+            Location::Byte(0),
+            format!(
+                "MERL header says {} × {} × {} bins ({cells} cells); a MERL table has {RES_TH} × {RES_TD} × {RES_PD} (and a binary file is no CSV)",
+                d[0], d[1], d[2]
+            ),
+        )
+    }
+
+    /// A file with the MERL header must be exactly FILE_BYTES long.
+    pub fn check_len(len: u64, name: &str) -> Result<()> {
+        if len != FILE_BYTES as u64 {
+            let what = if len < FILE_BYTES as u64 { "truncated" } else { "has trailing bytes" };
+            return Err(Error::parse(name, Location::Byte(len.min(FILE_BYTES as u64)), format!("MERL table {what}: {len} bytes, expected {FILE_BYTES}")));
+        }
+        Ok(())
+    }
+
     fn dims(b: &[u8]) -> [i32; 3] {
         let r = |o: usize| i32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
         [r(0), r(4), r(8)]
@@ -391,17 +446,13 @@ pub mod merl {
 
     impl MerlTable {
         pub fn from_bytes(b: &[u8], name: &str) -> Result<MerlTable> {
-            if b.len() < HEADER_BYTES || dims(b) != [90, 90, 180] {
-                return Err(Error::parse(name, Location::Byte(0), "not a MERL table: header must be the dimensions 90 90 180"));
+            if b.len() < HEADER_BYTES {
+                return Err(Error::parse(name, Location::Byte(0), format!("not a MERL table: {} bytes, shorter than its {HEADER_BYTES}-byte header", b.len())));
             }
-            if b.len() != FILE_BYTES {
-                let what = if b.len() < FILE_BYTES { "truncated" } else { "has trailing bytes" };
-                return Err(Error::parse(
-                    name,
-                    Location::Byte(b.len().min(FILE_BYTES) as u64),
-                    format!("MERL table {what}: {} bytes, expected {FILE_BYTES}", b.len()),
-                ));
+            if dims(b) != [90, 90, 180] {
+                return Err(header_error(dims(b), name));
             }
+            check_len(b.len() as u64, name)?;
             let mut values = Vec::with_capacity(3 * N);
             for (k, chunk) in b[HEADER_BYTES..].chunks_exact(8).enumerate() {
                 let v = f64::from_le_bytes(chunk.try_into().unwrap_or([0; 8]));
@@ -540,6 +591,60 @@ mod tests {
             assert!(err.contains(&want), "got '{}', want '{want}'", &err[..err.len().min(300)]);
             assert!(err.len() < 300, "a {}-byte message", err.len());
         }
+    }
+
+    fn temp_file(name: &str, bytes: &[u8]) -> String {
+        let p = std::env::temp_dir().join(format!("flakelab-measurement-{}-{name}", std::process::id()));
+        std::fs::write(&p, bytes).unwrap();
+        p.to_string_lossy().to_string()
+    }
+
+    fn header(d: [i32; 3]) -> Vec<u8> {
+        d.iter().flat_map(|x| x.to_le_bytes()).collect()
+    }
+
+    #[test]
+    fn a_merl_header_of_other_dimensions_is_named() {
+        for (d, want) in [
+            ([90, 90, 400], "MERL header says 90 × 90 × 400 bins (3240000 cells); a MERL table has 90 × 90 × 180"),
+            ([90, 90, i32::MAX], "MERL header says 90 × 90 × 2147483647 bins (17394617540700 cells)"),
+            ([i32::MAX, i32::MAX, 1 << 24], "MERL header says 2147483647 × 2147483647 × 16777216 bins"),
+        ] {
+            let mut bytes = header(d);
+            bytes.extend_from_slice(&[0u8; 64]);
+            let path = temp_file(&format!("{}.binary", d[2]), &bytes);
+            let err = read_measurement(&path, ReadOptions::default()).unwrap_err().to_string();
+            std::fs::remove_file(&path).ok();
+            assert!(err.contains(want) && err.contains("at byte 0"), "{err}");
+            assert!(!err.contains("UTF-8"), "{err}");
+            // The table reader says the same.
+            let err = merl::MerlTable::from_bytes(&bytes, "t.binary").err().map(|e| e.to_string()).unwrap_or_default();
+            assert!(err.contains(want), "{err}");
+        }
+        // Binary junk that reads as no dimensions stays "not a text file"; a CSV stays a CSV.
+        let path = temp_file("junk.csv", b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe");
+        let err = read_measurement(&path, ReadOptions::default()).unwrap_err().to_string();
+        std::fs::remove_file(&path).ok();
+        assert!(err.contains("not a text file"), "{err}");
+        let path = temp_file("nul.csv", b"sigma_deg,theta_deg,phi_deg,r,g,b\n30,0,0,1,\x002,3\n");
+        let err = read_measurement(&path, ReadOptions::default()).unwrap_err().to_string();
+        std::fs::remove_file(&path).ok();
+        assert!(err.contains("not a text file (NUL byte)"), "{err}");
+    }
+
+    #[test]
+    fn a_merl_table_of_the_wrong_length_is_refused_by_its_length() {
+        // A sparse file far larger than a table: refused by the length the file system reports.
+        let path = temp_file("long.binary", &header([90, 90, 180]));
+        let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        f.set_len(1 << 32).unwrap();
+        drop(f);
+        let t0 = std::time::Instant::now();
+        let err = read_measurement(&path, ReadOptions::default()).unwrap_err().to_string();
+        std::fs::remove_file(&path).ok();
+        assert!(err.contains(&format!("MERL table has trailing bytes: {} bytes, expected {}", 1u64 << 32, merl::FILE_BYTES)), "{err}");
+        assert!(err.contains(&format!("at byte {}", merl::FILE_BYTES)), "{err}");
+        assert!(t0.elapsed().as_secs_f64() < 0.5, "the file was read: {:?}", t0.elapsed());
     }
 
     #[test]
