@@ -286,3 +286,19 @@ def test_hostile_names_decide_no_path(sample, tmp_path):
     rel = os.path.join("work", "out")
     assert _tree(tmp_path) - before == {os.path.join(rel, w) for w in written}
     assert not os.path.exists("/etc/x.json") and not os.path.exists("/etc/x.polar.png")
+
+
+def test_messages_quote_short_excerpts_and_merl_headers_are_named(tmp_path):
+    """A 10-million-digit field is quoted as 40 characters and an ellipsis; a binary file with a
+    MERL header of other dimensions is named by them, not as 'invalid UTF-8'."""
+    huge = tmp_path / "huge.csv"
+    huge.write_text(HEADER + "9" * 10_000_000 + ",0,0,1,1,1\n")
+    r = run("fit", str(huge), "-o", str(tmp_path / "p.json"))
+    assert r.returncode == 2 and len(r.stderr) < 300, r.stderr[:300]
+    assert "value is " + "9" * 40 + "…, not a finite number" in r.stderr
+    wrong = tmp_path / "wrong.binary"
+    wrong.write_bytes(b"".join(d.to_bytes(4, "little") for d in (90, 90, 400)) + bytes(1000))
+    r = run("fit", str(wrong), "-o", str(tmp_path / "p.json"))
+    assert r.returncode == 2 and "UTF-8" not in r.stderr, r.stderr
+    assert "MERL header says 90 × 90 × 400 bins" in r.stderr and "a MERL table has 90 × 90 × 180" in r.stderr, r.stderr
+    assert not (tmp_path / "p.json").exists()
