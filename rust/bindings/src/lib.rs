@@ -30,10 +30,34 @@ fn paint_of(text: &str, name: &str) -> PyResult<Paint> {
 
 /// Reads and fits a measurement file; returns the paint file's JSON text.
 #[pyfunction]
-#[pyo3(signature = (path, *, eta=None, loss="log", drop_invalid=false, name=None, merl_stride=0))]
-fn fit_file(py: Python<'_>, path: String, eta: Option<f64>, loss: &str, drop_invalid: bool, name: Option<String>, merl_stride: usize) -> PyResult<String> {
-    let job = FitJob { fixed_eta: eta, loss: Some(loss_of(loss)?), read: ReadOptions { drop_invalid, merl_stride }, name };
+#[pyo3(signature = (path, *, eta=None, loss="log", drop_invalid=false, name=None, merl_stride=0, flakes="populations", flake_kind="auto", eta_range=None))]
+#[allow(clippy::too_many_arguments)]
+fn fit_file(
+    py: Python<'_>, path: String, eta: Option<f64>, loss: &str, drop_invalid: bool, name: Option<String>, merl_stride: usize, flakes: &str,
+    flake_kind: &str, eta_range: Option<(f64, f64)>,
+) -> PyResult<String> {
+    let job = fit_job(eta, loss, flakes, flake_kind, eta_range, ReadOptions { drop_invalid, merl_stride }, name)?;
     py.detach(|| jobs::fit_file(&path, &job).map(|p| p.to_json())).map_err(to_py)
+}
+
+/// The fit job of the binding's keyword arguments (names checked, η's range too).
+fn fit_job(
+    eta: Option<f64>, loss: &str, flakes: &str, flake_kind: &str, eta_range: Option<(f64, f64)>, read: ReadOptions, name: Option<String>,
+) -> PyResult<FitJob> {
+    if let Some((lo, hi)) = eta_range {
+        if !(lo.is_finite() && hi.is_finite() && 1.0 < lo && lo <= hi && hi <= 3.0) {
+            return Err(errors::ParameterError::new_err(format!("eta_range ({lo}, {hi}): needs 1 < low ≤ high ≤ 3")));
+        }
+    }
+    Ok(FitJob {
+        fixed_eta: eta,
+        loss: Some(loss_of(loss)?),
+        read,
+        name,
+        flakes: Some(jobs::flake_model(flakes).map_err(to_py)?),
+        eta_range,
+        flake_kind: jobs::flake_choice(flake_kind).map_err(to_py)?,
+    })
 }
 
 /// Flat float64 buffer (buffer protocol: array.array('d'), a NumPy array, bytes of doubles) →
@@ -52,22 +76,25 @@ fn triples(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[f64; 3]>> {
 /// paint file's content, built here rather than parsed from its text: a fit in a loop should
 /// not spend a tenth of its time in `json.loads`).
 #[pyfunction]
-#[pyo3(signature = (wi, wo, values, *, eta=None, loss="log", name="paint"))]
+#[pyo3(signature = (wi, wo, values, *, eta=None, loss="log", name="paint", flakes="populations", flake_kind="auto", eta_range=None))]
+#[allow(clippy::too_many_arguments)]
 fn fit_samples<'py>(
     py: Python<'py>, wi: &Bound<'py, PyAny>, wo: &Bound<'py, PyAny>, values: &Bound<'py, PyAny>, eta: Option<f64>, loss: &str, name: &str,
+    flakes: &str, flake_kind: &str, eta_range: Option<(f64, f64)>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let job = fit_job(eta, loss, flakes, flake_kind, eta_range, ReadOptions::default(), None)?;
     let (wi, wo, values) = (triples(wi, "wi")?, triples(wo, "wo")?, triples(values, "values")?);
     if wi.len() != wo.len() || wi.len() != values.len() {
         return Err(errors::ParameterError::new_err(format!("wi, wo, values have {}, {}, {} rows", wi.len(), wo.len(), values.len())));
     }
-    let opts = flakelab_core::fit::FitOptions { loss: loss_of(loss)?, fixed_eta: eta };
+    let opts = jobs::fit_options(&job);
     let value = py.detach(|| {
         let samples = measurement::samples_from_directions(&wi, &wo, &values)?;
         let r = flakelab_core::fit::fit(&samples, opts)?;
         let mut prov = provenance("in-memory samples");
         prov.samples_used = samples.len();
         prov.samples_valid = samples.len();
-        Ok(serde_json::to_value(Paint::new(name, r.effective, Some(r.report), prov)))
+        Ok(serde_json::to_value(Paint::with_flakes(name, r.effective, Some(r.report), prov, job.flake_kind)))
     })
     .map_err(to_py)?
     .map_err(|e| errors::FlakelabError::new_err(e.to_string()))?;

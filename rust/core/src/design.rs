@@ -9,8 +9,9 @@
 //! |---|---|---|
 //! | `shade_hue`, `shade_saturation`, `shade_lightness` | HSL of the shade's reflectance factor at 45° illumination, normal view (aspecular 45°): s = t_η(45°, 0°) a_eff | °, 1, 1 |
 //! | `gloss_spread` | w in degrees (the gloss lobe is exp((cos Θ − 1)/w²) ≈ exp(−Θ²/2w²)) | ° |
-//! | `glitter_hue`, `glitter_saturation`, `glitter_intensity` | HSL of the flake lobe's colour g = 2 R_eff = 1 − e^{−2τh}; its lightness is the glitter intensity | °, 1, 1 |
-//! | `glitter_spread` | √δ in degrees | ° |
+//! | `glitter_hue`, `glitter_saturation`, `glitter_intensity` | HSL of the flake layer's colour g: 2 R_eff = 1 − e^{−2τh} for translucent flakes, R_eff = r(1 − e^{−D⟨S⟩h}) for opaque ones (each in [0, 1)); its lightness is the glitter intensity | °, 1, 1 |
+//! | `glitter_spread` | √δ in degrees, δ the mean disalignment of all flake populations (moving it scales every population's spread alike) | ° |
+//! | `glitter_sharpness` | the mean share of the sharpest population in the flake reflectance (1 for one population) | 1 |
 //! | `sparkle_density` | flakes per mm² seen along the normal, not covered by a flake above: (1 − e^{−D⟨S⟩h}) / ⟨S⟩ | mm⁻² |
 //! | `sparkle_size` | flake diameter 2√(⟨S⟩/π) | µm |
 //!
@@ -28,7 +29,8 @@
 //! smaller flakes at the same intensity lower r. A move that would leave the limits is clamped to
 //! the nearest feasible value of that attribute, and the result names the limit that binds.
 
-use crate::composition::{substrate_albedo, Composition};
+use crate::composition::{layer, substrate_albedo, Composition, FlakeKind};
+use crate::flakes::FlakeShape;
 use crate::error::{Error, Result};
 use crate::fresnel::{average_fresnel_internal, fresnel};
 use crate::rgb::{hsl_to_rgb, rgb_to_hsl, Rgb};
@@ -84,13 +86,16 @@ pub enum Attribute {
     GlitterSpread,
     SparkleDensity,
     SparkleSize,
+    GlitterSharpness,
 }
 
 use Attribute::*;
 
 impl Attribute {
-    pub const ALL: [Attribute; 10] =
-        [ShadeHue, ShadeSaturation, ShadeLightness, GlossSpread, GlitterHue, GlitterSaturation, GlitterIntensity, GlitterSpread, SparkleDensity, SparkleSize];
+    pub const ALL: [Attribute; 11] = [
+        ShadeHue, ShadeSaturation, ShadeLightness, GlossSpread, GlitterHue, GlitterSaturation, GlitterIntensity, GlitterSpread,
+        SparkleDensity, SparkleSize, GlitterSharpness,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -104,6 +109,7 @@ impl Attribute {
             GlitterSpread => "glitter_spread",
             SparkleDensity => "sparkle_density",
             SparkleSize => "sparkle_size",
+            GlitterSharpness => "glitter_sharpness",
         }
     }
 
@@ -132,7 +138,7 @@ impl Attribute {
     fn domain(self, current: &Attributes) -> (f64, f64) {
         match self {
             ShadeHue | GlitterHue => (0.0, 360.0),
-            ShadeSaturation | ShadeLightness | GlitterSaturation | GlitterIntensity => (0.0, 1.0),
+            ShadeSaturation | ShadeLightness | GlitterSaturation | GlitterIntensity | GlitterSharpness => (0.0, 1.0),
             GlossSpread | GlitterSpread => (1e-3, 89.0),
             SparkleDensity => (0.0, UM2_PER_MM2 / flake_area_of(current.get(SparkleSize))),
             SparkleSize => (0.1, 1000.0),
@@ -142,7 +148,7 @@ impl Attribute {
 
 /// The attribute values of one paint, indexed by [`Attribute`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Attributes(pub [f64; 10]);
+pub struct Attributes(pub [f64; 11]);
 
 impl Attributes {
     pub fn get(&self, a: Attribute) -> f64 {
@@ -160,7 +166,7 @@ impl Attributes {
 impl Serialize for Attributes {
     fn serialize<Se: serde::Serializer>(&self, s: Se) -> std::result::Result<Se::Ok, Se::Error> {
         use serde::ser::SerializeMap;
-        let mut m = s.serialize_map(Some(10))?;
+        let mut m = s.serialize_map(Some(Attribute::ALL.len()))?;
         for (k, v) in self.named() {
             m.serialize_entry(k, &v)?;
         }
@@ -171,10 +177,15 @@ impl Serialize for Attributes {
 impl<'de> Deserialize<'de> for Attributes {
     fn deserialize<De: serde::Deserializer<'de>>(d: De) -> std::result::Result<Self, De::Error> {
         let map = std::collections::BTreeMap::<String, f64>::deserialize(d)?;
-        let mut out = Attributes([0.0; 10]);
+        let mut out = Attributes([0.0; 11]);
         for a in Attribute::ALL {
-            let v = map.get(a.name()).ok_or_else(|| serde::de::Error::missing_field(a.name()))?;
-            out.set(a, *v);
+            // `flakelab.paint/1` files have no sharpness: one population.
+            let v = match (map.get(a.name()), a) {
+                (Some(v), _) => *v,
+                (None, GlitterSharpness) => 1.0,
+                (None, _) => return Err(serde::de::Error::missing_field(a.name())),
+            };
+            out.set(a, v);
         }
         Ok(out)
     }
@@ -193,15 +204,21 @@ fn shade_factor(eta: f64) -> f64 {
 pub fn attributes(c: &Composition) -> Attributes {
     let e = c.effective();
     let shade = rgb_to_hsl(e.a_eff * shade_factor(c.eta));
-    let glitter = rgb_to_hsl(e.r_eff * 2.0);
+    let glitter = rgb_to_hsl(glitter_colour(c.flake_kind, e.r_eff));
     let coverage = c.flake_density * c.flake_area * c.thickness / UM3_PER_MM3;
     let density = -(-coverage).exp_m1() / c.flake_area * UM2_PER_MM2;
     let size = 2.0 * (c.flake_area / PI).sqrt();
     Attributes([
         shade[0], shade[1], shade[2], c.w.to_degrees(),
         glitter[0], glitter[1], glitter[2], c.delta.sqrt().to_degrees(),
-        density, size,
+        density, size, c.flakes.sharpest_share(),
     ])
+}
+
+/// The glitter colour g of the attribute table: the flake layer's reflectance scaled to [0, 1)
+/// for its kind (2 R_eff for translucent flakes, R_eff for opaque ones).
+pub fn glitter_colour(kind: FlakeKind, r_eff: Rgb) -> Rgb {
+    r_eff * (1.0 / kind.r_eff_max())
 }
 
 /// A limit that a requested paint would cross.
@@ -223,10 +240,13 @@ impl Binding {
     }
 }
 
-/// What stays fixed while attributes change: η, and the layer thickness to prefer.
+/// What stays fixed while attributes change: η, the flakes' kind and the shape of their
+/// distribution (up to the sharpness), and the layer thickness to prefer.
 #[derive(Debug, Clone, Copy)]
 struct Frame {
     eta: f64,
+    kind: FlakeKind,
+    flakes: FlakeShape,
     /// F(η) of Eq. 3, computed once.
     f: f64,
     shade_factor: f64,
@@ -235,7 +255,14 @@ struct Frame {
 
 impl Frame {
     fn of(c: &Composition) -> Frame {
-        Frame { eta: c.eta, f: average_fresnel_internal(c.eta), shade_factor: shade_factor(c.eta), thickness: c.thickness }
+        Frame {
+            eta: c.eta,
+            kind: c.flake_kind,
+            flakes: c.flakes,
+            f: average_fresnel_internal(c.eta),
+            shade_factor: shade_factor(c.eta),
+            thickness: c.thickness,
+        }
     }
 }
 
@@ -255,6 +282,17 @@ fn check(parameter: &'static str, channel: Option<usize>, k: usize, v: f64) -> s
 }
 
 const CH: [&str; 3] = ["r", "g", "b"];
+const POPULATION_DELTA: [&str; crate::flakes::MAX_LOBES] = ["flakes[0].delta", "flakes[1].delta", "flakes[2].delta", "flakes[3].delta"];
+
+/// The δ nearest to `delta` at which every population's spread lies inside the limit (the
+/// shape kept; where no δ can, the middle of the feasible band of the sharpest and broadest).
+fn project_delta(delta: f64, flakes: &FlakeShape) -> f64 {
+    let (lo, hi) = (LIMITS[DELTA].lo, LIMITS[DELTA].hi);
+    let l = flakes.lobes();
+    let (rmin, rmax) = (l[0].scale, l[l.len() - 1].scale);
+    let (dlo, dhi) = (lo / rmin, hi / rmax);
+    if dlo <= dhi { delta.clamp(dlo, dhi) } else { (dlo * dhi).sqrt() }
+}
 
 /// Attributes → composition (the inverse of [`attributes`]) for the binder η and preferred
 /// thickness of `frame`; fails with the first limit the composition would cross.
@@ -264,16 +302,23 @@ fn composition_of(x: &Attributes, frame: &Frame) -> std::result::Result<Composit
     let delta = x.get(GlitterSpread).to_radians().powi(2);
     check("eta", None, ETA, eta)?;
     check("w", None, W, w)?;
-    check("delta", None, DELTA, delta)?;
+    let sharpness = x.get(GlitterSharpness);
+    let flakes = if frame.flakes.is_single() {
+        if (sharpness - 1.0).abs() > 1e-12 {
+            // One population: all flakes are the sharpest ones.
+            return Err(Binding { parameter: "flakes (one population)".into(), side: "lower", limit: 1.0, needed: sharpness });
+        }
+        frame.flakes
+    } else {
+        frame.flakes.with_sharpest_share(sharpness)
+    };
+    check_spreads(delta, &flakes)?;
     let a_eff = hsl_to_rgb([x.get(ShadeHue), x.get(ShadeSaturation), x.get(ShadeLightness)]) * (1.0 / frame.shade_factor);
     let g = hsl_to_rgb([x.get(GlitterHue), x.get(GlitterSaturation), x.get(GlitterIntensity)]);
-    // Flake layer: τh = −½ ln(1 − g) per channel (Eq. 5, with g = 2 R_eff).
-    let mut tau_h = Rgb::ZERO;
     for c in 0..3 {
         if g[c] >= 1.0 {
             return Err(Binding { parameter: format!("flake_reflectance.{}", CH[c]), side: "upper", limit: LIMITS[R].hi, needed: f64::INFINITY });
         }
-        tau_h[c] = -0.5 * (-g[c].max(0.0)).ln_1p();
     }
     let area = flake_area_of(x.get(SparkleSize));
     check("flake_area", None, S, area)?;
@@ -292,13 +337,33 @@ fn composition_of(x: &Attributes, frame: &Frame) -> std::result::Result<Composit
     let mut a = Rgb::ZERO;
     let eta2 = eta * eta;
     for c in 0..3 {
-        r[c] = if tau_h[c] == 0.0 { 0.0 } else { tau_h[c] / coverage };
+        let gc = g[c].max(0.0);
+        r[c] = match frame.kind {
+            // τh = D⟨S⟩hr = −½ ln(1 − g) (Eq. 5, with g = 2 R_eff).
+            FlakeKind::Translucent => if gc == 0.0 { 0.0 } else { -0.5 * (-gc).ln_1p() / coverage },
+            // g = R_eff = r (1 − e^{−D⟨S⟩h}) = r N⟨S⟩: the covered fraction is the visible flakes'.
+            FlakeKind::Opaque => if gc == 0.0 { 0.0 } else { gc / n_s },
+        };
         check("flake_reflectance", Some(c), R, r[c])?;
-        a[c] = substrate_albedo(a_eff[c], tau_h[c], eta2, frame.f); // Eq. 5
+        a[c] = substrate_albedo(a_eff[c], &layer(frame.kind, r[c], coverage), eta2, frame.f); // Eq. 5
         check("substrate_albedo", Some(c), A, a[c])?;
     }
     let clamp01 = |v: Rgb| v.map(|x| x.clamp(0.0, 1.0));
-    Ok(Composition { eta, w, delta, substrate_albedo: clamp01(a), flake_reflectance: clamp01(r), flake_density: density, flake_area: area, thickness })
+    Ok(Composition {
+        eta, w, delta, flakes, flake_kind: frame.kind,
+        substrate_albedo: clamp01(a), flake_reflectance: clamp01(r), flake_density: density, flake_area: area, thickness,
+    })
+}
+
+/// Every population's spread inside the limit of δ (one population: δ itself).
+fn check_spreads(delta: f64, flakes: &FlakeShape) -> std::result::Result<(), Binding> {
+    if flakes.is_single() {
+        return check("delta", None, DELTA, delta);
+    }
+    for (k, l) in flakes.lobes().iter().enumerate() {
+        check(POPULATION_DELTA[k], None, DELTA, delta * l.scale)?;
+    }
+    Ok(())
 }
 
 /// Every limit a composition crosses (empty when it can be manufactured).
@@ -311,7 +376,7 @@ pub fn violations(c: &Composition) -> Vec<Binding> {
     };
     push(check("eta", None, ETA, c.eta));
     push(check("w", None, W, c.w));
-    push(check("delta", None, DELTA, c.delta));
+    push(check_spreads(c.delta, &c.flakes));
     for k in 0..3 {
         push(check("substrate_albedo", Some(k), A, c.substrate_albedo[k]));
         push(check("flake_reflectance", Some(k), R, c.flake_reflectance[k]));
@@ -331,7 +396,9 @@ pub fn project(c: &Composition) -> (Composition, Vec<Binding>) {
     let p = Composition {
         eta: cl(ETA, c.eta),
         w: cl(W, c.w),
-        delta: cl(DELTA, c.delta),
+        delta: project_delta(c.delta, &c.flakes),
+        flakes: c.flakes,
+        flake_kind: c.flake_kind,
         substrate_albedo: c.substrate_albedo.map(|x| cl(A, x)),
         flake_reflectance: c.flake_reflectance.map(|x| cl(R, x)),
         flake_density: cl(D, c.flake_density),

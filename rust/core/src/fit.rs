@@ -26,6 +26,7 @@ use std::f64::consts::PI;
 
 pub mod closed_form;
 mod lanes;
+pub mod mixture;
 
 use lanes::{Lanes, L4};
 
@@ -39,17 +40,52 @@ pub enum Loss {
     Linear,
 }
 
+/// The shape of the flake distribution a fit looks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlakeModel {
+    /// Up to [`mixture::MAX_POPULATIONS`] exponential lobes, as many as the data support (default).
+    Populations,
+    /// The paper's one Gaussian lobe.
+    Single,
+}
+
 #[derive(Debug, Clone, Copy)]
 pub struct FitOptions {
     pub loss: Loss,
     /// Fix η instead of fitting it (the paper postulates 1.45).
     pub fixed_eta: Option<f64>,
+    /// Where η is searched: the binder limits 1.40–1.60 by default.
+    pub eta_range: (f64, f64),
+    pub flakes: FlakeModel,
+}
+
+/// The refractive indices of clear-coat binders (the design's manufacturing limit of η).
+pub const BINDER_ETA: (f64, f64) = (1.40, 1.60);
+
+impl FitOptions {
+    /// η's bounds: the fixed value, or the search range.
+    pub fn eta_bounds(&self) -> (f64, f64) {
+        self.fixed_eta.map_or(self.eta_range, |e| (e, e))
+    }
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions { loss: Loss::Log, fixed_eta: None }
+        FitOptions { loss: Loss::Log, fixed_eta: None, eta_range: BINDER_ETA, flakes: FlakeModel::Populations }
     }
+}
+
+/// One fitted flake population.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PopulationFit {
+    /// √δ_k in degrees, and its standard error.
+    pub spread_deg: f64,
+    pub spread_deg_se: f64,
+    /// R_k,c, and its standard errors.
+    pub r_eff: Rgb,
+    pub r_eff_se: Rgb,
 }
 
 /// Error of the fit over one group of samples (one incidence angle).
@@ -91,6 +127,9 @@ pub struct FitReport {
     /// Parameters the data leave free (they have no effect on the fitted BRDF), with a reason.
     pub unidentified: Vec<String>,
     pub warnings: Vec<String>,
+    /// The flake populations found (empty for the single-lobe fit and `flakelab.paint/1` files).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub populations: Vec<PopulationFit>,
 }
 
 #[derive(Debug, Clone)]
@@ -100,7 +139,9 @@ pub struct FitResult {
 }
 
 // Bounds of the search (wider than any paint; the composition is validated afterwards).
-const ETA_BOUNDS: (f64, f64) = (1.2, 2.2);
+/// η's search range of the fit before it knew of flake populations, where η bought part of the
+/// flake lobe's shape: kept to compare with (the published-paints benchmark), never a default.
+pub const SHAPE_ETA: (f64, f64) = (1.2, 2.2);
 const LN_W_BOUNDS: (f64, f64) = (-6.9, -0.7); // w in [1e-3, 0.5]
 const LN_DELTA_BOUNDS: (f64, f64) = (-11.5, -0.5); // √δ in [0.18°, 44°]
 const R_MAX: f64 = 0.4999;
@@ -120,24 +161,25 @@ fn to_effective(p: &P9) -> Effective {
         eta: p[6],
         w: p[7].exp(),
         delta: p[8].exp(),
+        flakes: crate::flakes::FlakeShape::SINGLE,
     }
 }
 
 /// Lower and upper bounds of the nine search parameters.
-fn bounds(fixed_eta: Option<f64>) -> ([f64; 9], [f64; 9]) {
-    let (elo, ehi) = fixed_eta.map_or(ETA_BOUNDS, |e| (e, e));
+fn bounds(eta: (f64, f64)) -> ([f64; 9], [f64; 9]) {
+    let (elo, ehi) = eta;
     (
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, elo, LN_W_BOUNDS.0, LN_DELTA_BOUNDS.0],
         [A_MAX, A_MAX, A_MAX, R_MAX, R_MAX, R_MAX, ehi, LN_W_BOUNDS.1, LN_DELTA_BOUNDS.1],
     )
 }
 
-fn clamp_params(p: &mut P9, fixed_eta: Option<f64>) {
+fn clamp_params(p: &mut P9, eta: (f64, f64)) {
     for c in 0..3 {
         p[c] = p[c].clamp(0.0, A_MAX);
         p[3 + c] = p[3 + c].clamp(0.0, R_MAX);
     }
-    p[6] = fixed_eta.unwrap_or(p[6].clamp(ETA_BOUNDS.0, ETA_BOUNDS.1));
+    p[6] = p[6].clamp(eta.0, eta.1);
     p[7] = p[7].clamp(LN_W_BOUNDS.0, LN_W_BOUNDS.1);
     p[8] = p[8].clamp(LN_DELTA_BOUNDS.0, LN_DELTA_BOUNDS.1);
 }
@@ -161,6 +203,9 @@ pub fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
         crate::error::check_range("eta", eta, 1.0, 3.0, true, false)?;
     }
     check_specular_coverage(samples)?;
+    if opts.flakes == FlakeModel::Populations {
+        return mixture::fit(samples, opts);
+    }
     let eps = log_floor(samples);
     // Choose the basin on every COARSE_STRIDE-th sample (a fraction of the work, the same
     // minima), then polish on all samples. The competitive grid minima race for a few
@@ -171,7 +216,8 @@ pub fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     let coarse_data = FitData::new(samples, &per, stride, eps);
     let mut iterations = 0;
     let mut leader: Option<Lm> = None;
-    for p0 in grid_starts(&coarse_data, opts.fixed_eta.unwrap_or(ETA_START)) {
+    let eta_start = opts.fixed_eta.unwrap_or(ETA_START.clamp(opts.eta_range.0, opts.eta_range.1));
+    for p0 in grid_starts(&coarse_data, eta_start) {
         let run = levenberg_marquardt(&coarse_data, p0, None, opts, 0.3, RACE_ITERATIONS);
         iterations += run.iterations;
         if leader.as_ref().map_or(true, |b| run.lin.cost < b.lin.cost) {
@@ -384,7 +430,7 @@ fn grid_table_with<V: Lanes>(data: &FitData, eta: f64, w_grid: &[f64], d_grid: &
             p[6] = eta;
             p[7] = w_grid[j].ln();
             p[8] = d_grid[kk].ln();
-            clamp_params(&mut p, Some(eta));
+            clamp_params(&mut p, (eta, eta));
             table[j * nd + kk] = (obj, p);
         }
     }
@@ -645,7 +691,7 @@ fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<(Linearised, 
         let mut rhs = -lin.jtr;
         // Active set: hold a parameter that sits on a bound while the descent direction points
         // out of the box (projection alone would make the method crawl along the bound).
-        let (lo, hi) = bounds(opts.fixed_eta);
+        let (lo, hi) = bounds(opts.eta_bounds());
         for d in 0..9 {
             let at_lo = p[d] <= lo[d] + 1e-12 && rhs[d] < 0.0;
             let at_hi = p[d] >= hi[d] - 1e-12 && rhs[d] > 0.0;
@@ -687,7 +733,7 @@ fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<(Linearised, 
                 trial = p + held + ch2.solve(&rhs2);
             }
         }
-        clamp_params(&mut trial, opts.fixed_eta);
+        clamp_params(&mut trial, opts.eta_bounds());
         // A step too small to matter, proposed after at least one accepted step (the damping
         // is then small, so this is nearly the Gauss–Newton step): converged at `p`.
         if iterations > 1 && rejected == 0 && within_std_errors(&(trial - p), &lin, 3 * data.n, tol) {
@@ -720,6 +766,13 @@ fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOp
     // those of `errors` to rounding).
     let terms: Vec<[[f64; 3]; 3]> = samples.iter().zip(&values).zip(&ln_ratio).map(|((s, m), l)| error_terms(s, m, l)).collect();
     let (rel_rms, log_rms) = sum_errors(terms.iter().copied());
+    let per_geometry = per_geometry(samples, &terms);
+    report_tail(samples, eff, opts, eps, iterations, jtj, cost, rel_rms, log_rms, per_geometry)
+}
+
+/// The errors per incidence angle from each sample's error terms: the distinct angles when there
+/// are few, else 10° bands.
+fn per_geometry(samples: &[Sample], terms: &[[[f64; 3]; 3]]) -> Vec<GroupError> {
     // Group by incidence angle: the distinct angles when there are few, else 10° bands.
     // (Neighbouring samples mostly share their incidence: its arc cosine is taken once per run.)
     let mut last: Option<(f64, f64)> = None;
@@ -751,15 +804,20 @@ fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOp
     for (i, &d) in incidence.iter().enumerate() {
         members[group_of(d)].push(i);
     }
-    let per_geometry = keys
-        .iter()
+    keys.iter()
         .zip(&members)
         .map(|(&k, idx)| {
             let (r, l) = sum_errors(idx.iter().map(|&i| terms[i]));
             GroupError { incidence_deg: k, samples: idx.len(), rel_rms: r, log_rms: l }
         })
-        .collect();
+        .collect()
+}
 
+#[allow(clippy::too_many_arguments)]
+fn report_tail(
+    samples: &[Sample], eff: &Effective, opts: FitOptions, eps: f64, iterations: usize, jtj: &M9, cost: f64, rel_rms: f64, log_rms: f64,
+    per_geometry: Vec<GroupError>,
+) -> Result<FitReport> {
     // Covariance: s² (JᵀJ)⁻¹ with s² = Σr²/(N − p).
     let fit_eta = opts.fixed_eta.is_none();
     let mut unidentified = Vec::new();
@@ -815,7 +873,7 @@ fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOp
             reason: format!("the samples leave it uncertain by ±{:.3}; fix it (e.g. --eta 1.5) or measure the gloss peak at more incidence angles", se[6]),
         });
     }
-    if fit_eta && (eff.eta <= ETA_BOUNDS.0 + 1e-9 || eff.eta >= ETA_BOUNDS.1 - 1e-9) {
+    if fit_eta && (eff.eta <= opts.eta_range.0 + 1e-9 || eff.eta >= opts.eta_range.1 - 1e-9) {
         warnings.push(format!("eta ended at the search bound {:.2}: the gloss amplitude disagrees with the Fresnel prediction", eff.eta));
     }
     let at_bound = |v: f64, (lo, hi): (f64, f64)| v.ln() <= lo + 1e-9 || v.ln() >= hi - 1e-9;
@@ -845,6 +903,7 @@ fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOp
         iterations,
         unidentified,
         warnings,
+        populations: Vec::new(),
     })
 }
 

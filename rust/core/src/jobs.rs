@@ -3,9 +3,10 @@
 //! values at a measurement's geometry.
 
 use crate::error::{Error, Result};
-use crate::fit::{fit, FitOptions, Loss};
+use crate::composition::FlakeKind;
+use crate::fit::{fit, FitOptions, FlakeModel, Loss};
 use crate::measurement::{read_measurement, write_atomic, write_csv, ReadOptions};
-use crate::paint::{Paint, Provenance};
+use crate::paint::{FlakeChoice, Paint, Provenance};
 
 #[derive(Debug, Clone, Default)]
 pub struct FitJob {
@@ -14,6 +15,40 @@ pub struct FitJob {
     pub read: ReadOptions,
     /// Paint name; defaults to the file's stem.
     pub name: Option<String>,
+    /// The flake distribution's model (populations by default) and η's search range (the
+    /// binder limits by default).
+    pub flakes: Option<FlakeModel>,
+    pub eta_range: Option<(f64, f64)>,
+    /// Translucent or opaque flakes for the composition (chosen by the data by default).
+    pub flake_kind: FlakeChoice,
+}
+
+/// Parses a flake model name (`populations`, `single`).
+pub fn flake_model(name: &str) -> Result<FlakeModel> {
+    match name {
+        "populations" => Ok(FlakeModel::Populations),
+        "single" => Ok(FlakeModel::Single),
+        other => Err(Error::param("flakes", f64::NAN, format!("'{other}' is not a flake model (populations, single)"))),
+    }
+}
+
+/// Parses a flake kind choice (`auto`, `translucent`, `opaque`).
+pub fn flake_choice(name: &str) -> Result<FlakeChoice> {
+    match name {
+        "auto" => Ok(FlakeChoice::Auto),
+        other => FlakeKind::from_name(other).map(FlakeChoice::Kind),
+    }
+}
+
+/// The fit options of a job.
+pub fn fit_options(job: &FitJob) -> FitOptions {
+    let d = FitOptions::default();
+    FitOptions {
+        loss: job.loss.unwrap_or(Loss::Log),
+        fixed_eta: job.fixed_eta,
+        eta_range: job.eta_range.unwrap_or(d.eta_range),
+        flakes: job.flakes.unwrap_or(d.flakes),
+    }
 }
 
 /// Checks, before any work, that `path` can be written (its folder exists).
@@ -32,7 +67,7 @@ pub fn check_output_path(path: &str) -> Result<()> {
 /// Reads a measurement and fits it; returns the paint (not yet written).
 pub fn fit_file(path: &str, job: &FitJob) -> Result<Paint> {
     let m = read_measurement(path, job.read)?;
-    let opts = FitOptions { loss: job.loss.unwrap_or(Loss::Log), fixed_eta: job.fixed_eta };
+    let opts = fit_options(job);
     let result = fit(&m.samples, opts).map_err(|e| match e {
         Error::Unidentifiable { parameter, reason } => Error::Unidentifiable { parameter, reason: format!("{reason} (in {path})") },
         other => other,
@@ -49,7 +84,7 @@ pub fn fit_file(path: &str, job: &FitJob) -> Result<Paint> {
         dropped_invalid: m.dropped_invalid,
         flakelab_version: crate::VERSION.to_string(),
     };
-    Ok(Paint::new(&name, result.effective, Some(result.report), provenance))
+    Ok(Paint::with_flakes(&name, result.effective, Some(result.report), provenance, job.flake_kind))
 }
 
 /// Writes a paint file atomically.

@@ -18,6 +18,7 @@
 pub mod composition;
 pub mod design;
 pub mod error;
+pub mod flakes;
 pub mod fit;
 pub mod fresnel;
 pub mod geometry;

@@ -15,7 +15,8 @@
 //!
 //! `BRDF = gloss + glitter + shade`, per channel:
 //! - gloss   = r_η(θd) · exp((cos Θ − 1)/w²) / (2π w²)
-//! - glitter = t_η · R_eff / (4 η² cos σ̄ cos ϑ̄) · P(β),  P(β) = exp((cos β − 1)/δ) / (2π δ Z(δ))
+//! - glitter = t_η · R_eff / (4 η² cos σ̄ cos ϑ̄) · P(β),  P(β) = Σ_k s_k P(β; δ_k) (`flakes.rs`),
+//!   each lobe P(β; δ) = exp((cos β − 1)/δ) / (2π δ Z(δ))
 //! - shade   = t_η · a_eff / π
 //!
 //! Deviations from the printed Eq. 1, each named where it is made:
@@ -27,8 +28,12 @@
 //!    changes it), θd is, and it is the Fresnel factor of the microfacet reflection the lobe models.
 //! 3. P(β) is divided by Z(δ) = 1 − e^{−1/δ}, so that Eq. 13 holds exactly rather than to
 //!    e^{−1/δ} (< 1e-6 for every realistic δ; it matters only for a fit exploring huge δ).
+//! 4. P(β) is a mixture of exponential lobes (one per flake population), not one Gaussian: the
+//!    paper treats P(β) as a general function (Sect. 6); its worked example's single δ cannot
+//!    hold real metallics (README "The flake distribution").
 
 use crate::error::{check_range, Result};
+pub use crate::flakes::{lobe as flake_distribution, lobe_norm as flake_norm, FlakeShape, MAX_LOBES};
 use crate::real::Real;
 use wide::f64x4;
 #[cfg(test)]
@@ -39,13 +44,20 @@ use std::f64::consts::PI;
 
 /// The eight (nine, with w) numbers the BRDF depends on (paper Sect. 5, end).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Effective {
     /// Effective albedo of the substrate, as seen through the flake layer (Eq. 3).
     pub a_eff: Rgb,
-    /// Effective bulk reflectance of the flakes (Eq. 3), < 1/2.
+    /// Effective bulk reflectance of all flakes (Eq. 3): < 1/2 for translucent flakes, < 1 for
+    /// opaque ones (README "Opaque and translucent flakes").
     pub r_eff: Rgb,
-    /// Flake disalignment δ (dimensionless; the angular spread is √δ radians).
+    /// Flake disalignment δ, the mean of the populations' δ_k (dimensionless; the angular spread
+    /// is √δ radians).
     pub delta: f64,
+    /// The shape of P(β): the populations' relative spreads and shares (`flakes.rs`). Absent in
+    /// `flakelab.paint/1` files, which hold one lobe.
+    #[serde(default, skip_serializing_if = "FlakeShape::is_single")]
+    pub flakes: FlakeShape,
     /// Refractive index of the binder.
     pub eta: f64,
     /// Gloss width w (dimensionless; the lobe's angular spread is about w radians).
@@ -59,7 +71,8 @@ pub const DELTA_RANGE: (f64, f64) = (1e-6, 2.0);
 
 impl Effective {
     /// Validates every parameter: η in (1, 3], w in [1e-4, 1], δ in [1e-6, 2], a_eff ≥ 0 (and
-    /// finite; its upper bound depends on R_eff and η, see `Composition`), 0 ≤ R_eff < 1/2.
+    /// finite; its upper bound depends on R_eff and η, see `Composition`), 0 ≤ R_eff < 1.
+    /// One flake lobe; [`Effective::with_flakes`] gives another shape.
     pub fn new(a_eff: Rgb, r_eff: Rgb, delta: f64, eta: f64, w: f64) -> Result<Self> {
         check_range("eta", eta, ETA_RANGE.0, ETA_RANGE.1, true, false)?;
         check_range("w", w, W_RANGE.0, W_RANGE.1, false, false)?;
@@ -68,9 +81,25 @@ impl Effective {
             check_range(name, a_eff[c], 0.0, 10.0, false, false)?;
         }
         for (c, name) in ["r_eff.r", "r_eff.g", "r_eff.b"].iter().enumerate() {
-            check_range(name, r_eff[c], 0.0, 0.5, false, true)?;
+            check_range(name, r_eff[c], 0.0, 1.0, false, true)?;
         }
-        Ok(Effective { a_eff, r_eff, delta, eta, w })
+        Ok(Effective { a_eff, r_eff, delta, eta, w, flakes: FlakeShape::SINGLE })
+    }
+
+    /// Validates the parameters and a flake distribution of several populations, given as
+    /// (δ_k, R_k,c): δ and R_eff follow (the mean spread and the total).
+    pub fn with_populations(a_eff: Rgb, populations: &[(f64, Rgb)], eta: f64, w: f64) -> Result<Self> {
+        let (flakes, delta, r_eff) = FlakeShape::from_populations(populations)?;
+        let delta = if delta.is_finite() { delta } else { populations.first().map_or(1e-2, |p| p.0) };
+        for (k, p) in populations.iter().enumerate() {
+            check_range(&format!("flakes[{k}].delta"), p.0, DELTA_RANGE.0, DELTA_RANGE.1, false, false)?;
+        }
+        Ok(Effective { flakes, ..Effective::new(a_eff, r_eff, delta, eta, w)? })
+    }
+
+    /// The flake populations (δ_k, R_k,c), sharpest first.
+    pub fn populations(&self) -> Vec<(f64, Rgb)> {
+        self.flakes.populations(self.delta, self.r_eff)
     }
 
     /// The flake spread √δ in degrees, as the user sees it.
@@ -246,19 +275,6 @@ pub fn gloss_lobe(cos_theta_spec: f64, w: f64) -> f64 {
     ((cos_theta_spec - 1.0) / w2).exp() / (2.0 * PI * w2)
 }
 
-/// Normalisation Z(δ) = 1 − e^{−1/δ} of P(β) over the hemisphere of flake normals (deviation 3).
-#[inline]
-pub fn flake_norm(delta: f64) -> f64 {
-    -(-1.0 / delta).exp_m1()
-}
-
-/// Distribution of flake normals P(β) = exp((cos β − 1)/δ) / (2π δ Z(δ)) ([Ershov2004] Sect. 5,
-/// normalised per Eq. 13: 2π ∫₀^{π/2} P(β) sin β dβ = 1).
-#[inline]
-pub fn flake_distribution(cos_beta: f64, delta: f64) -> f64 {
-    ((cos_beta - 1.0) / delta).exp() / (2.0 * PI * delta * flake_norm(delta))
-}
-
 /// The lobe shapes of one (w, δ) with their constants computed once, for evaluating many
 /// directions: gloss_lobe and flake_distribution without a division or e^{−1/δ} per sample.
 #[derive(Debug, Clone, Copy)]
@@ -267,23 +283,52 @@ pub struct Lobes {
     gloss_scale: f64,
     inv_delta: f64,
     flake_scale: f64,
+    /// Per population of a mixture: 1/δ_k, the lobe's normalisation and its shares.
+    mixture: [(f64, f64, Rgb); MAX_LOBES],
+    populations: usize,
 }
 
 impl Lobes {
+    /// One gloss lobe of width w and one flake lobe of disalignment δ.
     pub fn new(w: f64, delta: f64) -> Lobes {
+        Lobes::with_shape(w, delta, &FlakeShape::SINGLE)
+    }
+
+    /// The lobes of a paint: gloss of width w, flakes of mean disalignment δ and shape `shape`.
+    pub fn with_shape(w: f64, delta: f64, shape: &FlakeShape) -> Lobes {
+        let mut mixture = [(1.0, 0.0, Rgb::ZERO); MAX_LOBES];
+        for (m, l) in mixture.iter_mut().zip(shape.lobes()) {
+            let d = delta * l.scale;
+            *m = (1.0 / d, 1.0 / (2.0 * PI * d * flake_norm(d)), l.share);
+        }
         Lobes {
             inv_w2: 1.0 / (w * w),
             gloss_scale: 1.0 / (2.0 * PI * w * w),
             inv_delta: 1.0 / delta,
             flake_scale: 1.0 / (2.0 * PI * delta * flake_norm(delta)),
+            mixture,
+            populations: shape.len(),
         }
+    }
+
+    /// P_c(β) of the whole mixture, per channel (Eq. 13's normalisation per population).
+    #[inline(always)]
+    pub fn flake_rgb<T: Real>(&self, cos_beta: T) -> [T; 3] {
+        let mut out = [T::splat(0.0); 3];
+        for &(inv_d, scale, share) in &self.mixture[..self.populations] {
+            let p = ((cos_beta - T::splat(1.0)) * T::splat(inv_d)).exp() * T::splat(scale);
+            for c in 0..3 {
+                out[c] = out[c] + p * T::splat(share[c]);
+            }
+        }
+        out
     }
     /// [`gloss_lobe`].
     #[inline(always)]
     pub fn gloss<T: Real>(&self, cos_theta_spec: T) -> T {
         ((cos_theta_spec - T::splat(1.0)) * T::splat(self.inv_w2)).exp() * T::splat(self.gloss_scale)
     }
-    /// [`flake_distribution`].
+    /// [`flake_distribution`] at the mean δ (one lobe; the fit's grid).
     #[inline(always)]
     pub fn flake<T: Real>(&self, cos_beta: T) -> T {
         ((cos_beta - T::splat(1.0)) * T::splat(self.inv_delta)).exp() * T::splat(self.flake_scale)
@@ -308,16 +353,22 @@ impl Effective {
     /// The three terms at a precomputed geometry (which must have been made with `self.eta`).
     #[inline]
     pub fn terms_at(&self, g: &Geometry) -> Terms {
-        self.terms_with(g, &Lobes::new(self.w, self.delta))
+        self.terms_with(g, &self.lobes())
+    }
+
+    /// The lobe constants of this paint.
+    pub fn lobes(&self) -> Lobes {
+        Lobes::with_shape(self.w, self.delta, &self.flakes)
     }
 
     /// [`Effective::terms_at`] with the lobe constants of `self` precomputed.
     #[inline]
     pub fn terms_with(&self, g: &Geometry, lobes: &Lobes) -> Terms {
         let gloss = g.r_gloss * lobes.gloss(g.cos_theta_spec);
-        let p = g.f * lobes.flake(g.cos_beta);
+        let p = lobes.flake_rgb(g.cos_beta); // deviation 4: one lobe per flake population
         let s = g.t_eta / PI; // deviation 1: the 1/π of the shade term
-        Terms { gloss, glitter: self.r_eff * p, shade: self.a_eff * s }
+        let glitter = Rgb([0, 1, 2].map(|c| self.r_eff[c] * g.f * p[c]));
+        Terms { gloss, glitter, shade: self.a_eff * s }
     }
 
     /// BRDF (1/sr) at `wi` (towards the light) and `wo` (towards the viewer), local frame z = normal.
@@ -340,7 +391,7 @@ impl Effective {
     /// Batch evaluation: `out[i] = eval(wi[i], wo[i])`.
     /// Four pairs at a time (`wide::f64x4`); pairs below the horizon give zero.
     pub fn eval_batch(&self, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [Rgb]) {
-        let lobes = Lobes::new(self.w, self.delta);
+        let lobes = self.lobes();
         let n = wi.len().min(wo.len()).min(out.len());
         let eta = f64x4::splat(self.eta);
         let inv_pi = f64x4::splat(1.0 / PI);
@@ -350,11 +401,11 @@ impl Effective {
             let iv = [0, 1, 2, 3].map(|k| if valid[k] { Invariants::new(wi[b + k], wo[b + k]) } else { Invariants::PADDING });
             let (g, _) = Geometry::from_invariants(&Invariants::pack(iv), eta);
             let k = (g.r_gloss * lobes.gloss(g.cos_theta_spec)).to_array();
-            let fp = (g.f * lobes.flake(g.cos_beta)).to_array();
+            let fp = lobes.flake_rgb(g.cos_beta).map(|p| (g.f * p).to_array());
             let sh = (g.t_eta * inv_pi).to_array();
             for l in 0..4 {
                 out[b + l] = if valid[l] {
-                    Rgb([0, 1, 2].map(|c| k[l] + self.r_eff[c] * fp[l] + self.a_eff[c] * sh[l]))
+                    Rgb([0, 1, 2].map(|c| k[l] + self.r_eff[c] * fp[c][l] + self.a_eff[c] * sh[l]))
                 } else {
                     Rgb::ZERO
                 };
@@ -377,14 +428,30 @@ mod tests {
     use std::f64::consts::FRAC_PI_2;
 
     #[test]
-    fn flake_distribution_is_normalised_eq13() {
-        for spread_deg in [1.0_f64, 3.0, 8.0, 15.0, 40.0] {
-            let delta = spread_deg.to_radians().powi(2);
-            let f = |b: f64| 2.0 * PI * flake_distribution(b.cos(), delta) * b.sin();
-            // Resolve the lobe: integrate [0, 8√δ] finely and the rest coarsely.
-            let split = (8.0 * delta.sqrt()).min(FRAC_PI_2);
-            let total = gauss_legendre(f, 0.0, split, 64) + gauss_legendre(f, split, FRAC_PI_2, 16);
-            assert!((total - 1.0).abs() < 1e-10, "spread {spread_deg}: {total}");
+    fn the_models_flake_lobes_are_normalised_eq13() {
+        // The constants the model evaluates with (Lobes), not a second formula: every channel of a
+        // three-population mixture, and single lobes over the spreads of real paints.
+        let deg2 = |d: f64| d.to_radians().powi(2);
+        let mut cases = vec![Effective::with_populations(
+            Rgb::ZERO,
+            &[(deg2(1.5), Rgb([0.1, 0.3, 0.0])), (deg2(7.0), Rgb([0.2, 0.1, 0.05])), (deg2(15.0), Rgb([0.05, 0.05, 0.2]))],
+            1.5,
+            0.05,
+        )
+        .unwrap()];
+        for spread in [0.5, 1.0, 3.0, 8.0, 15.0, 40.0] {
+            cases.push(Effective::new(Rgb::ZERO, Rgb::splat(0.1), deg2(spread), 1.5, 0.05).unwrap());
+        }
+        for e in cases {
+            let lobes = e.lobes();
+            let narrowest = e.populations()[0].0;
+            let f = |b: f64, c: usize| 2.0 * PI * lobes.flake_rgb(b.cos())[c] * b.sin();
+            let split = (8.0 * narrowest.sqrt()).min(FRAC_PI_2);
+            for c in 0..3 {
+                let total = gauss_legendre(|b| f(b, c), 0.0, split, 64) + gauss_legendre(|b| f(b, c), split, FRAC_PI_2, 64);
+                // Gauss–Legendre of order 64 on smooth pieces: 1e-10 is quadrature error, not slack.
+                assert!((total - 1.0).abs() < 1e-10, "δ {}, channel {c}: {total}", e.delta);
+            }
         }
     }
 
@@ -442,7 +509,7 @@ mod tests {
     fn invalid_parameters_are_rejected() {
         let ok = Rgb([0.1, 0.1, 0.1]);
         assert!(Effective::new(ok, ok, 0.01, 1.5, 0.05).is_ok());
-        assert!(Effective::new(ok, Rgb([0.5, 0.1, 0.1]), 0.01, 1.5, 0.05).is_err());
+        assert!(Effective::new(ok, Rgb([1.0, 0.1, 0.1]), 0.01, 1.5, 0.05).is_err());
         assert!(Effective::new(ok, ok, f64::NAN, 1.5, 0.05).is_err());
         assert!(Effective::new(ok, ok, 0.01, 1.0, 0.05).is_err());
         assert!(Effective::new(Rgb([-0.1, 0.1, 0.1]), ok, 0.01, 1.5, 0.05).is_err());

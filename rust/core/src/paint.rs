@@ -1,16 +1,31 @@
-//! The paint file: versioned JSON, `"format": "flakelab.paint/1"` (documented in README.md).
+//! The paint file: versioned JSON, `"format": "flakelab.paint/2"` (documented in README.md).
 //! It carries no timestamp, so the same input fitted twice gives byte-identical files.
+//! `flakelab.paint/1` files (one flake lobe, translucent flakes, no sharpness) are read and
+//! upgraded: the same paint, written as `/2`. A field this Flakelab does not know is an error in
+//! either version, never silently dropped.
 
-use crate::composition::{Composition, FlakeLoading};
+use crate::composition::{Composition, FlakeKind, FlakeLoading};
 use crate::design::{attributes, Attributes};
 use crate::error::{Error, Location, Result};
 use crate::fit::FitReport;
 use crate::model::Effective;
 use serde::{Deserialize, Serialize};
 
-pub const FORMAT: &str = "flakelab.paint/1";
+pub const FORMAT: &str = "flakelab.paint/2";
+/// The previous format, read and upgraded.
+pub const FORMAT_1: &str = "flakelab.paint/1";
+
+/// Which kind of flakes a paint's composition assumes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FlakeChoice {
+    /// Translucent where such flakes can give the paint (R_eff < 1/2 and a ≤ 1), else opaque.
+    #[default]
+    Auto,
+    Kind(FlakeKind),
+}
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Provenance {
     /// The measurement file as given on the command line (or "synthetic", "preset:…").
     pub input: String,
@@ -25,6 +40,7 @@ pub struct Provenance {
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Paint {
     pub format: String,
     pub name: String,
@@ -46,12 +62,33 @@ pub struct Paint {
 }
 
 impl Paint {
-    /// A paint from effective parameters, with the default flake loading for its composition.
+    /// A paint from effective parameters, with the default flake loading for its composition
+    /// and the flakes' kind chosen by the data (translucent where they can hold it).
     pub fn new(name: &str, effective: Effective, fit: Option<FitReport>, provenance: Provenance) -> Paint {
-        let (composition, composition_error) = match Composition::from_effective(&effective, FlakeLoading::DEFAULT_SHAPE) {
-            Ok(c) => (Some(c), None),
-            Err(e) => (None, Some(e.to_string())),
+        Paint::with_flakes(name, effective, fit, provenance, FlakeChoice::Auto)
+    }
+
+    /// [`Paint::new`] with the flakes' kind chosen by `choice`.
+    pub fn with_flakes(name: &str, effective: Effective, fit: Option<FitReport>, provenance: Provenance, choice: FlakeChoice) -> Paint {
+        let kinds: &[FlakeKind] = match choice {
+            FlakeChoice::Auto => &[FlakeKind::Translucent, FlakeKind::Opaque],
+            FlakeChoice::Kind(FlakeKind::Translucent) => &[FlakeKind::Translucent],
+            FlakeChoice::Kind(FlakeKind::Opaque) => &[FlakeKind::Opaque],
         };
+        let mut first_error = None;
+        let mut composition = None;
+        for &k in kinds {
+            match Composition::from_effective(&effective, FlakeLoading::DEFAULT_SHAPE, k) {
+                Ok(c) => {
+                    composition = Some(c);
+                    break;
+                }
+                Err(e) => {
+                    first_error.get_or_insert(e.to_string());
+                }
+            }
+        }
+        let composition_error = if composition.is_some() { None } else { first_error };
         let attributes = composition.as_ref().map(attributes);
         Paint { format: FORMAT.to_string(), name: name.to_string(), effective, composition, composition_error, fit, provenance, attributes, design: Vec::new() }
     }
@@ -84,19 +121,39 @@ impl Paint {
     pub fn from_json(text: &str, name: &str) -> Result<Paint> {
         let value: serde_json::Value = serde_json::from_str(text)
             .map_err(|e| Error::parse(name, Location::Line(e.line()), format!("not valid JSON: {e}")))?;
+        let mut value = value;
         match value.get("format").and_then(|f| f.as_str()) {
             Some(FORMAT) => {}
+            Some(FORMAT_1) => {
+                // Upgrade: the fields of /1 are a subset of /2's (one lobe, translucent flakes).
+                for field in ["effective", "composition"] {
+                    if let Some(v) = value.get(field).filter(|v| !v.is_null()) {
+                        if v.get("flakes").is_some() || v.get("flake_kind").is_some() {
+                            return Err(Error::parse(name, Location::File, format!("{field}: a {FORMAT_1} file has no flake populations or kind (those came with {FORMAT})")));
+                        }
+                    }
+                }
+                value["format"] = serde_json::Value::String(FORMAT.to_string());
+            }
             Some(other) => {
-                return Err(Error::parse(name, Location::File, format!("format is '{other}'; this Flakelab reads '{FORMAT}'")))
+                return Err(Error::parse(name, Location::File, format!("format is '{other}'; this Flakelab reads '{FORMAT}' and '{FORMAT_1}'")))
             }
             None => return Err(Error::parse(name, Location::File, format!("no \"format\" field; not a Flakelab paint file ({FORMAT})"))),
         }
         let mut paint: Paint = serde_json::from_value(value).map_err(|e| Error::parse(name, Location::File, format!("{e}")))?;
         let e = paint.effective;
         Effective::new(e.a_eff, e.r_eff, e.delta, e.eta, e.w).map_err(|err| Error::parse(name, Location::File, format!("effective: {err}")))?;
+        for (k, (d, _)) in e.populations().iter().enumerate() {
+            crate::error::check_range(&format!("flakes[{k}].delta"), *d, crate::model::DELTA_RANGE.0, crate::model::DELTA_RANGE.1, false, false)
+                .map_err(|err| Error::parse(name, Location::File, format!("effective: {err}")))?;
+        }
         if let Some(c) = paint.composition {
+            if c.flakes != e.flakes {
+                return Err(Error::parse(name, Location::File, "composition and effective parameters have different flake distributions"));
+            }
             let checked = Composition::new(c.eta, c.w, c.delta, c.substrate_albedo, c.flake_reflectance, c.flake_density, c.flake_area, c.thickness)
                 .map_err(|err| Error::parse(name, Location::File, format!("composition: {err}")))?;
+            let checked = Composition { flakes: c.flakes, flake_kind: c.flake_kind, ..checked };
             let back = checked.effective();
             let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
             let ok = (0..3).all(|k| close(back.a_eff[k], e.a_eff[k]) && close(back.r_eff[k], e.r_eff[k]))

@@ -86,9 +86,8 @@ pub fn sample_grid(grid: &[[f64; 3]], brdf: impl Fn([f64; 3], [f64; 3]) -> Rgb, 
     }
 }
 
-/// The built-in reference paint of the demo and the README: a red metallic with the numbers the
-/// Blender fidelity baseline of issue 4 uses (a_eff (0.30, 0.08, 0.05), R_eff (0.20, 0.12, 0.05),
-/// √δ = 6°, η = 1.5, w = 0.05).
+/// The built-in reference paint of the demo and the README: a red metallic (a_eff (0.30, 0.08,
+/// 0.05), R_eff (0.20, 0.12, 0.05), √δ = 6°, η = 1.5, w = 0.05), the Blender fidelity baseline.
 pub fn sample_paint() -> Effective {
     Effective {
         a_eff: Rgb([0.30, 0.08, 0.05]),
@@ -96,6 +95,7 @@ pub fn sample_paint() -> Effective {
         delta: 6f64.to_radians().powi(2),
         eta: 1.5,
         w: 0.05,
+        flakes: crate::flakes::FlakeShape::SINGLE,
     }
 }
 

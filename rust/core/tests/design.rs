@@ -4,6 +4,8 @@
 use flakelab_core::design::{attributes, project, violations, Attribute, Design, LIMITS};
 use flakelab_core::geometry::specular_centred;
 use flakelab_core::synth::SplitMix64;
+use flakelab_core::composition::FlakeKind;
+use flakelab_core::flakes::FlakeShape;
 use flakelab_core::{Composition, Rgb};
 
 fn limit(name: &str) -> (f64, f64) {
@@ -31,7 +33,19 @@ fn random_paint(rng: &mut SplitMix64) -> Composition {
     // e^{−2τh} < 1e-3) and its colour is not a design attribute any more.
     let coverage = log_uniform(rng, 0.01, 4.0);
     let density = (coverage * 1e9 / (area * thickness)).min(limit("flake_density").1);
-    Composition::new(u(rng, "eta"), log_uniform(rng, wlo, whi), log_uniform(rng, dlo, dhi), a, r, density, area, thickness).unwrap()
+    let c = Composition::new(u(rng, "eta"), log_uniform(rng, wlo, whi), log_uniform(rng, dlo, dhi), a, r, density, area, thickness).unwrap();
+    // A third of the paints with opaque flakes; half with two or three flake populations, each
+    // spread inside the limit, each with its own colour.
+    let flake_kind = if rng.next_u64() % 3 == 0 { FlakeKind::Opaque } else { FlakeKind::Translucent };
+    let populations = 1 + (rng.next_u64() % 2) as usize * (1 + (rng.next_u64() % 2) as usize);
+    if populations == 1 {
+        return Composition { flake_kind, ..c };
+    }
+    let pops: Vec<(f64, Rgb)> = (0..populations)
+        .map(|_| (log_uniform(rng, dlo * 1.5, dhi / 1.5), Rgb([rng.range(0.05, 1.0), rng.range(0.05, 1.0), rng.range(0.05, 1.0)])))
+        .collect();
+    let (flakes, delta, _) = FlakeShape::from_populations(&pops).unwrap();
+    Composition { flake_kind, flakes, delta, ..c }
 }
 
 /// A target for `a`: anywhere in what it can take, so that many moves hit a limit.
@@ -47,6 +61,7 @@ fn random_target(rng: &mut SplitMix64, a: Attribute, x: &flakelab_core::design::
             (x.get(a) * log_uniform(rng, 0.1, 10.0)).min(0.999 * tile)
         }
         Attribute::SparkleSize => log_uniform(rng, 2.0, 100.0),
+        Attribute::GlitterSharpness => rng.range(0.0, 1.0),
     }
 }
 
@@ -61,7 +76,7 @@ fn property_single_attribute_moves_keep_the_others_and_the_limits() {
     for _paint in 0..300 {
         let mut d = Design::new(random_paint(&mut rng)).unwrap();
         for _step in 0..12 {
-            let a = Attribute::ALL[(rng.next_u64() % 10) as usize];
+            let a = Attribute::ALL[(rng.next_u64() % Attribute::ALL.len() as u64) as usize];
             let before = attributes(d.composition());
             let target = random_target(&mut rng, a, &before);
             let m = d.set(a, target).unwrap();
