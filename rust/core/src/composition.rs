@@ -205,6 +205,21 @@ impl Composition {
     /// Fails, naming the channel, where no physical substrate (a ≤ 1) or flake (r ≤ 1) of this
     /// kind gives the requested a_eff and R_eff.
     pub fn from_effective(eff: &Effective, loading: FlakeLoading, kind: FlakeKind) -> Result<Composition> {
+        let first = Self::from_effective_at(eff, loading, kind);
+        if first.is_ok() || kind == FlakeKind::Translucent {
+            return first;
+        }
+        // Opaque flakes: brighter flakes cover less of the layer and show more of the substrate,
+        // so where the default peak reflectance needs a > 1, the brightest flakes made are tried.
+        for peak in [0.95, 0.99] {
+            if let Ok(c) = Self::from_effective_at(eff, FlakeLoading { peak_reflectance: peak, ..loading }, kind) {
+                return Ok(c);
+            }
+        }
+        first
+    }
+
+    fn from_effective_at(eff: &Effective, loading: FlakeLoading, kind: FlakeKind) -> Result<Composition> {
         let peak = eff.r_eff.max_component();
         let dsh = match kind {
             // Choose D so that the brightest channel's flake reflectance is `peak_reflectance`.
@@ -367,7 +382,8 @@ mod tests {
             assert!((back.flake_reflectance[k] - c.flake_reflectance[k]).abs() < 1e-12);
         }
         // A bright silver metallic: R_eff 0.7 has no translucent composition, an opaque one.
-        let bright = Effective::new(Rgb::splat(0.05), Rgb([0.68, 0.7, 0.72]), 0.01, 1.5, 0.02).unwrap();
+        // (Under flakes covering 80 % the substrate is seen through e^{−2τh} ≈ 4 %: a_eff ≤ 0.031.)
+        let bright = Effective::new(Rgb::splat(0.02), Rgb([0.68, 0.7, 0.72]), 0.01, 1.5, 0.02).unwrap();
         let err = Composition::from_effective(&bright, FlakeLoading::DEFAULT_SHAPE, FlakeKind::Translucent).unwrap_err();
         assert!(err.to_string().contains("opaque"), "{err}");
         let al = Composition::from_effective(&bright, FlakeLoading::DEFAULT_SHAPE, FlakeKind::Opaque).unwrap();

@@ -181,7 +181,15 @@ impl FlakeShape {
         let mut out = *self;
         let s0 = self.lobes[0].share;
         let m0 = self.sharpest_share();
-        let new0 = if m0 > 0.0 { s0.map(|v| (v * share / m0).min(1.0)) } else { Rgb::splat(share) };
+        // Less sharp: the sharpest population's shares scaled down alike; sharper: the others'
+        // remainder scaled down alike. Either way the mean share is exactly `share`, each in [0, 1].
+        let new0 = if share <= m0 {
+            s0.map(|v| v * share / m0)
+        } else if m0 < 1.0 {
+            s0.map(|v| 1.0 - (1.0 - v) * (1.0 - share) / (1.0 - m0))
+        } else {
+            s0
+        };
         for c in 0..3 {
             let rest_old = 1.0 - s0[c];
             let rest_new = 1.0 - new0[c];

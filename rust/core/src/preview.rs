@@ -29,7 +29,7 @@ pub mod envmap;
 pub mod gbuffer;
 pub mod tonemap;
 
-use crate::model::{flake_norm, Effective, Geometry, Invariants};
+use crate::model::{flake_norm, Effective, Geometry, Invariants, MAX_LOBES};
 use crate::rgb::Rgb;
 use gbuffer::{GBuffer, Light};
 use std::f64::consts::PI;
@@ -604,22 +604,38 @@ impl Preview {
 #[derive(Clone, Copy)]
 struct FrameConsts {
     w2: f32,
-    delta: f32,
-    /// 1/(2π Z(δ)).
-    flake_norm: f32,
-    r: [f32; 3],
+    /// Per flake population: δ_k, 1/(2π Z(δ_k)), R_k,c and its mean share m_k (`flakes.rs`).
+    lobes: [FlakeConsts; MAX_LOBES],
+    populations: usize,
     a: [f32; 3],
     /// Visible flakes per mm² (0: no sparkle).
     density: f32,
 }
 
+#[derive(Clone, Copy, Default)]
+struct FlakeConsts {
+    delta: f32,
+    norm: f32,
+    r: [f32; 3],
+    share: f32,
+}
+
 impl FrameConsts {
     fn new(p: &Effective, density: Option<f64>) -> FrameConsts {
+        let mut lobes = [FlakeConsts::default(); MAX_LOBES];
+        for (l, (k, (d, r))) in lobes.iter_mut().zip(p.populations().into_iter().enumerate()) {
+            let s = p.flakes.lobes()[k].share;
+            *l = FlakeConsts {
+                delta: d as f32,
+                norm: (1.0 / (2.0 * PI * flake_norm(d))) as f32,
+                r: r.0.map(|v| v as f32),
+                share: ((s[0] + s[1] + s[2]) / 3.0) as f32,
+            };
+        }
         FrameConsts {
             w2: (p.w * p.w) as f32,
-            delta: p.delta as f32,
-            flake_norm: (1.0 / (2.0 * PI * flake_norm(p.delta))) as f32,
-            r: p.r_eff.0.map(|v| v as f32),
+            lobes,
+            populations: p.flakes.len(),
             a: p.a_eff.0.map(|v| v as f32),
             density: density.unwrap_or(0.0).max(0.0) as f32,
         }
@@ -633,10 +649,9 @@ const POISSON_NORMAL: f32 = 24.0;
 fn shade_blocks(c: &FrameConsts, blocks: &[Block], sparkles: &[SparkleBlock], shade: &[[[f32; LANES]; 3]], out: &mut [[[f32; LANES]; 3]], nl: usize) {
     let v = f32x8::from;
     let s = f32x8::splat;
-    let (w2, delta) = (s(c.w2), s(c.delta));
+    let w2 = s(c.w2);
     let inv_2pi = s((0.5 / PI) as f32);
-    let flake_norm = s(c.flake_norm);
-    let r = c.r.map(s);
+    let lobes = &c.lobes[..c.populations];
     let a = c.a.map(s);
     let density = s(c.density);
     let sparkle = c.density > 0.0;
@@ -647,18 +662,28 @@ fn shade_blocks(c: &FrameConsts, blocks: &[Block], sparkles: &[SparkleBlock], sh
             let we2 = w2 + v(blk.gloss_a2);
             let inv_we2 = f32x8::ONE / we2; // a division: recip() is a 12-bit estimate
             let gloss = v(blk.r_gloss) * (v(blk.cs1) * inv_we2).exp() * inv_2pi * inv_we2;
-            // Flakes: f · exp((cos β − 1)/δ_e)/(2π δ_e Z(δ)).
-            let de = delta + v(blk.flake_a2);
-            let inv_de = f32x8::ONE / de;
-            let pe = (v(blk.cb1) * inv_de).exp() * flake_norm * inv_de;
-            let mut flake = v(blk.f) * pe;
+            // Flakes: f · Σ_k R_k exp((cos β − 1)/δ_k,e)/(2π δ_k,e Z(δ_k)), each population's
+            // lobe widened by the light's spread alike.
+            let mut flake = [f32x8::ZERO; 3];
+            let mut density_of_normals = f32x8::ZERO;
+            for l in lobes {
+                let de = s(l.delta) + v(blk.flake_a2);
+                let inv_de = f32x8::ONE / de;
+                let pe = (v(blk.cb1) * inv_de).exp() * s(l.norm) * inv_de;
+                for ch in 0..3 {
+                    flake[ch] += pe * s(l.r[ch]);
+                }
+                density_of_normals += pe * s(l.share);
+            }
+            let mut fv = v(blk.f);
             if sparkle {
+                // The glints of all populations together: a sum of Poisson counts is Poisson.
                 let sp = &sparkles[b * nl + j];
-                flake *= sparkle_factor(density * v(sp.sparkle) * pe, v(sp.z), v(sp.u));
+                fv *= sparkle_factor(density * v(sp.sparkle) * density_of_normals, v(sp.z), v(sp.u));
             }
             let e = blk.e.map(v);
             for ch in 0..3 {
-                acc[ch] += e[ch] * (gloss + flake * r[ch]);
+                acc[ch] += e[ch] * (gloss + fv * flake[ch]);
             }
         }
         *o = acc.map(|x| x.to_array());
