@@ -27,11 +27,13 @@ use std::f64::consts::PI;
 /// At most this many flake populations are fitted.
 pub const MAX_POPULATIONS: usize = 3;
 /// The grid's lobe spreads √δ_j (degrees): log-spaced, neighbours 1.43× apart.
-const BASIS_SPREADS: (f64, f64, usize) = (0.6, 30.0, 12);
+const BASIS_SPREADS: (f64, f64, usize) = (0.6, 25.0, 12);
 const W_GRID: (f64, f64, usize) = (0.003, 0.3, 24);
 const ETA_GRID: usize = 5;
 const LN_W_BOUNDS: (f64, f64) = (-6.9, -0.7); // w in [1e-3, 0.5]
-const LN_DELTA_BOUNDS: (f64, f64) = (-11.5, -0.5); // √δ in [0.18°, 44°]
+/// √δ in [0.18°, 25°]: up to the manufacturing limit of flake orientation (`design::LIMITS`);
+/// a broader "population" would stand in for the shade with another angular dependence.
+const LN_DELTA_BOUNDS: (f64, f64) = (-11.5, -1.661);
 const A_MAX: f64 = 5.0;
 /// R_k,c of one population: below 1 (opaque flakes); the composition decides what is physical.
 const R_MAX: f64 = 0.999;
@@ -77,6 +79,19 @@ impl Params {
         }
         (lo, hi)
     }
+    /// The populations' reflectances of a channel scaled down where they sum to R_MAX or more
+    /// (the flakes of one channel reflect less than all the light).
+    fn cap_total_reflectance(&mut self) {
+        for c in 0..3 {
+            let total: f64 = (0..self.populations()).map(|k| self.v[6 + 4 * k + c]).sum();
+            if total > R_MAX {
+                for k in 0..self.populations() {
+                    self.v[6 + 4 * k + c] *= R_MAX / total;
+                }
+            }
+        }
+    }
+
     fn effective(&self) -> Result<Effective> {
         let v = &self.v;
         Effective::with_populations(Rgb([v[0], v[1], v[2]]), &self.pops(), v[3], v[4].exp())
@@ -219,6 +234,7 @@ fn levenberg_marquardt(data: &Data, mut p: Params, eta: (f64, f64), fixed: &[usi
             for i in 0..n {
                 q.v[i] = (p.v[i] + step[i] / shrink).clamp(lo[i], hi[i]);
             }
+            q.cap_total_reflectance();
             let (c2, _, _) = linearise(data, &q, false);
             if c2 < cost {
                 let rel = (cost - c2) / cost.max(1e-300);
@@ -509,9 +525,62 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
         run = levenberg_marquardt(&data, q, eta, &[]);
         iterations += run.iterations;
     }
+    // A population whose spread the data leave uncertain (over 25 %, one standard error) is
+    // dropped, not reported as noise.
+    while let Some(k) = unsupported(&data, &run, eta) {
+        let mut pops = run.p.pops();
+        let (d, r) = pops.remove(k);
+        let near = if k < pops.len() { k } else { k - 1 };
+        pops[near].1 = pops[near].1 + r;
+        dropped.push(format!("a flake population of spread {:.2}° was dropped: the data leave its spread undetermined", d.sqrt().to_degrees()));
+        let v = &run.p.v;
+        run = levenberg_marquardt(&data, Params::new(Rgb([v[0], v[1], v[2]]), v[3], v[4].exp(), &pops), eta, &[]);
+        iterations += run.iterations;
+    }
     let eff = run.p.effective()?;
     let report = report(samples, &data, &run, &eff, opts, eta, iterations, dropped)?;
     Ok(FitResult { effective: eff, report })
+}
+
+/// The covariance s² (JᵀJ)⁻¹ of a run, zero rows for parameters held by equal bounds.
+fn covariance(run: &Lm, eta: (f64, f64), samples: usize) -> Option<DMatrix<f64>> {
+    let n = run.p.v.len();
+    let (lo, hi) = run.p.bounds(eta);
+    let free: Vec<usize> = (0..n).filter(|&i| lo[i] < hi[i]).collect();
+    let dof = (3 * samples).saturating_sub(free.len()).max(1) as f64;
+    let s2 = run.cost / dof;
+    let mut sub = DMatrix::<f64>::zeros(free.len(), free.len());
+    for (a, &i) in free.iter().enumerate() {
+        for (b, &j) in free.iter().enumerate() {
+            sub[(a, b)] = run.jtj[(i, j)];
+        }
+    }
+    let inv = sub.try_inverse()?;
+    let mut cov = DMatrix::<f64>::zeros(n, n);
+    for (a, &i) in free.iter().enumerate() {
+        for (b, &j) in free.iter().enumerate() {
+            cov[(i, j)] = s2 * inv[(a, b)];
+        }
+    }
+    Some(cov)
+}
+
+/// The population (of two or more) whose spread is the most uncertain, if over 25 % (of √δ,
+/// one standard error); with the covariance singular, the weakest population.
+fn unsupported(data: &Data, run: &Lm, eta: (f64, f64)) -> Option<usize> {
+    let k_pop = run.p.populations();
+    if k_pop < 2 {
+        return None;
+    }
+    let Some(cov) = covariance(run, eta, data.inv.len()) else {
+        let pops = run.p.pops();
+        return (0..k_pop).min_by(|&a, &b| pops[a].1.max_component().total_cmp(&pops[b].1.max_component()));
+    };
+    (0..k_pop)
+        .map(|k| (k, 0.5 * cov[(5 + 4 * k, 5 + 4 * k)].max(0.0).sqrt()))
+        .filter(|&(_, rel)| rel > 0.25)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|x| x.0)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -520,27 +589,10 @@ fn report(samples: &[Sample], data: &Data, run: &Lm, eff: &Effective, opts: FitO
     let terms: Vec<[[f64; 3]; 3]> = samples.iter().zip(&values).map(|(s, m)| error_terms(s, m, &log_ratio(s, m, data.eps))).collect();
     let (rel_rms, log_rms) = sum_errors(terms.iter().copied());
     let per_geometry = per_geometry(samples, &terms);
-    // Covariance s² (JᵀJ)⁻¹ over the free parameters.
     let n = run.p.v.len();
-    let (lo, hi) = run.p.bounds(eta);
-    let free: Vec<usize> = (0..n).filter(|&i| lo[i] < hi[i]).collect();
-    let dof = (3 * samples.len()).saturating_sub(free.len()).max(1) as f64;
-    let s2 = run.cost / dof;
-    let mut sub = DMatrix::<f64>::zeros(free.len(), free.len());
-    for (a, &i) in free.iter().enumerate() {
-        for (b, &j) in free.iter().enumerate() {
-            sub[(a, b)] = run.jtj[(i, j)];
-        }
-    }
-    let Some(inv) = sub.try_inverse() else {
+    let Some(cov) = covariance(run, eta, samples.len()) else {
         return Err(Error::Unidentifiable { parameter: "the paint".into(), reason: "the samples do not constrain all parameters (singular normal matrix)".into() });
     };
-    let mut cov = DMatrix::<f64>::zeros(n, n);
-    for (a, &i) in free.iter().enumerate() {
-        for (b, &j) in free.iter().enumerate() {
-            cov[(i, j)] = s2 * inv[(a, b)];
-        }
-    }
     // The standard error of any function of the parameters by the delta method.
     let se_of = |f: &dyn Fn(&Params) -> f64| -> f64 {
         let mut grad = DVector::<f64>::zeros(n);
