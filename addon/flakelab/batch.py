@@ -327,7 +327,7 @@ def write_materialx(text, path):
         else:
             inp.setValue(float(v))
     mat = doc.addMaterialNode(f"{name}_material", shader)
-    doc.setDocString(f"Flakelab paint '{paint['name']}' (flakelab.paint/1, Flakelab {paint['provenance']['flakelab_version']})")
+    doc.setDocString(f"Flakelab paint '{paint['name']}' (flakelab.paint/2, Flakelab {paint['provenance']['flakelab_version']})")
     mat.setAttribute("doc", "the flake lobe's view dependence and sparkle are not representable in OpenPBR")
     ok, msg = doc.validate()
     if not ok:

@@ -21,6 +21,7 @@ SLIDERS = (
     ("glitter_spread", "Glitter Spread", 1.0, 25.0, 10),
     ("sparkle_density", "Sparkle Density", 0.0, 20000.0, 1000),
     ("sparkle_size", "Sparkle Size", 5.0, 60.0, 10),
+    ("glitter_sharpness", "Glitter Sharpness", 0.0, 1.0, 1),
 )
 UNITS = {"shade_hue": "°", "glitter_hue": "°", "gloss_spread": "°", "glitter_spread": "°", "sparkle_density": "/mm²", "sparkle_size": "µm"}
 
@@ -61,7 +62,7 @@ def sync_sliders(state, attributes):
 
 def _annotations():
     ann = {
-        "paint_json": bpy.props.StringProperty(name="Paint", description="The paint file (flakelab.paint/1) of this material"),
+        "paint_json": bpy.props.StringProperty(name="Paint", description="The paint file (flakelab.paint/2) of this material"),
         "source": bpy.props.StringProperty(name="Source", description="The measurement or preset the paint came from"),
         "last_error": bpy.props.StringProperty(name="Last error", description="Why the last import failed (the paint was left as it was)"),
         "design_json": bpy.props.StringProperty(name="Design report", description="Feasible ranges and the last binding limit (from the core)"),

@@ -165,11 +165,12 @@ def test_paint_file_of_another_version(sample, tmp_path):
     good = tmp_path / "p.json"
     assert run("fit", str(sample), "-o", str(good)).returncode == 0
     paint = json.loads(good.read_text())
-    paint["format"] = "flakelab.paint/2"
-    other = tmp_path / "v2.json"
+    assert paint["format"] == "flakelab.paint/2"
+    paint["format"] = "flakelab.paint/3"
+    other = tmp_path / "v3.json"
     other.write_text(json.dumps(paint))
     r = run("eval", str(other), "--at", str(sample), "-o", str(tmp_path / "m.csv"))
-    assert r.returncode == 2 and "flakelab.paint/2" in r.stderr and not (tmp_path / "m.csv").exists()
+    assert r.returncode == 2 and "flakelab.paint/3" in r.stderr and not (tmp_path / "m.csv").exists()
     paint["format"] = "flakelab.paint/1"
     paint["effective"]["eta"] = float("nan")
     bad = tmp_path / "nan.json"
@@ -302,3 +303,27 @@ def test_messages_quote_short_excerpts_and_merl_headers_are_named(tmp_path):
     assert r.returncode == 2 and "UTF-8" not in r.stderr, r.stderr
     assert "MERL header says 90 × 90 × 400 bins" in r.stderr and "a MERL table has 90 × 90 × 180" in r.stderr, r.stderr
     assert not (tmp_path / "p.json").exists()
+
+
+@pytest.mark.parametrize("eta", ["0.9", "3.5", "nan"])
+def test_eta_outside_its_range_is_one_line_and_writes_nothing(sample, tmp_path, eta):
+    out = tmp_path / "p.json"
+    r = run("fit", str(sample), "--eta", eta, "-o", str(out))
+    assert r.returncode == 2, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "eta" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists() and not (tmp_path / "p.polar.png").exists()
+
+
+def test_a_version_1_paint_is_read_and_upgraded(tmp_path):
+    old = json.loads(open(os.path.join(os.path.dirname(__file__), "..", "..", "core", "presets", "gold-metallic.json")).read())
+    assert old["format"] == "flakelab.paint/1"
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(old))
+    paint = flakelab.read_paint(path)
+    assert paint["format"] == "flakelab.paint/2"
+    assert paint["effective"]["delta"] == old["effective"]["delta"]
+    assert paint["attributes"]["glitter_sharpness"] == 1.0
+    old["effective"]["haze"] = 0.1
+    path.write_text(json.dumps(old))
+    with pytest.raises(flakelab.InputError, match="haze"):
+        flakelab.read_paint(path)

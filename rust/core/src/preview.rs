@@ -623,8 +623,10 @@ struct FlakeConsts {
 impl FrameConsts {
     fn new(p: &Effective, density: Option<f64>) -> FrameConsts {
         let mut lobes = [FlakeConsts::default(); MAX_LOBES];
-        for (l, (k, (d, r))) in lobes.iter_mut().zip(p.populations().into_iter().enumerate()) {
-            let s = p.flakes.lobes()[k].share;
+        // (No `populations()`: a frame allocates nothing.)
+        for (l, lobe) in lobes.iter_mut().zip(p.flakes.lobes()) {
+            let (d, s) = (p.delta * lobe.scale, lobe.share);
+            let r = Rgb([0, 1, 2].map(|c| s[c] * p.r_eff[c]));
             *l = FlakeConsts {
                 delta: d as f32,
                 norm: (1.0 / (2.0 * PI * flake_norm(d))) as f32,

@@ -4,6 +4,8 @@
 use flakelab_core::fresnel::{fresnel, gauss_legendre};
 use flakelab_core::geometry::specular_centred;
 use flakelab_core::synth::SplitMix64;
+use flakelab_core::composition::FlakeKind;
+use flakelab_core::flakes::FlakeShape;
 use flakelab_core::{Composition, Effective, Rgb};
 use std::f64::consts::PI;
 
@@ -11,8 +13,14 @@ use std::f64::consts::PI;
 /// (the lobes sit at θ = 0, where the θ panels are finest).
 fn albedo(p: &Effective, sigma_deg: f64) -> Rgb {
     let lobe = (4.0 * p.w).max(1e-3).min(0.5);
-    let flake = (4.0 * 3.0 * p.delta.sqrt()).min(1.5).max(lobe * 1.01);
-    let breaks = [0.0, lobe, flake, PI];
+    // Panels that resolve every flake population (in air a lobe is ≈ 3√δ_k wide).
+    let mut breaks = vec![0.0, lobe];
+    for (d, _) in p.populations() {
+        breaks.push((4.0 * 3.0 * d.sqrt()).min(1.5));
+    }
+    breaks.push(PI);
+    breaks.sort_by(f64::total_cmp);
+    breaks.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
     let mut total = Rgb::ZERO;
     for c in 0..3 {
         let per_theta = |theta: f64| {
@@ -112,4 +120,41 @@ fn directional_albedo_of_valid_paints_is_at_most_one() {
         }
     }
     eprintln!("largest directional albedo found: {worst:.4}");
+}
+
+/// White furnace over random paints with opaque or translucent flakes and one to three flake
+/// populations, the brightest corners included (white substrate, mirror flakes, a dense
+/// aluminium layer): energy stays ≤ 1 at every incidence.
+#[test]
+fn every_composition_of_either_flake_kind_reflects_at_most_the_light() {
+    let mut rng = SplitMix64(2026);
+    let mut worst: f64 = 0.0;
+    for k in 0..18 {
+        let mut c = random_composition(&mut rng);
+        c.flake_kind = if k % 2 == 0 { FlakeKind::Opaque } else { FlakeKind::Translucent };
+        if k % 3 != 0 {
+            let n = 2 + k % 2;
+            let pops: Vec<(f64, Rgb)> =
+                (0..n).map(|_| (rng.range(1.0f64, 20.0).to_radians().powi(2), Rgb([rng.range(0.1, 1.0), rng.range(0.1, 1.0), rng.range(0.1, 1.0)]))).collect();
+            let (flakes, delta, _) = FlakeShape::from_populations(&pops).unwrap();
+            c.flakes = flakes;
+            c.delta = delta;
+        }
+        if k % 4 == 1 {
+            c.substrate_albedo = Rgb::splat(1.0);
+            c.flake_reflectance = Rgb::splat(1.0);
+        }
+        if k % 6 == 0 {
+            // Flakes stacked about four deep.
+            c.flake_density = 4.0 * 1e9 / (c.flake_area * c.thickness);
+        }
+        let p = c.effective();
+        for sigma in [0.0, 30.0, 60.0, 85.0] {
+            let a = albedo(&p, sigma);
+            worst = worst.max(a.max_component());
+            // Quadrature of order 10 per panel: its error is far below the 1e-6 allowed here.
+            assert!(a.max_component() <= 1.0 + 1e-6, "albedo {a:?} at σ = {sigma} for {c:?}");
+        }
+    }
+    eprintln!("largest directional albedo found (both flake kinds, populations): {worst:.4}");
 }

@@ -2,7 +2,7 @@
 
 The numbers are decided in the Rust core (``flakelab._native``); this package only moves
 them between files, the command line and Python. Paints travel as the JSON text of the paint
-file format (``flakelab.paint/1``, see README.md).
+file format (``flakelab.paint/2``, see README.md).
 """
 
 import array

@@ -25,10 +25,17 @@ def summary(paint, seconds=None):
     lines.append(
         f"  glitter spread √δ {math.degrees(math.sqrt(e['delta'])):.2f}°   eta {e['eta']:.4f}   gloss width w {e['w']:.4f}"
     )
+    pops = (paint.get("fit") or {}).get("populations") or []
+    if len(pops) > 1:
+        lines.append(
+            "  flake populations: "
+            + ", ".join(f"{p['spread_deg']:.2f}° (±{p['spread_deg_se']:.2f}°) R {_rgb(p['r_eff'], '{:.3f}')}" for p in pops)
+        )
     c = paint.get("composition")
     if c:
         lines.append(
-            f"  composition: substrate albedo a {_rgb(c['substrate_albedo'])}, flake reflectance r {_rgb(c['flake_reflectance'])}"
+            f"  composition: substrate albedo a {_rgb(c['substrate_albedo'])}, {c.get('flake_kind', 'translucent')} flakes"
+            f" of reflectance r {_rgb(c['flake_reflectance'])}"
         )
         lines.append(
             f"               {c['flake_density']:.4g} flakes/mm³ of {c['flake_area']:.0f} µm² in {c['thickness']:.1f} µm"
@@ -62,7 +69,12 @@ def cmd_fit(args):
     if args.output:
         _native.check_output_path(args.output)
     t0 = time.perf_counter()
-    text = _native.fit_file(args.measurement, eta=args.eta, loss=args.loss, drop_invalid=args.drop_invalid, name=args.name)
+    if args.eta is not None and not (1.0 < args.eta <= 3.0):
+        raise FlakelabError(f"fit: --eta {args.eta}: a binder index lies in (1, 3] (clear coats 1.40–1.60)")
+    text = _native.fit_file(
+        args.measurement, eta=args.eta, loss=args.loss, drop_invalid=args.drop_invalid, name=args.name,
+        flakes=args.flakes, flake_kind=args.flake_kind,
+    )
     seconds = time.perf_counter() - t0
     paint = json.loads(text)
     plot = None
@@ -255,7 +267,11 @@ def build_parser():
     f.add_argument("measurement")
     f.add_argument("-o", "--output", help="paint file to write (JSON)")
     f.add_argument("--json", action="store_true", help="print the paint JSON on stdout instead of a summary")
-    f.add_argument("--eta", type=float, help="fix the binder's refractive index instead of fitting it")
+    f.add_argument("--eta", type=float, help="fix the binder's refractive index instead of fitting it within the binder limits 1.40–1.60")
+    f.add_argument("--flakes", choices=["populations", "single"], default="populations",
+                   help="flake orientation distribution: as many populations as the data support (default), or the paper's one lobe")
+    f.add_argument("--flake-kind", choices=["auto", "translucent", "opaque"], default="auto",
+                   help="flakes of the composition: translucent (pearl, mica; R_eff < 1/2) or opaque (aluminium); auto: translucent where they can hold the paint")
     f.add_argument("--loss", choices=["log", "linear"], default="log", help="error to minimise (default: log)")
     f.add_argument("--drop-invalid", action="store_true", help="skip rows below the horizon instead of rejecting the file")
     f.add_argument("--name", help="paint name (default: the file's stem)")
