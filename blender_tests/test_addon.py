@@ -37,7 +37,7 @@ def test_import_and_fit(material, measurement):
     obj, mat = material
     assert fit(obj, mat, measurement) == {"FINISHED"}
     paint = json.loads(mat.flakelab.paint_json)
-    assert paint["format"] == "flakelab.paint/1"
+    assert paint["format"] == "flakelab.paint/2"
     assert paint["effective"]["eta"] == pytest.approx(1.5, abs=0.01)
     assert mat.flakelab.source == measurement and mat.flakelab.last_error == ""
 

@@ -135,4 +135,4 @@ def test_batch_command_in_blender_4_3(installed, tmp_path):
     assert "bad.csv:2" in r.stderr and "1 done, 1 failed" in r.stdout
     with open(os.path.join(tmp, "paints", "good.json"), encoding="utf-8") as f:
         paint = json.load(f)
-    assert paint["format"] == "flakelab.paint/1" and paint["fit"]["samples"] == 733
+    assert paint["format"] == "flakelab.paint/2" and paint["fit"]["samples"] == 733

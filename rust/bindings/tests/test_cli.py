@@ -44,7 +44,7 @@ def test_fit_then_eval_round_trip(sample, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "RMS log error" in r.stdout and "time" in r.stdout
     paint = json.loads(out.read_text())
-    assert paint["format"] == "flakelab.paint/1"
+    assert paint["format"] == "flakelab.paint/2"
     assert paint["provenance"]["sha256"] and paint["provenance"]["input"] == str(sample)
     e = paint["effective"]
     assert e["eta"] == pytest.approx(1.5, abs=0.01)
@@ -315,7 +315,8 @@ def test_eta_outside_its_range_is_one_line_and_writes_nothing(sample, tmp_path, 
 
 
 def test_a_version_1_paint_is_read_and_upgraded(tmp_path):
-    old = json.loads(open(os.path.join(os.path.dirname(__file__), "..", "..", "core", "presets", "gold-metallic.json")).read())
+    with open(os.path.join(os.path.dirname(__file__), "..", "..", "core", "tests", "data", "silver-metallic.paint1.json"), encoding="utf-8") as f:
+        old = json.load(f)
     assert old["format"] == "flakelab.paint/1"
     path = tmp_path / "old.json"
     path.write_text(json.dumps(old))

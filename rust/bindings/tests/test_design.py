@@ -79,12 +79,12 @@ def test_design_bad_input_exits_2_and_writes_nothing(sets, why, tmp_path):
 
 def test_design_of_a_paint_of_another_format_version(tmp_path):
     paint = flakelab.preset("white-pearl")
-    paint["format"] = "flakelab.paint/2"
+    paint["format"] = "flakelab.paint/3"
     src = tmp_path / "future.json"
     src.write_text(json.dumps(paint))
     out = tmp_path / "new.json"
     r = run("design", str(src), "--set", "glitter_spread=6", "-o", str(out))
-    assert r.returncode == 2 and "flakelab.paint/2" in r.stderr and str(src) in r.stderr, r.stderr
+    assert r.returncode == 2 and "flakelab.paint/3" in r.stderr and str(src) in r.stderr, r.stderr
     assert not out.exists()
 
 

@@ -49,8 +49,10 @@ def make(name):
     wi = np.ascontiguousarray([r[3] for r in rows], dtype=np.float64)
     wo = np.ascontiguousarray([r[4] for r in rows], dtype=np.float64)
     vals = np.ascontiguousarray(sample(source, wi, wo), dtype=np.float64)
-    free = flakelab.fit_samples(wi, wo, vals, name=name)
-    fixed = flakelab.fit_samples(wi, wo, vals, eta=ETA, name=name)
+    # The presets are the one-lobe fits they were made with (flake populations are the default
+    # fit since; refitting the presets with them is a separate step).
+    free = flakelab.fit_samples(wi, wo, vals, name=name, flakes="single", eta_range=(1.2, 2.2))
+    fixed = flakelab.fit_samples(wi, wo, vals, eta=ETA, name=name, flakes="single")
     fixed["provenance"]["input"] = (
         f"preset '{title}': {note}, sampled on the paper's grid ({len(rows)} directions) and fitted with eta fixed at {ETA} "
         f"(RMS log error {fixed['fit']['log_rms']:.4f}; with eta free: {free['fit']['log_rms']:.4f} at eta {free['effective']['eta']:.4f})"
@@ -97,7 +99,8 @@ def main(argv):
             with open(path, encoding="utf-8") as f:
                 committed = f.read()
             if committed != text:
-                d = differ(json.loads(committed), json.loads(text))
+                # A committed flakelab.paint/1 preset is compared as this Flakelab reads it (upgraded).
+                d = differ(json.loads(_native.parse_paint(committed, path)), json.loads(text))
                 if d:
                     stale.append(f"{name} ({d})")
                 else:

@@ -284,14 +284,33 @@ fn check(parameter: &'static str, channel: Option<usize>, k: usize, v: f64) -> s
 const CH: [&str; 3] = ["r", "g", "b"];
 const POPULATION_DELTA: [&str; crate::flakes::MAX_LOBES] = ["flakes[0].delta", "flakes[1].delta", "flakes[2].delta", "flakes[3].delta"];
 
-/// The δ nearest to `delta` at which every population's spread lies inside the limit (the
-/// shape kept; where no δ can, the middle of the feasible band of the sharpest and broadest).
-fn project_delta(delta: f64, flakes: &FlakeShape) -> f64 {
+/// Every population's spread clamped into the limit of δ, each on its own (the limits are a
+/// box in the populations' spreads, as in every other parameter): the new mean δ and shape.
+fn project_spreads(delta: f64, flakes: &FlakeShape) -> (f64, FlakeShape) {
     let (lo, hi) = (LIMITS[DELTA].lo, LIMITS[DELTA].hi);
-    let l = flakes.lobes();
-    let (rmin, rmax) = (l[0].scale, l[l.len() - 1].scale);
-    let (dlo, dhi) = (lo / rmin, hi / rmax);
-    if dlo <= dhi { delta.clamp(dlo, dhi) } else { (dlo * dhi).sqrt() }
+    if flakes.is_single() {
+        return (delta.clamp(lo, hi), *flakes);
+    }
+    let mut lobes: Vec<crate::flakes::FlakeLobe> = flakes.lobes().to_vec();
+    for l in lobes.iter_mut() {
+        l.scale = (delta * l.scale).clamp(lo, hi);
+    }
+    // Two populations clamped to the same end merge into one.
+    let mut merged: Vec<crate::flakes::FlakeLobe> = Vec::new();
+    for l in lobes {
+        match merged.last_mut() {
+            Some(m) if (m.scale - l.scale).abs() <= 1e-15 * l.scale => m.share = m.share + l.share,
+            _ => merged.push(l),
+        }
+    }
+    let mean: f64 = merged.iter().map(|l| (l.share[0] + l.share[1] + l.share[2]) / 3.0 * l.scale).sum();
+    for l in merged.iter_mut() {
+        l.scale /= mean;
+    }
+    match FlakeShape::new(&merged, "flakes") {
+        Ok(shape) => (mean, shape),
+        Err(_) => (delta.clamp(lo, hi), *flakes),
+    }
 }
 
 /// Attributes → composition (the inverse of [`attributes`]) for the binder η and preferred
@@ -393,11 +412,12 @@ pub fn violations(c: &Composition) -> Vec<Binding> {
 pub fn project(c: &Composition) -> (Composition, Vec<Binding>) {
     let v = violations(c);
     let cl = |k: usize, x: f64| x.clamp(LIMITS[k].lo, LIMITS[k].hi);
+    let spreads = project_spreads(c.delta, &c.flakes);
     let p = Composition {
         eta: cl(ETA, c.eta),
         w: cl(W, c.w),
-        delta: project_delta(c.delta, &c.flakes),
-        flakes: c.flakes,
+        delta: spreads.0,
+        flakes: spreads.1,
         flake_kind: c.flake_kind,
         substrate_albedo: c.substrate_albedo.map(|x| cl(A, x)),
         flake_reflectance: c.flake_reflectance.map(|x| cl(R, x)),

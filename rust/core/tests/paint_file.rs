@@ -5,7 +5,7 @@ use flakelab_core::composition::FlakeKind;
 use flakelab_core::paint::{Paint, Provenance, FORMAT};
 use flakelab_core::{Effective, Rgb};
 
-const V1: &str = include_str!("../presets/silver-metallic.json");
+const V1: &str = include_str!("data/silver-metallic.paint1.json");
 
 fn provenance() -> Provenance {
     Provenance {

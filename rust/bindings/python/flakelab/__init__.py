@@ -38,10 +38,15 @@ def _doubles(rows):
         return array.array("d", (float(x) for row in rows for x in row))
 
 
-def fit_samples(wi, wo, values, *, eta=None, loss="log", name="paint"):
+def fit_samples(wi, wo, values, *, eta=None, loss="log", name="paint", flakes="populations", flake_kind="auto", eta_range=None):
     """Fit samples in memory: n×3 unit directions (z = normal) and n×3 BRDF values (1/sr),
-    as nested lists or float64 buffers (e.g. C-contiguous NumPy arrays); returns a paint dict."""
-    return _native.fit_samples(_doubles(wi), _doubles(wo), _doubles(values), eta=eta, loss=loss, name=name)
+    as nested lists or float64 buffers (e.g. C-contiguous NumPy arrays); returns a paint dict.
+    `flakes`: "populations" (default) or "single" (one lobe); `flake_kind`: "auto",
+    "translucent" or "opaque"; `eta_range`: η's search range (default the binder limits 1.40–1.60)."""
+    return _native.fit_samples(
+        _doubles(wi), _doubles(wo), _doubles(values), eta=eta, loss=loss, name=name,
+        flakes=flakes, flake_kind=flake_kind, eta_range=eta_range,
+    )
 
 
 def read_paint(path):
