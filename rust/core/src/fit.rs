@@ -27,6 +27,7 @@ use std::f64::consts::PI;
 pub mod closed_form;
 mod lanes;
 pub mod mixture;
+mod nnls;
 
 use lanes::{Lanes, L4};
 

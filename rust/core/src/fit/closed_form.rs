@@ -16,6 +16,7 @@
 //!   decreasing, non-negative lobe wherever no sample constrains it).
 //! - The shade term carries the model's 1/π (model deviation 1): t_i below is t_η/π.
 
+use super::nnls::nnls_quadratic;
 use crate::error::{Error, Result};
 use crate::fresnel::gauss_legendre_nodes;
 use crate::measurement::Sample;
@@ -246,52 +247,6 @@ pub fn solve_prepared(prep: &Prepared, basis: Basis) -> Result<ClosedForm> {
     Ok(ClosedForm { a_eff, r_eff, coeffs, basis, delta, residual })
 }
 
-/// min ½ xᵀ A x − bᵀ x subject to x ≥ 0 (Lawson–Hanson active set on the normal equations).
-fn nnls_quadratic(a: &DMatrix<f64>, b: &DVector<f64>) -> Vec<f64> {
-    let p = b.len();
-    let mut x = vec![0.0; p];
-    let mut passive = vec![false; p];
-    for _outer in 0..(3 * p + 3) {
-        // Gradient of the objective: w = b − A x.
-        let w: Vec<f64> = (0..p).map(|i| b[i] - (0..p).map(|j| a[(i, j)] * x[j]).sum::<f64>()).collect();
-        let cand = (0..p).filter(|&i| !passive[i] && w[i] > 1e-14 * b.amax().max(1e-300)).max_by(|&i, &j| w[i].total_cmp(&w[j]));
-        let Some(j) = cand else { break };
-        passive[j] = true;
-        loop {
-            let idx: Vec<usize> = (0..p).filter(|&i| passive[i]).collect();
-            let sub = DMatrix::from_fn(idx.len(), idx.len(), |r, c| a[(idx[r], idx[c])]);
-            let rhs = DVector::from_fn(idx.len(), |r, _| b[idx[r]]);
-            let z = match sub.clone().cholesky() {
-                Some(ch) => ch.solve(&rhs),
-                None => match sub.lu().solve(&rhs) {
-                    Some(z) => z,
-                    None => return x,
-                },
-            };
-            if z.iter().all(|&v| v > 0.0) {
-                for (r, &i) in idx.iter().enumerate() {
-                    x[i] = z[r];
-                }
-                break;
-            }
-            // Step back to the boundary and drop the variables that hit zero.
-            let mut alpha = 1.0f64;
-            for (r, &i) in idx.iter().enumerate() {
-                if z[r] <= 0.0 {
-                    alpha = alpha.min(x[i] / (x[i] - z[r]));
-                }
-            }
-            for (r, &i) in idx.iter().enumerate() {
-                x[i] += alpha * (z[r] - x[i]);
-                if x[i] <= 1e-15 {
-                    x[i] = 0.0;
-                    passive[i] = false;
-                }
-            }
-        }
-    }
-    x
-}
 
 /// The closed form with a basis that follows the lobe: the spread √δ̂ is first estimated by a
 /// one-dimensional search over the Gaussian P(β) (linear least squares in a_eff, R_eff for each

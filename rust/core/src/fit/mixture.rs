@@ -15,6 +15,7 @@
 //! 5. The report: errors per incidence, standard errors from the Gauss–Newton covariance (for
 //!    the totals by the delta method), warnings where η rests on a binder limit.
 
+use super::nnls::nnls_quadratic;
 use super::{log_floor, per_geometry, error_terms, log_ratio, sum_errors, FitOptions, FitReport, FitResult, Loss, StdErrors, PopulationFit};
 use crate::error::{Error, Result};
 use crate::flakes::lobe_norm;
@@ -278,57 +279,9 @@ fn solve(jtj: &DMatrix<f64>, jtr: &DVector<f64>, lambda: f64, held: &[bool]) -> 
     Some(out)
 }
 
-/// Non-negative least squares min ‖A x − b‖² (x ≥ 0) from the normal equations G = AᵀA,
-/// h = Aᵀb (Lawson–Hanson active set). Returns x and xᵀG x − 2 hᵀx.
+/// min ‖A x − b‖² over x ≥ 0 from G = AᵀA and h = Aᵀb: x and xᵀG x − 2 hᵀx.
 fn nnls(g: &DMatrix<f64>, h: &DVector<f64>) -> (DVector<f64>, f64) {
-    let n = h.len();
-    let mut x = DVector::<f64>::zeros(n);
-    let mut passive = vec![false; n];
-    for _outer in 0..3 * n {
-        let grad = h - g * &x;
-        let Some((j, gmax)) = (0..n).filter(|&j| !passive[j]).map(|j| (j, grad[j])).max_by(|a, b| a.1.total_cmp(&b.1)) else { break };
-        if gmax <= 1e-14 * h.amax().max(1e-300) {
-            break;
-        }
-        passive[j] = true;
-        for _inner in 0..3 * n {
-            let idx: Vec<usize> = (0..n).filter(|&j| passive[j]).collect();
-            let m = idx.len();
-            let mut a = DMatrix::<f64>::zeros(m, m);
-            let mut b = DVector::<f64>::zeros(m);
-            for (u, &i) in idx.iter().enumerate() {
-                b[u] = h[i];
-                for (v, &k) in idx.iter().enumerate() {
-                    a[(u, v)] = g[(i, k)];
-                }
-                a[(u, u)] += 1e-13 * g[(i, i)];
-            }
-            let Some(z) = a.cholesky().map(|c| c.solve(&b)) else {
-                passive[j] = false;
-                break;
-            };
-            if z.iter().all(|&v| v > 0.0) {
-                for (u, &i) in idx.iter().enumerate() {
-                    x[i] = z[u];
-                }
-                break;
-            }
-            // Step from x towards z until the first passive variable reaches zero.
-            let mut t = 1.0f64;
-            for (u, &i) in idx.iter().enumerate() {
-                if z[u] <= 0.0 {
-                    t = t.min(x[i] / (x[i] - z[u]));
-                }
-            }
-            for (u, &i) in idx.iter().enumerate() {
-                x[i] += t * (z[u] - x[i]);
-                if x[i] <= 1e-15 {
-                    x[i] = 0.0;
-                    passive[i] = false;
-                }
-            }
-        }
-    }
+    let x = DVector::from_vec(nnls_quadratic(g, h));
     let obj = x.dot(&(g * &x)) - 2.0 * h.dot(&x);
     (x, obj)
 }
@@ -694,19 +647,6 @@ impl FlakeMean {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn nnls_matches_a_closed_form_case() {
-        // min ‖x1 a1 + x2 a2 − b‖² with the unconstrained optimum x2 < 0 → x2 = 0, x1 = a1·b/|a1|².
-        let a1 = [1.0, 1.0, 0.0];
-        let a2 = [1.0, 0.0, 1.0];
-        let b = [1.0, 2.0, -1.0];
-        let dot = |u: &[f64; 3], v: &[f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
-        let g = DMatrix::from_row_slice(2, 2, &[dot(&a1, &a1), dot(&a1, &a2), dot(&a2, &a1), dot(&a2, &a2)]);
-        let h = DVector::from_vec(vec![dot(&a1, &b), dot(&a2, &b)]);
-        let (x, _) = nnls(&g, &h);
-        assert!((x[0] - 1.5).abs() < 1e-12 && x[1] == 0.0, "{x}");
-    }
 
     #[test]
     fn the_jacobian_matches_finite_differences() {
