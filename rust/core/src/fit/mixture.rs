@@ -18,7 +18,7 @@
 use super::nnls::nnls_quadratic;
 use super::{log_floor, per_geometry, error_terms, log_ratio, sum_errors, FitOptions, FitReport, FitResult, Loss, StdErrors, PopulationFit};
 use crate::error::{Error, Result};
-use crate::flakes::lobe_norm;
+use crate::flakes::{lobe_norm, FlakeShape};
 use crate::measurement::Sample;
 use crate::model::{Effective, Geometry, Invariants, Lobes};
 use crate::rgb::Rgb;
@@ -51,6 +51,19 @@ struct Data {
     loss: Loss,
 }
 
+impl Data {
+    fn new(samples: &[Sample], loss: Loss) -> Data {
+        let eps = log_floor(samples);
+        Data {
+            inv: samples.iter().map(|s| Invariants::new(s.wi, s.wo)).collect(),
+            y: samples.iter().map(|s| s.value.0).collect(),
+            ln_y: samples.iter().map(|s| s.value.0.map(|v| (v + eps).ln())).collect(),
+            eps,
+            loss,
+        }
+    }
+}
+
 /// The parameters: a_eff (3), η, ln w, then per population ln δ_k and R_k,c (3).
 #[derive(Debug, Clone)]
 struct Params {
@@ -67,6 +80,19 @@ impl Params {
             v.extend([d.ln(), r[0], r[1], r[2]]);
         }
         Params { v: DVector::from_vec(v) }
+    }
+    /// The same a_eff, η and w with other populations.
+    fn with_pops(&self, pops: &[(f64, Rgb)]) -> Params {
+        let v = &self.v;
+        Params::new(Rgb([v[0], v[1], v[2]]), v[3], v[4].exp(), pops)
+    }
+    /// The populations without population `k`, its reflectance given to its nearest neighbour.
+    fn pops_without(&self, k: usize) -> Vec<(f64, Rgb)> {
+        let mut pops = self.pops();
+        let (_, r) = pops.remove(k);
+        let near = if k < pops.len() { k } else { k - 1 };
+        pops[near].1 = pops[near].1 + r;
+        pops
     }
     fn pops(&self) -> Vec<(f64, Rgb)> {
         (0..self.populations()).map(|k| (self.v[5 + 4 * k].exp(), Rgb([self.v[6 + 4 * k], self.v[7 + 4 * k], self.v[8 + 4 * k]]))).collect()
@@ -330,13 +356,15 @@ fn grid_start(data: &Data, eta: (f64, f64)) -> Params {
             .collect();
         for &w in &w_grid {
             let lobes = Lobes::new(w, 1.0);
+            // The gloss at this w, once per sample for the three channels.
+            let gloss: Vec<f64> = geo.iter().map(|g| g.r_gloss * lobes.gloss(g.cos_theta_spec)).collect();
             let mut total = 0.0;
             let mut xs: Vec<DVector<f64>> = Vec::with_capacity(3);
             for c in 0..3 {
                 let mut h = DVector::<f64>::zeros(nb);
                 let mut zz = 0.0;
-                for ((col, uu), (g, y)) in cols.iter().zip(&u).zip(geo.iter().zip(&data.y)) {
-                    let z = y[c] - g.r_gloss * lobes.gloss(g.cos_theta_spec);
+                for ((col, uu), (k, y)) in cols.iter().zip(&u).zip(gloss.iter().zip(&data.y)) {
+                    let z = y[c] - k;
                     zz += uu[c] * z * z;
                     for a in 0..nb {
                         h[a] += uu[c] * col[a] * z;
@@ -347,7 +375,8 @@ fn grid_start(data: &Data, eta: (f64, f64)) -> Params {
                 xs.push(x);
             }
             if best.as_ref().map_or(true, |b| total < b.0) {
-                best = Some((total, e, w, [xs[0].clone(), xs[1].clone(), xs[2].clone()]));
+                let [x0, x1, x2]: [DVector<f64>; 3] = xs.try_into().expect("three channels");
+                best = Some((total, e, w, [x0, x1, x2]));
             }
         }
     }
@@ -392,14 +421,7 @@ fn bic(cost: f64, n: usize, p: usize) -> f64 {
 
 /// The fit of [`super::fit`] when its options ask for a free flake distribution.
 pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
-    let eps = log_floor(samples);
-    let data = Data {
-        inv: samples.iter().map(|s| Invariants::new(s.wi, s.wo)).collect(),
-        y: samples.iter().map(|s| s.value.0).collect(),
-        ln_y: samples.iter().map(|s| s.value.0.map(|v| (v + eps).ln())).collect(),
-        eps,
-        loss: opts.loss,
-    };
+    let data = Data::new(samples, opts.loss);
     let eta = opts.fixed_eta.map_or(opts.eta_range, |e| (e, e));
     let start = grid_start(&data, eta);
     // The populations' spreads held at the grid's first, while the rest settles; then all free.
@@ -420,8 +442,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
             pops.push((d / SPLIT, r * 0.5));
             pops.push((d * SPLIT, r * 0.5));
             pops.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let v = &run.p.v;
-            let trial = levenberg_marquardt(&data, Params::new(Rgb([v[0], v[1], v[2]]), v[3], v[4].exp(), &pops), eta, &[]);
+            let trial = levenberg_marquardt(&data, run.p.with_pops(&pops), eta, &[]);
             iterations += trial.iterations;
             let b = bic(trial.cost, n_res, trial.p.v.len());
             if best.as_ref().map_or(true, |x| b < x.0) {
@@ -443,14 +464,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
         let base = bic(run.cost, n_res, run.p.v.len());
         let mut best: Option<(f64, usize, Lm)> = None;
         for k in 0..k_pop {
-            let mut pops = run.p.pops();
-            let (_, r) = pops.remove(k);
-            // Its reflectance goes to the nearest remaining population.
-            let near = if k < pops.len() { k } else { k - 1 };
-            pops[near].1 = pops[near].1 + r;
-            let v = &run.p.v;
-            let q = Params::new(Rgb([v[0], v[1], v[2]]), v[3], v[4].exp(), &pops);
-            let trial = levenberg_marquardt(&data, q, eta, &[]);
+            let trial = levenberg_marquardt(&data, run.p.with_pops(&run.p.pops_without(k)), eta, &[]);
             iterations += trial.iterations;
             let b = bic(trial.cost, n_res, trial.p.v.len());
             if best.as_ref().map_or(true, |x| b < x.0) {
@@ -473,21 +487,15 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     // Populations with no reflectance left are dropped (a population at zero is no population).
     let pops_live: Vec<(f64, Rgb)> = run.p.pops().into_iter().filter(|(_, r)| r.max_component() > 1e-7).collect();
     if pops_live.len() < run.p.populations() && !pops_live.is_empty() {
-        let v = &run.p.v;
-        let q = Params::new(Rgb([v[0], v[1], v[2]]), v[3], v[4].exp(), &pops_live);
-        run = levenberg_marquardt(&data, q, eta, &[]);
+        run = levenberg_marquardt(&data, run.p.with_pops(&pops_live), eta, &[]);
         iterations += run.iterations;
     }
     // A population whose spread the data leave uncertain (over 25 %, one standard error) is
     // dropped, not reported as noise.
     while let Some(k) = unsupported(&data, &run, eta) {
-        let mut pops = run.p.pops();
-        let (d, r) = pops.remove(k);
-        let near = if k < pops.len() { k } else { k - 1 };
-        pops[near].1 = pops[near].1 + r;
+        let d = run.p.pops()[k].0;
         dropped.push(format!("a flake population of spread {:.2}° was dropped: the data leave its spread undetermined", d.sqrt().to_degrees()));
-        let v = &run.p.v;
-        run = levenberg_marquardt(&data, Params::new(Rgb([v[0], v[1], v[2]]), v[3], v[4].exp(), &pops), eta, &[]);
+        run = levenberg_marquardt(&data, run.p.with_pops(&run.p.pops_without(k)), eta, &[]);
         iterations += run.iterations;
     }
     let eff = run.p.effective()?;
@@ -559,7 +567,8 @@ fn report(samples: &[Sample], data: &Data, run: &Lm, eff: &Effective, opts: FitO
         grad.dot(&(&cov * &grad)).max(0.0).sqrt()
     };
     let total = |c: usize| move |p: &Params| p.pops().iter().map(|x| x.1[c]).sum::<f64>();
-    let mean_delta = |p: &Params| FlakeMean::of(&p.pops());
+    // δ = Σ_k m_k δ_k, the mean disalignment (`flakes.rs`).
+    let mean_delta = |p: &Params| FlakeShape::from_populations(&p.pops()).map_or(f64::NAN, |x| x.1);
     let se_diag = |i: usize| cov[(i, i)].max(0.0).sqrt();
     let mut unidentified = Vec::new();
     let flakes_absent = eff.r_eff.max_component() < 1e-5;
@@ -635,15 +644,6 @@ fn report(samples: &[Sample], data: &Data, run: &Lm, eff: &Effective, opts: FitO
     })
 }
 
-/// δ = Σ_k m_k δ_k of populations (the mean disalignment, `flakes.rs`).
-struct FlakeMean;
-
-impl FlakeMean {
-    fn of(pops: &[(f64, Rgb)]) -> f64 {
-        crate::flakes::FlakeShape::from_populations(pops).map(|x| x.1).unwrap_or(f64::NAN)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -656,14 +656,7 @@ mod tests {
             1,
         )
         .samples;
-        let eps = log_floor(&samples);
-        let data = Data {
-            inv: samples.iter().map(|s| Invariants::new(s.wi, s.wo)).collect(),
-            y: samples.iter().map(|s| s.value.0).collect(),
-            ln_y: samples.iter().map(|s| s.value.0.map(|v| (v + eps).ln())).collect(),
-            eps,
-            loss: Loss::Log,
-        };
+        let data = Data::new(&samples, Loss::Log);
         let p = Params::new(Rgb([0.25, 0.12, 0.04]), 1.5, 0.05, &[(3f64.to_radians().powi(2), Rgb([0.08, 0.04, 0.03])), (8f64.to_radians().powi(2), Rgb([0.2, 0.1, 0.1]))]);
         let (_, _, g) = linearise(&data, &p, true);
         for i in 0..p.v.len() {
