@@ -12,7 +12,7 @@
 //! References are cited by key; see REFERENCES.md at the repository root.
 
 // No unsafe code, except the calls of the fit's AVX2 loops after the CPU was checked for AVX2
-// (fit.rs: the one `lanes_dispatch!` macro, used for `linearise`, `grid_table`, `fitted_values`).
+// (fit/single.rs: the one `lanes_dispatch!` macro, used for `linearise`, `grid_table`, `fitted_values`).
 #![deny(unsafe_code)]
 
 pub mod composition;
