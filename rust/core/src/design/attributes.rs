@@ -1,0 +1,158 @@
+//! The appearance attributes: each a formula on the composition (the table of `design.rs`).
+
+use super::{UM2_PER_MM2, UM3_PER_MM3};
+use crate::composition::{Composition, FlakeKind};
+use crate::error::{Error, Result};
+use crate::fresnel::fresnel;
+use crate::rgb::{rgb_to_hsl, Rgb};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// The appearance attributes, each one number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Attribute {
+    ShadeHue,
+    ShadeSaturation,
+    ShadeLightness,
+    GlossSpread,
+    GlitterHue,
+    GlitterSaturation,
+    GlitterIntensity,
+    GlitterSpread,
+    SparkleDensity,
+    SparkleSize,
+    GlitterSharpness,
+}
+
+use Attribute::*;
+
+impl Attribute {
+    pub const ALL: [Attribute; 11] = [
+        ShadeHue, ShadeSaturation, ShadeLightness, GlossSpread, GlitterHue, GlitterSaturation, GlitterIntensity, GlitterSpread,
+        SparkleDensity, SparkleSize, GlitterSharpness,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ShadeHue => "shade_hue",
+            ShadeSaturation => "shade_saturation",
+            ShadeLightness => "shade_lightness",
+            GlossSpread => "gloss_spread",
+            GlitterHue => "glitter_hue",
+            GlitterSaturation => "glitter_saturation",
+            GlitterIntensity => "glitter_intensity",
+            GlitterSpread => "glitter_spread",
+            SparkleDensity => "sparkle_density",
+            SparkleSize => "sparkle_size",
+            GlitterSharpness => "glitter_sharpness",
+        }
+    }
+
+    pub fn unit(self) -> &'static str {
+        match self {
+            ShadeHue | GlitterHue | GlossSpread | GlitterSpread => "deg",
+            SparkleDensity => "1/mm²",
+            SparkleSize => "µm",
+            _ => "",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Result<Attribute> {
+        Attribute::ALL.iter().copied().find(|a| a.name() == name).ok_or_else(|| {
+            let names: Vec<&str> = Attribute::ALL.iter().map(|a| a.name()).collect();
+            Error::param(name, f64::NAN, format!("unknown attribute (known: {}, and shade_hsl, glitter_hsl)", names.join(", ")))
+        })
+    }
+
+    pub(super) fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The values the attribute can take at all, whatever the limits ([lo, hi]); a value outside
+    /// is an input error, not a clamp. The sparkle density's upper end depends on the flake size.
+    pub(super) fn domain(self, current: &Attributes) -> (f64, f64) {
+        match self {
+            ShadeHue | GlitterHue => (0.0, 360.0),
+            ShadeSaturation | ShadeLightness | GlitterSaturation | GlitterIntensity | GlitterSharpness => (0.0, 1.0),
+            GlossSpread | GlitterSpread => (1e-3, 89.0),
+            SparkleDensity => (0.0, UM2_PER_MM2 / flake_area_of(current.get(SparkleSize))),
+            SparkleSize => (0.1, 1000.0),
+        }
+    }
+}
+
+/// The attribute values of one paint, indexed by [`Attribute`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Attributes(pub [f64; 11]);
+
+impl Attributes {
+    pub fn get(&self, a: Attribute) -> f64 {
+        self.0[a.index()]
+    }
+    pub fn set(&mut self, a: Attribute, v: f64) {
+        self.0[a.index()] = v;
+    }
+    /// As (name, value) pairs in the order of [`Attribute::ALL`].
+    pub fn named(&self) -> Vec<(&'static str, f64)> {
+        Attribute::ALL.iter().map(|&a| (a.name(), self.get(a))).collect()
+    }
+}
+
+impl Serialize for Attributes {
+    fn serialize<Se: serde::Serializer>(&self, s: Se) -> std::result::Result<Se::Ok, Se::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(Attribute::ALL.len()))?;
+        for (k, v) in self.named() {
+            m.serialize_entry(k, &v)?;
+        }
+        m.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Attributes {
+    fn deserialize<De: serde::Deserializer<'de>>(d: De) -> std::result::Result<Self, De::Error> {
+        let map = std::collections::BTreeMap::<String, f64>::deserialize(d)?;
+        let mut out = Attributes([0.0; 11]);
+        for a in Attribute::ALL {
+            // `flakelab.paint/1` files have no sharpness: one population.
+            let v = match (map.get(a.name()), a) {
+                (Some(v), _) => *v,
+                (None, GlitterSharpness) => 1.0,
+                (None, _) => return Err(serde::de::Error::missing_field(a.name())),
+            };
+            out.set(a, v);
+        }
+        Ok(out)
+    }
+}
+
+pub(super) fn flake_area_of(diameter_um: f64) -> f64 {
+    0.25 * PI * diameter_um * diameter_um
+}
+
+/// Shade reflectance factor per unit a_eff at the reading geometry: t_η(45°, 0°) (module notes).
+pub(super) fn shade_factor(eta: f64) -> f64 {
+    (1.0 - fresnel(std::f64::consts::FRAC_1_SQRT_2, eta)) * (1.0 - fresnel(1.0, eta))
+}
+
+/// The attributes of a composition (any composition, inside the limits or not).
+pub fn attributes(c: &Composition) -> Attributes {
+    let e = c.effective();
+    let shade = rgb_to_hsl(e.a_eff * shade_factor(c.eta));
+    let glitter = rgb_to_hsl(glitter_colour(c.flake_kind, e.r_eff));
+    let coverage = c.flake_density * c.flake_area * c.thickness / UM3_PER_MM3;
+    let density = -(-coverage).exp_m1() / c.flake_area * UM2_PER_MM2;
+    let size = 2.0 * (c.flake_area / PI).sqrt();
+    Attributes([
+        shade[0], shade[1], shade[2], c.w.to_degrees(),
+        glitter[0], glitter[1], glitter[2], c.delta.sqrt().to_degrees(),
+        density, size, c.flakes.sharpest_share(),
+    ])
+}
+
+/// The glitter colour g of the attribute table: the flake layer's reflectance scaled to [0, 1)
+/// for its kind (2 R_eff for translucent flakes, R_eff for opaque ones).
+pub fn glitter_colour(kind: FlakeKind, r_eff: Rgb) -> Rgb {
+    r_eff * (1.0 / kind.r_eff_max())
+}
+

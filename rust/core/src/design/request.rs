@@ -1,0 +1,116 @@
+//! Design requests: `--set NAME=VALUE` parsed, and a whole design run on a paint.
+
+use super::attributes::{Attribute, Attribute::*, Attributes};
+use super::limits::{project, Binding};
+use super::session::{Design, Move, Range};
+use crate::error::{Error, Result};
+use serde::Serialize;
+
+/// One `--set` request: `name=value`, or `shade_hsl=h,s,l` / `glitter_hsl=h,s,l`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetRequest {
+    pub text: String,
+    pub targets: Vec<(Attribute, f64)>,
+}
+
+/// Parses `name=value` (or an HSL triple); the error names the request and what is wrong.
+pub fn parse_set(text: &str) -> Result<SetRequest> {
+    let bad = |why: String| Error::parse(&format!("--set {text}"), crate::error::Location::File, why);
+    let (name, value) = text.split_once('=').ok_or_else(|| bad("expected NAME=VALUE".into()))?;
+    let (name, value) = (name.trim(), value.trim());
+    let numbers = value
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|_| bad(format!("'{}' is not a number", v.trim()))))
+        .collect::<Result<Vec<f64>>>()?;
+    if let Some(v) = numbers.iter().find(|v| !v.is_finite()) {
+        return Err(bad(format!("{v} is not a finite number")));
+    }
+    let triple = match name {
+        "shade_hsl" => Some([ShadeHue, ShadeSaturation, ShadeLightness]),
+        "glitter_hsl" => Some([GlitterHue, GlitterSaturation, GlitterIntensity]),
+        _ => None,
+    };
+    let targets = match triple {
+        Some(t) => {
+            if numbers.len() != 3 {
+                return Err(bad(format!("{name} takes three numbers HUE,SATURATION,LIGHTNESS, got {}", numbers.len())));
+            }
+            t.iter().copied().zip(numbers).collect()
+        }
+        None => {
+            let a = Attribute::from_name(name).map_err(|e| bad(e.to_string().replace(" = NaN", "")))?;
+            if numbers.len() != 1 {
+                return Err(bad(format!("{name} takes one number, got {}", numbers.len())));
+            }
+            vec![(a, numbers[0])]
+        }
+    };
+    Ok(SetRequest { text: text.to_string(), targets })
+}
+
+/// A number for people: six significant digits, no trailing zeros.
+fn short(v: f64) -> String {
+    let t = format!("{:.*}", (5 - v.abs().max(1e-300).log10().floor() as i64).clamp(0, 12) as usize, v);
+    if t.contains('.') { t.trim_end_matches('0').trim_end_matches('.').to_string() } else { t }
+}
+
+/// What a design run did: the limits the starting paint crossed (it was projected inside), each
+/// move, and every attribute's feasible range at the end.
+#[derive(Debug, Clone, Serialize)]
+pub struct DesignReport {
+    pub projected: Vec<Binding>,
+    pub moves: Vec<Move>,
+    pub attributes: Attributes,
+    pub ranges: std::collections::BTreeMap<&'static str, Range>,
+}
+
+/// Applies `sets` in order to a paint. A paint outside the limits is first projected to the
+/// nearest feasible one (reported). Fails, leaving nothing changed, on a paint without a
+/// composition or an out-of-domain value.
+pub fn design_paint(paint: &crate::paint::Paint, sets: &[SetRequest]) -> Result<(crate::paint::Paint, DesignReport)> {
+    let c = paint.composition.ok_or_else(|| {
+        Error::param("composition", f64::NAN, format!("paint '{}' has no composition to design: {}", paint.name, paint.composition_error.as_deref().unwrap_or("none")))
+    })?;
+    let (start, projected) = project(&c);
+    let mut d = Design::new(start)?;
+    let mut moves = Vec::new();
+    let mut history: Vec<String> = projected.iter().map(|b| format!("projected into the limits: {}", b.describe())).collect();
+    for req in sets {
+        let m = d.set_many(&req.targets)?;
+        for mv in &m {
+            history.push(match &mv.binding {
+                None => format!("{} {} → {}", mv.attribute, short(mv.before), short(mv.after)),
+                Some(b) => format!("{} {} → {} (asked {}; {})", mv.attribute, short(mv.before), short(mv.after), short(mv.requested), b.describe()),
+            });
+        }
+        moves.extend(m);
+    }
+    let out = paint.designed(*d.composition(), history);
+    let report = DesignReport { projected, moves, attributes: *d.attributes(), ranges: d.ranges().into_iter().collect() };
+    Ok((out, report))
+}
+
+#[cfg(test)]
+mod set_tests {
+    use super::*;
+
+    #[test]
+    fn set_strings_parse_or_say_why_not() {
+        let r = parse_set("glitter_spread=6").unwrap();
+        assert_eq!(r.targets, vec![(GlitterSpread, 6.0)]);
+        let r = parse_set("shade_hsl=210,0.5,0.2").unwrap();
+        assert_eq!(r.targets, vec![(ShadeHue, 210.0), (ShadeSaturation, 0.5), (ShadeLightness, 0.2)]);
+        for (text, why) in [
+            ("glitter_spread", "expected NAME=VALUE"),
+            ("glitter_spread=six", "'six' is not a number"),
+            ("shade_hsl=210,0.5", "takes three numbers"),
+            ("sparkle=3", "unknown attribute"),
+            ("gloss_spread=1,2", "takes one number"),
+            ("gloss_spread=nan", "not a finite number"),
+        ] {
+            let e = parse_set(text).unwrap_err().to_string();
+            assert!(e.contains(why) && e.contains(text), "{text}: {e}");
+        }
+    }
+}
+
