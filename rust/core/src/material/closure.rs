@@ -1,0 +1,76 @@
+//! Cycles' Beckmann Glossy BSDF, written as Cycles computes it (the reference the Blender tests
+//! check Cycles renders against).
+
+use std::f64::consts::PI;
+
+/// Cycles' Beckmann microfacet BSDF (Glossy BSDF, `distribution = 'BECKMANN'`, Fresnel 1):
+/// D G₂ / (4 cos σ cos ϑ), D = exp(−tan²θh/α²)/(π α² cos⁴θh), G₂ = 1/(1 + Λ(wi) + Λ(wo)) with
+/// Cycles' rational approximation of the Beckmann Λ; α = roughness².
+pub fn beckmann(wi: [f64; 3], wo: [f64; 3], alpha: f64) -> f64 {
+    let (ci, co) = (wi[2], wo[2]);
+    if ci <= 0.0 || co <= 0.0 {
+        return 0.0;
+    }
+    let h = [wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]];
+    let hl = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+    let ch = h[2] / hl;
+    let a2 = alpha * alpha;
+    let c2 = ch * ch;
+    let tan2 = (1.0 - c2) / c2;
+    let d = (-tan2 / a2).exp() / (PI * a2 * c2 * c2);
+    let lambda = |c: f64| {
+        let t2 = (1.0 - c * c).max(0.0) / (c * c);
+        if t2 <= 0.0 {
+            return 0.0;
+        }
+        let a = 1.0 / (alpha * t2.sqrt());
+        if a < 1.6 {
+            (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a)
+        } else {
+            0.0
+        }
+    };
+    let g = 1.0 / (1.0 + lambda(ci) + lambda(co));
+    d * g / (4.0 * ci * co)
+}
+
+/// The parts of [`beckmann`] that do not depend on α, for evaluating many roughnesses.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct BeckmannGeom {
+    tan2_h: f64,
+    /// 1/(π cos⁴θh · 4 cos σ cos ϑ)
+    scale: f64,
+    tan_i: f64,
+    tan_o: f64,
+    valid: bool,
+}
+
+impl BeckmannGeom {
+    pub(super) fn new(wi: [f64; 3], wo: [f64; 3]) -> BeckmannGeom {
+        let (ci, co) = (wi[2], wo[2]);
+        if ci <= 0.0 || co <= 0.0 {
+            return BeckmannGeom { tan2_h: 0.0, scale: 0.0, tan_i: 0.0, tan_o: 0.0, valid: false };
+        }
+        let h = [wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]];
+        let c2 = h[2] * h[2] / (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]);
+        let tan = |c: f64| ((1.0 - c * c).max(0.0)).sqrt() / c;
+        BeckmannGeom { tan2_h: (1.0 - c2) / c2, scale: 1.0 / (PI * c2 * c2 * 4.0 * ci * co), tan_i: tan(ci), tan_o: tan(co), valid: true }
+    }
+    /// [`beckmann`] at this geometry.
+    #[inline]
+    pub(super) fn eval(&self, alpha: f64) -> f64 {
+        if !self.valid {
+            return 0.0;
+        }
+        let a2 = alpha * alpha;
+        let lambda = |t: f64| {
+            if t <= 0.0 {
+                return 0.0;
+            }
+            let a = 1.0 / (alpha * t);
+            if a < 1.6 { (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a) } else { 0.0 }
+        };
+        (-self.tan2_h / a2).exp() * self.scale / a2 / (1.0 + lambda(self.tan_i) + lambda(self.tan_o))
+    }
+}
+

@@ -1,0 +1,96 @@
+//! The table as an EXR file, and the OpenPBR parameters of the standard-material exports.
+
+use super::table::{Lut, LUT_ROWS, LUT_SIZE};
+use crate::model::Effective;
+use crate::rgb::Rgb;
+
+/// Writes the material's table as an RGBA float EXR (top row first, as EXR stores it; the same
+/// rows as [`Lut::pixels`]) with `provenance` as text attributes of its header (`flakelab:*`),
+/// atomically. Non-Latin-1 characters (EXR text is bytes) become '?'.
+pub fn write_lut_exr(lut: &Lut, path: &str, provenance: &[(&str, String)]) -> crate::error::Result<()> {
+    use exr::prelude::*;
+    let px = lut.pixels();
+    let (w, h) = (LUT_SIZE, LUT_ROWS);
+    let channels = SpecificChannels::rgba(|Vec2(x, y): Vec2<usize>| {
+        let k = ((h - 1 - y) * w + x) * 4; // EXR's first row is the top
+        (px[k], px[k + 1], px[k + 2], px[k + 3])
+    });
+    let mut layer = Layer::new((w, h), LayerAttributes::named("flakelab_material_table"), Encoding::FAST_LOSSLESS, channels);
+    let latin1 = |s: &str| -> String { s.chars().map(|c| if (c as u32) < 256 { c } else { '?' }).collect() };
+    for (k, v) in provenance {
+        let (Some(key), Some(value)) = (Text::new_or_none(latin1(&format!("flakelab:{k}"))), Text::new_or_none(latin1(v))) else {
+            continue;
+        };
+        layer.attributes.other.insert(key, AttributeValue::Text(value));
+    }
+    let tmp = format!("{path}.tmp.exr");
+    Image::from_layer(layer)
+        .write()
+        .to_file(&tmp)
+        .map_err(|e| crate::error::Error::Io { path: path.to_string(), reason: format!("writing EXR: {e}") })?;
+    std::fs::rename(&tmp, path).map_err(|e| crate::error::Error::io(path, &e))
+}
+
+/// Reads back a table EXR's `flakelab:*` header attributes and pixels (bottom row first).
+pub fn read_lut_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>, Vec<f32>)> {
+    use exr::prelude::*;
+    let bad = |e: exr::error::Error| crate::error::Error::parse(path, crate::error::Location::File, format!("not a readable EXR: {e}"));
+    let image = read_first_rgba_layer_from_file(
+        path,
+        |res, _| (res, vec![0f32; res.width() * res.height() * 4]),
+        |(res, v): &mut (Vec2<usize>, Vec<f32>), Vec2(x, y), (r, g, b, a): (f32, f32, f32, f32)| {
+            let k = ((res.height() - 1 - y) * res.width() + x) * 4;
+            v[k..k + 4].copy_from_slice(&[r, g, b, a]);
+        },
+    )
+    .map_err(bad)?;
+    let attrs = image
+        .layer_data
+        .attributes
+        .other
+        .iter()
+        .filter_map(|(k, v)| match v {
+            AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
+            _ => None,
+        })
+        .filter(|(k, _)| k.starts_with("flakelab:"))
+        .collect();
+    Ok((attrs, image.layer_data.channel_data.pixels.1))
+}
+
+/// OpenPBR surface parameters for a paint, from its material table at normal view: the coat is
+/// the binder (IOR η, the gloss lobe's roughness); the base mixes a metal (the flake lobes) and a
+/// diffuse (the shade) by metalness = the flakes' share of the reflectance's luminance, with
+/// `base_color` their sum (a Beckmann lobe of colour C reflects ≈ C, the diffuse one A). The
+/// flakes' view dependence and sparkle have no place in the standard.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct OpenPbr {
+    pub base_weight: f64,
+    pub base_color: [f64; 3],
+    pub base_metalness: f64,
+    pub specular_weight: f64,
+    pub specular_roughness: f64,
+    pub coat_weight: f64,
+    pub coat_ior: f64,
+    pub coat_roughness: f64,
+    pub coat_color: [f64; 3],
+}
+
+pub fn openpbr(p: &Effective, lut: &Lut) -> OpenPbr {
+    let k = LUT_SIZE - 1; // normal view
+    let flakes = lut.flake[k] + lut.broad[k];
+    let total = flakes + lut.shade[k];
+    let lum = |v: Rgb| 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2];
+    OpenPbr {
+        base_weight: 1.0,
+        base_color: total.map(|v| v.min(1.0)).0,
+        base_metalness: lum(flakes) / lum(total).max(1e-9),
+        specular_weight: 0.0,
+        specular_roughness: lut.alpha_flake[k].sqrt(),
+        coat_weight: 1.0,
+        coat_ior: p.eta,
+        coat_roughness: lut.alpha_gloss[k].sqrt(),
+        coat_color: [1.0; 3],
+    }
+}
+

@@ -1,0 +1,276 @@
+//! The per-view table: the closures' colours and roughnesses fitted to the model at each view
+//! angle (the module notes of `material.rs`).
+
+use super::closure::{beckmann, BeckmannGeom};
+use crate::geometry::specular_centred;
+use crate::model::Effective;
+use crate::rgb::Rgb;
+use std::f64::consts::PI;
+
+/// View angles of the table: cos ϑ = k/(LUT_SIZE − 1), k = 0 … LUT_SIZE − 1.
+pub const LUT_SIZE: usize = 32;
+/// Rows of the table image: gloss colour, flake colour, broad flake colour, shade colour,
+/// (gloss roughness, flake roughness, broad roughness) — roughness as Cycles takes it, √α.
+pub const LUT_ROWS: usize = 5;
+
+/// The material's closure weights at the view angles of the table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lut {
+    pub gloss: Vec<Rgb>,
+    pub flake: Vec<Rgb>,
+    /// The broad flake lobe (roughness α_f·[`BROAD`]).
+    pub broad: Vec<Rgb>,
+    pub shade: Vec<Rgb>,
+    /// Beckmann α of the gloss and flake lobes.
+    pub alpha_gloss: Vec<f64>,
+    pub alpha_flake: Vec<f64>,
+}
+
+/// One light direction of a view's fit, with its weight.
+struct Probe {
+    wi: [f64; 3],
+    weight: f64,
+}
+
+/// Light directions for the view `wo` (in the x–z plane, x ≥ 0): the plane of incidence densely,
+/// the mirror neighbourhood at the lobes' scale, and the hemisphere coarsely.
+fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
+    let mut v = Vec::new();
+    // In the plane of incidence, light on the far side (the mirror side) and the near side.
+    for k in -40..=40 {
+        let s = (2.0 * k as f64).to_radians();
+        v.push(Probe { wi: [-s.sin(), 0.0, s.cos()], weight: 1.0 });
+    }
+    // Around the mirror direction of wo, at the scale of the two lobes: specular_centred puts
+    // its first direction at polar σ on the +x side (where wo is) and the second around the
+    // mirror of the first — by reciprocity, the light around the mirror of the view.
+    let view_deg = wo[2].clamp(-1.0, 1.0).acos().to_degrees();
+    let scale = (3.0 * p.w.max(p.delta.sqrt() * p.eta)).to_degrees().max(1.0);
+    for i in 1..=12 {
+        let t = scale * i as f64 / 4.0;
+        for j in 0..8 {
+            let (_, l) = specular_centred(view_deg, t, 22.5 * j as f64);
+            if l[2] > 0.02 {
+                v.push(Probe { wi: l, weight: 0.3 });
+            }
+        }
+    }
+    // The hemisphere.
+    for ti in 0..11 {
+        let t = (4.0 + 8.0 * ti as f64).to_radians();
+        for pj in 0..6 {
+            let ph = (15.0 + 30.0 * pj as f64).to_radians();
+            v.push(Probe { wi: [t.sin() * ph.cos(), t.sin() * ph.sin(), t.cos()], weight: 0.1 });
+        }
+    }
+    v
+}
+
+/// Number of closures: gloss, flake, broad flake, shade.
+const NB: usize = 4;
+
+/// Non-negative least squares for NB unknowns: min Σ w (b·x − y)², x ≥ 0, by trying every
+/// active set (the normal matrix is NB × NB).
+fn nnls(ata: [[f64; NB]; NB], aty: [f64; NB]) -> [f64; NB] {
+    let mut best = [0.0; NB];
+    let mut best_q = 0.0; // objective relative to x = 0: −2 aty·x + x·ata·x
+    for mask in 1u32..(1 << NB) {
+        // The subproblem on the active set, as a fixed-size system: inactive rows and columns
+        // become the identity with a zero right-hand side.
+        let mut m = nalgebra::SMatrix::<f64, NB, NB>::identity();
+        let mut r = nalgebra::SVector::<f64, NB>::zeros();
+        for i in (0..NB).filter(|k| mask & (1 << k) != 0) {
+            r[i] = aty[i];
+            for j in (0..NB).filter(|k| mask & (1 << k) != 0) {
+                m[(i, j)] = ata[i][j];
+            }
+            // A little ridge keeps a degenerate basis (a lobe with no support) solvable.
+            m[(i, i)] += 1e-12 * (1.0 + ata[i][i]);
+        }
+        let Some(sol) = m.lu().solve(&r) else { continue };
+        if sol.iter().any(|&x| x < 0.0) {
+            continue;
+        }
+        let x: [f64; NB] = std::array::from_fn(|i| sol[i]);
+        let q = quad(&ata, &aty, &x);
+        if q < best_q {
+            best_q = q;
+            best = x;
+        }
+    }
+    best
+}
+
+/// −2 aty·x + x·ata·x.
+fn quad(ata: &[[f64; NB]; NB], aty: &[f64; NB], x: &[f64; NB]) -> f64 {
+    let mut q = 0.0;
+    for i in 0..NB {
+        q -= 2.0 * aty[i] * x[i];
+        for j in 0..NB {
+            q += x[i] * ata[i][j] * x[j];
+        }
+    }
+    q
+}
+
+/// The broad flake lobe's roughness relative to the flake lobe's: with it, the sum of two
+/// Beckmann lobes follows the refracted Gaussian's shape seen from air (and its tails).
+pub const BROAD: f64 = 2.2;
+
+/// Floor of the fit's error weights, in 1/sr (a reflectance factor of about 0.01).
+const FLOOR: f64 = 3e-3;
+
+/// The fitted closures of one view angle.
+#[derive(Debug, Clone, Copy)]
+struct ViewFit {
+    cols: [Rgb; NB],
+    alpha_gloss: f64,
+    alpha_flake: f64,
+    cost: f64,
+}
+
+/// Fits the closure weights of one view angle.
+fn fit_view(p: &Effective, cos_view: f64) -> ViewFit {
+    let cv = cos_view.clamp(0.02, 1.0);
+    let wo = [(1.0 - cv * cv).sqrt(), 0.0, cv];
+    let probes = probes(wo, p);
+    let target: Vec<Rgb> = probes.iter().map(|q| p.eval(q.wi, wo)).collect();
+    // ΔE00 follows L* ∝ Y^⅓: an error dY weighs as dY / Y^⅔.
+    let weights: Vec<Rgb> = probes.iter().zip(&target).map(|(q, y)| y.map(|v| q.weight * (v + FLOOR).powf(-4.0 / 3.0))).collect();
+    let geoms: Vec<BeckmannGeom> = probes.iter().map(|q| BeckmannGeom::new(q.wi, wo)).collect();
+    let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
+    let shade: Vec<f64> = vec![1.0 / PI; probes.len()];
+    // The roughnesses: a coordinate search on multiplicative grids around the model's widths
+    // (the refracted flake lobe seen from air widens towards grazing views, up to several ×).
+    const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
+    const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
+    let basis = |alpha: f64| -> Vec<f64> { geoms.iter().map(|g| g.eval(alpha.min(1.0))).collect() };
+    // Flake bases on demand (the search visits about 10 of the 15 multipliers).
+    let flakes: Vec<std::cell::OnceCell<(Vec<f64>, Vec<f64>)>> = SF.iter().map(|_| std::cell::OnceCell::new()).collect();
+    let flake = |j: usize| flakes[j].get_or_init(|| (basis(af0 * SF[j]), basis(af0 * SF[j] * BROAD)));
+    let mut best = ViewFit { cols: [Rgb::ZERO; NB], alpha_gloss: ag0, alpha_flake: af0, cost: f64::INFINITY };
+    let consider = |ig: usize, jf: usize, bg: &[f64], best: &mut ViewFit| {
+        let (f, b) = flake(jf);
+        let (cols, cost) = solve_colours(&weights, &target, [bg, f, b, &shade]);
+        if cost < best.cost {
+            *best = ViewFit { cols: cols.map(Rgb), alpha_gloss: ag0 * SG[ig], alpha_flake: af0 * SF[jf], cost };
+        }
+    };
+    let bg1 = basis(ag0);
+    // Coarse to fine over the flake multipliers (every other one, then the neighbours).
+    for jf in (0..SF.len()).step_by(2) {
+        consider(0, jf, &bg1, &mut best);
+    }
+    let coarse = SF.iter().position(|&m| (af0 * m - best.alpha_flake).abs() < 1e-15).unwrap_or(6);
+    for jf in [coarse.wrapping_sub(1), coarse + 1] {
+        if jf < SF.len() {
+            consider(0, jf, &bg1, &mut best);
+        }
+    }
+    let jf = SF.iter().position(|&m| (af0 * m - best.alpha_flake).abs() < 1e-15).unwrap_or(6);
+    for (ig, &m) in SG.iter().enumerate() {
+        if ig != 0 {
+            consider(ig, jf, &basis(ag0 * m), &mut best);
+        }
+    }
+    best
+}
+
+/// The non-negative colours of the closures for fixed roughnesses, and the weighted cost.
+fn solve_colours(weights: &[Rgb], target: &[Rgb], basis: [&[f64]; NB]) -> ([[f64; 3]; NB], f64) {
+    let mut cols = [[0.0; 3]; NB];
+    let mut cost = 0.0;
+    for c in 0..3 {
+        let mut ata = [[0.0; NB]; NB];
+        let mut aty = [0.0; NB];
+        let mut yy = 0.0;
+        for k in 0..target.len() {
+            let (y, w) = (target[k][c], weights[k][c]);
+            let b = [basis[0][k], basis[1][k], basis[2][k], basis[3][k]];
+            for i in 0..NB {
+                aty[i] += w * b[i] * y;
+                for j in 0..NB {
+                    ata[i][j] += w * b[i] * b[j];
+                }
+            }
+            yy += w * y * y;
+        }
+        let x = nnls(ata, aty);
+        cost += yy + quad(&ata, &aty, &x);
+        for i in 0..NB {
+            cols[i][c] = x[i];
+        }
+    }
+    (cols, cost)
+}
+
+/// Bakes the material's table for a paint (the view angles on two threads).
+pub fn bake(p: &Effective) -> Lut {
+    let fits: Vec<ViewFit> = std::thread::scope(|scope| {
+        let half = LUT_SIZE / 2;
+        let other = scope.spawn(move || (half..LUT_SIZE).map(|k| fit_view(p, k as f64 / (LUT_SIZE - 1) as f64)).collect::<Vec<_>>());
+        let mut v: Vec<ViewFit> = (0..half).map(|k| fit_view(p, k as f64 / (LUT_SIZE - 1) as f64)).collect();
+        v.extend(other.join().unwrap_or_default());
+        v
+    });
+    Lut {
+        gloss: fits.iter().map(|f| f.cols[0]).collect(),
+        flake: fits.iter().map(|f| f.cols[1]).collect(),
+        broad: fits.iter().map(|f| f.cols[2]).collect(),
+        shade: fits.iter().map(|f| f.cols[3]).collect(),
+        alpha_gloss: fits.iter().map(|f| f.alpha_gloss).collect(),
+        alpha_flake: fits.iter().map(|f| f.alpha_flake).collect(),
+    }
+}
+
+impl Lut {
+    /// The table as an RGBA float image, row-major from the bottom row (Blender's pixel order):
+    /// rows gloss, flake, shade, (√α_g, √α_f, 0); alpha 1.
+    pub fn pixels(&self) -> Vec<f32> {
+        let mut v = Vec::with_capacity(LUT_SIZE * LUT_ROWS * 4);
+        for row in 0..LUT_ROWS {
+            for k in 0..LUT_SIZE {
+                let c = match row {
+                    0 => self.gloss[k],
+                    1 => self.flake[k],
+                    2 => self.broad[k],
+                    3 => self.shade[k],
+                    _ => Rgb([self.alpha_gloss[k].sqrt(), self.alpha_flake[k].sqrt(), (self.alpha_flake[k] * BROAD).min(1.0).sqrt()]),
+                };
+                v.extend([c[0] as f32, c[1] as f32, c[2] as f32, 1.0]);
+            }
+        }
+        v
+    }
+
+    /// What the node group computes at one pair of directions: the table read as Cycles'
+    /// linear image interpolation does (between the two nearest view angles), then the closures.
+    pub fn eval(&self, wi: [f64; 3], wo: [f64; 3]) -> Rgb {
+        if wi[2] <= 0.0 || wo[2] <= 0.0 {
+            return Rgb::ZERO;
+        }
+        let x = wo[2].clamp(0.0, 1.0) * (LUT_SIZE - 1) as f64;
+        let k = (x.floor() as usize).min(LUT_SIZE - 2);
+        let t = x - k as f64;
+        let mix = |a: Rgb, b: Rgb| a * (1.0 - t) + b * t;
+        // Cycles interpolates the stored roughness √α, as the image holds it.
+        let mixr = |a: f64, b: f64| {
+            let r = a.sqrt() * (1.0 - t) + b.sqrt() * t;
+            r * r
+        };
+        let (g, f, b, s) = (
+            mix(self.gloss[k], self.gloss[k + 1]),
+            mix(self.flake[k], self.flake[k + 1]),
+            mix(self.broad[k], self.broad[k + 1]),
+            mix(self.shade[k], self.shade[k + 1]),
+        );
+        let broad = |a: f64| (a * BROAD).min(1.0);
+        let (ag, af, ab) = (
+            mixr(self.alpha_gloss[k], self.alpha_gloss[k + 1]),
+            mixr(self.alpha_flake[k], self.alpha_flake[k + 1]),
+            mixr(broad(self.alpha_flake[k]), broad(self.alpha_flake[k + 1])),
+        );
+        g * beckmann(wi, wo, ag) + f * beckmann(wi, wo, af) + b * beckmann(wi, wo, ab) + s * (1.0 / PI)
+    }
+}
+
