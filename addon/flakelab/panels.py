@@ -2,7 +2,6 @@
 paint stored on the material or from the core."""
 
 import json
-import math
 
 import bpy
 
@@ -59,7 +58,9 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         col.label(text=f"Paint: {paint['name']}")
         col.label(text=f"a_eff  {_rgb(e['a_eff'])}")
         col.label(text=f"R_eff  {_rgb(e['r_eff'])}")
-        col.label(text=f"glitter spread {math.degrees(math.sqrt(e['delta'])):.2f}°   η {e['eta']:.3f}   w {e['w']:.4f}")
+        a = paint.get("attributes") or {}
+        spread = f"glitter spread {a['glitter_spread']:.2f}°   " if "glitter_spread" in a else ""
+        col.label(text=f"{spread}η {e['eta']:.3f}   w {e['w']:.4f}")
         c = paint.get("composition")
         if c:
             box = layout.box()
@@ -67,10 +68,14 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
             box.label(text=f"substrate albedo  {_rgb(c['substrate_albedo'])}")
             box.label(text=f"flake reflectance {_rgb(c['flake_reflectance'])}")
             box.label(text=f"{c['flake_density']:.3g} flakes/mm³, {c['flake_area']:.0f} µm², {c['thickness']:.1f} µm")
+            populations = len(c.get("flakes") or [None])
+            box.label(text=f"{c.get('flake_kind', 'translucent')} flakes, {populations} population{'s' if populations > 1 else ''}")
         f = paint.get("fit")
         if f:
             box = layout.box()
             box.label(text=f"Fit: {f['samples']} samples, RMS log error {f['log_rms']:.3f}")
+            for pop in f.get("populations", []):
+                box.label(text=f"  flake population {pop['spread_deg']:.2f}° ± {pop['spread_deg_se']:.2f}°, R_eff {_rgb(pop['r_eff'])}")
             for g in f["per_geometry"]:
                 box.label(text=f"  incidence {g['incidence_deg']:g}°: {g['log_rms']:.3f}")
             for w in f.get("warnings", []):

@@ -37,16 +37,24 @@ def setup():
 
 
 def material_tab():
+    """The Material tab in every Properties editor; tried again until Blender offers it (a
+    Properties editor made from another area lists its tabs only after it has been drawn)."""
+    done = True
     for a in bpy.context.window_manager.windows[0].screen.areas:
         if a.type == "PROPERTIES":
-            a.spaces.active.context = "MATERIAL"
+            try:
+                a.spaces.active.context = "MATERIAL"
+            except TypeError:
+                done = False
+            done &= a.spaces.active.context == "MATERIAL"
             a.tag_redraw()
-    return None
+    state["tabs"] = done
+    return None if done else 0.5
 
 
 def shoot():
     state["frames"] += 1
-    if state["frames"] < 4:
+    if state["frames"] < 4 or (not state.get("tabs") and state["frames"] < 12):
         for a in bpy.context.window_manager.windows[0].screen.areas:
             a.tag_redraw()
         return 2.0

@@ -326,14 +326,6 @@ pub fn tau_h_of(eff: &Effective) -> Result<Rgb> {
     Ok(t)
 }
 
-/// The largest effective albedo a white substrate (a = 1) gives under flakes of optical
-/// thickness `tau_h`: 2η⁻² e^{−2τh} / (1 − e^{−2τh}(2F − 1)) (Eq. 3 with a = 1).
-pub fn max_a_eff(eta: f64, tau_h: f64) -> f64 {
-    let f = average_fresnel_internal(eta);
-    let e = (-2.0 * tau_h).exp();
-    2.0 * e / (eta * eta * (1.0 - e * (2.0 * f - 1.0)))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -363,7 +355,6 @@ mod tests {
         assert!((e.a_eff[0] - expect).abs() < 1e-14);
         assert!((e.a_eff[0] - 1.09).abs() < 0.01);
         assert_eq!(e.r_eff, Rgb::ZERO);
-        assert!((max_a_eff(1.45, 0.0) - expect).abs() < 1e-12);
     }
 
     #[test]

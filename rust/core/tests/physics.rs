@@ -39,6 +39,19 @@ fn albedo(p: &Effective, sigma_deg: f64) -> Rgb {
     total
 }
 
+/// The largest directional albedo of the paint of `c` at the incidences `sigmas` (degrees),
+/// asserting that none exceeds `bound`.
+fn largest_albedo(c: &Composition, sigmas: &[f64], bound: f64) -> f64 {
+    let p = c.effective();
+    let mut worst: f64 = 0.0;
+    for &sigma in sigmas {
+        let a = albedo(&p, sigma);
+        worst = worst.max(a.max_component());
+        assert!(a.max_component() <= bound, "albedo {a:?} at σ = {sigma} for {c:?}");
+    }
+    worst
+}
+
 fn random_composition(rng: &mut SplitMix64) -> Composition {
     let a = Rgb([rng.uniform(), rng.uniform(), rng.uniform()]);
     let r = Rgb([rng.uniform(), rng.uniform(), rng.uniform()]);
@@ -112,12 +125,7 @@ fn directional_albedo_of_valid_paints_is_at_most_one() {
             c.substrate_albedo = Rgb::splat(1.0);
             c.flake_reflectance = Rgb::splat(1.0);
         }
-        let p = c.effective();
-        for sigma in [0.0, 20.0, 45.0, 70.0, 85.0] {
-            let a = albedo(&p, sigma);
-            worst = worst.max(a.max_component());
-            assert!(a.max_component() <= 1.0, "albedo {a:?} at σ = {sigma} for {c:?}");
-        }
+        worst = worst.max(largest_albedo(&c, &[0.0, 20.0, 45.0, 70.0, 85.0], 1.0));
     }
     eprintln!("largest directional albedo found: {worst:.4}");
 }
@@ -148,13 +156,8 @@ fn every_composition_of_either_flake_kind_reflects_at_most_the_light() {
             // Flakes stacked about four deep.
             c.flake_density = 4.0 * 1e9 / (c.flake_area * c.thickness);
         }
-        let p = c.effective();
-        for sigma in [0.0, 30.0, 60.0, 85.0] {
-            let a = albedo(&p, sigma);
-            worst = worst.max(a.max_component());
-            // Quadrature of order 10 per panel: its error is far below the 1e-6 allowed here.
-            assert!(a.max_component() <= 1.0 + 1e-6, "albedo {a:?} at σ = {sigma} for {c:?}");
-        }
+        // Quadrature of order 10 per panel: its error is far below the 1e-6 allowed here.
+        worst = worst.max(largest_albedo(&c, &[0.0, 30.0, 60.0, 85.0], 1.0 + 1e-6));
     }
     eprintln!("largest directional albedo found (both flake kinds, populations): {worst:.4}");
 }

@@ -200,7 +200,8 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
         if b < base {
             let (d, _) = run.p.pops()[k];
             dropped.push(format!(
-                "a flake population of spread {:.2}° was dropped: the data do not support it (its 4 parameters lower the loss by {:.2} %, less than the information criterion asks)",
+                "of {} flake populations tried, the one of spread {:.2}° was dropped: the data do not support it (its 4 parameters lower the loss by {:.2} %, less than the information criterion asks)",
+                k_pop,
                 d.sqrt().to_degrees(),
                 100.0 * (trial.cost - run.cost).max(0.0) / trial.cost.max(1e-300)
             ));
