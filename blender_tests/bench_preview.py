@@ -1,4 +1,4 @@
-"""Benchmark (issue 6 must-show 2): the exact preview in real Blender (the bpy module) on the
+"""Benchmark: the exact preview in real Blender (the bpy module) on the
 default scene's four views at 640×480 — the one-time pass per view, a frame of the core (the
 scene's rig: 3 area lights + 16 environment directions; and the 3 area lights alone), memory
 per loaded view and per cached file, and a slider move → paint, material and preview image

@@ -1,4 +1,4 @@
-"""Benchmark (issue 5 must-show 2): render time per predefined view at 640×480 with the Flakelab
+"""Benchmark: render time per predefined view at 640×480 with the Flakelab
 material, and the same scene with a plain Principled BSDF (coated metallic) at the same settings;
 the ratio is the cost of our material (aim ≤ 1.3).
 Run: .venv/bin/python blender_tests/bench_render.py [SAMPLES]   (make bench runs it)"""

@@ -1,4 +1,4 @@
-"""Benchmark (issue 4 must-show 4): slider change → paint and material updated, and the panel's
+"""Benchmark: slider change → paint and material updated, and the panel's
 draw, in real Blender (the bpy module). Prints medians over repeated moves.
 Run: .venv/bin/python blender_tests/bench_ui.py   (make bench runs it)"""
 

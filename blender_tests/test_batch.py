@@ -1,4 +1,4 @@
-"""The batch command line (issue 5) through the bpy module: the registered `flakelab` command's
+"""The batch command line through the bpy module: the registered `flakelab` command's
 subcommands on fixtures, a bad file among good ones, identical re-runs, the asset library
 appending into a fresh file, MaterialX validation, the USD stage."""
 

@@ -1,4 +1,4 @@
-"""The paint material and the appearance sliders in real Blender (issue 4): presets, sliders that
+"""The paint material and the appearance sliders in real Blender: presets, sliders that
 move only their attribute, clamping at a limit, undo, save/reload, and the fidelity of the Cycles
 material against the model (ΔE00 of π·BRDF on a flat patch under a sun)."""
 

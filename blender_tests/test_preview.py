@@ -1,4 +1,4 @@
-"""The exact fast preview (issue 6) in real Blender: the G-buffer pass in the layout of this
+"""The exact fast preview in real Blender: the G-buffer pass in the layout of this
 Blender (4.5: one part, short names; 5.0: a part per pass, long names), the preview on the
 fidelity test's flat patch against Eq. 1 × cos × light, the default scene against a Cycles render
 of the same view and lights (the difference split into the material's and the lighting's),
@@ -128,7 +128,7 @@ def test_default_scene_preview_against_a_cycles_render(tmp_path, paint):
     plainly with the Cycles material's own BSDF (the core's reference of it):
       lighting = Cycles vs that shading (the pass, the 16 environment directions, area lights by
                  their centre), material = that shading vs the model (the material's measured
-                 approximation, issue 4)."""
+                 approximation)."""
     preview, default_scene, paint_ops = addon("preview"), addon("scene"), addon("paint")
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
@@ -186,7 +186,7 @@ def test_default_scene_preview_against_a_cycles_render(tmp_path, paint):
     sheet = np.concatenate([disp(cycles), disp(fast), heat], axis=1)
     _write_png(os.path.join(OUT, f"preview_vs_cycles_{paint}_{BV}.png"), sheet, display=True)
     # Bounds: the preview differs from Cycles by about the material's own approximation error
-    # (issue 4's fidelity bound, median 1.6): it adds at most 0.6 ΔE00 to it in the median.
+    # (the material's fidelity bound, median 1.6): it adds at most 0.6 ΔE00 to it in the median.
     assert stats["cycles_vs_preview"][0] < 2.0, stats
     assert stats["cycles_vs_preview"][0] < stats["material"][0] + 0.6, stats
     assert stats["cycles_vs_preview"][1] < 12.0, stats

@@ -1,4 +1,4 @@
-"""The extension in a real Blender binary (issue 4 must-show 1): Debian 13's Blender 4.3 in a
+"""The extension in a real Blender binary: Debian 13's Blender 4.3 in a
 chroot (Python 3.13, numpy 2, so this also proves the one-wheel claim). The built zip installs
 with `blender --command extension install-file`, enables, works, and its panel draws; a
 screenshot of Blender's window under Xvfb with the panel open is written to

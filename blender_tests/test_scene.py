@@ -1,4 +1,4 @@
-"""The default scene (issue 4): built by script, rendered in Cycles with three presets; each image
+"""The default scene: built by script, rendered in Cycles with three presets; each image
 is checked for being neither blank nor uniform and written to out/blender_tests/ (README)."""
 
 import os

@@ -1,6 +1,6 @@
 """End-to-end MERL benchmark: a MERL-size table (1.46 M cells, 35 MB) fitted from the command line.
 Prints the wall time and the peak memory of the process beyond the interpreter and the package
-(issue 2: ≤ 0.5 s, memory ≤ 3× the input's size).
+(targets: ≤ 0.5 s, memory ≤ 3× the input's size).
 Run: .venv/bin/python rust/bindings/bench/merl_memory.py
 """
 

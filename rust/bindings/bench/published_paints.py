@@ -45,7 +45,7 @@ THETA = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 15, 20, 25, 30, 35, 40, 45, 50, 55, 6
 
 
 def grid():
-    """Valid directions of the paper's grid (DESIGN.md Sect. 3 conventions)."""
+    """Valid directions of the paper's grid (README "The model, and where it deviates from the paper": conventions)."""
     rows = []
     for s in SIGMA:
         for p in PHI:

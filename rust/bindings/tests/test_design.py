@@ -1,4 +1,4 @@
-"""`python -m flakelab design | presets` and the design API (issue 3): moves, limits, presets,
+"""`python -m flakelab design | presets` and the design API: moves, limits, presets,
 bad input (exit 2, one line naming what is wrong, nothing written)."""
 
 import json

@@ -1,4 +1,4 @@
-//! Criterion benchmark of issue 3 ("What it must show" 3): one attribute change plus the
+//! Criterion benchmark: one attribute change plus the
 //! re-evaluation of every instrument reading (target ≤ 50 µs, so a slider can drive it at any
 //! frame rate). The change includes its feasible range (two bisections), as a slider shows it.
 

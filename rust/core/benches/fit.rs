@@ -1,4 +1,4 @@
-//! Criterion benchmarks of issue 2 ("What it must show" 4), release build:
+//! Criterion benchmarks, release build:
 //! the full default fit of the paper's grid (~730 samples), the closed-form step alone, forward
 //! evaluation throughput, and a MERL-size input.
 

@@ -1,4 +1,4 @@
-//! Criterion benchmark of issue 6 ("What it must show" 2): one preview frame at 640×480 with
+//! Criterion benchmark: one preview frame at 640×480 with
 //! 4 lights and with 16 environment directions, on 2 threads (targets 10 ms and 30 ms; the
 //! paper: 200 ms for one light). The worst case: every pixel is paint (a plane filling the
 //! frame); the default scene's views have 20–45 % paint pixels (`blender_tests/bench_preview.py`

@@ -348,7 +348,7 @@ mod tests {
 
     #[test]
     fn white_substrate_without_flakes() {
-        // DESIGN.md Sect. 4: a = 1, no flakes → a_eff = η⁻²/(1 − F(η)) ≈ 1.09 at η = 1.45.
+        // README "The model, and where it deviates from the paper": a = 1, no flakes → a_eff = η⁻²/(1 − F(η)) ≈ 1.09 at η = 1.45.
         let c = Composition::new(1.45, 0.05, 0.01, Rgb::splat(1.0), Rgb::ZERO, 0.0, 201.0, 15.0).unwrap();
         let e = c.effective();
         let expect = 1.0 / (1.45f64.powi(2) * (1.0 - average_fresnel_internal(1.45)));

@@ -117,7 +117,7 @@ mod tests {
 
     #[test]
     fn average_fresnel_of_binder() {
-        // DESIGN.md Sect. 4 quotes F(1.45) ≈ 0.5645.
+        // README "The model, and where it deviates from the paper" quotes F(1.45) ≈ 0.5645.
         let f = average_fresnel_internal(1.45);
         assert!((f - 0.5645).abs() < 5e-4, "F(1.45) = {f}");
         // Identity between the inside and outside averages (Stokes/étendue):

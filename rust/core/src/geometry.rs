@@ -1,5 +1,5 @@
 //! Measurement geometries → directions in the local frame (z = paint normal, `wi` towards the
-//! light, `wo` towards the viewer; DESIGN.md Sect. 3). Angles in degrees at this boundary.
+//! light, `wo` towards the viewer; README "The model, and where it deviates from the paper"). Angles in degrees at this boundary.
 
 /// A direction is valid (strictly above the horizon) when its z exceeds this.
 pub const HORIZON_EPS: f64 = 1e-9;

@@ -9,7 +9,7 @@
 //! - Gloss: the receptor apertures of ISO 2813 are integrated over (the source is taken as
 //!   collimated). The binder's specular reflection enters with the flux of a reflector,
 //!   r_η(σ) per unit irradiance: the gloss lobe of Eq. 1 as printed reflects r_η(σ)·cos σ
-//!   (DESIGN.md Sect. 4), which no gloss meter would see, so the gloss term is divided by cos σ
+//!   (README "The model, and where it deviates from the paper"), which no gloss meter would see, so the gloss term is divided by cos σ
 //!   here. Shade and glitter enter as the model gives them.
 
 use crate::fresnel::{fresnel, gauss_legendre_nodes};
@@ -120,7 +120,7 @@ pub struct AngleReading {
 }
 
 /// Multi-angle colour: CIELAB of π·BRDF at 45° illumination and each aspecular angle
-/// (specular-centred θ = |γ|, φ = 0 towards the illuminator, 180 away; DESIGN.md Sect. 3).
+/// (specular-centred θ = |γ|, φ = 0 towards the illuminator, 180 away; README "The model, and where it deviates from the paper").
 pub fn multi_angle(p: &Effective) -> Vec<AngleReading> {
     ASPECULAR_DEG
         .iter()

@@ -2,7 +2,7 @@
 //! Myszkowski, "Reverse engineering approach to appearance-based design of metallic and
 //! pearlescent paints", The Visual Computer 20, 2004), its inverse fit, and measurement files.
 //!
-//! Conventions (DESIGN.md Sect. 3), stated once for the whole crate:
+//! Conventions (README "The model, and where it deviates from the paper"), stated once for the whole crate:
 //! - local frame: z is the paint normal; `wi` points to the light, `wo` to the viewer; both are
 //!   unit vectors, and a sample is valid only when both have z > 0;
 //! - angles are radians inside the core and degrees in files and the public API's names `*_deg`;

@@ -1,4 +1,4 @@
-//! Measured BRDFs: the CSV formats of DESIGN.md Sect. 8 and the MERL isotropic binary table.
+//! Measured BRDFs: the CSV formats of README "Measurement CSV" and the MERL isotropic binary table.
 //! Every problem is reported with the file, the line (or byte offset) and the reason; nothing is
 //! silently dropped unless the caller asked for invalid geometry to be dropped.
 

@@ -20,7 +20,7 @@
 //! - shade   = t_η · a_eff / π
 //!
 //! Deviations from the printed Eq. 1, each named where it is made:
-//! 1. shade carries 1/π (DESIGN.md Sect. 4): with it the model conserves energy and Eq. 5 gives a
+//! 1. shade carries 1/π (README "The model, and where it deviates from the paper"): with it the model conserves energy and Eq. 5 gives a
 //!    substrate albedo a ≤ 1.
 //! 2. the gloss Fresnel factor is evaluated at θd, the angle between `wi` and the half vector of
 //!    `wi`, `wo`, instead of at σ. At the mirror direction (Θ = 0) θd = σ, so the peak is the

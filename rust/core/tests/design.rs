@@ -1,4 +1,4 @@
-//! Appearance design (issue 3, must-shows 1 and 2): a property test over random feasible paints
+//! Appearance design: a property test over random feasible paints
 //! and random single-attribute moves, and each attribute moving the BRDF the way its name says.
 
 use flakelab_core::design::{attributes, project, violations, Attribute, Design, LIMITS};

@@ -1,5 +1,5 @@
 //! Invariants of the forward model: reciprocity and energy (directional albedo ≤ 1), plus the
-//! white-furnace closed form of DESIGN.md Sect. 4.
+//! white-furnace closed form of README "The model, and where it deviates from the paper".
 
 use flakelab_core::fresnel::{fresnel, gauss_legendre};
 use flakelab_core::geometry::specular_centred;

@@ -1,5 +1,5 @@
 //! Recovery: synthetic measurements from known parameters on the paper's 980-direction grid
-//! (Sect. 8.1), with 1 % multiplicative noise, fitted back (issue 2, "What it must show" 2).
+//! (Sect. 8.1), with 1 % multiplicative noise, fitted back.
 
 use flakelab_core::fit::closed_form::{self, Basis};
 use flakelab_core::fit::{fit, FitOptions};
@@ -81,7 +81,7 @@ fn default_fit_recovers_known_paints_from_noisy_grid() {
 }
 
 /// The paper's closed form, η given, no gloss, no noise: R_eff within 1 % over the realistic
-/// spreads, where a naive fixed basis (βmax = 60°, p = 8) is far off (DESIGN.md Sect. 5).
+/// spreads, where a naive fixed basis (βmax = 60°, p = 8) is far off (README "The fit", the trap of the closed form).
 #[test]
 fn closed_form_recovers_r_eff_where_a_naive_basis_does_not() {
     let mut naive_worst: f64 = 0.0;

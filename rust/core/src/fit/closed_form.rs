@@ -5,7 +5,7 @@
 //! Problem 1 gives a_eff and C_k for a colour direction ρ (Eq. 11); Problem 2 gives ρ as the top
 //! eigenvector of a symmetric 3×3 matrix; Eq. 13 normalises P and yields R_eff.
 //!
-//! Notes, measured (DESIGN.md Sect. 5):
+//! Notes, measured (README "The fit", the trap of the closed form):
 //! - The printed matrix D of Problem 2 equals 3 Σᵢ QᵢQᵢᵀ at the optimum of Problem 1 (there
 //!   Σᵢ Q_{ci} (BRDF_{c'i} − t_i R_{c'}) = Σᵢ Q_{ci} Q_{c'i}); we use Σᵢ QᵢQᵢᵀ, the same eigenvector.
 //! - P(β) is constrained only where samples exist, so a fixed (βmax, p) either misses narrow

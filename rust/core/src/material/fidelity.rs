@@ -6,7 +6,7 @@ use crate::model::Effective;
 use crate::rgb::Rgb;
 use std::f64::consts::PI;
 
-/// Incidences and in-plane aspecular angles of the fidelity measurement (issue 4): the viewer
+/// Incidences and in-plane aspecular angles of the fidelity measurement: the viewer
 /// at polar angle σ − γ on the light's far side for γ < σ, valid where |σ − γ| < 90°.
 pub const FIDELITY_SIGMA_DEG: [f64; 6] = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0];
 pub const FIDELITY_GAMMA_DEG: [f64; 6] = [-15.0, 15.0, 25.0, 45.0, 75.0, 110.0];

@@ -3,7 +3,7 @@
 
 use super::*;
 
-/// Parses the CSV formats of DESIGN.md Sect. 8. `name` is used in error messages.
+/// Parses the CSV formats of README "Measurement CSV". `name` is used in error messages.
 pub fn parse_csv(text: &str, name: &str, opts: ReadOptions) -> Result<Measurement> {
     let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim()));
     let (header_line, header) = loop {
