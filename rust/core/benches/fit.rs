@@ -4,7 +4,7 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use flakelab_core::fit::closed_form;
-use flakelab_core::fit::{fit, FitOptions};
+use flakelab_core::fit::{fit, FitOptions, FlakeModel};
 use flakelab_core::synth::paper_grid_measurement;
 use flakelab_core::{Effective, Rgb};
 use std::hint::black_box;
@@ -17,6 +17,9 @@ fn bench_fit(c: &mut Criterion) {
     let m = paper_grid_measurement(&paint(), 0.01, 1);
     eprintln!("default fit input: {} samples", m.samples.len());
     c.bench_function("default_fit_paper_grid", |b| b.iter(|| fit(black_box(&m.samples), FitOptions::default()).unwrap()));
+    // The paper's one lobe (the default before flake populations), for comparison.
+    let single = FitOptions { flakes: FlakeModel::Single, ..FitOptions::default() };
+    c.bench_function("single_lobe_fit_paper_grid", |b| b.iter(|| fit(black_box(&m.samples), single).unwrap()));
     let mut clean = paper_grid_measurement(&paint(), 0.0, 1);
     for s in &mut clean.samples {
         let t = paint().terms(s.wi, s.wo);

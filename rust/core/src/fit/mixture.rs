@@ -18,7 +18,7 @@
 use super::{log_floor, FitOptions, FitResult, Loss};
 use crate::error::Result;
 use crate::measurement::Sample;
-use crate::model::{Effective, Invariants};
+use crate::model::{Effective, Geometry, Invariants};
 use crate::rgb::Rgb;
 use nalgebra::{DMatrix, DVector};
 
@@ -44,6 +44,11 @@ const A_MAX: f64 = 5.0;
 /// R_k,c of one population: below 1 (opaque flakes); the composition decides what is physical.
 const R_MAX: f64 = 0.999;
 const MAX_ITERATIONS: usize = 150;
+/// Iterations a trial (a population split or dropped) runs before the information criterion
+/// judges it; the trial chosen then runs to convergence.
+const TRIAL_ITERATIONS: usize = 25;
+/// The grid sees every GRID_STRIDE-th sample of a measurement of 200 or more.
+const GRID_STRIDE: usize = 3;
 /// A population tried as two splits its δ by this factor either way (√δ by 1.6×).
 const SPLIT: f64 = 2.5;
 
@@ -54,6 +59,9 @@ struct Data {
     ln_y: Vec<[f64; 3]>,
     eps: f64,
     loss: Loss,
+    /// The geometry and its η-derivative per sample at the η of the last evaluation (the bits
+    /// of η): most steps keep η (held at a binder limit, or fixed), and then reuse it.
+    geometry: std::cell::RefCell<(Option<u64>, Vec<(Geometry, Geometry)>)>,
 }
 
 impl Data {
@@ -65,6 +73,7 @@ impl Data {
             ln_y: samples.iter().map(|s| s.value.0.map(|v| (v + eps).ln())).collect(),
             eps,
             loss,
+            geometry: Default::default(),
         }
     }
 }
@@ -148,11 +157,17 @@ fn bic(cost: f64, n: usize, p: usize) -> f64 {
 pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     let data = Data::new(samples, opts.loss);
     let eta = opts.fixed_eta.map_or(opts.eta_range, |e| (e, e));
-    let start = grid_start(&data, eta);
+    // The grid on every GRID_STRIDE-th sample (of 200 or more): the same basin, a third of the work.
+    let start = if samples.len() >= 200 {
+        let coarse: Vec<Sample> = samples.iter().step_by(GRID_STRIDE).cloned().collect();
+        grid_start(&Data::new(&coarse, opts.loss), eta)
+    } else {
+        grid_start(&data, eta)
+    };
     // The populations' spreads held at the grid's first, while the rest settles; then all free.
     let spreads: Vec<usize> = (0..start.populations()).map(|k| 5 + 4 * k).collect();
-    let settled = levenberg_marquardt(&data, start, eta, &spreads);
-    let mut run = levenberg_marquardt(&data, settled.p, eta, &[]);
+    let settled = levenberg_marquardt(&data, start, eta, &spreads, MAX_ITERATIONS);
+    let mut run = levenberg_marquardt(&data, settled.p, eta, &[], MAX_ITERATIONS);
     run.iterations += settled.iterations;
     let mut iterations = run.iterations;
     let n_res = 3 * samples.len();
@@ -167,7 +182,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
             pops.push((d / SPLIT, r * 0.5));
             pops.push((d * SPLIT, r * 0.5));
             pops.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let trial = levenberg_marquardt(&data, run.p.with_pops(&pops), eta, &[]);
+            let trial = levenberg_marquardt(&data, run.p.with_pops(&pops), eta, &[], TRIAL_ITERATIONS);
             iterations += trial.iterations;
             let b = bic(trial.cost, n_res, trial.p.v.len());
             if best.as_ref().map_or(true, |x| b < x.0) {
@@ -175,7 +190,10 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
             }
         }
         match best {
-            Some((b, trial)) if b < base => run = trial,
+            Some((b, trial)) if b < base => {
+                run = levenberg_marquardt(&data, trial.p, eta, &[], MAX_ITERATIONS);
+                iterations += run.iterations;
+            }
             _ => break,
         }
     }
@@ -189,7 +207,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
         let base = bic(run.cost, n_res, run.p.v.len());
         let mut best: Option<(f64, usize, Lm)> = None;
         for k in 0..k_pop {
-            let trial = levenberg_marquardt(&data, run.p.with_pops(&run.p.pops_without(k)), eta, &[]);
+            let trial = levenberg_marquardt(&data, run.p.with_pops(&run.p.pops_without(k)), eta, &[], TRIAL_ITERATIONS);
             iterations += trial.iterations;
             let b = bic(trial.cost, n_res, trial.p.v.len());
             if best.as_ref().map_or(true, |x| b < x.0) {
@@ -205,7 +223,8 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
                 d.sqrt().to_degrees(),
                 100.0 * (trial.cost - run.cost).max(0.0) / trial.cost.max(1e-300)
             ));
-            run = trial;
+            run = levenberg_marquardt(&data, trial.p, eta, &[], MAX_ITERATIONS);
+            iterations += run.iterations;
         } else {
             break;
         }
@@ -213,7 +232,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     // Populations with no reflectance left are dropped (a population at zero is no population).
     let pops_live: Vec<(f64, Rgb)> = run.p.pops().into_iter().filter(|(_, r)| r.max_component() > 1e-7).collect();
     if pops_live.len() < run.p.populations() && !pops_live.is_empty() {
-        run = levenberg_marquardt(&data, run.p.with_pops(&pops_live), eta, &[]);
+        run = levenberg_marquardt(&data, run.p.with_pops(&pops_live), eta, &[], MAX_ITERATIONS);
         iterations += run.iterations;
     }
     // A population whose spread the data leave uncertain (over 25 %, one standard error) is
@@ -221,7 +240,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     while let Some(k) = unsupported(&data, &run, eta) {
         let d = run.p.pops()[k].0;
         dropped.push(format!("a flake population of spread {:.2}° was dropped: the data leave its spread undetermined", d.sqrt().to_degrees()));
-        run = levenberg_marquardt(&data, run.p.with_pops(&run.p.pops_without(k)), eta, &[]);
+        run = levenberg_marquardt(&data, run.p.with_pops(&run.p.pops_without(k)), eta, &[], MAX_ITERATIONS);
         iterations += run.iterations;
     }
     let eff = run.p.effective()?;

@@ -1,7 +1,7 @@
 //! Step 3 of the default fit: the loss with its analytic Jacobian, and Levenberg–Marquardt with
 //! box bounds and a trust region.
 
-use super::{Data, Lm, Params, MAX_ITERATIONS};
+use super::{Data, Lm, Params};
 use crate::fit::Loss;
 use crate::flakes::lobe_norm;
 use crate::model::Geometry;
@@ -24,15 +24,20 @@ pub(super) fn linearise(data: &Data, p: &Params, want_jacobian: bool) -> (f64, D
             (1.0 / d, 1.0 / (2.0 * PI * d * z), (-1.0 / d).exp() / (d * z))
         })
         .collect();
-    let mut jtj = DMatrix::<f64>::zeros(if want_jacobian { n } else { 0 }, if want_jacobian { n } else { 0 });
+    // JᵀJ's upper triangle, row-major in a flat array (mirrored into the matrix at the end).
+    let mut acc = vec![0.0f64; if want_jacobian { n * n } else { 0 }];
     let mut jtr = DVector::<f64>::zeros(if want_jacobian { n } else { 0 });
     let mut cost = 0.0;
+    let mut cache = data.geometry.borrow_mut();
+    if cache.0 != Some(eta.to_bits()) {
+        let geometry = data.inv.iter().map(|inv| Geometry::from_invariants(inv, eta)).collect();
+        *cache = (Some(eta.to_bits()), geometry);
+    }
     let mut idx = vec![0usize; 3 + 2 * k_pop];
     let mut val = vec![0.0f64; 3 + 2 * k_pop];
     let mut p_k = vec![0.0f64; k_pop];
     let mut dlnp = vec![0.0f64; k_pop];
-    for (i, inv) in data.inv.iter().enumerate() {
-        let (g, dg) = Geometry::from_invariants(inv, eta);
+    for (i, &(g, dg)) in cache.1.iter().enumerate() {
         let x = (g.cos_theta_spec - 1.0) * inv_w2;
         let gl = (x).exp() * gloss_scale;
         let gloss = g.r_gloss * gl;
@@ -75,20 +80,23 @@ pub(super) fn linearise(data: &Data, p: &Params, want_jacobian: bool) -> (f64, D
                 idx[4 + 2 * k] = 6 + 4 * k + c;
                 val[4 + 2 * k] = g.f * p_k[k] * scale;
             }
+            // The indices increase along `idx`, so u ≤ v is the upper triangle.
             for (u, &iu) in idx.iter().enumerate() {
                 jtr[iu] += val[u] * res;
-                for (v, &iv) in idx.iter().enumerate() {
-                    jtj[(iu, iv)] += val[u] * val[v];
+                let row = &mut acc[iu * n..(iu + 1) * n];
+                for (&iv, &vv) in idx[u..].iter().zip(&val[u..]) {
+                    row[iv] += val[u] * vv;
                 }
             }
         }
     }
+    let jtj = if want_jacobian { DMatrix::from_fn(n, n, |r, c| if r <= c { acc[r * n + c] } else { acc[c * n + r] }) } else { DMatrix::zeros(0, 0) };
     (cost, jtj, jtr)
 }
 
 /// Levenberg–Marquardt with box bounds (a step is clamped into the box; the parameters it
 /// pushes against a bound are held there and the others solved again).
-pub(super) fn levenberg_marquardt(data: &Data, mut p: Params, eta: (f64, f64), fixed: &[usize]) -> Lm {
+pub(super) fn levenberg_marquardt(data: &Data, mut p: Params, eta: (f64, f64), fixed: &[usize], max_iterations: usize) -> Lm {
     let (lo, hi) = p.bounds(eta);
     let n = p.v.len();
     for i in 0..n {
@@ -97,7 +105,7 @@ pub(super) fn levenberg_marquardt(data: &Data, mut p: Params, eta: (f64, f64), f
     let (mut cost, mut jtj, mut jtr) = linearise(data, &p, true);
     let mut lambda = 1e-3;
     let mut iterations = 0;
-    while iterations < MAX_ITERATIONS {
+    while iterations < max_iterations {
         iterations += 1;
         let mut held: Vec<bool> = (0..n).map(|i| fixed.contains(&i) || lo[i] == hi[i]).collect();
         let mut accepted = false;
