@@ -3,6 +3,7 @@
 # the release build of the native wheel.
 #   make demo   — the main job on the built-in data (writes out/)
 #   make test   — every test (Rust, the Python package, the add-on in Blender 4.5 and 5.0 via bpy)
+#   make lint   — rustfmt and clippy (warnings denied) on the Rust, ruff on the Python (run by make test)
 #   make bench  — the benchmarks (criterion, and the fit against scipy)
 
 PY ?= python3
@@ -13,12 +14,12 @@ WHEEL_STAMP := $(VENV)/.flakelab-wheel
 VENV50 := .venv-bpy50
 VPY50 := $(VENV50)/bin/python
 
-.PHONY: demo test bench venv wheel clean
+.PHONY: demo test lint bench venv wheel clean
 
 $(VPY):
 	$(PY) -m venv $(VENV)
 	$(VPY) -m pip install --quiet --upgrade pip
-	$(VPY) -m pip install --quiet "maturin>=1.7,<2" pytest numpy "bpy==4.5.*"
+	$(VPY) -m pip install --quiet "maturin>=1.7,<2" pytest numpy ruff "bpy==4.5.*"
 
 $(VPY50):
 	$(PY) -m venv $(VENV50)
@@ -37,7 +38,13 @@ demo: wheel
 	$(VPY) -m flakelab demo --out out
 	$(VPY) addon/main_job.py out
 
-test: wheel $(VPY50)
+lint: $(VPY)
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets --quiet -- -D warnings
+	$(VPY) -m pip install --quiet ruff
+	$(VENV)/bin/ruff check --quiet addon blender_tests rust/bindings/python rust/bindings/tests rust/bindings/bench rust/core/presets
+
+test: lint wheel $(VPY50)
 	cargo test --workspace --exclude flakelab-bindings
 	$(VPY) -m pytest -q
 	$(VPY) -m pytest -q blender_tests

@@ -7,8 +7,8 @@ import sys
 import tempfile
 
 os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="flakelab_install_")
-import bpy  # noqa: E402
-import addon_utils  # noqa: E402
+import bpy
+import addon_utils
 
 zip_path = sys.argv[1]
 result = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)

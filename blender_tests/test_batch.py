@@ -5,7 +5,6 @@ appending into a fresh file, MaterialX validation, the USD stage."""
 import glob
 import json
 import os
-import sys
 from pathlib import Path
 
 import bpy

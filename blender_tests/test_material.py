@@ -4,7 +4,6 @@ material against the model (ΔE00 of π·BRDF on a flat patch under a sun)."""
 
 import json
 import math
-import os
 
 import bpy
 import flakelab

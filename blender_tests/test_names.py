@@ -4,7 +4,6 @@ stems; cameras with such names. Every output lands inside the folder given (the 
 is walked before and after), every paint gets its own output, and the job says which got which.
 Renders are tiny (32×24, 1 sample, one view)."""
 
-import json
 import os
 
 import bpy

@@ -5,7 +5,6 @@ of the same view and lights (the difference split into the material's and the li
 Blender's Standard view transform, the cache's faults, the slider → preview path, the batch and
 the CLI. Images go to out/blender_tests/ (README)."""
 
-import json
 import math
 import os
 import subprocess
@@ -182,7 +181,9 @@ def test_default_scene_preview_against_a_cycles_render(tmp_path, paint):
     de_full = np.zeros(size[::-1])
     de_full[inner] = d_total
     heat[:] = _heat(de_full)
-    disp = lambda x: np.frombuffer(_native.standard_view_transform(np.ascontiguousarray(x, dtype=np.float32).ravel()), dtype=np.uint8).reshape(x.shape) / 255.0
+    def disp(x):
+        return np.frombuffer(_native.standard_view_transform(np.ascontiguousarray(x, dtype=np.float32).ravel()), dtype=np.uint8).reshape(x.shape) / 255.0
+
     sheet = np.concatenate([disp(cycles), disp(fast), heat], axis=1)
     _write_png(os.path.join(OUT, f"preview_vs_cycles_{paint}_{BV}.png"), sheet, display=True)
     # Bounds: the preview differs from Cycles by about the material's own approximation error

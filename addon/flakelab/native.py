@@ -5,6 +5,6 @@ try:
     from flakelab import names  # output names from file-derived text (pure Python, same wheel)
 
     LOAD_ERROR = None
-except Exception as err:  # noqa: BLE001 - any import failure must reach the panel, not break registration
+except Exception as err:  # any import failure must reach the panel, not break registration
     core = names = None
     LOAD_ERROR = f"the Flakelab core (native wheel) could not be loaded: {type(err).__name__}: {err}"

@@ -14,7 +14,6 @@ assert mod is not None, "the installed extension did not enable"
 import flakelab  # noqa: E402  (from the wheel Blender unpacked)
 import numpy  # noqa: E402
 
-from bl_ext.user_default.flakelab import paint as paint_ops  # noqa: E402
 from bl_ext.user_default.flakelab import panels  # noqa: E402
 
 mesh = bpy.data.meshes.new("panel")

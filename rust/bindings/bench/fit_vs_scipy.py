@@ -16,7 +16,6 @@ scipy's runs so that both are timed in the same stretch of time), and the speed 
 Run: .venv/bin/python rust/bindings/bench/fit_vs_scipy.py
 """
 
-import json
 import math
 import os
 import sys
@@ -30,7 +29,7 @@ import flakelab
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from published_paints import GUNTHER, LOW_ABC, PI, abc_low, cook_torrance_gunther, fresnel, grid  # noqa: E402
+from published_paints import GUNTHER, LOW_ABC, PI, abc_low, cook_torrance_gunther, fresnel, grid
 
 
 def flakelab_model(p, wi, wo):

@@ -5,7 +5,6 @@ Run: .venv/bin/python rust/bindings/bench/merl_memory.py
 """
 
 import os
-import resource
 import subprocess
 import sys
 import tempfile

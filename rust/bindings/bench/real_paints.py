@@ -20,7 +20,7 @@ import flakelab
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from published_paints import GUNTHER, LOW_ABC, grid, sample  # noqa: E402
+from published_paints import GUNTHER, LOW_ABC, grid, sample
 
 BRIGHT = ("polaris-silber", "opel-titan", "bmw339")
 

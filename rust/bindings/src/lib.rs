@@ -33,8 +33,16 @@ fn paint_of(text: &str, name: &str) -> PyResult<Paint> {
 #[pyo3(signature = (path, *, eta=None, loss="log", drop_invalid=false, name=None, merl_stride=0, flakes="populations", flake_kind="auto", eta_range=None))]
 #[allow(clippy::too_many_arguments)]
 fn fit_file(
-    py: Python<'_>, path: String, eta: Option<f64>, loss: &str, drop_invalid: bool, name: Option<String>, merl_stride: usize, flakes: &str,
-    flake_kind: &str, eta_range: Option<(f64, f64)>,
+    py: Python<'_>,
+    path: String,
+    eta: Option<f64>,
+    loss: &str,
+    drop_invalid: bool,
+    name: Option<String>,
+    merl_stride: usize,
+    flakes: &str,
+    flake_kind: &str,
+    eta_range: Option<(f64, f64)>,
 ) -> PyResult<String> {
     let job = fit_job(eta, loss, flakes, flake_kind, eta_range, ReadOptions { drop_invalid, merl_stride }, name)?;
     py.detach(|| jobs::fit_file(&path, &job).map(|p| p.to_json())).map_err(to_py)
@@ -42,7 +50,13 @@ fn fit_file(
 
 /// The fit job of the binding's keyword arguments (names checked, η's range too).
 fn fit_job(
-    eta: Option<f64>, loss: &str, flakes: &str, flake_kind: &str, eta_range: Option<(f64, f64)>, read: ReadOptions, name: Option<String>,
+    eta: Option<f64>,
+    loss: &str,
+    flakes: &str,
+    flake_kind: &str,
+    eta_range: Option<(f64, f64)>,
+    read: ReadOptions,
+    name: Option<String>,
 ) -> PyResult<FitJob> {
     if let Some((lo, hi)) = eta_range {
         if !(lo.is_finite() && hi.is_finite() && 1.0 < lo && lo <= hi && hi <= 3.0) {
@@ -63,7 +77,8 @@ fn fit_job(
 /// Flat float64 buffer (buffer protocol: array.array('d'), a NumPy array, bytes of doubles) →
 /// rows of three.
 fn triples(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[f64; 3]>> {
-    let buf = PyBuffer::<f64>::get(obj).map_err(|e| errors::ParameterError::new_err(format!("{what}: {e} (expected a buffer of float64)")))?;
+    let buf =
+        PyBuffer::<f64>::get(obj).map_err(|e| errors::ParameterError::new_err(format!("{what}: {e} (expected a buffer of float64)")))?;
     let flat = buf.to_vec(obj.py())?;
     if flat.len() % 3 != 0 {
         return Err(errors::ParameterError::new_err(format!("{what}: {} numbers, not a multiple of 3", flat.len())));
@@ -79,8 +94,16 @@ fn triples(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[f64; 3]>> {
 #[pyo3(signature = (wi, wo, values, *, eta=None, loss="log", name="paint", flakes="populations", flake_kind="auto", eta_range=None))]
 #[allow(clippy::too_many_arguments)]
 fn fit_samples<'py>(
-    py: Python<'py>, wi: &Bound<'py, PyAny>, wo: &Bound<'py, PyAny>, values: &Bound<'py, PyAny>, eta: Option<f64>, loss: &str, name: &str,
-    flakes: &str, flake_kind: &str, eta_range: Option<(f64, f64)>,
+    py: Python<'py>,
+    wi: &Bound<'py, PyAny>,
+    wo: &Bound<'py, PyAny>,
+    values: &Bound<'py, PyAny>,
+    eta: Option<f64>,
+    loss: &str,
+    name: &str,
+    flakes: &str,
+    flake_kind: &str,
+    eta_range: Option<(f64, f64)>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let job = fit_job(eta, loss, flakes, flake_kind, eta_range, ReadOptions::default(), None)?;
     let (wi, wo, values) = (triples(wi, "wi")?, triples(wo, "wo")?, triples(values, "values")?);
@@ -88,16 +111,17 @@ fn fit_samples<'py>(
         return Err(errors::ParameterError::new_err(format!("wi, wo, values have {}, {}, {} rows", wi.len(), wo.len(), values.len())));
     }
     let opts = jobs::fit_options(&job);
-    let value = py.detach(|| {
-        let samples = measurement::samples_from_directions(&wi, &wo, &values)?;
-        let r = flakelab_core::fit::fit(&samples, opts)?;
-        let mut prov = provenance("in-memory samples");
-        prov.samples_used = samples.len();
-        prov.samples_valid = samples.len();
-        Ok(serde_json::to_value(Paint::with_flakes(name, r.effective, Some(r.report), prov, job.flake_kind)))
-    })
-    .map_err(to_py)?
-    .map_err(|e| errors::FlakelabError::new_err(e.to_string()))?;
+    let value = py
+        .detach(|| {
+            let samples = measurement::samples_from_directions(&wi, &wo, &values)?;
+            let r = flakelab_core::fit::fit(&samples, opts)?;
+            let mut prov = provenance("in-memory samples");
+            prov.samples_used = samples.len();
+            prov.samples_valid = samples.len();
+            Ok(serde_json::to_value(Paint::with_flakes(name, r.effective, Some(r.report), prov, job.flake_kind)))
+        })
+        .map_err(to_py)?
+        .map_err(|e| errors::FlakelabError::new_err(e.to_string()))?;
     py_of(py, &value)
 }
 
@@ -307,7 +331,9 @@ fn material_eval(py: Python<'_>, paint_json: &str, wi: Vec<[f64; 3]>, wo: Vec<[f
 #[pyfunction]
 fn material_sparkle(paint_json: &str) -> PyResult<String> {
     let paint = paint_of(paint_json, "<paint>")?;
-    let c = paint.composition.ok_or_else(|| errors::ParameterError::new_err(format!("paint '{}' has no composition, so no flakes to sparkle", paint.name)))?;
+    let c = paint
+        .composition
+        .ok_or_else(|| errors::ParameterError::new_err(format!("paint '{}' has no composition, so no flakes to sparkle", paint.name)))?;
     json(&flakelab_core::material::sparkle(&c))
 }
 
@@ -328,7 +354,10 @@ fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyResul
             ("paint_sha256", sha),
             ("source", paint.provenance.input.clone()),
             ("flakelab_version", flakelab_core::VERSION.to_string()),
-            ("rows", "bottom to top: gloss, flake, broad flake, shade colours; roughness (gloss, flake, broad); u = cos(view angle)".to_string()),
+            (
+                "rows",
+                "bottom to top: gloss, flake, broad flake, shade colours; roughness (gloss, flake, broad); u = cos(view angle)".to_string(),
+            ),
         ];
         flakelab_core::material::write_lut_exr(&lut, &path, &prov)
     })

@@ -38,7 +38,8 @@ pub fn gbuffer_key(py: Python<'_>, path: String) -> PyResult<String> {
 /// channels) into `k` distant lights; JSON list of {direction, irradiance, solid_angle}.
 #[pyfunction]
 pub fn env_lights(py: Python<'_>, pixels: &Bound<'_, PyAny>, width: usize, height: usize, channels: usize, k: usize) -> PyResult<String> {
-    let buf = PyBuffer::<f32>::get(pixels).map_err(|e| errors::ParameterError::new_err(format!("environment pixels: {e} (expected a buffer of float32)")))?;
+    let buf = PyBuffer::<f32>::get(pixels)
+        .map_err(|e| errors::ParameterError::new_err(format!("environment pixels: {e} (expected a buffer of float32)")))?;
     let v = buf.to_vec(py)?;
     py.detach(|| envmap::median_cut(&v, width, height, channels, k).map(|l| serde_json::to_string(&l).unwrap_or_default())).map_err(to_py)
 }
@@ -97,7 +98,14 @@ impl Preview {
     /// Shades the view with a paint (JSON text): linear RGBA float32 bytes, top row first, or
     /// bottom row first with `bottom_up` (Blender's `Image.pixels`).
     #[pyo3(signature = (paint_json, sparkle=false, bottom_up=false, threads=0))]
-    fn shade_linear<'py>(&mut self, py: Python<'py>, paint_json: &str, sparkle: bool, bottom_up: bool, threads: usize) -> PyResult<Bound<'py, PyBytes>> {
+    fn shade_linear<'py>(
+        &mut self,
+        py: Python<'py>,
+        paint_json: &str,
+        sparkle: bool,
+        bottom_up: bool,
+        threads: usize,
+    ) -> PyResult<Bound<'py, PyBytes>> {
         let p = paint(paint_json)?;
         let opts = options(&p, sparkle, threads);
         let (w, h) = (self.inner.width, self.inner.height);
@@ -118,7 +126,14 @@ impl Preview {
 
     /// Shades and applies Blender's Standard view transform: RGBA 8-bit bytes, top row first.
     #[pyo3(signature = (paint_json, sparkle=false, exposure=0.0, threads=0))]
-    fn shade_rgba8<'py>(&mut self, py: Python<'py>, paint_json: &str, sparkle: bool, exposure: f64, threads: usize) -> PyResult<Bound<'py, PyBytes>> {
+    fn shade_rgba8<'py>(
+        &mut self,
+        py: Python<'py>,
+        paint_json: &str,
+        sparkle: bool,
+        exposure: f64,
+        threads: usize,
+    ) -> PyResult<Bound<'py, PyBytes>> {
         let p = paint(paint_json)?;
         let opts = options(&p, sparkle, threads);
         let inner = &mut self.inner;
@@ -144,7 +159,8 @@ impl Preview {
 /// Blender's Standard view transform of linear values (float32 buffer) to 8-bit codes.
 #[pyfunction]
 pub fn standard_view_transform<'py>(py: Python<'py>, values: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyBytes>> {
-    let buf = PyBuffer::<f32>::get(values).map_err(|e| errors::ParameterError::new_err(format!("values: {e} (expected a buffer of float32)")))?;
+    let buf =
+        PyBuffer::<f32>::get(values).map_err(|e| errors::ParameterError::new_err(format!("values: {e} (expected a buffer of float32)")))?;
     let v = buf.to_vec(py)?;
     let t = flakelab_core::preview::tonemap::standard();
     Ok(PyBytes::new(py, &v.iter().map(|&x| t.encode(x)).collect::<Vec<u8>>()))

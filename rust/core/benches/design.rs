@@ -21,7 +21,7 @@ fn bench_design(c: &mut Criterion) {
             b.iter(|| {
                 let mut d = design;
                 k = k.wrapping_add(1);
-                let v = if k % 2 == 0 { lo } else { hi };
+                let v = if k.is_multiple_of(2) { lo } else { hi };
                 let m = d.set(a, black_box(v)).unwrap();
                 black_box((m, readings(&d.composition().effective())))
             })

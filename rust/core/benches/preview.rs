@@ -5,9 +5,9 @@
 //! measures those, and the whole slider → image path in Blender).
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use flakelab_core::presets::preset;
 use flakelab_core::preview::gbuffer::{Camera, GBuffer, Light, Meta, FORMAT};
 use flakelab_core::preview::{FrameOptions, Preview};
-use flakelab_core::presets::preset;
 use std::hint::black_box;
 
 fn unit(v: [f64; 3]) -> [f64; 3] {
@@ -25,7 +25,18 @@ fn plane(lights: Vec<Light>) -> GBuffer {
     let px = 0.7 / w as f64;
     let n = w * h;
     let mut g = GBuffer {
-        meta: Meta { format: FORMAT.into(), view: "bench".into(), scene_key: "b".into(), width: w, height: h, camera: Camera { position: eye, forward, ortho: false, pixel_scale: px }, lights: lights.clone(), paint_index: 1, group_prefix: String::new(), made_by: "bench".into() },
+        meta: Meta {
+            format: FORMAT.into(),
+            view: "bench".into(),
+            scene_key: "b".into(),
+            width: w,
+            height: h,
+            camera: Camera { position: eye, forward, ortho: false, pixel_scale: px },
+            lights: lights.clone(),
+            paint_index: 1,
+            group_prefix: String::new(),
+            made_by: "bench".into(),
+        },
         mask: vec![1.0; n],
         position: vec![[0.0; 3]; n],
         normal: vec![[0.0, 0.0, 1.0]; n],
@@ -82,7 +93,7 @@ fn bench_preview(c: &mut Criterion) {
                     b.iter(|| {
                         // A slider move: the gloss width alternates (η fixed, as in a design session).
                         k = k.wrapping_add(1);
-                        e.w = if k % 2 == 0 { 0.05 } else { 0.06 };
+                        e.w = if k.is_multiple_of(2) { 0.05 } else { 0.06 };
                         black_box(pv.shade(black_box(&e), opts).len())
                     })
                 });

@@ -18,7 +18,10 @@ fn main() {
         if detail {
             for ((s, g, de), (_, _, wi, wo)) in f.iter().zip(fidelity_geometries()) {
                 let (a, b) = (lut.eval(wi, wo), p.eval(wi, wo));
-                println!("   σ {s:4} γ {g:5}  ΔE {de:6.2}   material {:.4} {:.4} {:.4}   model {:.4} {:.4} {:.4}", a[0], a[1], a[2], b[0], b[1], b[2]);
+                println!(
+                    "   σ {s:4} γ {g:5}  ΔE {de:6.2}   material {:.4} {:.4} {:.4}   model {:.4} {:.4} {:.4}",
+                    a[0], a[1], a[2], b[0], b[1], b[2]
+                );
             }
         }
     }

@@ -27,8 +27,8 @@
 //! is the choice made when nothing else is known.
 
 use crate::error::{check_range, Error, Result};
-use crate::fresnel::average_fresnel_internal;
 use crate::flakes::FlakeShape;
+use crate::fresnel::average_fresnel_internal;
 use crate::model::Effective;
 use crate::rgb::Rgb;
 use serde::{Deserialize, Serialize};
@@ -137,11 +137,8 @@ pub struct FlakeLoading {
 impl FlakeLoading {
     /// Aluminium-like flakes of 16 µm diameter (⟨S⟩ = π·8² µm²) with a peak reflectance of 0.9,
     /// in a 15 µm base coat: the middle of the ranges the appearance limits document.
-    pub const DEFAULT_SHAPE: FlakeLoading = FlakeLoading {
-        flake_area: std::f64::consts::PI * 64.0,
-        thickness: 15.0,
-        peak_reflectance: 0.9,
-    };
+    pub const DEFAULT_SHAPE: FlakeLoading =
+        FlakeLoading { flake_area: std::f64::consts::PI * 64.0, thickness: 15.0, peak_reflectance: 0.9 };
 }
 
 impl Composition {
@@ -149,8 +146,14 @@ impl Composition {
     /// ⟨S⟩ and h > 0).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
-        eta: f64, w: f64, delta: f64, substrate_albedo: Rgb, flake_reflectance: Rgb,
-        flake_density: f64, flake_area: f64, thickness: f64,
+        eta: f64,
+        w: f64,
+        delta: f64,
+        substrate_albedo: Rgb,
+        flake_reflectance: Rgb,
+        flake_density: f64,
+        flake_area: f64,
+        thickness: f64,
     ) -> Result<Self> {
         // η, w, δ are validated with the effective parameters.
         Effective::new(Rgb::ZERO, Rgb::ZERO, delta, eta, w)?;
@@ -162,8 +165,16 @@ impl Composition {
         check_range("flake_area", flake_area, 0.0, 1e6, true, false)?;
         check_range("thickness", thickness, 0.0, 1e4, true, false)?;
         Ok(Composition {
-            eta, w, delta, flakes: FlakeShape::SINGLE, flake_kind: FlakeKind::Translucent,
-            substrate_albedo, flake_reflectance, flake_density, flake_area, thickness,
+            eta,
+            w,
+            delta,
+            flakes: FlakeShape::SINGLE,
+            flake_kind: FlakeKind::Translucent,
+            substrate_albedo,
+            flake_reflectance,
+            flake_density,
+            flake_area,
+            thickness,
         })
     }
 
@@ -243,7 +254,13 @@ impl Composition {
 
     /// Effective parameters → composition, Eq. 5, for given kind, D, ⟨S⟩, h (the inverse of
     /// [`Composition::effective`] for a composition with these numbers).
-    pub fn from_effective_with(eff: &Effective, kind: FlakeKind, flake_density: f64, flake_area: f64, thickness: f64) -> Result<Composition> {
+    pub fn from_effective_with(
+        eff: &Effective,
+        kind: FlakeKind,
+        flake_density: f64,
+        flake_area: f64,
+        thickness: f64,
+    ) -> Result<Composition> {
         let f = average_fresnel_internal(eff.eta);
         let eta2 = eff.eta * eff.eta;
         let dsh = flake_density * flake_area * thickness / UM3_PER_MM3;
@@ -261,9 +278,19 @@ impl Composition {
             r[c] = match kind {
                 FlakeKind::Translucent => {
                     let tau_h = -0.5 * (-2.0 * re).ln_1p(); // Eq. 5: D⟨S⟩hr = −½ ln(1 − 2R_eff)
-                    if tau_h == 0.0 { 0.0 } else { tau_h / dsh }
+                    if tau_h == 0.0 {
+                        0.0
+                    } else {
+                        tau_h / dsh
+                    }
                 }
-                FlakeKind::Opaque => if re == 0.0 { 0.0 } else { re / -(-dsh).exp_m1() },
+                FlakeKind::Opaque => {
+                    if re == 0.0 {
+                        0.0
+                    } else {
+                        re / -(-dsh).exp_m1()
+                    }
+                }
             };
             if !(r[c].is_finite()) || r[c] > 1.0 + 1e-12 {
                 return Err(Error::param(
@@ -282,7 +309,10 @@ impl Composition {
                     ae,
                     format!(
                         "needs a substrate albedo a = {:.4} > 1 under {} flakes (R_eff {:.4}); the largest physical a_eff here is {:.4}",
-                        a[c], kind.name(), re, effective_albedo(1.0, &l, 1.0 / eta2, f)
+                        a[c],
+                        kind.name(),
+                        re,
+                        effective_albedo(1.0, &l, 1.0 / eta2, f)
                     ),
                 ));
             }

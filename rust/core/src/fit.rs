@@ -132,7 +132,6 @@ pub struct FitResult {
     pub report: FitReport,
 }
 
-
 /// η's search range of the fit before it knew of flake populations, where η bought part of the
 /// flake lobe's shape: kept to compare with (the published-paints benchmark), never a default.
 pub const SHAPE_ETA: (f64, f64) = (1.2, 2.2);

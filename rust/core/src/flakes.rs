@@ -53,10 +53,7 @@ impl Default for FlakeShape {
 
 impl FlakeShape {
     /// The paper's one Gaussian lobe.
-    pub const SINGLE: FlakeShape = FlakeShape {
-        lobes: [FlakeLobe { scale: 1.0, share: Rgb([1.0; 3]) }; MAX_LOBES],
-        len: 1,
-    };
+    pub const SINGLE: FlakeShape = FlakeShape { lobes: [FlakeLobe { scale: 1.0, share: Rgb([1.0; 3]) }; MAX_LOBES], len: 1 };
 
     /// A shape from populations given as (δ_k, reflectance R_k,c): returns the shape and the
     /// paint's δ and total R_eff,c = Σ_k R_k,c. Populations with no reflectance in any channel
@@ -83,7 +80,8 @@ impl FlakeShape {
         }
         pops.sort_by(|a, b| a.0.total_cmp(&b.0));
         let total = pops.iter().fold(Rgb::ZERO, |s, p| s + p.1);
-        let mut shares: Vec<Rgb> = pops.iter().map(|p| Rgb([0, 1, 2].map(|c| if total[c] > 0.0 { p.1[c] / total[c] } else { f64::NAN }))).collect();
+        let mut shares: Vec<Rgb> =
+            pops.iter().map(|p| Rgb([0, 1, 2].map(|c| if total[c] > 0.0 { p.1[c] / total[c] } else { f64::NAN }))).collect();
         // A channel without flakes takes the mean share of the channels that have them.
         for s in shares.iter_mut() {
             let known: Vec<f64> = s.0.iter().copied().filter(|v| v.is_finite()).collect();
@@ -135,7 +133,11 @@ impl FlakeShape {
         }
         let mean: f64 = lobes.iter().map(|l| (l.share[0] + l.share[1] + l.share[2]) / 3.0 * l.scale).sum();
         if (mean - 1.0).abs() > NORM_TOL {
-            return Err(Error::param(&format!("{what}.scale"), mean, "the mean relative spread Σ m_k ρ_k must be 1 (δ is the flakes' mean disalignment)"));
+            return Err(Error::param(
+                &format!("{what}.scale"),
+                mean,
+                "the mean relative spread Σ m_k ρ_k must be 1 (δ is the flakes' mean disalignment)",
+            ));
         }
         let mut shape = FlakeShape { lobes: FlakeShape::SINGLE.lobes, len: lobes.len() };
         shape.lobes[..lobes.len()].copy_from_slice(lobes);
@@ -194,7 +196,8 @@ impl FlakeShape {
             let rest_old = 1.0 - s0[c];
             let rest_new = 1.0 - new0[c];
             for k in 1..self.len {
-                out.lobes[k].share[c] = if rest_old > 0.0 { self.lobes[k].share[c] * rest_new / rest_old } else { rest_new / (self.len - 1) as f64 };
+                out.lobes[k].share[c] =
+                    if rest_old > 0.0 { self.lobes[k].share[c] * rest_new / rest_old } else { rest_new / (self.len - 1) as f64 };
             }
             out.lobes[0].share[c] = new0[c];
         }
@@ -304,7 +307,8 @@ mod tests {
     #[test]
     fn bad_shapes_are_named() {
         let l = |scale: f64, s: f64| FlakeLobe { scale, share: Rgb::splat(s) };
-        let neg = FlakeShape::new(&[FlakeLobe { scale: 0.5, share: Rgb::splat(1.2) }, FlakeLobe { scale: 3.0, share: Rgb::splat(-0.2) }], "f");
+        let neg =
+            FlakeShape::new(&[FlakeLobe { scale: 0.5, share: Rgb::splat(1.2) }, FlakeLobe { scale: 3.0, share: Rgb::splat(-0.2) }], "f");
         assert!(neg.unwrap_err().to_string().contains("negative"));
         let unnormalised = FlakeShape::new(&[l(1.0, 0.7)], "f").unwrap_err().to_string();
         assert!(unnormalised.contains("sum to 1"), "{unnormalised}");

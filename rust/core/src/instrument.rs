@@ -15,9 +15,9 @@
 use crate::fresnel::{fresnel, gauss_legendre_nodes};
 use crate::geometry::specular_centred;
 use crate::model::{fresnel_entering, Effective};
-use wide::f64x4;
 use crate::rgb::Rgb;
 use serde::{Deserialize, Serialize};
+use wide::f64x4;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Lab {
@@ -412,7 +412,8 @@ mod tests {
         let p = Effective::new(Rgb::ZERO, Rgb::ZERO, 0.01, 1.5, 1e-3).unwrap();
         let gu = gloss_units(&p);
         for (r, want) in gu.iter().zip([82.0, 89.1, 99.0]) {
-            let closed = 100.0 * fresnel(r.incidence_deg.to_radians().cos(), 1.5) / fresnel(r.incidence_deg.to_radians().cos(), BLACK_GLASS_INDEX);
+            let closed =
+                100.0 * fresnel(r.incidence_deg.to_radians().cos(), 1.5) / fresnel(r.incidence_deg.to_radians().cos(), BLACK_GLASS_INDEX);
             assert!((r.gloss_units - closed).abs() < 0.05, "{r:?} vs {closed}");
             assert!((r.gloss_units - want).abs() < 0.1, "{r:?} vs {want}");
         }

@@ -2,8 +2,8 @@
 //! Blender add-on, batch scripts) runs the same code: read → fit → paint file; paint → model
 //! values at a measurement's geometry.
 
-use crate::error::{Error, Result};
 use crate::composition::FlakeKind;
+use crate::error::{Error, Result};
 use crate::fit::{fit, FitOptions, FlakeModel, Loss};
 use crate::measurement::{read_measurement, write_atomic, write_csv, ReadOptions};
 use crate::paint::{FlakeChoice, Paint, Provenance};
@@ -72,9 +72,8 @@ pub fn fit_file(path: &str, job: &FitJob) -> Result<Paint> {
         Error::Unidentifiable { parameter, reason } => Error::Unidentifiable { parameter, reason: format!("{reason} (in {path})") },
         other => other,
     })?;
-    let name = job.name.clone().unwrap_or_else(|| {
-        std::path::Path::new(path).file_stem().and_then(|s| s.to_str()).unwrap_or("paint").to_string()
-    });
+    let name =
+        job.name.clone().unwrap_or_else(|| std::path::Path::new(path).file_stem().and_then(|s| s.to_str()).unwrap_or("paint").to_string());
     let provenance = Provenance {
         input: path.to_string(),
         sha256: m.sha256.clone(),

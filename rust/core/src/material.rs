@@ -16,7 +16,6 @@
 //! of incidence. The remaining error — the model's light-side factors tη(σ) and the refracted
 //! lobe's shape, which no view-only weight can follow — is measured by [`fidelity`].
 
-
 mod closure;
 mod export;
 mod fidelity;
@@ -88,4 +87,3 @@ mod tests {
         assert!(median <= 1.6 && p95 <= 11.0, "median {median:.2}, p95 {p95:.2}, max {max:.2}");
     }
 }
-

@@ -185,8 +185,8 @@ pub fn write_atomic(path: &str, bytes: &[u8]) -> Result<()> {
     })
 }
 
-pub mod merl;
 mod csv;
+pub mod merl;
 
 pub use csv::{parse_csv, write_csv};
 
@@ -324,4 +324,3 @@ mod tests {
         assert_eq!((m.samples.len(), m.dropped_invalid), (1, 2));
     }
 }
-

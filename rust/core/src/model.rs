@@ -34,13 +34,13 @@
 
 use crate::error::{check_range, Result};
 pub use crate::flakes::{lobe as flake_distribution, lobe_norm as flake_norm, FlakeShape, MAX_LOBES};
-use crate::real::Real;
-use wide::f64x4;
 #[cfg(test)]
 use crate::fresnel::fresnel;
+use crate::real::Real;
 use crate::rgb::Rgb;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use wide::f64x4;
 
 /// The eight (nine, with w) numbers the BRDF depends on (paper Sect. 5, end).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -404,19 +404,12 @@ impl Effective {
             let fp = lobes.flake_rgb(g.cos_beta).map(|p| (g.f * p).to_array());
             let sh = (g.t_eta * inv_pi).to_array();
             for l in 0..4 {
-                out[b + l] = if valid[l] {
-                    Rgb([0, 1, 2].map(|c| k[l] + self.r_eff[c] * fp[c][l] + self.a_eff[c] * sh[l]))
-                } else {
-                    Rgb::ZERO
-                };
+                out[b + l] =
+                    if valid[l] { Rgb([0, 1, 2].map(|c| k[l] + self.r_eff[c] * fp[c][l] + self.a_eff[c] * sh[l])) } else { Rgb::ZERO };
             }
         }
         for ((a, b), o) in wi[whole..n].iter().zip(&wo[whole..n]).zip(out[whole..n].iter_mut()) {
-            *o = if a[2] <= 0.0 || b[2] <= 0.0 {
-                Rgb::ZERO
-            } else {
-                self.terms_with(&Geometry::new(*a, *b, self.eta), &lobes).total()
-            };
+            *o = if a[2] <= 0.0 || b[2] <= 0.0 { Rgb::ZERO } else { self.terms_with(&Geometry::new(*a, *b, self.eta), &lobes).total() };
         }
     }
 }

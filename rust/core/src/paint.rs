@@ -90,7 +90,17 @@ impl Paint {
         }
         let composition_error = if composition.is_some() { None } else { first_error };
         let attributes = composition.as_ref().map(attributes);
-        Paint { format: FORMAT.to_string(), name: name.to_string(), effective, composition, composition_error, fit, provenance, attributes, design: Vec::new() }
+        Paint {
+            format: FORMAT.to_string(),
+            name: name.to_string(),
+            effective,
+            composition,
+            composition_error,
+            fit,
+            provenance,
+            attributes,
+            design: Vec::new(),
+        }
     }
 
     /// The paint of a new composition made by design from `self`: the effective parameters
@@ -119,8 +129,8 @@ impl Paint {
 
     /// Parses and validates a paint file; `name` is used in error messages.
     pub fn from_json(text: &str, name: &str) -> Result<Paint> {
-        let value: serde_json::Value = serde_json::from_str(text)
-            .map_err(|e| Error::parse(name, Location::Line(e.line()), format!("not valid JSON: {e}")))?;
+        let value: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| Error::parse(name, Location::Line(e.line()), format!("not valid JSON: {e}")))?;
         let mut value = value;
         match value.get("format").and_then(|f| f.as_str()) {
             Some(FORMAT) => {}
@@ -129,37 +139,60 @@ impl Paint {
                 for field in ["effective", "composition"] {
                     if let Some(v) = value.get(field).filter(|v| !v.is_null()) {
                         if v.get("flakes").is_some() || v.get("flake_kind").is_some() {
-                            return Err(Error::parse(name, Location::File, format!("{field}: a {FORMAT_1} file has no flake populations or kind (those came with {FORMAT})")));
+                            return Err(Error::parse(
+                                name,
+                                Location::File,
+                                format!("{field}: a {FORMAT_1} file has no flake populations or kind (those came with {FORMAT})"),
+                            ));
                         }
                     }
                 }
                 value["format"] = serde_json::Value::String(FORMAT.to_string());
             }
             Some(other) => {
-                return Err(Error::parse(name, Location::File, format!("format is '{other}'; this Flakelab reads '{FORMAT}' and '{FORMAT_1}'")))
+                return Err(Error::parse(
+                    name,
+                    Location::File,
+                    format!("format is '{other}'; this Flakelab reads '{FORMAT}' and '{FORMAT_1}'"),
+                ))
             }
             None => return Err(Error::parse(name, Location::File, format!("no \"format\" field; not a Flakelab paint file ({FORMAT})"))),
         }
         let mut paint: Paint = serde_json::from_value(value).map_err(|e| Error::parse(name, Location::File, format!("{e}")))?;
         let e = paint.effective;
-        Effective::new(e.a_eff, e.r_eff, e.delta, e.eta, e.w).map_err(|err| Error::parse(name, Location::File, format!("effective: {err}")))?;
+        Effective::new(e.a_eff, e.r_eff, e.delta, e.eta, e.w)
+            .map_err(|err| Error::parse(name, Location::File, format!("effective: {err}")))?;
         for (k, (d, _)) in e.populations().iter().enumerate() {
-            crate::error::check_range(&format!("flakes[{k}].delta"), *d, crate::model::DELTA_RANGE.0, crate::model::DELTA_RANGE.1, false, false)
-                .map_err(|err| Error::parse(name, Location::File, format!("effective: {err}")))?;
+            crate::error::check_range(
+                &format!("flakes[{k}].delta"),
+                *d,
+                crate::model::DELTA_RANGE.0,
+                crate::model::DELTA_RANGE.1,
+                false,
+                false,
+            )
+            .map_err(|err| Error::parse(name, Location::File, format!("effective: {err}")))?;
         }
         if let Some(c) = paint.composition {
             if c.flakes != e.flakes {
                 return Err(Error::parse(name, Location::File, "composition and effective parameters have different flake distributions"));
             }
-            let checked = Composition::new(c.eta, c.w, c.delta, c.substrate_albedo, c.flake_reflectance, c.flake_density, c.flake_area, c.thickness)
-                .map_err(|err| Error::parse(name, Location::File, format!("composition: {err}")))?;
+            let checked =
+                Composition::new(c.eta, c.w, c.delta, c.substrate_albedo, c.flake_reflectance, c.flake_density, c.flake_area, c.thickness)
+                    .map_err(|err| Error::parse(name, Location::File, format!("composition: {err}")))?;
             let checked = Composition { flakes: c.flakes, flake_kind: c.flake_kind, ..checked };
             let back = checked.effective();
             let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
             let ok = (0..3).all(|k| close(back.a_eff[k], e.a_eff[k]) && close(back.r_eff[k], e.r_eff[k]))
-                && close(back.eta, e.eta) && close(back.w, e.w) && close(back.delta, e.delta);
+                && close(back.eta, e.eta)
+                && close(back.w, e.w)
+                && close(back.delta, e.delta);
             if !ok {
-                return Err(Error::parse(name, Location::File, "composition and effective parameters disagree (Eq. 3); the file was edited inconsistently"));
+                return Err(Error::parse(
+                    name,
+                    Location::File,
+                    "composition and effective parameters disagree (Eq. 3); the file was edited inconsistently",
+                ));
             }
         }
         // The attributes are a read-out of the composition, never an input.

@@ -47,10 +47,20 @@ impl Canvas {
     /// Digits, '-', '.', '°' and 's' ('σ') in a 3 × 5 pixel font, scaled by `s`.
     fn text(&mut self, x: usize, y: usize, s: usize, text: &str, c: [u8; 3]) {
         const GLYPHS: [(char, [u8; 5]); 14] = [
-            ('0', [7, 5, 5, 5, 7]), ('1', [2, 6, 2, 2, 7]), ('2', [7, 1, 7, 4, 7]), ('3', [7, 1, 7, 1, 7]),
-            ('4', [5, 5, 7, 1, 1]), ('5', [7, 4, 7, 1, 7]), ('6', [7, 4, 7, 5, 7]), ('7', [7, 1, 1, 1, 1]),
-            ('8', [7, 5, 7, 5, 7]), ('9', [7, 5, 7, 1, 7]), ('-', [0, 0, 7, 0, 0]), ('.', [0, 0, 0, 0, 2]),
-            ('°', [7, 5, 7, 0, 0]), ('s', [0, 7, 5, 5, 7]),
+            ('0', [7, 5, 5, 5, 7]),
+            ('1', [2, 6, 2, 2, 7]),
+            ('2', [7, 1, 7, 4, 7]),
+            ('3', [7, 1, 7, 1, 7]),
+            ('4', [5, 5, 7, 1, 1]),
+            ('5', [7, 4, 7, 1, 7]),
+            ('6', [7, 4, 7, 5, 7]),
+            ('7', [7, 1, 1, 1, 1]),
+            ('8', [7, 5, 7, 5, 7]),
+            ('9', [7, 5, 7, 1, 7]),
+            ('-', [0, 0, 7, 0, 0]),
+            ('.', [0, 0, 0, 0, 2]),
+            ('°', [7, 5, 7, 0, 0]),
+            ('s', [0, 7, 5, 5, 7]),
         ];
         let mut cx = x;
         for ch in text.chars() {
@@ -89,7 +99,17 @@ fn in_plane(samples: &[Sample]) -> Vec<(i64, f64, crate::rgb::Rgb)> {
             }
             let sigma = wi[2].clamp(-1.0, 1.0).acos().to_degrees().round() as i64;
             // Signed view angle: positive where wo lies opposite to the light (the mirror side).
-            let side = if ri < 1e-12 { if wo[0] >= 0.0 { 1.0 } else { -1.0 } } else if wi[0] * wo[0] + wi[1] * wo[1] <= 0.0 { 1.0 } else { -1.0 };
+            let side = if ri < 1e-12 {
+                if wo[0] >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                }
+            } else if wi[0] * wo[0] + wi[1] * wo[1] <= 0.0 {
+                1.0
+            } else {
+                -1.0
+            };
             let theta = wo[2].clamp(-1.0, 1.0).acos() * side;
             Some((sigma, theta, s.value))
         })

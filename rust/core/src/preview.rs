@@ -33,8 +33,8 @@ use crate::model::{flake_norm, Effective, Geometry, Invariants, MAX_LOBES};
 use crate::rgb::Rgb;
 use gbuffer::{GBuffer, Light};
 use std::f64::consts::PI;
-use std::sync::{Condvar, Mutex};
 use std::sync::Arc;
+use std::sync::{Condvar, Mutex};
 use std::thread::JoinHandle;
 use wide::{f32x8, CmpGt};
 
@@ -86,18 +86,12 @@ struct SparkleBlock {
 }
 
 /// The options of one frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FrameOptions {
     /// Visible flakes per mm² (the `sparkle_density` attribute); `None`: no sparkle.
     pub sparkle_density: Option<f64>,
     /// Threads (0: all cores).
     pub threads: usize,
-}
-
-impl Default for FrameOptions {
-    fn default() -> Self {
-        FrameOptions { sparkle_density: None, threads: 0 }
-    }
 }
 
 /// What the η-dependent preparation reads: the camera, the rig and the paint pixels' surface.
@@ -141,7 +135,13 @@ impl View {
                 }
                 Light::Sun { direction, angle, .. } => (*direction, (0.5 * angle).powi(2)),
             };
-            out.push(Directions { cos_sigma: dot(n, wi), cos_theta, dot: dot(wi, wo), alpha2, omega: (PI * alpha2).max(MIN_LIGHT_SOLID_ANGLE) });
+            out.push(Directions {
+                cos_sigma: dot(n, wi),
+                cos_theta,
+                dot: dot(wi, wo),
+                alpha2,
+                omega: (PI * alpha2).max(MIN_LIGHT_SOLID_ANGLE),
+            });
         }
         area_m2 * 1e6
     }
@@ -157,7 +157,17 @@ impl View {
                 for l in 0..nl {
                     let mut unused = SparkleBlock::default();
                     let (blk, sp) = (&mut blocks[bl * nl + l], sparkle.get_mut(bl * nl + l).unwrap_or(&mut unused));
-                    for f in [&mut blk.r_gloss, &mut blk.cs1, &mut blk.gloss_a2, &mut blk.f, &mut blk.cb1, &mut blk.flake_a2, &mut sp.sparkle, &mut sp.z, &mut sp.u] {
+                    for f in [
+                        &mut blk.r_gloss,
+                        &mut blk.cs1,
+                        &mut blk.gloss_a2,
+                        &mut blk.f,
+                        &mut blk.cb1,
+                        &mut blk.flake_a2,
+                        &mut sp.sparkle,
+                        &mut sp.z,
+                        &mut sp.u,
+                    ] {
                         f[lane] = 0.0;
                     }
                 }
@@ -205,7 +215,6 @@ impl View {
             }
         }
     }
-
 }
 
 /// `v[r]`, or nothing where `v` is empty (the sparkle's data before a frame asked for it).
@@ -325,7 +334,14 @@ impl Worker {
                 while let Some(mut job) = job_rx.0.take() {
                     let r = job.start * job.nl..(job.start + job.take) * job.nl;
                     let d = &job.data;
-                    shade_blocks(&job.consts, &d.blocks[r.clone()], part(&d.sparkle, r), &d.shade[job.start..job.start + job.take], &mut job.out[..job.take], job.nl);
+                    shade_blocks(
+                        &job.consts,
+                        &d.blocks[r.clone()],
+                        part(&d.sparkle, r),
+                        &d.shade[job.start..job.start + job.take],
+                        &mut job.out[..job.take],
+                        job.nl,
+                    );
                     let Job { data, out, .. } = job;
                     drop(data); // before replying: the next preparation may then change the data in place
                     if result_tx.0.put(out).is_err() {
@@ -390,11 +406,15 @@ fn uniform(seed: u64) -> f64 {
 
 /// Φ⁻¹(u), the standard normal quantile (Acklam's rational approximation, relative error < 1.2e-9).
 pub fn normal_quantile(u: f64) -> f64 {
-    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
+    const A: [f64; 6] =
+        [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383_577_518_672_69e2, -3.066479806614716e1, 2.506628277459239];
     const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
-    const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
+    const C: [f64; 6] =
+        [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
     const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
-    let tail = |q: f64| (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0);
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
     if u < 0.02425 {
         tail((-2.0 * u.ln()).sqrt())
     } else if u > 1.0 - 0.02425 {
@@ -402,7 +422,8 @@ pub fn normal_quantile(u: f64) -> f64 {
     } else {
         let q = u - 0.5;
         let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
     }
 }
 
@@ -411,7 +432,7 @@ impl Preview {
     pub fn new(gb: &GBuffer) -> Preview {
         let (w, h) = (gb.meta.width, gb.meta.height);
         let mut pixels: Vec<u32> = (0..w * h).filter(|&i| gb.mask[i] > 0.0).map(|i| i as u32).collect();
-        while pixels.len() % LANES != 0 {
+        while !pixels.len().is_multiple_of(LANES) {
             pixels.push(u32::MAX);
         }
         let nl = gb.meta.lights.len();
@@ -564,7 +585,14 @@ impl Preview {
                     _ => {
                         // A worker that failed: its share on this thread.
                         let r = start * nl..(start + take) * nl;
-                        shade_blocks(&consts, &d.blocks[r.clone()], part(&d.sparkle, r), &d.shade[start..start + take], &mut self.out[start..start + take], nl);
+                        shade_blocks(
+                            &consts,
+                            &d.blocks[r.clone()],
+                            part(&d.sparkle, r),
+                            &d.shade[start..start + take],
+                            &mut self.out[start..start + take],
+                            nl,
+                        );
                     }
                 }
             }
@@ -648,7 +676,14 @@ impl FrameConsts {
 const POISSON_NORMAL: f32 = 24.0;
 
 /// The kernel: Eq. 1 × irradiance summed over the lights, eight pixels at a time.
-fn shade_blocks(c: &FrameConsts, blocks: &[Block], sparkles: &[SparkleBlock], shade: &[[[f32; LANES]; 3]], out: &mut [[[f32; LANES]; 3]], nl: usize) {
+fn shade_blocks(
+    c: &FrameConsts,
+    blocks: &[Block],
+    sparkles: &[SparkleBlock],
+    shade: &[[[f32; LANES]; 3]],
+    out: &mut [[[f32; LANES]; 3]],
+    nl: usize,
+) {
     let v = f32x8::from;
     let s = f32x8::splat;
     let w2 = s(c.w2);

@@ -1,11 +1,11 @@
 //! Appearance design: a property test over random feasible paints
 //! and random single-attribute moves, and each attribute moving the BRDF the way its name says.
 
+use flakelab_core::composition::FlakeKind;
 use flakelab_core::design::{attributes, project, violations, Attribute, Design, LIMITS};
+use flakelab_core::flakes::FlakeShape;
 use flakelab_core::geometry::specular_centred;
 use flakelab_core::synth::SplitMix64;
-use flakelab_core::composition::FlakeKind;
-use flakelab_core::flakes::FlakeShape;
 use flakelab_core::{Composition, Rgb};
 
 fn limit(name: &str) -> (f64, f64) {
@@ -33,10 +33,11 @@ fn random_paint(rng: &mut SplitMix64) -> Composition {
     // e^{−2τh} < 1e-3) and its colour is not a design attribute any more.
     let coverage = log_uniform(rng, 0.01, 4.0);
     let density = (coverage * 1e9 / (area * thickness)).min(limit("flake_density").1);
-    let c = Composition::new(u(rng, "eta"), log_uniform(rng, wlo, whi), log_uniform(rng, dlo, dhi), a, r, density, area, thickness).unwrap();
+    let c =
+        Composition::new(u(rng, "eta"), log_uniform(rng, wlo, whi), log_uniform(rng, dlo, dhi), a, r, density, area, thickness).unwrap();
     // A third of the paints with opaque flakes; half with two or three flake populations, each
     // spread inside the limit, each with its own colour.
-    let flake_kind = if rng.next_u64() % 3 == 0 { FlakeKind::Opaque } else { FlakeKind::Translucent };
+    let flake_kind = if rng.next_u64().is_multiple_of(3) { FlakeKind::Opaque } else { FlakeKind::Translucent };
     let populations = 1 + (rng.next_u64() % 2) as usize * (1 + (rng.next_u64() % 2) as usize);
     if populations == 1 {
         return Composition { flake_kind, ..c };
@@ -99,7 +100,12 @@ fn property_single_attribute_moves_keep_the_others_and_the_limits() {
             assert!(m.range.lo <= m.after + 1e-9 && m.after <= m.range.hi + 1e-9, "{m:?}");
             for o in Attribute::ALL {
                 if o != a {
-                    assert!(close(after.get(o), before.get(o), 1e-6), "moving {a:?} to {target} changed {o:?}: {} → {}", before.get(o), after.get(o));
+                    assert!(
+                        close(after.get(o), before.get(o), 1e-6),
+                        "moving {a:?} to {target} changed {o:?}: {} → {}",
+                        before.get(o),
+                        after.get(o)
+                    );
                 }
             }
         }
@@ -139,7 +145,17 @@ fn projection_lands_inside_every_limit() {
     let names: Vec<&str> = v.iter().map(|b| b.parameter.as_str()).collect();
     assert_eq!(
         names,
-        ["eta", "w", "delta", "substrate_albedo.r", "flake_reflectance.r", "substrate_albedo.b", "flake_density", "flake_area", "thickness"]
+        [
+            "eta",
+            "w",
+            "delta",
+            "substrate_albedo.r",
+            "flake_reflectance.r",
+            "substrate_albedo.b",
+            "flake_density",
+            "flake_area",
+            "thickness"
+        ]
     );
     assert!(violations(&p).is_empty());
 }
@@ -255,4 +271,3 @@ fn sparkle_density_and_size_leave_the_brdf_alone() {
     assert!(d1.composition().flake_area > d0.composition().flake_area);
     assert!((e0.r_eff[0] / e1.r_eff[0] - 1.0).abs() < 1e-9);
 }
-

@@ -21,7 +21,13 @@ fn provenance() -> Provenance {
 
 fn two_population_paint() -> Paint {
     let d = |deg: f64| deg.to_radians().powi(2);
-    let e = Effective::with_populations(Rgb([0.02, 0.02, 0.025]), &[(d(2.0), Rgb([0.2, 0.2, 0.21])), (d(8.0), Rgb([0.45, 0.46, 0.48]))], 1.5, 0.02).unwrap();
+    let e = Effective::with_populations(
+        Rgb([0.02, 0.02, 0.025]),
+        &[(d(2.0), Rgb([0.2, 0.2, 0.21])), (d(8.0), Rgb([0.45, 0.46, 0.48]))],
+        1.5,
+        0.02,
+    )
+    .unwrap();
     Paint::new("two", e, None, provenance())
 }
 

@@ -1,18 +1,18 @@
 //! Invariants of the forward model: reciprocity and energy (directional albedo ≤ 1), plus the
 //! white-furnace closed form of README "The model, and where it deviates from the paper".
 
+use flakelab_core::composition::FlakeKind;
+use flakelab_core::flakes::FlakeShape;
 use flakelab_core::fresnel::{fresnel, gauss_legendre};
 use flakelab_core::geometry::specular_centred;
 use flakelab_core::synth::SplitMix64;
-use flakelab_core::composition::FlakeKind;
-use flakelab_core::flakes::FlakeShape;
 use flakelab_core::{Composition, Effective, Rgb};
 use std::f64::consts::PI;
 
 /// ∫ BRDF(wi, wo) cos ϑ dωo over the hemisphere, integrated in specular-centred coordinates
 /// (the lobes sit at θ = 0, where the θ panels are finest).
 fn albedo(p: &Effective, sigma_deg: f64) -> Rgb {
-    let lobe = (4.0 * p.w).max(1e-3).min(0.5);
+    let lobe = (4.0 * p.w).clamp(1e-3, 0.5);
     // Panels that resolve every flake population (in air a lobe is ≈ 3√δ_k wide).
     let mut breaks = vec![0.0, lobe];
     for (d, _) in p.populations() {
@@ -34,7 +34,7 @@ fn albedo(p: &Effective, sigma_deg: f64) -> Rgb {
             };
             gauss_legendre(per_phi, 0.0, 2.0 * PI, 10) * theta.sin()
         };
-        total[c] = breaks.windows(2).map(|b| gauss_legendre(&per_theta, b[0], b[1], 10)).sum();
+        total[c] = breaks.windows(2).map(|b| gauss_legendre(per_theta, b[0], b[1], 10)).sum();
     }
     total
 }
@@ -142,8 +142,11 @@ fn every_composition_of_either_flake_kind_reflects_at_most_the_light() {
         c.flake_kind = if k % 2 == 0 { FlakeKind::Opaque } else { FlakeKind::Translucent };
         if k % 3 != 0 {
             let n = 2 + k % 2;
-            let pops: Vec<(f64, Rgb)> =
-                (0..n).map(|_| (rng.range(1.0f64, 20.0).to_radians().powi(2), Rgb([rng.range(0.1, 1.0), rng.range(0.1, 1.0), rng.range(0.1, 1.0)]))).collect();
+            let pops: Vec<(f64, Rgb)> = (0..n)
+                .map(|_| {
+                    (rng.range(1.0f64, 20.0).to_radians().powi(2), Rgb([rng.range(0.1, 1.0), rng.range(0.1, 1.0), rng.range(0.1, 1.0)]))
+                })
+                .collect();
             let (flakes, delta, _) = FlakeShape::from_populations(&pops).unwrap();
             c.flakes = flakes;
             c.delta = delta;

@@ -3,13 +3,24 @@
 
 use flakelab_core::material::fidelity_geometries;
 use flakelab_core::model::Effective;
+use flakelab_core::presets::preset;
 use flakelab_core::preview::gbuffer::{Camera, GBuffer, Light, Meta, FORMAT};
 use flakelab_core::preview::{shade_reference, FrameOptions, Preview};
-use flakelab_core::presets::preset;
 use flakelab_core::Rgb;
 
 fn meta(w: usize, h: usize, camera: Camera, lights: Vec<Light>) -> Meta {
-    Meta { format: FORMAT.into(), view: "test".into(), scene_key: "k1".into(), width: w, height: h, camera, lights, paint_index: 1, group_prefix: String::new(), made_by: "test".into() }
+    Meta {
+        format: FORMAT.into(),
+        view: "test".into(),
+        scene_key: "k1".into(),
+        width: w,
+        height: h,
+        camera,
+        lights,
+        paint_index: 1,
+        group_prefix: String::new(),
+        made_by: "test".into(),
+    }
 }
 
 fn unit(v: [f64; 3]) -> [f64; 3] {
@@ -41,8 +52,16 @@ fn sphere(w: usize, h: usize, lights: Vec<(Light, [f32; 3])>) -> GBuffer {
     let eye = [0.3, -4.0, 0.5];
     let forward = unit([-0.3, 4.0, -0.5]);
     let up0 = [0.0, 0.0, 1.0];
-    let right = unit([forward[1] * up0[2] - forward[2] * up0[1], forward[2] * up0[0] - forward[0] * up0[2], forward[0] * up0[1] - forward[1] * up0[0]]);
-    let up = [right[1] * forward[2] - right[2] * forward[1], right[2] * forward[0] - right[0] * forward[2], right[0] * forward[1] - right[1] * forward[0]];
+    let right = unit([
+        forward[1] * up0[2] - forward[2] * up0[1],
+        forward[2] * up0[0] - forward[0] * up0[2],
+        forward[0] * up0[1] - forward[1] * up0[0],
+    ]);
+    let up = [
+        right[1] * forward[2] - right[2] * forward[1],
+        right[2] * forward[0] - right[0] * forward[2],
+        right[0] * forward[1] - right[1] * forward[0],
+    ];
     let px = 0.6 / w as f64; // radians per pixel at the centre
     let cam = Camera { position: eye, forward, ortho: false, pixel_scale: px };
     let n = w * h;

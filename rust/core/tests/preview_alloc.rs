@@ -1,9 +1,9 @@
 //! "No allocation per frame": a counting allocator around the system's, a preview frame after
 //! the first (which allocates the workers' buffers) must allocate nothing — on any thread.
 
+use flakelab_core::presets::preset;
 use flakelab_core::preview::gbuffer::{Camera, GBuffer, Light, Meta, FORMAT};
 use flakelab_core::preview::{FrameOptions, Preview};
-use flakelab_core::presets::preset;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 

@@ -253,7 +253,7 @@ def cmd_demo(args):
         f"√δ {math.degrees(math.sqrt(e['delta'])):.3f}° vs {math.degrees(math.sqrt(r['delta'])):.3f}°"
     )
     print(readings_table(json.loads(_native.measure(text))))
-    print(f"  CIEDE2000 fit vs reference: " + ", ".join(f"{g:g}° {d:.3f}" for g, d in _native.delta_e(text, ref)))
+    print("  CIEDE2000 fit vs reference: " + ", ".join(f"{g:g}° {d:.3f}" for g, d in _native.delta_e(text, ref)))
     for name, path, s in steps:
         print(f"  {name:<26} {s * 1e3:8.1f} ms  {path}")
     return 0

@@ -28,8 +28,17 @@ use Attribute::*;
 
 impl Attribute {
     pub const ALL: [Attribute; 11] = [
-        ShadeHue, ShadeSaturation, ShadeLightness, GlossSpread, GlitterHue, GlitterSaturation, GlitterIntensity, GlitterSpread,
-        SparkleDensity, SparkleSize, GlitterSharpness,
+        ShadeHue,
+        ShadeSaturation,
+        ShadeLightness,
+        GlossSpread,
+        GlitterHue,
+        GlitterSaturation,
+        GlitterIntensity,
+        GlitterSpread,
+        SparkleDensity,
+        SparkleSize,
+        GlitterSharpness,
     ];
 
     pub fn name(self) -> &'static str {
@@ -144,9 +153,17 @@ pub fn attributes(c: &Composition) -> Attributes {
     let density = -(-coverage).exp_m1() / c.flake_area * UM2_PER_MM2;
     let size = 2.0 * (c.flake_area / PI).sqrt();
     Attributes([
-        shade[0], shade[1], shade[2], c.w.to_degrees(),
-        glitter[0], glitter[1], glitter[2], c.delta.sqrt().to_degrees(),
-        density, size, c.flakes.sharpest_share(),
+        shade[0],
+        shade[1],
+        shade[2],
+        c.w.to_degrees(),
+        glitter[0],
+        glitter[1],
+        glitter[2],
+        c.delta.sqrt().to_degrees(),
+        density,
+        size,
+        c.flakes.sharpest_share(),
     ])
 }
 
@@ -155,4 +172,3 @@ pub fn attributes(c: &Composition) -> Attributes {
 pub fn glitter_colour(kind: FlakeKind, r_eff: Rgb) -> Rgb {
     r_eff * (1.0 / kind.r_eff_max())
 }
-

@@ -103,7 +103,6 @@ fn project_spreads(delta: f64, flakes: &FlakeShape) -> (f64, FlakeShape) {
     }
 }
 
-
 /// Every population's spread inside the limit of δ (one population: δ itself).
 pub(super) fn check_spreads(delta: f64, flakes: &FlakeShape) -> std::result::Result<(), Binding> {
     if flakes.is_single() {
@@ -157,4 +156,3 @@ pub fn project(c: &Composition) -> (Composition, Vec<Binding>) {
     };
     (p, v)
 }
-

@@ -51,7 +51,11 @@ pub fn parse_set(text: &str) -> Result<SetRequest> {
 /// A number for people: six significant digits, no trailing zeros.
 fn short(v: f64) -> String {
     let t = format!("{:.*}", (5 - v.abs().max(1e-300).log10().floor() as i64).clamp(0, 12) as usize, v);
-    if t.contains('.') { t.trim_end_matches('0').trim_end_matches('.').to_string() } else { t }
+    if t.contains('.') {
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        t
+    }
 }
 
 /// What a design run did: the limits the starting paint crossed (it was projected inside), each
@@ -69,7 +73,11 @@ pub struct DesignReport {
 /// composition or an out-of-domain value.
 pub fn design_paint(paint: &crate::paint::Paint, sets: &[SetRequest]) -> Result<(crate::paint::Paint, DesignReport)> {
     let c = paint.composition.ok_or_else(|| {
-        Error::param("composition", f64::NAN, format!("paint '{}' has no composition to design: {}", paint.name, paint.composition_error.as_deref().unwrap_or("none")))
+        Error::param(
+            "composition",
+            f64::NAN,
+            format!("paint '{}' has no composition to design: {}", paint.name, paint.composition_error.as_deref().unwrap_or("none")),
+        )
     })?;
     let (start, projected) = project(&c);
     let mut d = Design::new(start)?;
@@ -80,7 +88,9 @@ pub fn design_paint(paint: &crate::paint::Paint, sets: &[SetRequest]) -> Result<
         for mv in &m {
             history.push(match &mv.binding {
                 None => format!("{} {} → {}", mv.attribute, short(mv.before), short(mv.after)),
-                Some(b) => format!("{} {} → {} (asked {}; {})", mv.attribute, short(mv.before), short(mv.after), short(mv.requested), b.describe()),
+                Some(b) => {
+                    format!("{} {} → {} (asked {}; {})", mv.attribute, short(mv.before), short(mv.after), short(mv.requested), b.describe())
+                }
             });
         }
         moves.extend(m);
@@ -113,4 +123,3 @@ mod set_tests {
         }
     }
 }
-

@@ -2,7 +2,7 @@
 //! and the feasible range of each attribute now.
 
 use super::attributes::{attributes, flake_area_of, shade_factor, Attribute, Attribute::*, Attributes};
-use super::limits::{check, check_spreads, violations, Binding, CH, A, D, ETA, H, LIMITS, R, S, W};
+use super::limits::{check, check_spreads, violations, Binding, A, CH, D, ETA, H, LIMITS, R, S, W};
 use super::{UM2_PER_MM2, UM3_PER_MM3};
 use crate::composition::{layer, substrate_albedo, Composition, FlakeKind};
 use crate::error::{Error, Result};
@@ -60,7 +60,12 @@ fn composition_of(x: &Attributes, frame: &Frame) -> std::result::Result<Composit
     let g = hsl_to_rgb([x.get(GlitterHue), x.get(GlitterSaturation), x.get(GlitterIntensity)]);
     for c in 0..3 {
         if g[c] >= 1.0 {
-            return Err(Binding { parameter: format!("flake_reflectance.{}", CH[c]), side: "upper", limit: LIMITS[R].hi, needed: f64::INFINITY });
+            return Err(Binding {
+                parameter: format!("flake_reflectance.{}", CH[c]),
+                side: "upper",
+                limit: LIMITS[R].hi,
+                needed: f64::INFINITY,
+            });
         }
     }
     let area = flake_area_of(x.get(SparkleSize));
@@ -83,9 +88,21 @@ fn composition_of(x: &Attributes, frame: &Frame) -> std::result::Result<Composit
         let gc = g[c].max(0.0);
         r[c] = match frame.kind {
             // τh = D⟨S⟩hr = −½ ln(1 − g) (Eq. 5, with g = 2 R_eff).
-            FlakeKind::Translucent => if gc == 0.0 { 0.0 } else { -0.5 * (-gc).ln_1p() / coverage },
+            FlakeKind::Translucent => {
+                if gc == 0.0 {
+                    0.0
+                } else {
+                    -0.5 * (-gc).ln_1p() / coverage
+                }
+            }
             // g = R_eff = r (1 − e^{−D⟨S⟩h}) = r N⟨S⟩: the covered fraction is the visible flakes'.
-            FlakeKind::Opaque => if gc == 0.0 { 0.0 } else { gc / n_s },
+            FlakeKind::Opaque => {
+                if gc == 0.0 {
+                    0.0
+                } else {
+                    gc / n_s
+                }
+            }
         };
         check("flake_reflectance", Some(c), R, r[c])?;
         a[c] = substrate_albedo(a_eff[c], &layer(frame.kind, r[c], coverage), eta2, frame.f); // Eq. 5
@@ -93,11 +110,18 @@ fn composition_of(x: &Attributes, frame: &Frame) -> std::result::Result<Composit
     }
     let clamp01 = |v: Rgb| v.map(|x| x.clamp(0.0, 1.0));
     Ok(Composition {
-        eta, w, delta, flakes, flake_kind: frame.kind,
-        substrate_albedo: clamp01(a), flake_reflectance: clamp01(r), flake_density: density, flake_area: area, thickness,
+        eta,
+        w,
+        delta,
+        flakes,
+        flake_kind: frame.kind,
+        substrate_albedo: clamp01(a),
+        flake_reflectance: clamp01(r),
+        flake_density: density,
+        flake_area: area,
+        thickness,
     })
 }
-
 
 /// The values an attribute can take now, with the others held, and what stops it at each end.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -199,7 +223,11 @@ impl Design {
     /// limit otherwise (use [`project`] first to start from the nearest feasible paint).
     pub fn new(c: Composition) -> Result<Design> {
         if let Some(b) = violations(&c).into_iter().next() {
-            return Err(Error::param(&b.parameter, b.needed, format!("outside the manufacturing limits ({} limit {}); project the paint first", b.side, b.limit)));
+            return Err(Error::param(
+                &b.parameter,
+                b.needed,
+                format!("outside the manufacturing limits ({} limit {}); project the paint first", b.side, b.limit),
+            ));
         }
         Ok(Design { composition: c, attributes: attributes(&c), frame: Frame::of(&c) })
     }
@@ -265,7 +293,14 @@ impl Design {
             self.frame.thickness = c.thickness;
             return Ok(targets
                 .iter()
-                .map(|&(a, v)| Move { attribute: a.name(), requested: v, before: before.get(a), after: v, binding: None, range: self.range(a) })
+                .map(|&(a, v)| Move {
+                    attribute: a.name(),
+                    requested: v,
+                    before: before.get(a),
+                    after: v,
+                    binding: None,
+                    range: self.range(a),
+                })
                 .collect());
         }
         let mut trial = *self;
@@ -274,7 +309,6 @@ impl Design {
         Ok(moves)
     }
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -360,4 +394,3 @@ mod tests {
         assert!(Design::new(p).is_ok());
     }
 }
-

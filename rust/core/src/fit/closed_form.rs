@@ -21,10 +21,10 @@ use crate::error::{Error, Result};
 use crate::fresnel::gauss_legendre_nodes;
 use crate::measurement::Sample;
 use crate::model::{Geometry, Invariants, Lobes};
-use wide::f64x4;
 use crate::rgb::Rgb;
 use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen};
 use std::f64::consts::{FRAC_PI_2, PI};
+use wide::f64x4;
 
 /// The polynomial basis of Eq. 7.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -205,8 +205,8 @@ pub fn solve_prepared(prep: &Prepared, basis: Basis) -> Result<ClosedForm> {
         reason: "no sample lies inside the flake lobe's support (βmax too small for these directions)".into(),
     })?;
     let ct = chol.solve(&f); // p × 3, column c = C̃_c
-    // Q_ci = Σ_k C̃_kc q_ki ; D = Σ_i Q_i Q_iᵀ = C̃ᵀ A C̃ (Problem 2): a 3 × 3 product, no pass
-    // over the samples.
+                             // Q_ci = Σ_k C̃_kc q_ki ; D = Σ_i Q_i Q_iᵀ = C̃ᵀ A C̃ (Problem 2): a 3 × 3 product, no pass
+                             // over the samples.
     let dd = ct.transpose() * &a * &ct;
     let d: Matrix3<f64> = Matrix3::from_fn(|x, z| dd[(x, z)]);
     let eig = SymmetricEigen::new(d);
@@ -228,7 +228,10 @@ pub fn solve_prepared(prep: &Prepared, basis: Basis) -> Result<ClosedForm> {
     }
     let s = norm_of(&cvec);
     if !(s > 0.0) {
-        return Err(Error::Unidentifiable { parameter: "R_eff".into(), reason: "the fitted flake lobe has no positive area (no flake reflection in the data)".into() });
+        return Err(Error::Unidentifiable {
+            parameter: "R_eff".into(),
+            reason: "the fitted flake lobe has no positive area (no flake reflection in the data)".into(),
+        });
     }
     // a_eff,c = R_c − ρ_c Σ_k g_k C_k (Eq. 11); R_eff,c = ρ_c 2π Σ C_k I_k; c_k = C_k/(2π Σ C_k I_k)
     let gc: f64 = (0..p).map(|k| gm[k] * cvec[k]).sum();
@@ -246,7 +249,6 @@ pub fn solve_prepared(prep: &Prepared, basis: Basis) -> Result<ClosedForm> {
     }
     Ok(ClosedForm { a_eff, r_eff, coeffs, basis, delta, residual })
 }
-
 
 /// The closed form with a basis that follows the lobe: the spread √δ̂ is first estimated by a
 /// one-dimensional search over the Gaussian P(β) (linear least squares in a_eff, R_eff for each

@@ -210,8 +210,9 @@ fn sp(v: f64) -> L4 {
 #[inline(always)]
 fn exp4(x: L4) -> L4 {
     let (p2, p3, p4, p5, p6, p7) = (sp(1.0 / 2.0), sp(1.0 / 6.0), sp(1. / 24.), sp(1. / 120.), sp(1. / 720.), sp(1. / 5040.));
-    let (p8, p9, p10, p11, p12, p13) = (sp(1. / 40320.), sp(1. / 362880.), sp(1. / 3628800.), sp(1. / 39916800.), sp(1. / 479001600.), sp(1. / 6227020800.));
-    let (ln2d_hi, ln2d_lo) = (sp(0.693145751953125), sp(1.42860682030941723212E-6));
+    let (p8, p9, p10, p11, p12, p13) =
+        (sp(1. / 40320.), sp(1. / 362880.), sp(1. / 3628800.), sp(1. / 39916800.), sp(1. / 479001600.), sp(1. / 6227020800.));
+    let (ln2d_hi, ln2d_lo) = (sp(0.693145751953125), sp(1.428_606_820_309_417_3E-6));
     let (pow2_52, bias) = (sp(4503599627370496.0), sp(1023.0));
     let r = (x * sp(std::f64::consts::LOG2_E)).round();
     // mul_neg_add(m, a) = a − self·m; mul_add(m, a) = self·m + a (no fusion on SSE2).
@@ -240,19 +241,19 @@ fn exp4(x: L4) -> L4 {
 fn ln4(x1: L4) -> L4 {
     let half = sp(0.5);
     let (p0, p1, p2, p3, p4, p5) = (
-        sp(7.70838733755885391666E0),
-        sp(1.79368678507819816313E1),
-        sp(1.44989225341610930846E1),
-        sp(4.70579119878881725854E0),
-        sp(4.97494994976747001425E-1),
-        sp(1.01875663804580931796E-4),
+        sp(7.708_387_337_558_854),
+        sp(1.793_686_785_078_198_3E1),
+        sp(1.449_892_253_416_109_3E1),
+        sp(4.705_791_198_788_817),
+        sp(4.974_949_949_767_47E-1),
+        sp(1.018_756_638_045_809_3E-4),
     );
     let (q0, q1, q2, q3, q4) = (
-        sp(2.31251620126765340583E1),
-        sp(7.11544750618563894466E1),
-        sp(8.29875266912776603211E1),
-        sp(4.52279145837532221105E1),
-        sp(1.12873587189167450590E1),
+        sp(2.312_516_201_267_653_3E1),
+        sp(7.115_447_506_185_639E1),
+        sp(8.298_752_669_127_767E1),
+        sp(4.522_791_458_375_322_5E1),
+        sp(1.128_735_871_891_674_6E1),
     );
     let (ln2f_hi, ln2f_lo) = (sp(0.693359375), sp(-2.12194440e-4));
     let pow2_52 = 4503599627370496.0f64;
@@ -261,7 +262,7 @@ fn ln4(x1: L4) -> L4 {
     // fraction_2 and exponent
     let x = bits.and(U4::splat(0x000F_FFFF_FFFF_FFFF)).or(U4::splat(0x3FE0_0000_0000_0000)).f();
     let e = bits.map(|b| b >> 52).or(U4::splat(pow2_52.to_bits())).f() - sp(pow2_52 + bias);
-    let m = x.gt(sp(1.414213562373095048801) * half);
+    let m = x.gt(sp(std::f64::consts::SQRT_2) * half);
     let x = m.not().blend(x + x, x);
     let one = sp(1.0);
     let fe = m.blend(e + one, e);
@@ -342,10 +343,10 @@ mod tests {
             s ^= s << 17;
             let u = (s >> 11) as f64 / (1u64 << 53) as f64;
             xs.push(match k % 4 {
-                0 => (u - 0.5) * 1500.0,          // exp arguments
-                1 => (u * 60.0 - 45.0).exp(),     // ln arguments, 1e-20 … 1e6
-                2 => u * 2.0 - 0.5,               // cosines, clamped
-                _ => f64::from_bits(s >> 1),      // any positive bits
+                0 => (u - 0.5) * 1500.0,      // exp arguments
+                1 => (u * 60.0 - 45.0).exp(), // ln arguments, 1e-20 … 1e6
+                2 => u * 2.0 - 0.5,           // cosines, clamped
+                _ => f64::from_bits(s >> 1),  // any positive bits
             });
         }
         let bits = |v: [f64; 4]| v.map(f64::to_bits);
@@ -367,7 +368,10 @@ mod tests {
         }
         let nan = [f64::NAN, 1.0, -2.0, 0.0];
         let (w, v) = (f64x4::from(nan), L4(nan));
-        assert_eq!(bits(Real::max(w, f64x4::from([1.0, f64::NAN, 0.0, f64::NAN])).to_array()), bits(Real::max(v, L4([1.0, f64::NAN, 0.0, f64::NAN])).0));
+        assert_eq!(
+            bits(Real::max(w, f64x4::from([1.0, f64::NAN, 0.0, f64::NAN])).to_array()),
+            bits(Real::max(v, L4([1.0, f64::NAN, 0.0, f64::NAN])).0)
+        );
         assert_eq!(bits(Real::exp(w).to_array()), bits(Real::exp(v).0));
     }
 }

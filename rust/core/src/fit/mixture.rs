@@ -139,7 +139,6 @@ impl Params {
     }
 }
 
-
 /// The outcome of one Levenberg–Marquardt run: where it ended, its loss and JᵀJ there.
 struct Lm {
     p: Params,
@@ -185,7 +184,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
             let trial = levenberg_marquardt(&data, run.p.with_pops(&pops), eta, &[], TRIAL_ITERATIONS);
             iterations += trial.iterations;
             let b = bic(trial.cost, n_res, trial.p.v.len());
-            if best.as_ref().map_or(true, |x| b < x.0) {
+            if best.as_ref().is_none_or(|x| b < x.0) {
                 best = Some((b, trial));
             }
         }
@@ -210,7 +209,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
             let trial = levenberg_marquardt(&data, run.p.with_pops(&run.p.pops_without(k)), eta, &[], TRIAL_ITERATIONS);
             iterations += trial.iterations;
             let b = bic(trial.cost, n_res, trial.p.v.len());
-            if best.as_ref().map_or(true, |x| b < x.0) {
+            if best.as_ref().is_none_or(|x| b < x.0) {
                 best = Some((b, k, trial));
             }
         }
@@ -239,7 +238,10 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     // dropped, not reported as noise.
     while let Some(k) = unsupported(&data, &run, eta) {
         let d = run.p.pops()[k].0;
-        dropped.push(format!("a flake population of spread {:.2}° was dropped: the data leave its spread undetermined", d.sqrt().to_degrees()));
+        dropped.push(format!(
+            "a flake population of spread {:.2}° was dropped: the data leave its spread undetermined",
+            d.sqrt().to_degrees()
+        ));
         run = levenberg_marquardt(&data, run.p.with_pops(&run.p.pops_without(k)), eta, &[], MAX_ITERATIONS);
         iterations += run.iterations;
     }

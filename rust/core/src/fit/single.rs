@@ -13,11 +13,11 @@
 
 use super::{log_floor, FitOptions, FitResult};
 use crate::error::{Error, Result};
+use crate::fit::lanes::Lanes;
 use crate::measurement::Sample;
 use crate::model::{Effective, Geometry, Invariants};
 use crate::rgb::Rgb;
 use nalgebra::{SMatrix, SVector};
-use crate::fit::lanes::Lanes;
 use std::cell::RefCell;
 use wide::f64x4;
 
@@ -58,7 +58,6 @@ const LN_DELTA_BOUNDS: (f64, f64) = (-11.5, -0.5); // √δ in [0.18°, 44°]
 const R_MAX: f64 = 0.4999;
 const A_MAX: f64 = 5.0;
 const ETA_START: f64 = 1.5;
-
 
 /// Parameter vector of the nonlinear stage: a_eff (3), R_eff (3), η, ln w, ln δ.
 type P9 = SVector<f64, 9>;
@@ -120,7 +119,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     for p0 in grid_starts(&coarse_data, eta_start) {
         let run = levenberg_marquardt(&coarse_data, p0, None, opts, 0.3, RACE_ITERATIONS);
         iterations += run.iterations;
-        if leader.as_ref().map_or(true, |b| run.lin.cost < b.lin.cost) {
+        if leader.as_ref().is_none_or(|b| run.lin.cost < b.lin.cost) {
             leader = Some(run);
         }
     }
@@ -194,7 +193,8 @@ impl FitData {
     fn new(samples: &[Sample], per: &PerSample, stride: usize, eps: f64) -> FitData {
         let idx: Vec<usize> = (0..samples.len()).step_by(stride).collect();
         let blocks = idx.len().div_ceil(4);
-        let (mut inv, mut y, mut ln_y, mut weight) = (Vec::with_capacity(blocks), Vec::with_capacity(blocks), Vec::with_capacity(blocks), Vec::with_capacity(blocks));
+        let (mut inv, mut y, mut ln_y, mut weight) =
+            (Vec::with_capacity(blocks), Vec::with_capacity(blocks), Vec::with_capacity(blocks), Vec::with_capacity(blocks));
         let pad_ln = (1.0 + eps).ln();
         for b in 0..blocks {
             let lane = |k: usize| idx.get(4 * b + k).copied();
@@ -211,17 +211,35 @@ impl FitData {
 /// Packed invariants in the lane type `V`.
 #[inline(always)]
 fn inv_of<V: Lanes>(inv: &Invariants<f64x4>) -> Invariants<V> {
-    Invariants { cos_sigma: V::of(&inv.cos_sigma), cos_theta: V::of(&inv.cos_theta), cos_theta_spec: V::of(&inv.cos_theta_spec), cos_d: V::of(&inv.cos_d), t2: V::of(&inv.t2) }
+    Invariants {
+        cos_sigma: V::of(&inv.cos_sigma),
+        cos_theta: V::of(&inv.cos_theta),
+        cos_theta_spec: V::of(&inv.cos_theta_spec),
+        cos_d: V::of(&inv.cos_d),
+        t2: V::of(&inv.t2),
+    }
 }
 
 #[inline(always)]
 fn geo_store<V: Lanes>(g: &Geometry<V>) -> Geometry<f64x4> {
-    Geometry { cos_theta_spec: g.cos_theta_spec.store(), r_gloss: g.r_gloss.store(), t_eta: g.t_eta.store(), f: g.f.store(), cos_beta: g.cos_beta.store() }
+    Geometry {
+        cos_theta_spec: g.cos_theta_spec.store(),
+        r_gloss: g.r_gloss.store(),
+        t_eta: g.t_eta.store(),
+        f: g.f.store(),
+        cos_beta: g.cos_beta.store(),
+    }
 }
 
 #[inline(always)]
 fn geo_of<V: Lanes>(g: &Geometry<f64x4>) -> Geometry<V> {
-    Geometry { cos_theta_spec: V::of(&g.cos_theta_spec), r_gloss: V::of(&g.r_gloss), t_eta: V::of(&g.t_eta), f: V::of(&g.f), cos_beta: V::of(&g.cos_beta) }
+    Geometry {
+        cos_theta_spec: V::of(&g.cos_theta_spec),
+        r_gloss: V::of(&g.r_gloss),
+        t_eta: V::of(&g.t_eta),
+        f: V::of(&g.f),
+        cos_beta: V::of(&g.cos_beta),
+    }
 }
 
 /// The outcome of one Levenberg–Marquardt run.
@@ -271,7 +289,10 @@ mod tests {
         let coarse = FitData::new(&s, &PerSample::new(&s, eps), COARSE_STRIDE, eps);
         let (w, d) = ([0.01, 0.05, 0.2], [1e-3, 1e-2, 0.1, 0.3]);
         let (a, b) = (grid_table_with::<f64x4>(&coarse, 1.5, &w, &d), grid_table(&coarse, 1.5, &w, &d));
-        assert!(a.iter().zip(&b).all(|(x, y)| x.0.to_bits() == y.0.to_bits() && x.1.iter().zip(y.1.iter()).all(|(u, v)| u.to_bits() == v.to_bits())));
+        assert!(a
+            .iter()
+            .zip(&b)
+            .all(|(x, y)| x.0.to_bits() == y.0.to_bits() && x.1.iter().zip(y.1.iter()).all(|(u, v)| u.to_bits() == v.to_bits())));
         eprintln!("AVX2 path taken: {}", lanes::avx2());
     }
 
@@ -297,10 +318,13 @@ mod tests {
         linearise(&data, &p, Loss::Log, true);
         let e2 = to_effective(&p);
         assert_eq!(data.geometry.borrow().eta, Some(e2.eta.to_bits()));
-        let ((c, lc), (d, ld)) = (fitted_values(&e2, &s, &data), fitted_values_with::<f64x4>(&e2, &s, &FitData::new(&s, &PerSample::new(&s, eps), 1, eps)));
-        assert!(lc.iter().zip(&ld).all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())), "log ratios differ between AVX2 and SSE2");
+        let ((c, lc), (d, ld)) =
+            (fitted_values(&e2, &s, &data), fitted_values_with::<f64x4>(&e2, &s, &FitData::new(&s, &PerSample::new(&s, eps), 1, eps)));
+        assert!(
+            lc.iter().zip(&ld).all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())),
+            "log ratios differ between AVX2 and SSE2"
+        );
         let m = model_values(&e2, &s);
         assert!(c.iter().zip(&m).chain(d.iter().zip(&m)).all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())));
     }
 }
-

@@ -68,9 +68,12 @@ impl BeckmannGeom {
                 return 0.0;
             }
             let a = 1.0 / (alpha * t);
-            if a < 1.6 { (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a) } else { 0.0 }
+            if a < 1.6 {
+                (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a)
+            } else {
+                0.0
+            }
         };
         (-self.tan2_h / a2).exp() * self.scale / a2 / (1.0 + lambda(self.tan_i) + lambda(self.tan_o))
     }
 }
-

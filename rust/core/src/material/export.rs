@@ -93,4 +93,3 @@ pub fn openpbr(p: &Effective, lut: &Lut) -> OpenPbr {
         coat_color: [1.0; 3],
     }
 }
-

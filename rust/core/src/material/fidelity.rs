@@ -40,7 +40,11 @@ pub fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
     let q = |p: f64| {
         let x = p * (v.len() - 1) as f64;
         let (i, t) = (x.floor() as usize, x - x.floor());
-        if i + 1 < v.len() { v[i] * (1.0 - t) + v[i + 1] * t } else { v[i] }
+        if i + 1 < v.len() {
+            v[i] * (1.0 - t) + v[i + 1] * t
+        } else {
+            v[i]
+        }
     };
     (q(0.5), q(0.95), *v.last().unwrap_or(&f64::NAN))
 }

@@ -51,7 +51,11 @@ pub fn jitter_coverage(r: f64) -> f64 {
     const R_MAX: f64 = 1.5;
     let table = TABLE.get_or_init(|| {
         let point = |c: [i64; 3]| {
-            let mut h = crate::synth::SplitMix64((c[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (c[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ (c[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9));
+            let mut h = crate::synth::SplitMix64(
+                (c[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                    ^ (c[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+                    ^ (c[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9),
+            );
             [c[0] as f64 + h.uniform(), c[1] as f64 + h.uniform(), c[2] as f64 + h.uniform()]
         };
         let mut rng = crate::synth::SplitMix64(2004);
@@ -79,4 +83,3 @@ pub fn jitter_coverage(r: f64) -> f64 {
     let k = (x.floor() as usize).min(N - 2);
     table[k] + (table[k + 1] - table[k]) * (x - k as f64)
 }
-

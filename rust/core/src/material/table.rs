@@ -273,4 +273,3 @@ impl Lut {
         g * beckmann(wi, wo, ag) + f * beckmann(wi, wo, af) + b * beckmann(wi, wo, ab) + s * (1.0 / PI)
     }
 }
-

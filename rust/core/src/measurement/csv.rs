@@ -31,11 +31,15 @@ pub fn parse_csv(text: &str, name: &str, opts: ReadOptions) -> Result<Measuremen
         }
         for (k, &col) in index.iter().enumerate() {
             let s = fields[col];
-            let v: f64 = s.parse().map_err(|_| {
-                Error::parse(name, Location::Line(ln), format!("column {}: not a number: '{}'", cols[col], excerpt(s)))
-            })?;
+            let v: f64 = s
+                .parse()
+                .map_err(|_| Error::parse(name, Location::Line(ln), format!("column {}: not a number: '{}'", cols[col], excerpt(s))))?;
             if !v.is_finite() {
-                return Err(Error::parse(name, Location::Line(ln), format!("column {}: value is {}, not a finite number", cols[col], excerpt(s))));
+                return Err(Error::parse(
+                    name,
+                    Location::Line(ln),
+                    format!("column {}: value is {}, not a finite number", cols[col], excerpt(s)),
+                ));
             }
             vals[k] = v;
         }
@@ -77,7 +81,11 @@ pub fn parse_csv(text: &str, name: &str, opts: ReadOptions) -> Result<Measuremen
         samples.push(Sample { wi, wo, value, coords, origin: ln });
     }
     if samples.is_empty() {
-        let why = if dropped > 0 { format!("no valid data rows ({dropped} dropped below the horizon)") } else { "no data rows after the header".to_string() };
+        let why = if dropped > 0 {
+            format!("no valid data rows ({dropped} dropped below the horizon)")
+        } else {
+            "no data rows after the header".to_string()
+        };
         return Err(Error::parse(name, Location::File, why));
     }
     let total_valid = samples.len();
@@ -100,10 +108,18 @@ fn match_header(cols: &[String], name: &str, line: usize) -> Result<(GeometryKin
             continue;
         }
         if let Some(missing) = w.iter().find(|c| !cols.iter().any(|x| x == *c)) {
-            return Err(Error::parse(name, Location::Line(line), format!("missing column '{missing}' for the {} geometry ({})", k.name(), w.join(","))));
+            return Err(Error::parse(
+                name,
+                Location::Line(line),
+                format!("missing column '{missing}' for the {} geometry ({})", k.name(), w.join(",")),
+            ));
         }
         if let Some(extra) = cols.iter().find(|c| !w.contains(&c.as_str())) {
-            return Err(Error::parse(name, Location::Line(line), format!("unknown column '{}' (expected {})", excerpt(extra), w.join(","))));
+            return Err(Error::parse(
+                name,
+                Location::Line(line),
+                format!("unknown column '{}' (expected {})", excerpt(extra), w.join(",")),
+            ));
         }
         let index = w.iter().map(|c| cols.iter().position(|x| x == c).unwrap_or(0)).collect();
         return Ok((k, index));
@@ -186,4 +202,3 @@ pub fn write_csv(path: &str, m: &Measurement, values: &[Rgb], comment: &str) -> 
     }
     write_atomic(path, &out)
 }
-

@@ -51,7 +51,11 @@ fn header_error(d: [i32; 3], name: &str) -> Error {
 pub fn check_len(len: u64, name: &str) -> Result<()> {
     if len != FILE_BYTES as u64 {
         let what = if len < FILE_BYTES as u64 { "truncated" } else { "has trailing bytes" };
-        return Err(Error::parse(name, Location::Byte(len.min(FILE_BYTES as u64)), format!("MERL table {what}: {len} bytes, expected {FILE_BYTES}")));
+        return Err(Error::parse(
+            name,
+            Location::Byte(len.min(FILE_BYTES as u64)),
+            format!("MERL table {what}: {len} bytes, expected {FILE_BYTES}"),
+        ));
     }
     Ok(())
 }
@@ -76,7 +80,11 @@ pub struct MerlTable {
 impl MerlTable {
     pub fn from_bytes(b: &[u8], name: &str) -> Result<MerlTable> {
         if b.len() < HEADER_BYTES {
-            return Err(Error::parse(name, Location::Byte(0), format!("not a MERL table: {} bytes, shorter than its {HEADER_BYTES}-byte header", b.len())));
+            return Err(Error::parse(
+                name,
+                Location::Byte(0),
+                format!("not a MERL table: {} bytes, shorter than its {HEADER_BYTES}-byte header", b.len()),
+            ));
         }
         if dims(b) != [90, 90, 180] {
             return Err(header_error(dims(b), name));

@@ -51,7 +51,9 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
         }
     }
     // Regions [x0, x1) × [y0, y1), split the most energetic first (ties: the first).
-    let sum = |r: &(usize, usize, usize, usize)| -> f64 { (r.2..r.3).flat_map(|y| (r.0..r.1).map(move |x| (x, y))).map(|(x, y)| lum[y * w + x]).sum() };
+    let sum = |r: &(usize, usize, usize, usize)| -> f64 {
+        (r.2..r.3).flat_map(|y| (r.0..r.1).map(move |x| (x, y))).map(|(x, y)| lum[y * w + x]).sum()
+    };
     let mut regions = vec![(0usize, w, 0usize, h)];
     while regions.len() < k {
         let (idx, _) = regions
@@ -94,7 +96,8 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
                 }
             }
             let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
-            let direction = if n > 0.0 { c.map(|v| v / n) } else { equirect_direction(0.5 * (r.0 + r.1) as f64, 0.5 * (r.2 + r.3) as f64, w, h) };
+            let direction =
+                if n > 0.0 { c.map(|v| v / n) } else { equirect_direction(0.5 * (r.0 + r.1) as f64, 0.5 * (r.2 + r.3) as f64, w, h) };
             EnvLight { direction, irradiance: e, solid_angle: omega }
         })
         .collect())

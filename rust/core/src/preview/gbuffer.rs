@@ -192,7 +192,11 @@ impl GBuffer {
                     return 0.0; // no usable normal: show the backdrop
                 }
                 *n = n.map(|v| v / len);
-                if len > 0.99 { 1.0 } else { EDGE }
+                if len > 0.99 {
+                    1.0
+                } else {
+                    EDGE
+                }
             })
             .collect();
         let mut irradiance = Vec::new();
@@ -281,7 +285,8 @@ impl GBuffer {
     /// error naming the file and the reason (the caller rebuilds it).
     pub fn read(path: &str) -> Result<GBuffer> {
         let (w, h, ch, attrs) = read_channels(path)?;
-        let ch: HashMap<String, Vec<f32>> = ch.into_iter().map(|(k, v)| (k.strip_prefix("flakelab_gbuffer.").map(str::to_string).unwrap_or(k), v)).collect();
+        let ch: HashMap<String, Vec<f32>> =
+            ch.into_iter().map(|(k, v)| (k.strip_prefix("flakelab_gbuffer.").map(str::to_string).unwrap_or(k), v)).collect();
         let meta = attrs
             .iter()
             .find(|(k, _)| k == "flakelab:meta")
@@ -302,7 +307,8 @@ impl GBuffer {
             Ok(triples(&v, 1.0))
         };
         let irradiance = (0..meta.lights.len()).map(|k| tri(&format!("E{k:02}"))).collect::<Result<Vec<_>>>()?;
-        let g = GBuffer { mask: get("mask")?.clone(), position: tri("P")?, normal: tri("N")?, backdrop: tri("backdrop")?, irradiance, meta };
+        let g =
+            GBuffer { mask: get("mask")?.clone(), position: tri("P")?, normal: tri("N")?, backdrop: tri("backdrop")?, irradiance, meta };
         g.validate(path)?;
         Ok(g)
     }
@@ -333,7 +339,10 @@ impl Meta {
         }
         let unit = |v: &[f64; 3]| v.iter().all(|x| x.is_finite()) && ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() - 1.0).abs() < 1e-3;
         let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
-        if !finite(&self.camera.position) || !unit(&self.camera.forward) || !(self.camera.pixel_scale > 0.0 && self.camera.pixel_scale.is_finite()) {
+        if !finite(&self.camera.position)
+            || !unit(&self.camera.forward)
+            || !(self.camera.pixel_scale > 0.0 && self.camera.pixel_scale.is_finite())
+        {
             return Err(parse_err(path, "camera: position, unit forward vector and a positive pixel scale needed"));
         }
         for l in &self.lights {

@@ -48,7 +48,17 @@ pub fn standard() -> &'static Standard {
     static T: OnceLock<Standard> = OnceLock::new();
     T.get_or_init(|| {
         // t[k]: the smallest linear value with code ≥ k.
-        let t: Vec<f64> = (0..=256).map(|k| if k == 0 { 0.0 } else if k == 256 { f64::INFINITY } else { srgb_decode((k as f64 - 0.5) / 255.0) }).collect();
+        let t: Vec<f64> = (0..=256)
+            .map(|k| {
+                if k == 0 {
+                    0.0
+                } else if k == 256 {
+                    f64::INFINITY
+                } else {
+                    srgb_decode((k as f64 - 0.5) / 255.0)
+                }
+            })
+            .collect();
         let n = ((HI_BITS - LO_BITS) >> SHIFT) as usize;
         let mut code = Vec::with_capacity(n);
         let mut threshold = Vec::with_capacity(n);

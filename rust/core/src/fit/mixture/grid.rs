@@ -23,7 +23,11 @@ fn log_spaced((lo, hi, n): (f64, f64, usize)) -> Vec<f64> {
 pub(super) fn grid_start(data: &Data, eta: (f64, f64)) -> Params {
     let spreads: Vec<f64> = log_spaced(BASIS_SPREADS).into_iter().map(|s| s.to_radians().powi(2)).collect();
     let w_grid = log_spaced(W_GRID);
-    let etas: Vec<f64> = if eta.0 == eta.1 { vec![eta.0] } else { (0..ETA_GRID).map(|k| eta.0 + (eta.1 - eta.0) * k as f64 / (ETA_GRID - 1) as f64).collect() };
+    let etas: Vec<f64> = if eta.0 == eta.1 {
+        vec![eta.0]
+    } else {
+        (0..ETA_GRID).map(|k| eta.0 + (eta.1 - eta.0) * k as f64 / (ETA_GRID - 1) as f64).collect()
+    };
     let nb = spreads.len() + 1;
     let u: Vec<[f64; 3]> = data.y.iter().map(|y| y.map(|v| 1.0 / ((v + data.eps) * (v + data.eps)))).collect();
     let mut best: Option<(f64, f64, f64, [DVector<f64>; 3])> = None;
@@ -77,7 +81,7 @@ pub(super) fn grid_start(data: &Data, eta: (f64, f64)) -> Params {
                 total += zz + obj;
                 xs.push(x);
             }
-            if best.as_ref().map_or(true, |b| total < b.0) {
+            if best.as_ref().is_none_or(|b| total < b.0) {
                 let [x0, x1, x2]: [DVector<f64>; 3] = xs.try_into().expect("three channels");
                 best = Some((total, e, w, [x0, x1, x2]));
             }

@@ -90,7 +90,11 @@ pub(super) fn linearise(data: &Data, p: &Params, want_jacobian: bool) -> (f64, D
             }
         }
     }
-    let jtj = if want_jacobian { DMatrix::from_fn(n, n, |r, c| if r <= c { acc[r * n + c] } else { acc[c * n + r] }) } else { DMatrix::zeros(0, 0) };
+    let jtj = if want_jacobian {
+        DMatrix::from_fn(n, n, |r, c| if r <= c { acc[r * n + c] } else { acc[c * n + r] })
+    } else {
+        DMatrix::zeros(0, 0)
+    };
     (cost, jtj, jtr)
 }
 
@@ -115,7 +119,9 @@ pub(super) fn levenberg_marquardt(data: &Data, mut p: Params, eta: (f64, f64), f
                 // Parameters a step pushes out of the box are held at the bound, and the rest solved again.
                 let mut changed = false;
                 for i in 0..n {
-                    if !held[i] && ((p.v[i] + step[i] < lo[i] && p.v[i] <= lo[i] + 1e-12) || (p.v[i] + step[i] > hi[i] && p.v[i] >= hi[i] - 1e-12)) {
+                    if !held[i]
+                        && ((p.v[i] + step[i] < lo[i] && p.v[i] <= lo[i] + 1e-12) || (p.v[i] + step[i] > hi[i] && p.v[i] >= hi[i] - 1e-12))
+                    {
                         held[i] = true;
                         changed = true;
                     }
@@ -198,13 +204,24 @@ mod tests {
     #[test]
     fn the_jacobian_matches_finite_differences() {
         let samples = crate::synth::paper_grid_measurement(
-            &Effective::with_populations(Rgb([0.2, 0.1, 0.05]), &[(2f64.to_radians().powi(2), Rgb([0.1, 0.05, 0.02])), (9f64.to_radians().powi(2), Rgb([0.15, 0.1, 0.05]))], 1.47, 0.04).unwrap(),
+            &Effective::with_populations(
+                Rgb([0.2, 0.1, 0.05]),
+                &[(2f64.to_radians().powi(2), Rgb([0.1, 0.05, 0.02])), (9f64.to_radians().powi(2), Rgb([0.15, 0.1, 0.05]))],
+                1.47,
+                0.04,
+            )
+            .unwrap(),
             0.0,
             1,
         )
         .samples;
         let data = Data::new(&samples, Loss::Log);
-        let p = Params::new(Rgb([0.25, 0.12, 0.04]), 1.5, 0.05, &[(3f64.to_radians().powi(2), Rgb([0.08, 0.04, 0.03])), (8f64.to_radians().powi(2), Rgb([0.2, 0.1, 0.1]))]);
+        let p = Params::new(
+            Rgb([0.25, 0.12, 0.04]),
+            1.5,
+            0.05,
+            &[(3f64.to_radians().powi(2), Rgb([0.08, 0.04, 0.03])), (8f64.to_radians().powi(2), Rgb([0.2, 0.1, 0.1]))],
+        );
         let (_, _, g) = linearise(&data, &p, true);
         for i in 0..p.v.len() {
             let h = 1e-6 * p.v[i].abs().max(1e-3);
@@ -216,4 +233,3 @@ mod tests {
         }
     }
 }
-

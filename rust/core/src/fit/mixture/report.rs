@@ -52,14 +52,26 @@ pub(super) fn unsupported(data: &Data, run: &Lm, eta: (f64, f64)) -> Option<usiz
 }
 
 #[allow(clippy::too_many_arguments)]
-pub(super) fn report(samples: &[Sample], data: &Data, run: &Lm, eff: &Effective, opts: FitOptions, eta: (f64, f64), iterations: usize, mut warnings: Vec<String>) -> Result<FitReport> {
+pub(super) fn report(
+    samples: &[Sample],
+    data: &Data,
+    run: &Lm,
+    eff: &Effective,
+    opts: FitOptions,
+    eta: (f64, f64),
+    iterations: usize,
+    mut warnings: Vec<String>,
+) -> Result<FitReport> {
     let values = model_values(eff, samples);
     let terms: Vec<[[f64; 3]; 3]> = samples.iter().zip(&values).map(|(s, m)| error_terms(s, m, &log_ratio(s, m, data.eps))).collect();
     let (rel_rms, log_rms) = sum_errors(terms.iter().copied());
     let per_geometry = per_geometry(samples, &terms);
     let n = run.p.v.len();
     let Some(cov) = covariance(run, eta, samples.len()) else {
-        return Err(Error::Unidentifiable { parameter: "the paint".into(), reason: "the samples do not constrain all parameters (singular normal matrix)".into() });
+        return Err(Error::Unidentifiable {
+            parameter: "the paint".into(),
+            reason: "the samples do not constrain all parameters (singular normal matrix)".into(),
+        });
     };
     // The standard error of any function of the parameters by the delta method.
     let se_of = |f: &dyn Fn(&Params) -> f64| -> f64 {
@@ -87,7 +99,10 @@ pub(super) fn report(samples: &[Sample], data: &Data, run: &Lm, eff: &Effective,
     if se_lnw > 0.25 {
         return Err(Error::Unidentifiable {
             parameter: "w".into(),
-            reason: format!("the samples leave it uncertain by ±{:.0} % (one standard error); measure closer to the specular peak", 100.0 * se_lnw),
+            reason: format!(
+                "the samples leave it uncertain by ±{:.0} % (one standard error); measure closer to the specular peak",
+                100.0 * se_lnw
+            ),
         });
     }
     let populations: Vec<PopulationFit> = (0..run.p.populations())
@@ -125,7 +140,10 @@ pub(super) fn report(samples: &[Sample], data: &Data, run: &Lm, eff: &Effective,
         ));
     }
     if eff.w.ln() <= LN_W_BOUNDS.0 + 1e-9 || eff.w.ln() >= LN_W_BOUNDS.1 - 1e-9 {
-        warnings.push(format!("the gloss width w ended at the search bound {:.4}: the gloss lobe is not the shape of this paint's peak", eff.w));
+        warnings.push(format!(
+            "the gloss width w ended at the search bound {:.4}: the gloss lobe is not the shape of this paint's peak",
+            eff.w
+        ));
     }
     let delta_se = se_of(&mean_delta);
     let std_errors = StdErrors {

@@ -1,6 +1,6 @@
 //! Step 1 of the one-lobe fit: variable projection over a (w, √δ) grid at fixed η.
 
-use super::{clamp_params, geo_store, inv_of, FitData, P9, GRID_RIVAL, STARTS};
+use super::{clamp_params, geo_store, inv_of, FitData, GRID_RIVAL, P9, STARTS};
 use crate::fit::lanes::Lanes;
 use crate::model::{Geometry, Lobes};
 use std::f64::consts::PI;
@@ -11,9 +11,7 @@ pub(super) fn grid_starts(data: &FitData, eta: f64) -> Vec<P9> {
     const NW: usize = 12;
     const ND: usize = 14;
     let w_grid: Vec<f64> = (0..NW).map(|j| 0.008 * (0.3f64 / 0.008).powf(j as f64 / (NW - 1) as f64)).collect();
-    let d_grid: Vec<f64> = (0..ND)
-        .map(|k| (1.0f64 * (35.0f64 / 1.0).powf(k as f64 / (ND - 1) as f64)).to_radians().powi(2))
-        .collect();
+    let d_grid: Vec<f64> = (0..ND).map(|k| (1.0f64 * (35.0f64 / 1.0).powf(k as f64 / (ND - 1) as f64)).to_radians().powi(2)).collect();
     let table = grid_table(data, eta, &w_grid, &d_grid);
     let mut minima: Vec<(f64, P9)> = Vec::new();
     for j in 0..NW {

@@ -61,13 +61,8 @@ pub(super) fn linearise_with<V: Lanes>(data: &FitData, p: &P9, loss: Loss, fit_e
                 Loss::Log => (((m + eps).ln() - V::of(&ln_y[c])) * wt, wt / (m + eps)),
                 Loss::Linear => ((m - V::of(&y[c])) * wt, wt),
             };
-            let j = [
-                sh * scale,
-                fp * scale,
-                (dk_deta + r[c] * dfp_deta + a[c] * dsh_deta) * scale,
-                dk_dlnw * scale,
-                r[c] * dfp_dlnd * scale,
-            ];
+            let j =
+                [sh * scale, fp * scale, (dk_deta + r[c] * dfp_deta + a[c] * dsh_deta) * scale, dk_dlnw * scale, r[c] * dfp_dlnd * scale];
             let o = &mut acc[c];
             let mut t = 0;
             for x in 0..5 {
@@ -118,7 +113,14 @@ fn within_std_errors(step: &P9, lin: &Linearised, residuals: usize, tol: f64) ->
 /// (further steps are statistically meaningless, so the step is not taken and the point it
 /// would lead to is not evaluated), or when an accepted step was that small.
 /// `at_start`: the linearisation at `p` on `data` and the damping, where the caller has them.
-pub(super) fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<(Linearised, f64)>, opts: FitOptions, tol: f64, max_iterations: usize) -> Lm {
+pub(super) fn levenberg_marquardt(
+    data: &FitData,
+    mut p: P9,
+    at_start: Option<(Linearised, f64)>,
+    opts: FitOptions,
+    tol: f64,
+    max_iterations: usize,
+) -> Lm {
     let fit_eta = opts.fixed_eta.is_none();
     let (mut lin, mut lambda) = at_start.unwrap_or_else(|| (linearise(data, &p, opts.loss, fit_eta), 1e-3));
     let mut iterations = 0;
@@ -145,7 +147,7 @@ pub(super) fn levenberg_marquardt(data: &FitData, mut p: P9, at_start: Option<(L
                 rhs[d] = 0.0;
             }
         }
-        let Some(ch) = a.clone().cholesky() else {
+        let Some(ch) = a.cholesky() else {
             lambda *= 10.0;
             rejected += 1;
             continue;

@@ -11,7 +11,16 @@ use std::f64::consts::PI;
 use wide::f64x4;
 
 /// Step 3: errors, standard errors, identifiability.
-pub(super) fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, opts: FitOptions, eps: f64, iterations: usize, jtj: &M9, cost: f64) -> Result<FitReport> {
+pub(super) fn build_report(
+    samples: &[Sample],
+    data: &FitData,
+    eff: &Effective,
+    opts: FitOptions,
+    eps: f64,
+    iterations: usize,
+    jtj: &M9,
+    cost: f64,
+) -> Result<FitReport> {
     let (values, ln_ratio) = fitted_values(eff, samples, data);
     // Each sample's terms of `errors`, computed once for the totals and the groups (summed in
     // the same order as `errors` sums them; the logarithms four at a time, so the numbers are
@@ -24,7 +33,15 @@ pub(super) fn build_report(samples: &[Sample], data: &FitData, eff: &Effective, 
 
 #[allow(clippy::too_many_arguments)]
 fn report_tail(
-    samples: &[Sample], eff: &Effective, opts: FitOptions, eps: f64, iterations: usize, jtj: &M9, cost: f64, rel_rms: f64, log_rms: f64,
+    samples: &[Sample],
+    eff: &Effective,
+    opts: FitOptions,
+    eps: f64,
+    iterations: usize,
+    jtj: &M9,
+    cost: f64,
+    rel_rms: f64,
+    log_rms: f64,
     per_geometry: Vec<GroupError>,
 ) -> Result<FitReport> {
     // Covariance: s² (JᵀJ)⁻¹ with s² = Σr²/(N − p).
@@ -79,7 +96,10 @@ fn report_tail(
     if fit_eta && se[6] > 0.05 {
         return Err(Error::Unidentifiable {
             parameter: "eta".into(),
-            reason: format!("the samples leave it uncertain by ±{:.3}; fix it (e.g. --eta 1.5) or measure the gloss peak at more incidence angles", se[6]),
+            reason: format!(
+                "the samples leave it uncertain by ±{:.3}; fix it (e.g. --eta 1.5) or measure the gloss peak at more incidence angles",
+                se[6]
+            ),
         });
     }
     if fit_eta && (eff.eta <= opts.eta_range.0 + 1e-9 || eff.eta >= opts.eta_range.1 - 1e-9) {
@@ -87,7 +107,10 @@ fn report_tail(
     }
     let at_bound = |v: f64, (lo, hi): (f64, f64)| v.ln() <= lo + 1e-9 || v.ln() >= hi - 1e-9;
     if at_bound(eff.w, LN_W_BOUNDS) {
-        warnings.push(format!("the gloss width w ended at the search bound {:.4}: the gloss lobe is not the shape of this paint's peak", eff.w));
+        warnings.push(format!(
+            "the gloss width w ended at the search bound {:.4}: the gloss lobe is not the shape of this paint's peak",
+            eff.w
+        ));
     }
     if !flakes_absent && at_bound(eff.delta, LN_DELTA_BOUNDS) {
         warnings.push(format!("the flake spread ended at the search bound {:.2}°", eff.glitter_spread_deg()));
