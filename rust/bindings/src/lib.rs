@@ -301,7 +301,7 @@ fn json<T: serde::Serialize>(v: &T) -> PyResult<String> {
 fn design(py: Python<'_>, paint_json: &str, sets: Vec<String>) -> PyResult<(String, String)> {
     let paint = paint_of(paint_json, "<paint>")?;
     let requests = sets.iter().map(|t| design_core::parse_set(t)).collect::<Result<Vec<_>, _>>().map_err(to_py)?;
-    let (out, report) = py.detach(|| design_core::design_paint(&paint, &requests)).map_err(to_py)?;
+    let (out, report) = py.detach(|| jobs::design_paint(&paint, &requests)).map_err(to_py)?;
     Ok((out.to_json(), json(&report)?))
 }
 

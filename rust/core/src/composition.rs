@@ -192,6 +192,12 @@ impl Composition {
         }
     }
 
+    /// Flakes per mm² seen along the normal and not covered by a flake above (Poisson placement):
+    /// (1 − e^{−D⟨S⟩h}) / ⟨S⟩ — the `sparkle_density` attribute and the sparkle's glints.
+    pub fn visible_flakes_per_mm2(&self) -> f64 {
+        -(-self.dsh()).exp_m1() / self.flake_area * 1e6
+    }
+
     /// Surface density of flakes D·h, per mm² (the paper's "density of sparkles", Sect. 6.1).
     pub fn flakes_per_mm2(&self) -> f64 {
         self.flake_density * self.thickness * 1e-3

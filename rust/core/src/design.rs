@@ -36,7 +36,7 @@ mod session;
 
 pub use attributes::{attributes, glitter_colour, Attribute, Attributes};
 pub use limits::{project, violations, Binding, Limit, LIMITS};
-pub use request::{design_paint, parse_set, DesignReport, SetRequest};
+pub use request::{parse_set, DesignReport, SetRequest};
 pub use session::{Design, Move, Range};
 
 /// µm³ per mm³ (D per mm³, ⟨S⟩h in µm³) and µm² per mm².

@@ -3,6 +3,7 @@
 //! values at a measurement's geometry.
 
 use crate::composition::FlakeKind;
+use crate::design::{project, Design, DesignReport, SetRequest};
 use crate::error::{Error, Result};
 use crate::fit::{fit, FitOptions, FlakeModel, Loss};
 use crate::measurement::{read_measurement, write_atomic, write_csv, ReadOptions};
@@ -113,4 +114,44 @@ pub fn eval_file(paint: &Paint, meas_path: &str, read: ReadOptions, out_path: &s
     );
     write_csv(out_path, &m, &values, &comment)?;
     Ok(values.len())
+}
+
+/// A number for people: six significant digits, no trailing zeros.
+fn short(v: f64) -> String {
+    let t = format!("{:.*}", (5 - v.abs().max(1e-300).log10().floor() as i64).clamp(0, 12) as usize, v);
+    if t.contains('.') {
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        t
+    }
+}
+
+/// composition or an out-of-domain value.
+pub fn design_paint(paint: &Paint, sets: &[SetRequest]) -> Result<(Paint, DesignReport)> {
+    let c = paint.composition.ok_or_else(|| {
+        Error::param(
+            "composition",
+            f64::NAN,
+            format!("paint '{}' has no composition to design: {}", paint.name, paint.composition_error.as_deref().unwrap_or("none")),
+        )
+    })?;
+    let (start, projected) = project(&c);
+    let mut d = Design::new(start)?;
+    let mut moves = Vec::new();
+    let mut history: Vec<String> = projected.iter().map(|b| format!("projected into the limits: {}", b.describe())).collect();
+    for req in sets {
+        let m = d.set_many(&req.targets)?;
+        for mv in &m {
+            history.push(match &mv.binding {
+                None => format!("{} {} → {}", mv.attribute, short(mv.before), short(mv.after)),
+                Some(b) => {
+                    format!("{} {} → {} (asked {}; {})", mv.attribute, short(mv.before), short(mv.after), short(mv.requested), b.describe())
+                }
+            });
+        }
+        moves.extend(m);
+    }
+    let out = paint.designed(*d.composition(), history);
+    let report = DesignReport { projected, moves, attributes: *d.attributes(), ranges: d.ranges().into_iter().collect() };
+    Ok((out, report))
 }

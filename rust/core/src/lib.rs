@@ -31,6 +31,7 @@ pub mod paint;
 pub mod plot;
 pub mod presets;
 pub mod preview;
+pub mod random;
 pub mod real;
 pub mod rgb;
 pub mod synth;

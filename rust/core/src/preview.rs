@@ -33,8 +33,8 @@ mod reference;
 pub mod tonemap;
 mod workers;
 
+pub use crate::random::normal_quantile;
 use kernel::*;
-pub use prepare::normal_quantile;
 use prepare::*;
 pub use reference::shade_reference;
 use workers::*;

@@ -1,6 +1,6 @@
 //! The appearance attributes: each a formula on the composition (the table of `design.rs`).
 
-use super::{UM2_PER_MM2, UM3_PER_MM3};
+use super::UM2_PER_MM2;
 use crate::composition::{Composition, FlakeKind};
 use crate::error::{Error, Result};
 use crate::fresnel::fresnel;
@@ -149,8 +149,7 @@ pub fn attributes(c: &Composition) -> Attributes {
     let e = c.effective();
     let shade = rgb_to_hsl(e.a_eff * shade_factor(c.eta));
     let glitter = rgb_to_hsl(glitter_colour(c.flake_kind, e.r_eff));
-    let coverage = c.flake_density * c.flake_area * c.thickness / UM3_PER_MM3;
-    let density = -(-coverage).exp_m1() / c.flake_area * UM2_PER_MM2;
+    let density = c.visible_flakes_per_mm2();
     let size = 2.0 * (c.flake_area / PI).sqrt();
     Attributes([
         shade[0],

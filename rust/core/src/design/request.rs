@@ -1,8 +1,8 @@
 //! Design requests: `--set NAME=VALUE` parsed, and a whole design run on a paint.
 
 use super::attributes::{Attribute, Attribute::*, Attributes};
-use super::limits::{project, Binding};
-use super::session::{Design, Move, Range};
+use super::limits::Binding;
+use super::session::{Move, Range};
 use crate::error::{Error, Result};
 use serde::Serialize;
 
@@ -48,16 +48,6 @@ pub fn parse_set(text: &str) -> Result<SetRequest> {
     Ok(SetRequest { text: text.to_string(), targets })
 }
 
-/// A number for people: six significant digits, no trailing zeros.
-fn short(v: f64) -> String {
-    let t = format!("{:.*}", (5 - v.abs().max(1e-300).log10().floor() as i64).clamp(0, 12) as usize, v);
-    if t.contains('.') {
-        t.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        t
-    }
-}
-
 /// What a design run did: the limits the starting paint crossed (it was projected inside), each
 /// move, and every attribute's feasible range at the end.
 #[derive(Debug, Clone, Serialize)]
@@ -70,36 +60,6 @@ pub struct DesignReport {
 
 /// Applies `sets` in order to a paint. A paint outside the limits is first projected to the
 /// nearest feasible one (reported). Fails, leaving nothing changed, on a paint without a
-/// composition or an out-of-domain value.
-pub fn design_paint(paint: &crate::paint::Paint, sets: &[SetRequest]) -> Result<(crate::paint::Paint, DesignReport)> {
-    let c = paint.composition.ok_or_else(|| {
-        Error::param(
-            "composition",
-            f64::NAN,
-            format!("paint '{}' has no composition to design: {}", paint.name, paint.composition_error.as_deref().unwrap_or("none")),
-        )
-    })?;
-    let (start, projected) = project(&c);
-    let mut d = Design::new(start)?;
-    let mut moves = Vec::new();
-    let mut history: Vec<String> = projected.iter().map(|b| format!("projected into the limits: {}", b.describe())).collect();
-    for req in sets {
-        let m = d.set_many(&req.targets)?;
-        for mv in &m {
-            history.push(match &mv.binding {
-                None => format!("{} {} → {}", mv.attribute, short(mv.before), short(mv.after)),
-                Some(b) => {
-                    format!("{} {} → {} (asked {}; {})", mv.attribute, short(mv.before), short(mv.after), short(mv.requested), b.describe())
-                }
-            });
-        }
-        moves.extend(m);
-    }
-    let out = paint.designed(*d.composition(), history);
-    let report = DesignReport { projected, moves, attributes: *d.attributes(), ranges: d.ranges().into_iter().collect() };
-    Ok((out, report))
-}
-
 #[cfg(test)]
 mod set_tests {
     use super::*;

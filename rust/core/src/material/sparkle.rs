@@ -31,8 +31,7 @@ pub struct Sparkle {
 pub const GLINT: f64 = 0.75;
 
 pub fn sparkle(c: &crate::composition::Composition) -> Sparkle {
-    let d = crate::design::attributes(c);
-    let n = d.get(crate::design::Attribute::SparkleDensity).max(1e-9); // per mm²
+    let n = c.visible_flakes_per_mm2().max(1e-9); // per mm²
     let area = c.flake_area * 1e-6; // mm²
     let r = (1.5 * area / PI).sqrt(); // mm: ⅔πr² = ⟨S⟩
     let rho = n / (2.0 * r); // per mm³
@@ -51,14 +50,14 @@ pub fn jitter_coverage(r: f64) -> f64 {
     const R_MAX: f64 = 1.5;
     let table = TABLE.get_or_init(|| {
         let point = |c: [i64; 3]| {
-            let mut h = crate::synth::SplitMix64(
+            let mut h = crate::random::SplitMix64(
                 (c[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
                     ^ (c[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
                     ^ (c[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9),
             );
             [c[0] as f64 + h.uniform(), c[1] as f64 + h.uniform(), c[2] as f64 + h.uniform()]
         };
-        let mut rng = crate::synth::SplitMix64(2004);
+        let mut rng = crate::random::SplitMix64(2004);
         let samples = 40_000;
         let mut nearest: Vec<f64> = (0..samples)
             .map(|_| {

@@ -2,6 +2,7 @@
 //! of arrays, f32), and the small vector and random helpers it needs.
 
 use super::*;
+use crate::random::{hash_uniform, normal_quantile};
 
 /// What the η-dependent preparation reads: the camera, the rig and the paint pixels' surface.
 pub(super) struct View {
@@ -125,7 +126,7 @@ impl View {
                     blk.cb1[lane] = (g.cos_beta - 1.0).min(0.0) as f32;
                     blk.flake_a2[lane] = (0.25 * d.alpha2 * slope * slope) as f32;
                     sp.sparkle[lane] = (footprint * d.omega * jac) as f32;
-                    let u = uniform(((self.pixels[k] as u64) << 8) ^ l as u64);
+                    let u = hash_uniform(((self.pixels[k] as u64) << 8) ^ l as u64);
                     sp.u[lane] = u as f32;
                     sp.z[lane] = normal_quantile(u) as f32;
                 }
@@ -161,36 +162,4 @@ pub(super) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 pub(super) fn norm(a: [f64; 3]) -> ([f64; 3], f64) {
     let l = dot(a, a).sqrt();
     ([a[0] / l, a[1] / l, a[2] / l], l)
-}
-
-/// A small integer hash (splitmix64) → uniform in (0, 1).
-pub(super) fn uniform(seed: u64) -> f64 {
-    let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^= z >> 31;
-    ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-}
-
-/// Φ⁻¹(u), the standard normal quantile (Acklam's rational approximation, relative error < 1.2e-9).
-pub fn normal_quantile(u: f64) -> f64 {
-    const A: [f64; 6] =
-        [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383_577_518_672_69e2, -3.066479806614716e1, 2.506628277459239];
-    const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
-    const C: [f64; 6] =
-        [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
-    const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
-    let tail = |q: f64| {
-        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
-    };
-    if u < 0.02425 {
-        tail((-2.0 * u.ln()).sqrt())
-    } else if u > 1.0 - 0.02425 {
-        -tail((-2.0 * (1.0 - u).ln()).sqrt())
-    } else {
-        let q = u - 0.5;
-        let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
-            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
-    }
 }
