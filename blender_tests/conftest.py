@@ -45,3 +45,36 @@ def material():
     obj.data.materials.append(mat)
     obj.active_material_index = 0
     return obj, mat
+
+
+#: The one way to skip tests on purpose: the real-Blender tests, by FLAKELAB_SKIP_REAL_BLENDER=1.
+OPT_OUT = "FLAKELAB_SKIP_REAL_BLENDER=1"
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """Counts per file, and a skip that no opt-out explains turns the run into a failure: a suite
+    must not pass by not running (a missing chroot, no root, a Blender that lacks something)."""
+    stats = terminalreporter.stats
+    per = {}
+    for kind in ("passed", "failed", "skipped", "error"):
+        for rep in stats.get(kind, []):
+            path = rep.nodeid.split("::")[0] if hasattr(rep, "nodeid") else str(getattr(rep, "location", ["?"])[0])
+            per.setdefault(path, {}).setdefault(kind, 0)
+            per[path][kind] += 1
+    terminalreporter.write_line(f"Blender {bpy.app.version_string}: tests run / skipped per file")
+    for path, counts in sorted(per.items()):
+        terminalreporter.write_line(f"  {path}: {counts.get('passed', 0)} passed, {counts.get('skipped', 0)} skipped, {counts.get('failed', 0) + counts.get('error', 0)} failed")
+    unexplained = [r for r in stats.get("skipped", []) if OPT_OUT not in str(r.longrepr)]
+    if unexplained:
+        terminalreporter.write_line(f"{len(unexplained)} tests skipped without the opt-out {OPT_OUT}: this run fails", red=True)
+        for r in unexplained:
+            terminalreporter.write_line(f"  {r.nodeid}: {r.longrepr[-1] if isinstance(r.longrepr, tuple) else r.longrepr}")
+    elif stats.get("skipped"):
+        terminalreporter.write_line(f"{len(stats['skipped'])} tests skipped on purpose ({OPT_OUT})")
+
+
+def pytest_sessionfinish(session, exitstatus):
+    # (runs before the terminal summary: decide from the reports the session collected)
+    skipped = [r for r in session.config.pluginmanager.get_plugin("terminalreporter").stats.get("skipped", [])]
+    if any(OPT_OUT not in str(r.longrepr) for r in skipped) and exitstatus == 0:
+        session.exitstatus = 1
