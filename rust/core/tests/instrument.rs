@@ -1,0 +1,59 @@
+//! Instrument readings against the standards' own definitions, written here independently: the
+//! flop index formula at worked values, ASTM E2194's aspecular convention through the readings of
+//! a paint whose colour depends on the viewing angle alone, and ISO 2813's receptor apertures.
+
+use flakelab_core::instrument::{flop_index, multi_angle, AngleReading, Lab, ASPECULAR_DEG, GLOSS_GEOMETRIES, ILLUMINATION_DEG};
+use flakelab_core::{Effective, Rgb};
+
+fn reading(aspecular_deg: f64, l: f64) -> AngleReading {
+    AngleReading { aspecular_deg, reflectance: Rgb::ZERO, lab: Lab { l, a: 0.0, b: 0.0 } }
+}
+
+#[test]
+fn flop_index_is_the_x_rite_formula_at_worked_values() {
+    // FI = 2.69 (L*15 − L*110)^1.11 / (L*45)^0.86. L* 100, 50, 20: 2.69 · 80^1.11 / 50^0.86.
+    let r = [reading(15.0, 100.0), reading(45.0, 50.0), reading(110.0, 20.0)];
+    let want = 2.69 * 80f64.powf(1.11) / 50f64.powf(0.86);
+    assert!((flop_index(&r) - want).abs() < 1e-12, "flop index {} vs {want}", flop_index(&r));
+    // The same worked by hand: 80^1.11 = 129.59, 50^0.86 = 28.92 → 12.05 (a bright metallic's flop).
+    assert!((want - 12.05).abs() < 0.01, "{want}");
+    // A solid colour, flat L*: no flop; reversed (L*15 < L*110): the sign is kept.
+    let flat = [reading(15.0, 60.0), reading(45.0, 60.0), reading(110.0, 60.0)];
+    assert_eq!(flop_index(&flat), 0.0);
+    let rev = [reading(15.0, 20.0), reading(45.0, 50.0), reading(110.0, 100.0)];
+    assert!((flop_index(&rev) + want).abs() < 1e-12);
+}
+
+/// Unpolarised Fresnel reflectance air → binder, textbook sin/tan form.
+fn fresnel(theta: f64, eta: f64) -> f64 {
+    if theta < 1e-9 {
+        return ((eta - 1.0) / (eta + 1.0)).powi(2);
+    }
+    let t = (theta.sin() / eta).asin();
+    0.5 * ((theta - t).sin().powi(2) / (theta + t).sin().powi(2) + (theta - t).tan().powi(2) / (theta + t).tan().powi(2))
+}
+
+#[test]
+fn aspecular_angles_follow_astm_e2194() {
+    // ASTM E2194: light at 45°, the detector γ from the specular direction, positive towards the
+    // illuminator, so it sits at polar angle |45° − γ| (γ = 15°: 30°; −15°: 60°; 110°: 65° on the
+    // light's side). A shade-only paint reflects a (1 − r(45°))(1 − r(ϑ)) (π·BRDF, README "The
+    // model"), which tells ϑ apart at every aspecular angle.
+    let (a, eta) = (0.4, 1.5);
+    let paint = Effective::new(Rgb::splat(a), Rgb::ZERO, 0.01, eta, 0.004).unwrap();
+    let readings = multi_angle(&paint);
+    assert_eq!(readings.iter().map(|r| r.aspecular_deg).collect::<Vec<_>>(), ASPECULAR_DEG.to_vec());
+    for r in &readings {
+        let viewer = (ILLUMINATION_DEG - r.aspecular_deg).abs().to_radians();
+        let want = a * (1.0 - fresnel(ILLUMINATION_DEG.to_radians(), eta)) * (1.0 - fresnel(viewer, eta));
+        // The gloss lobe (w = 0.23°) is 15° or more away: e^{−(15°/0.23°)²/2} ≈ 0.
+        assert!((r.reflectance[0] - want).abs() < 1e-12, "aspecular {}°: {} vs {want}", r.aspecular_deg, r.reflectance[0]);
+    }
+}
+
+#[test]
+fn gloss_apertures_are_iso_2813s() {
+    // ISO 2813, receptor aperture (full angles, in the plane of incidence × perpendicular to it):
+    // 20°: 1.8° × 3.6°; 60°: 4.4° × 11.7°; 85°: 4.0° × 6.0°.
+    assert_eq!(GLOSS_GEOMETRIES, [(20.0, 1.8, 3.6), (60.0, 4.4, 11.7), (85.0, 4.0, 6.0)]);
+}
