@@ -1,19 +1,18 @@
-"""The default fit against a multistart scipy `least_squares` fit of the same 9-parameter model
-(a_eff, R_eff per channel, delta, eta, w), on BRDFs of real car paints published by others as
-parameter tables, sampled on the paper's grid (Sect. 8.1).
+"""The default fit against scipy `least_squares` fits of the same model (a_eff per channel, η
+within the binder limits 1.40–1.60, w, and as many flake populations as the default fit found, each
+with ln δ and R per channel) from random starts, on BRDFs of real car paints published by others
+as parameter tables, sampled on the paper's grid (Sect. 8.1).
 
 Sources (numbers copied verbatim; provenance and caveats in real_paints_sources.md):
 - [Gunther2005] multi-lobe Cook–Torrance fits of 8 car paints, as LuxRender's `carpaint` material
-  ships them (LuxRender/Lux materials/carpaint.h), in LuxRender's Cook–Torrance form:
-  f = Kd/π + Σ Ks_i D_i G F_i / (π cos θi cos θo), Blinn D with exponent e = 2π/m² − 1,
-  V-groove G, Schlick F with F0 = R_i.
-- [Low2012] ABC fits of MERL metallic and pearl paints (jdupuy/dj_brdf, abc::s_data):
-  f = kD/π + F(cos θd; η) A/(1 + B(1 − n·h))^C G / (π cos θi cos θo).
+  ships them (LuxRender/Lux materials/carpaint.h).
+- [Low2012] ABC fits of MERL metallic and pearl paints (jdupuy/dj_brdf, abc::s_data).
 
-Prints per paint: RMS log error and time of ours and of scipy (one start: the median over the 8
-starts, each timed as the fastest of 3 runs; ours: the fastest of 24 batches of 10, run between
-scipy's runs so that both are timed in the same stretch of time), and the speed ratio. scipy is a benchmark dependency only (`make bench` installs it).
-Run: .venv/bin/python rust/bindings/bench/fit_vs_scipy.py
+Prints per paint: the populations, RMS log error of ours and of scipy's best start, the time of
+ours (the fastest of batches of 10, run between scipy's runs) and of one scipy start (the median
+over the starts, each the fastest of 3 runs), and the speed ratio. scipy is a benchmark dependency
+only (`make bench` installs it). Arguments: the names of paints to run (default: all).
+Run: .venv/bin/python rust/bindings/bench/fit_vs_scipy.py [PAINT ...]
 """
 
 import math
@@ -33,9 +32,9 @@ from published_paints import GUNTHER, LOW_ABC, PI, abc_low, cook_torrance_gunthe
 
 
 def flakelab_model(p, wi, wo):
-    """The model of rust/core/src/model.rs (Eq. 1 with the README's deviations), for scipy."""
-    a, r = p[0:3], p[3:6]
-    eta, w, delta = p[6], math.exp(p[7]), math.exp(p[8])
+    """The model of rust/core/src/model.rs (Eq. 1 with the README's deviations, P(β) a mixture of
+    populations), for scipy: p = a_eff (3), η, ln w, then per population ln δ_k, R_k (3)."""
+    a, eta, w = p[0:3], p[3], math.exp(p[4])
     cos_spec = -wi[:, 0] * wo[:, 0] - wi[:, 1] * wo[:, 1] + wi[:, 2] * wo[:, 2]
     cos_d = np.sqrt(np.maximum(0.5 * (1 + np.sum(wi * wo, axis=1)), 0))
     r_gloss, _ = fresnel(cos_d, eta)
@@ -45,36 +44,53 @@ def flakelab_model(p, wi, wo):
     hx, hy, hz = (wi[:, 0] + wo[:, 0]) / eta, (wi[:, 1] + wo[:, 1]) / eta, cs + ct
     cos_beta = hz / np.sqrt(hx * hx + hy * hy + hz * hz)
     gloss = r_gloss * np.exp((cos_spec - 1) / w**2) / (2 * PI * w**2)
-    pb = np.exp((cos_beta - 1) / delta) / (2 * PI * delta * -math.expm1(-1 / delta))
     f = t / (4 * eta * eta * cs * ct)
-    return gloss[:, None] + np.outer(f * pb, r) + np.outer(t / PI, a)
+    out = gloss[:, None] + np.outer(t / PI, a)
+    for k in range((len(p) - 5) // 4):
+        delta, r = math.exp(p[5 + 4 * k]), p[6 + 4 * k : 9 + 4 * k]
+        pb = np.exp((cos_beta - 1) / delta) / (2 * PI * delta * -math.expm1(-1 / delta))
+        out += np.outer(f * pb, r)
+    return out
 
 
-LO = np.array([0, 0, 0, 0, 0, 0, 1.2, math.log(1e-3), math.log(1e-5)])
-HI = np.array([5, 5, 5, 0.4999, 0.4999, 0.4999, 2.2, math.log(0.5), math.log(1.0)])
+def bounds(k):
+    """The default fit's bounds (rust/core/src/fit/mixture.rs) for k populations."""
+    lo = [0, 0, 0, 1.40, math.log(1e-3)] + [-11.5, 0, 0, 0] * k
+    hi = [5, 5, 5, 1.60, math.log(0.5)] + [-1.661, 0.999, 0.999, 0.999] * k
+    return np.array(lo, dtype=float), np.array(hi, dtype=float)
 
 
-def scipy_fit(wi, wo, y, eps, between, starts=8, seed=1):
+def params_of(paint):
+    """The default fit's paint as the parameter vector of `flakelab_model`, and its populations."""
+    e = paint["effective"]
+    pops = paint["fit"].get("populations") or [{"spread_deg": math.degrees(math.sqrt(e["delta"])), "r_eff": e["r_eff"]}]
+    p = list(e["a_eff"]) + [e["eta"], math.log(e["w"])]
+    for q in pops:
+        p += [math.log(math.radians(q["spread_deg"]) ** 2)] + list(q["r_eff"])
+    return np.array(p), len(pops)
+
+
+def scipy_fit(wi, wo, y, eps, k, between, starts=8, seed=1):
     rng = np.random.default_rng(seed)
     ly = np.log(y + eps)
+    lo, hi = bounds(k)
 
     def res(p):
         return (np.log(flakelab_model(p, wi, wo) + eps) - ly).ravel()
 
     results = []
-    for k in range(starts):
-        # Random starts within realistic ranges (a_eff, R_eff per channel, η, w, √δ).
-        p0 = np.concatenate(
-            [rng.uniform(0.01, 0.6, 3), rng.uniform(0.01, 0.35, 3), [rng.uniform(1.35, 1.6)],
-             [math.log(rng.uniform(0.01, 0.15))], [math.log(math.radians(rng.uniform(2, 20)) ** 2)]]
-        )
-        # Each start timed three times, the fastest kept (the same rule as ours: a shared
-        # machine's noise only ever adds time).
+    for _ in range(starts):
+        # Random starts within realistic ranges (a_eff, η, w, and per population √δ, R).
+        p0 = [*rng.uniform(0.01, 0.6, 3), rng.uniform(1.40, 1.60), math.log(rng.uniform(0.01, 0.15))]
+        for sd in np.sort(rng.uniform(0.5, 20.0, k)):
+            p0 += [math.log(math.radians(sd) ** 2), *rng.uniform(0.01, 0.3, 3)]
+        p0 = np.clip(np.array(p0), lo + 1e-9, hi - 1e-9)
+        # Each start timed three times, the fastest kept (a shared machine's noise only adds time).
         best = math.inf
         for _ in range(3):
             between()  # a batch of ours between scipy's runs: both timed over the same seconds
             t0 = time.perf_counter()
-            sol = least_squares(res, p0, bounds=(LO, HI), method="trf", x_scale="jac", max_nfev=2000)
+            sol = least_squares(res, p0, bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=2000)
             best = min(best, time.perf_counter() - t0)
         results.append((sol, best))
     return results
@@ -88,11 +104,11 @@ def main():
     paints.update({k: abc_low(wi, wo, *v) for k, v in LOW_ABC.items()})
     tmp = tempfile.mkdtemp(prefix="flakelab_bench_")
     # Our model in numpy must be the core's model: check at the grid for one paint.
-    ref = flakelab.paint_from_effective("check", (0.3, 0.08, 0.05), (0.2, 0.12, 0.05), 6.0, 1.5, 0.05)
-    e = ref["effective"]
-    p = np.array(e["a_eff"] + e["r_eff"] + [e["eta"], math.log(e["w"]), math.log(e["delta"])])
+    ref = flakelab.fit_samples(wi, wo, np.ascontiguousarray(paints["polaris-silber"]))  # three populations
+    p, _ = params_of(ref)
     core = np.array(flakelab.brdf(ref, wi.tolist(), wo.tolist()))
-    assert np.max(np.abs(flakelab_model(p, wi, wo) / core - 1)) < 1e-10, "numpy model differs from the core"
+    assert np.max(np.abs(flakelab_model(p, wi, wo) / core - 1)) < 1e-9, "numpy model differs from the core"
+    chosen = sys.argv[1:] or list(paints)
 
     import scipy
 
@@ -100,9 +116,10 @@ def main():
     # the 1.26 that Blender 4.5's bpy pins): the versions are part of the result.
     print(f"NumPy {np.__version__}, SciPy {scipy.__version__}, Python {sys.version.split()[0]}")
     print(f"{len(rows)} samples per paint (paper grid, Sect. 8.1); RMS log error (lower is better) and time")
-    print(f"{'paint':<30} {'ours':>8} {'scipy best':>10} {'ours ms':>8} {'scipy 1 start ms':>16} {'speed-up':>9}")
+    print(f"{'paint':<30} {'pops':>4} {'ours':>8} {'scipy best':>10} {'ours ms':>8} {'scipy 1 start ms':>16} {'speed-up':>9}")
     worse, ratios = [], []
-    for name, vals in paints.items():
+    for name in chosen:
+        vals = paints[name]
         path = os.path.join(tmp, name + ".csv")
         with open(path, "w") as f:
             f.write(f"# {name} sampled on the paper grid\nsigma_deg,theta_deg,phi_deg,r,g,b\n")
@@ -123,12 +140,13 @@ def main():
             assert mem["effective"] == ours["effective"], "in-memory and file fits differ"
 
         eps = ours["fit"]["log_floor"]
-        results = scipy_fit(wi, wo, vals, eps, batch)
+        _, k = params_of(ours)
+        results = scipy_fit(wi, wo, vals, eps, k, batch)
         ours_s = ours_s[0]
         best = min(results, key=lambda r: r[0].cost)[0]
         sc_rms = math.sqrt(np.mean((np.log(flakelab_model(best.x, wi, wo) + eps) - np.log(vals + eps)) ** 2))
         one = float(np.median([r[1] for r in results]))
-        print(f"{name:<30} {ours['fit']['log_rms']:8.4f} {sc_rms:10.4f} {ours_s * 1e3:8.2f} {one * 1e3:16.1f} {one / ours_s:8.0f}×")
+        print(f"{name:<30} {k:>4} {ours['fit']['log_rms']:8.4f} {sc_rms:10.4f} {ours_s * 1e3:8.2f} {one * 1e3:16.1f} {one / ours_s:8.0f}×")
         ratios.append((one / ours_s, name))
         if ours["fit"]["log_rms"] > sc_rms * (1 + 1e-3):
             worse.append(name)
