@@ -33,14 +33,14 @@ def main():
     scene.render.resolution_x, scene.render.resolution_y = 640, 480
     mat = bpy.data.materials.new("Paint")
     built = default_scene.build(scene, mat)
-    paint_ops.set_paint(mat, flakelab._native.preset("blue-metallic"))
+    paint_ops.set_paint_text(mat, flakelab._native.preset("blue-metallic"))
     text = mat.flakelab.paint_json
     print(f"Blender {bpy.app.version_string}, {os.cpu_count()} cores; 640×480; medians over 30 frames")
     for view, cam in built["cameras"].items():
         t0 = time.perf_counter()
         preview.refresh(bpy.context, mat, cam, 100)
         t_pass = time.perf_counter() - t0
-        pv = preview._loaded[preview.cache_path(view)]
+        pv = preview.state.loaded[preview.cache_path(view)]
         frames = {}
         for sparkle in (False, True):
             ts = []
@@ -66,13 +66,13 @@ def main():
                 setattr(mat.flakelab, name, x * (1.02 if k % 2 else 0.98))
                 times.append(time.perf_counter() - t0)
             print(f"  slider {name:<15} in {view:<14} → paint, material and preview image updated: {statistics.median(times) * 1e3:5.1f} ms "
-                  f"(preview shading {preview.last['shade'] * 1e3:4.1f} ms, image {1e3 * (preview.last['total'] - preview.last['shade']):4.1f} ms)")
+                  f"(preview shading {preview.state.shade_seconds * 1e3:4.1f} ms, image {1e3 * (preview.state.total_seconds - preview.state.shade_seconds):4.1f} ms)")
     # The rig without the environment: 3 area lights + the sky switched off.
     bg = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
     bg.inputs[0].default_value = (0, 0, 0, 1)
-    preview._dirty = True
+    preview.state.dirty = True
     preview.refresh(bpy.context, mat, built["cameras"]["three_quarter"], 100)
-    pv = preview._loaded[preview.cache_path("three_quarter")]
+    pv = preview.state.loaded[preview.cache_path("three_quarter")]
     ts = []
     for k in range(30):
         t = time.perf_counter()

@@ -27,7 +27,7 @@ def main(samples):
     scene = bpy.context.scene
     ours = bpy.data.materials.new("Flakelab")
     built = default_scene.build(scene, ours)
-    paint_ops.set_paint(ours, flakelab._native.preset("silver-metallic"))
+    paint_ops.set_paint_text(ours, flakelab._native.preset("silver-metallic"))
     plain = bpy.data.materials.new("Principled")
     if bpy.app.version < (5, 0, 0):
         plain.use_nodes = True

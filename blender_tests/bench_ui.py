@@ -46,7 +46,7 @@ def main():
     mesh.materials.append(mat)
     print(f"Blender {bpy.app.version_string}; medians over 40 moves each")
     for preset in ("silver-metallic", "white-pearl"):
-        paint_ops.set_paint(mat, flakelab._native.preset(preset))
+        paint_ops.set_paint_text(mat, flakelab._native.preset(preset))
         for name in ("glitter_spread", "shade_hue", "glitter_intensity", "sparkle_size"):
             x = getattr(mat.flakelab, name)
             times, core_times = [], []

@@ -2,6 +2,7 @@
 
 import json
 import os
+import sys
 
 import bpy
 import flakelab
@@ -67,6 +68,56 @@ def test_bad_file_reports_and_keeps_the_paint(material, measurement, tmp_path):
         fit(obj, mat, str(bad))
     assert mat.flakelab.paint_json == before
     assert "bad.csv:2" in mat.flakelab.last_error and os.path.exists(bad)
+
+
+def native_calls(action):
+    """The native module's functions and methods called while `action()` runs: every crossing,
+    whichever path the add-on takes (a profile hook sees each call of a built-in)."""
+    from flakelab import _native
+
+    calls = []
+
+    def hook(frame, event, arg):
+        if event == "c_call":
+            owner = getattr(arg, "__self__", None)
+            if getattr(arg, "__module__", None) == "flakelab._native" or owner is _native or type(owner).__module__ == "flakelab._native":
+                calls.append(getattr(arg, "__name__", repr(arg)))
+
+    sys.setprofile(hook)
+    try:
+        action()
+    finally:
+        sys.setprofile(None)
+    return calls
+
+
+def test_a_slider_move_calls_the_native_module_once(material):
+    obj, mat = material
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        calls = native_calls(lambda: bpy.ops.flakelab.load_preset(preset="blue-metallic"))
+    # One call for the preset's state; the table's axes are read once per session, at the first tree built.
+    assert [c for c in calls if c != "table_axes"] == ["preset_state"] and calls.count("table_axes") <= 1, calls
+    img = next(i for i in bpy.data.images if i.name.startswith("Flakelab LUT "))
+    before = list(img.pixels[:])
+    calls = native_calls(lambda: setattr(mat.flakelab, "glitter_spread", 6.0))
+    assert calls == ["paint_state"], calls
+    paint = json.loads(mat.flakelab.paint_json)
+    assert paint["attributes"]["glitter_spread"] == pytest.approx(6.0, abs=1e-6)
+    # What the one call returned reached the material, the readings and the ranges.
+    w, h, pixels = flakelab._native.material_lut(mat.flakelab.paint_json)
+    assert list(img.pixels[:]) == pytest.approx(pixels, abs=0) and list(img.pixels[:]) != before
+    assert json.loads(mat.flakelab.readings_json) == flakelab.measure(paint)
+    assert json.loads(mat.flakelab.design_json)["ranges"]["glitter_spread"]["lo"] <= 6.0
+    # A typed value outside the attribute's domain: one call, the paint kept, the reason shown.
+    text = mat.flakelab.paint_json
+    calls = native_calls(lambda: setattr(mat.flakelab, "shade_hue", 400.0))
+    assert calls == ["paint_state"], calls
+    assert mat.flakelab.paint_json == text and "shade_hue" in mat.flakelab.last_error
+    assert mat.flakelab.shade_hue == pytest.approx(paint["attributes"]["shade_hue"], abs=1e-4)
+    # The sparkle checkbox switches the node tree only: no call at all.
+    assert native_calls(lambda: setattr(mat.flakelab, "sparkle", True)) == []
+    grp = next(n for n in mat.node_tree.nodes if n.type == "GROUP")
+    assert grp.inputs["Sparkle"].default_value == 1.0
 
 
 def test_built_zip_installs_and_enables(tmp_path):

@@ -192,13 +192,13 @@ FIDELITY = {}
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_cycles_material_matches_the_model(patch_scene, name):
-    """Issue 4 must-show 2: median and p95 of ΔE00 at most half the naive Principled mapping's
+    """The material's fidelity (README, "The paint material"): median and p95 of ΔE00 at most half the naive Principled mapping's
     (≤ 1.6, ≤ 11) for every preset; and Cycles computes what the core's reference says."""
     scene, obj, mat, cam, sun, path = patch_scene
     from bl_ext.flakelab_src.flakelab import material
 
     paint = _native.preset(name)
-    material.apply(mat, flakelab, paint)
+    material.apply(mat, flakelab.PaintState.of_text(paint))
     geo = geometries()
     cycles = [render_reflectance(scene, cam, sun, path, wi, wo) for _, _, wi, wo in geo]
     ref, model = _native.material_eval(paint, [g[2] for g in geo], [g[3] for g in geo])
@@ -225,12 +225,12 @@ def render_average(scene, cam, sun, path, wi, wo):
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_sparkle_averages_to_the_flake_lobe(patch_scene, name):
-    """Issue 4 must-show 2, sparkle on: the patch's average stays within the same bounds."""
+    """The material's fidelity with sparkle on: the patch's average stays within the same bounds."""
     scene, obj, mat, cam, sun, path = patch_scene
     from bl_ext.flakelab_src.flakelab import material
 
     paint = _native.preset(name)
-    material.apply(mat, flakelab, paint, sparkle=True)
+    material.apply(mat, flakelab.PaintState.of_text(paint), sparkle=True)
     scene.render.resolution_x = scene.render.resolution_y = SPARKLE_PX
     old_scale = cam.data.ortho_scale
     cam.data.ortho_scale = 0.02  # 2 cm: hundreds of thousands of flakes, one sample per pixel
@@ -240,7 +240,7 @@ def test_sparkle_averages_to_the_flake_lobe(patch_scene, name):
     finally:
         scene.render.resolution_x = scene.render.resolution_y = 2
         cam.data.ortho_scale = old_scale
-        material.apply(mat, flakelab, paint, sparkle=False)
+        material.apply(mat, flakelab.PaintState.of_text(paint), sparkle=False)
     _, model = _native.material_eval(paint, [g[2] for g in geo], [g[3] for g in geo])
     de = _native.delta_e_brdf(cycles, model)
     med, p95, mx = percentile(de, 0.5), percentile(de, 0.95), max(de)
@@ -253,7 +253,7 @@ EXPORT_ERROR = {}
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_export_error_against_the_model(patch_scene, name):
-    """Issue 5: the error of the MaterialX/USD export (OpenPBR parameters; rendered as the
+    """The error of the MaterialX/USD export (OpenPBR parameters; rendered as the
     equivalent Principled BSDF v2, which OpenPBR was modelled on) against the model, measured as
     the material's fidelity is. Printed; asserted to be measured and worse than the material's own
     (the export cannot follow the view dependence)."""

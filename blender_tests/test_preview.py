@@ -139,7 +139,7 @@ def test_default_scene_preview_against_a_cycles_render(tmp_path, paint):
         for n in os.environ["FLAKELAB_EXP_NOLIGHTS"].split(","):
             built["lights"][n].hide_render = True
     text = _native.preset(paint)
-    paint_ops.set_paint(mat, text)
+    paint_ops.set_paint_text(mat, text)
     cam = built["cameras"]["three_quarter"]
     size = (160, 120)
     path, _ = preview.bake(scene, cam, mat, "three_quarter", size, path=str(tmp_path / "tq.exr"), samples=64, backdrop_samples=16)
@@ -233,8 +233,8 @@ def small_scene():
     scene.render.resolution_x, scene.render.resolution_y = 64, 48
     mat = bpy.data.materials.new("Paint")
     built = default_scene.build(scene, mat)
-    paint_ops.set_paint(mat, _native.preset("red-metallic"))
-    preview.active.update(material=None, camera=None)
+    paint_ops.set_paint_text(mat, _native.preset("red-metallic"))
+    preview.state.follow()
     return scene, mat, built
 
 
@@ -253,37 +253,37 @@ def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatc
                        bpy.context.view_layer.material_override, bpy.context.view_layer.use_pass_position)
     # Missing: built, with the reason.
     first = _shade(preview, scene, mat, cam)
-    assert "no G-buffer yet" in preview.last["status"] or os.path.exists(path)
+    assert "no G-buffer yet" in preview.state.status or os.path.exists(path)
     assert os.path.exists(path)
     assert settings_before == (scene.render.engine, scene.cycles.samples, scene.world.name, len(bpy.context.view_layer.lightgroups),
                                bpy.context.view_layer.material_override, bpy.context.view_layer.use_pass_position), "the pass left the scene changed"
     assert not any(o.name.startswith("Flakelab Env") for o in bpy.data.objects)
     # From memory and from the file: the same image.
-    preview._loaded.clear()
+    preview.state.loaded.clear()
     assert np.array_equal(_shade(preview, scene, mat, cam), first)
     # Truncated: detected, rebuilt, never shown.
     from pathlib import Path
 
     data = Path(path).read_bytes()
     Path(path).write_bytes(data[: len(data) // 2])
-    preview._loaded.clear()
+    preview.state.loaded.clear()
     messages = []
     monkeypatch.setattr(preview, "bake", _recording(preview.bake, messages))
     again = _shade(preview, scene, mat, cam)
-    assert messages and "not a readable EXR" in preview.last_rebuild_reason, preview.last_rebuild_reason
+    assert messages and "not a readable EXR" in preview.state.rebuild_reason, preview.state.rebuild_reason
     assert np.allclose(again, first, atol=0.02)  # a new pass (same seed): the same image within render noise
     # Not an EXR at all.
     Path(path).write_bytes(b"not an image")
-    preview._loaded.clear()
+    preview.state.loaded.clear()
     _shade(preview, scene, mat, cam)
-    assert "not a readable EXR" in preview.last_rebuild_reason
+    assert "not a readable EXR" in preview.state.rebuild_reason
     # Stale: the key light moves; the cached file is refused and rebuilt, and the image changes.
     key = built["lights"]["key"]
     key.location.x += 2.0
     bpy.context.view_layer.update()
-    preview._dirty = True
+    preview.state.dirty = True
     moved = _shade(preview, scene, mat, cam)
-    assert "stale" in preview.last_rebuild_reason, preview.last_rebuild_reason
+    assert "stale" in preview.state.rebuild_reason, preview.state.rebuild_reason
     assert np.abs(moved - first).max() > 0.05, "the preview did not follow the moved light"
     assert len(messages) == 3
 

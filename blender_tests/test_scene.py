@@ -37,7 +37,7 @@ def test_default_scene_renders_each_preset(scene, name):
     from bl_ext.flakelab_src.flakelab import paint as paint_ops
 
     built, mat = scene
-    paint_ops.set_paint(mat, flakelab._native.preset(name), source=f"preset:{name}")
+    paint_ops.set_paint_text(mat, flakelab._native.preset(name), source=f"preset:{name}")
     os.makedirs(OUT, exist_ok=True)
     path = os.path.join(OUT, f"default_scene_{name}.png")
     bpy.context.scene.render.filepath = path

@@ -31,7 +31,7 @@ import time
 
 import bpy
 
-from . import native
+from . import material, native, paint as paint_ops, preview, scene as default_scene
 
 CATALOG_ID = "0d4a6c1e-5b7f-4a58-9a43-6f1e2b9c7d10"
 CATALOG_PATH = "Flakelab/Paints"
@@ -55,10 +55,8 @@ def _name(names, what, text, item):
 
 
 def _load_paint(spec):
-    core = native.core
-    if spec.startswith("preset:"):
-        return core._native.preset(spec[len("preset:"):])
-    return core._native.read_paint(spec)
+    """A paint file's text, or a built-in preset's for `preset:NAME`."""
+    return native.core.load_paint_text(spec)
 
 
 def _each(inputs, what, job):
@@ -84,13 +82,10 @@ def cmd_fit(args):
     names = native.names.Names(fallback="measurement")
 
     def job(path):
-        core = native.core
-        text = core._native.fit_file(path, eta=args.eta)
         stem = _name(names, "fit", os.path.splitext(os.path.basename(path))[0], path)
         out = native.names.inside(args.output, stem + ".json")
         plot = native.names.inside(args.output, stem + ".polar.png")
-        core._native.write_paint(text, out)
-        core._native.write_polar_plot(text, path, plot)
+        native.core.fit_to_files(path, out, plot, eta=args.eta)
         return out
 
     return _each(args.measurements, "fit", job)
@@ -145,14 +140,11 @@ def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progr
     """Renders the default scene's predefined `views` with the paint into out_dir; returns the
     image paths and seconds per view. `progress(k, n)` is called before each view; a truthy
     return cancels."""
-    from . import material, paint as paint_ops, scene as default_scene
-
     scene = bpy.context.scene
     mat = bpy.data.materials.get("Flakelab Batch Paint") or bpy.data.materials.new("Flakelab Batch Paint")
     built = default_scene.build(scene, mat)
-    paint_ops.set_paint(mat, paint_text)
     mat.flakelab.sparkle = sparkle
-    material.apply(mat, native.core, paint_text, sparkle=sparkle)
+    paint_ops.set_paint_text(mat, paint_text)  # the table baked once, with the sparkle set
     default_scene.configure_render(scene, size[0], size[1], samples)
     os.makedirs(out_dir, exist_ok=True)
     paths, seconds = [], []
@@ -172,8 +164,6 @@ def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progr
 def cmd_render(args):
     size = _size(args.size)
     bpy.ops.wm.read_homefile(use_empty=True)
-    from . import scene as default_scene
-
     views = _views(args.views, default_scene.CAMERAS)
     os.makedirs(args.output, exist_ok=True)
     names = native.names.Names()
@@ -197,8 +187,6 @@ def cmd_preview(args):
     """The exact preview of the default scene's views: one G-buffer pass per view (cached in
     --gbuffers, rebuilt when missing, damaged or made for another scene or size), then every
     paint shaded by the core, no Cycles render per paint."""
-    from . import preview, scene as default_scene
-
     size = _size(args.size)
     bpy.ops.wm.read_homefile(use_empty=True)
     views = _views(args.views, default_scene.CAMERAS)
@@ -215,13 +203,13 @@ def cmd_preview(args):
         try:
             if not os.path.exists(path):
                 raise native.core.FlakelabError(f"{path}: no G-buffer yet")
-            loaded[view] = native.core._native.Preview(path, key)
+            loaded[view] = native.core.Preview(path, key)
             print(f"flakelab preview: {view}: G-buffer {path} is current")
         except native.core.FlakelabError as err:
             print(f"flakelab preview: {view}: building the G-buffer ({err})")
             t0 = time.perf_counter()
             preview.bake(scene, cam, mat, view, size, path)
-            loaded[view] = native.core._native.Preview(path, key)
+            loaded[view] = native.core.Preview(path, key)
             print(f"flakelab preview: {view}: pass {time.perf_counter() - t0:.1f} s")
 
     names = native.names.Names()
@@ -249,19 +237,15 @@ def cmd_preview(args):
 # ---- export ---------------------------------------------------------------------------------
 
 def _material_for(text, name):
-    from . import paint as paint_ops
-
     # Always a new material: two paints of one batch with the same name (or the same first 63
     # bytes, Blender's limit) get two materials, the second named "….001" by Blender.
     mat = bpy.data.materials.new(name)
-    paint_ops.set_paint(mat, text)
+    paint_ops.set_paint_text(mat, text)
     return mat
 
 
 def _preview(mat, size=64):
     """A rendered preview: the paint on a sphere under the default scene's key light, Cycles."""
-    from . import scene as default_scene
-
     scene = bpy.data.scenes.new("Flakelab Preview")
     win_scene = bpy.context.window.scene if bpy.context.window else None
     try:
@@ -298,7 +282,7 @@ def _preview(mat, size=64):
 
 def openpbr_parameters(text):
     """OpenPBR surface parameters for a paint, decided in the core (`material::openpbr`)."""
-    return json.loads(native.core._native.openpbr_parameters(text))
+    return native.core.openpbr_parameters(text)
 
 
 def _site_python():
@@ -313,7 +297,7 @@ def _site_python():
 
 def write_materialx(text, path):
     _site_python()
-    import MaterialX as mx
+    import MaterialX as mx  # Blender's bundled MaterialX: on sys.path only after _site_python()
 
     paint = json.loads(text)
     p = openpbr_parameters(text)
@@ -338,7 +322,7 @@ def write_materialx(text, path):
 
 def write_usd(text, path):
     _site_python()
-    from pxr import Sdf, Usd, UsdShade
+    from pxr import Sdf, Usd, UsdShade  # Blender's bundled USD: on sys.path only after _site_python()
 
     paint = json.loads(text)
     p = openpbr_parameters(text)
@@ -393,14 +377,12 @@ def cmd_export(args):
         if args.exr:
             os.makedirs(args.exr, exist_ok=True)
             path = native.names.inside(args.exr, stem + "_table.exr")
-            native.core._native.write_material_exr(text, path)
+            native.core.write_material_exr(text, path)
             outs.append(path)
         return ", ".join(outs)
 
     done, failed = _each(args.paints, "export", job)
     if args.library and mats:
-        from . import material
-
         material.pack_tables()
         lib_dir = os.path.dirname(os.path.abspath(args.library))
         os.makedirs(lib_dir, exist_ok=True)

@@ -1,11 +1,12 @@
 """The paint material: a node tree built from scratch (node types and socket identifiers, never
 localised names) that Cycles and EEVEE both render.
 
-The numbers come from the core (`flakelab._native.material_lut`): for 32 view angles, the colours
-of three Beckmann Glossy lobes (the binder's gloss, the flake lobe as a narrow plus a broad lobe)
-and a Diffuse shade, and the lobes' roughnesses, fitted there to the model (rust/core/src/
-material.rs). The tree reads them from a small float image by the view angle cos ϑ = N·V, the
-one thing a shading node can know of the geometry; nothing here decides a number.
+The numbers come from the core, in the paint's `flakelab.PaintState`: for 32 view angles, the
+colours of three Beckmann Glossy lobes (the binder's gloss, the flake lobe as a narrow plus a
+broad lobe) and a Diffuse shade, and the lobes' roughnesses, fitted there to the model
+(rust/core/src/material/table.rs). The tree reads them from a small float image by the view
+angle cos ϑ = N·V, the one thing a shading node can know of the geometry, at the texture
+coordinates the core's `table_axes()` names; nothing here decides a number.
 
 Sparkle: discrete flakes on a Voronoi grid whose cell size is the flake size; each cell tilts the
 normal of a sharp glossy lobe by a random angle of the flake spread (√δ, seen from air η√δ), so
@@ -13,14 +14,22 @@ that averaged over many flakes the glints make up the flake lobe. It is off by d
 is the average); `sparkle` in the paint state turns it on.
 """
 
-import json
-
 import bpy
+import numpy as np
+
+from . import native
 
 GROUP = "Flakelab Paint Closures"
 IMAGE_PREFIX = "Flakelab LUT "
-#: Rows of the lookup image (rust/core/src/material.rs, `Lut::pixels`).
-ROW_GLOSS, ROW_FLAKE, ROW_BROAD, ROW_SHADE, ROW_ROUGH = range(5)
+_axes = None
+
+
+def axes():
+    """The table's axes as the core defines them (`flakelab.table_axes`), read once."""
+    global _axes
+    if _axes is None:
+        _axes = native.core.table_axes()
+    return _axes
 
 
 def _sock(sockets, identifier):
@@ -230,39 +239,46 @@ def build(mat, width, height, pixels):
     nt.links.new(_sock(geo.outputs, "Normal"), _sock(dot.inputs, "Vector"))
     nt.links.new(_sock(geo.outputs, "Incoming"), _sock(dot.inputs, "Vector_001"))
     cos_v = _math(nt, "ABSOLUTE", _sock(dot.outputs, "Value"), loc=(-520, 0))
-    # Texel centres: cos ϑ = 0 at u = 0.5/W, cos ϑ = 1 at u = 1 − 0.5/W (linear in between).
-    u = _math(nt, "MULTIPLY_ADD", cos_v, (width - 1) / width, 0.5 / width, loc=(-350, 0))
+    ax = axes()
+    # Texel centres: u = u_scale·cos ϑ + u_offset (the core's table axes).
+    u = _math(nt, "MULTIPLY_ADD", cos_v, ax["u_scale"], ax["u_offset"], loc=(-350, 0))
     reads = {}
-    for row in range(height):
+    for row, name in enumerate(ax["rows"]):
         xyz = nt.nodes.new("ShaderNodeCombineXYZ")
         xyz.location = (-150, 400 - 200 * row)
         nt.links.new(u, _sock(xyz.inputs, "X"))
-        _sock(xyz.inputs, "Y").default_value = (row + 0.5) / height
+        _sock(xyz.inputs, "Y").default_value = ax["row_v"][row]
         tex = nt.nodes.new("ShaderNodeTexImage")
         tex.image = img
         tex.interpolation = "Linear"
         tex.extension = "EXTEND"
         tex.location = (50, 400 - 200 * row)
         nt.links.new(xyz.outputs[0], _sock(tex.inputs, "Vector"))
-        reads[row] = _sock(tex.outputs, "Color")
+        reads[name] = _sock(tex.outputs, "Color")
     sep = nt.nodes.new("ShaderNodeSeparateColor")
     sep.location = (350, -500)
-    nt.links.new(reads[ROW_ROUGH], sep.inputs[0])
+    nt.links.new(reads["roughness"], sep.inputs[0])
     gi = grp.inputs
-    nt.links.new(reads[ROW_GLOSS], gi[0])
+    nt.links.new(reads["gloss"], gi[0])
     nt.links.new(sep.outputs[0], gi[1])
-    nt.links.new(reads[ROW_FLAKE], gi[2])
+    nt.links.new(reads["flake"], gi[2])
     nt.links.new(sep.outputs[1], gi[3])
-    nt.links.new(reads[ROW_BROAD], gi[4])
+    nt.links.new(reads["broad"], gi[4])
     nt.links.new(sep.outputs[2], gi[5])
-    nt.links.new(reads[ROW_SHADE], gi[6])
+    nt.links.new(reads["shade"], gi[6])
     mat["flakelab_material"] = 1
     return img
 
 
+def _group_node(mat):
+    if mat.node_tree is None:
+        return None
+    return next((n for n in mat.node_tree.nodes if n.type == "GROUP" and n.node_tree and n.node_tree.name.startswith(GROUP)), None)
+
+
 def set_sparkle(mat, sparkle, on):
     """Writes the sparkle parameters (from the core) into the group node's inputs."""
-    grp = next((n for n in mat.node_tree.nodes if n.type == "GROUP" and n.node_tree and n.node_tree.name.startswith(GROUP)), None)
+    grp = _group_node(mat)
     if grp is None:
         return
     values = {"Sparkle": 1.0 if on else 0.0, "Cell Scale": sparkle["cells_per_m"], "Flake Radius": sparkle["radius_cells"],
@@ -272,17 +288,34 @@ def set_sparkle(mat, sparkle, on):
             sock.default_value = values[sock.name]
 
 
-def apply(mat, core, paint_json, sparkle=None):
-    """Makes `mat` render `paint_json`: bakes the table in the core, builds or updates the tree.
-    `sparkle`: True/False, or None for the material's own setting."""
-    width, height, pixels = core._native.material_lut(paint_json)
-    if mat.get("flakelab_material") == 1 and mat.node_tree is not None and any(n.type == "GROUP" for n in mat.node_tree.nodes):
+def set_sparkle_on(mat, on):
+    """Switches the glints on or off; a paint without flakes to sparkle stays off."""
+    grp = _group_node(mat)
+    if grp is None:
+        return
+    for sock in grp.inputs:
+        if sock.name == "Sparkle":
+            sock.default_value = 1.0 if on and mat.get("flakelab_sparkle_ok") == 1 else 0.0
+
+
+#: Glint parameters that draw nothing (a paint without a composition has no flakes to sparkle).
+NO_SPARKLE = {"cells_per_m": 1.0, "radius_cells": 0.0, "coverage": 1.0, "glint": 1.0}
+
+
+def apply(mat, st, sparkle=None):
+    """Makes `mat` render the paint of PaintState `st`: its table (from the core) into the
+    lookup image, the tree built or updated. `sparkle`: True/False, or None for the material's
+    own setting."""
+    table = st.table
+    width, height = table["width"], table["height"]
+    pixels = np.frombuffer(table["pixels"], dtype="<f4")
+    if mat.get("flakelab_material") == 1 and _group_node(mat) is not None:
         lut_image(mat, width, height, pixels)
     else:
         build(mat, width, height, pixels)
     on = getattr(getattr(mat, "flakelab", None), "sparkle", False) if sparkle is None else sparkle
-    try:
-        params = json.loads(core._native.material_sparkle(paint_json))
-    except core.FlakelabError:
-        params, on = {"cells_per_m": 1.0, "radius_cells": 0.0, "coverage": 1.0, "glint": 1.0}, False
+    params = st.sparkle
+    mat["flakelab_sparkle_ok"] = 0 if params is None else 1
+    if params is None:
+        params, on = NO_SPARKLE, False
     set_sparkle(mat, params, on)

@@ -6,7 +6,7 @@ import os
 import bpy
 from bpy_extras.io_utils import ImportHelper
 
-from . import native, paint as paint_ops
+from . import batch, material, native, paint as paint_ops, preview, scene as default_scene
 
 
 class FLAKELAB_OT_fit_measurement(bpy.types.Operator, ImportHelper):
@@ -25,13 +25,13 @@ class FLAKELAB_OT_fit_measurement(bpy.types.Operator, ImportHelper):
     def execute(self, context):
         mat = context.material
         try:
-            paint = native.core.fit(self.filepath)
+            st = native.core.PaintState.of_fit(self.filepath)
         except native.core.FlakelabError as err:
             mat.flakelab.last_error = str(err)
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        paint_ops.set_paint(mat, native.core.paint_text(paint), source=self.filepath)
-        e = paint["fit"]
+        paint_ops.set_paint(mat, st, source=self.filepath)
+        e = st.paint["fit"]
         self.report({"INFO"}, f"Fitted {e['samples']} samples: RMS log error {e['log_rms']:.3f}")
         return {"FINISHED"}
 
@@ -57,11 +57,11 @@ class FLAKELAB_OT_load_preset(bpy.types.Operator):
 
     def execute(self, context):
         try:
-            text = native.core._native.preset(self.preset)
+            st = native.core.PaintState.of_preset(self.preset)
         except native.core.FlakelabError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        paint_ops.set_paint(context.material, text, source=f"preset:{self.preset}")
+        paint_ops.set_paint(context.material, st, source=f"preset:{self.preset}")
         return {"FINISHED"}
 
 
@@ -77,11 +77,14 @@ class FLAKELAB_OT_apply_material(bpy.types.Operator):
         return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
 
     def execute(self, context):
-        from . import material
-
         mat = context.material
+        try:
+            st = paint_ops.state_of(mat)
+        except native.core.FlakelabError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
         mat["flakelab_material"] = 0
-        material.apply(mat, native.core, mat.flakelab.paint_json)
+        material.apply(mat, st)
         return {"FINISHED"}
 
 
@@ -104,8 +107,6 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
         return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
 
     def _plan(self, context):
-        from . import batch, scene as default_scene
-
         self.out = bpy.path.abspath(self.directory)
         os.makedirs(self.out, exist_ok=True)
         w, h = batch._size(self.size)
@@ -147,8 +148,6 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
         self.k += 1
 
     def _finish(self, context, cancelled=False):
-        from . import batch
-
         sheet = None
         if self.paths:
             sheet = batch.contact_sheet(self.paths, native.names.inside(self.out, "contact_sheet.png"))
@@ -218,8 +217,6 @@ class FLAKELAB_OT_preview(bpy.types.Operator):
         return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
 
     def execute(self, context):
-        from . import preview
-
         settings = context.scene.flakelab_preview
         cam = context.scene.objects.get(settings.camera) if settings.camera else None
         if cam is None or cam.type != "CAMERA":
@@ -246,7 +243,7 @@ class FLAKELAB_OT_preview(bpy.types.Operator):
             if context.workspace is not None:
                 context.workspace.status_text_set(None)
         preview.open_in_image_editor(context, img)
-        self.report({"INFO"}, f"Flakelab preview: {preview.last['status']}")
+        self.report({"INFO"}, f"Flakelab preview: {preview.state.status}")
         return {"FINISHED"}
 
 

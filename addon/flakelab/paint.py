@@ -1,45 +1,105 @@
 """Setting a paint on a material: the one path every operator and slider goes through.
-It stores the paint file's JSON, the design report and the readings (all from the core), mirrors
-the attributes into the sliders and updates the node tree. Nothing here decides a number."""
+
+A user action (a fit, a preset, a slider move) is one call of the core, which returns a
+`flakelab.PaintState`: the paint file's text, the design report, the readings, the material's
+table and the sparkle parameters together. This module stores the text on the material (the
+.blend's state), mirrors the attributes into the sliders and hands the table to the node tree.
+Nothing here decides a number."""
 
 import json
 import time
 
-from . import material, native, properties
+from . import material, native, preview
 
 #: Seconds of the last slider move, core and material together (the panel shows it).
 last_move_seconds = 0.0
 
+#: True while the add-on writes slider values itself, so that their update callbacks do nothing.
+_syncing = False
 
-def set_paint(mat, paint_text, source=None, report=None):
-    core = native.core
+#: Material name → the PaintState last set on it. The .blend keeps the paint's text; after a
+#: reload (or a hand edit of the text) `state_of` asks the core again, once.
+_states = {}
+#: Paint text → why the core refused it (so an invalid stored paint is not re-parsed per redraw).
+_refused = {}
+
+
+def syncing():
+    return _syncing
+
+
+def state_of(mat):
+    """The material's PaintState: the one set last, else the stored paint's (one call of the
+    core per distinct text). Raises the core's FlakelabError for a stored paint it refuses."""
+    text = mat.flakelab.paint_json
+    st = _states.get(mat.name)
+    if st is not None and st.text == text:
+        return st
+    if text in _refused:
+        raise native.core.FlakelabError(_refused[text])
+    try:
+        st = native.core.PaintState.of_text(text, f"the paint stored on material '{mat.name}'")
+    except native.core.FlakelabError as err:
+        _refused.clear()  # one remembered refusal is enough for the panel
+        _refused[text] = str(err)
+        raise
+    _states[mat.name] = st
+    return st
+
+
+def sync_sliders(state, attributes):
+    """Writes the paint's attribute values into the sliders without triggering a design move."""
+    global _syncing
+    _syncing = True
+    try:
+        for name, value in attributes.items():
+            if hasattr(state, name):
+                setattr(state, name, value)
+    finally:
+        _syncing = False
+
+
+def set_paint(mat, st, source=None):
+    """Makes `mat` the paint of PaintState `st` (from `PaintState.of_fit/of_preset/of_text` or a
+    move): stores it, moves the sliders, updates the node tree and the preview."""
     state = mat.flakelab
-    if report is None:
-        _, report_text = core._native.design(paint_text, [])
-        report = json.loads(report_text)
-    state.paint_json = paint_text
-    state.design_json = json.dumps({"ranges": report["ranges"], "moves": report.get("moves", []), "projected": report.get("projected", [])})
-    state.readings_json = core._native.measure(paint_text)
+    state.paint_json = st.text
+    report = st.report or {}
+    state.design_json = json.dumps({"ranges": report.get("ranges", {}), "moves": report.get("moves", []), "projected": report.get("projected", [])})
+    state.readings_json = json.dumps(st.readings)
     if source is not None:
         state.source = source
     state.last_error = ""
-    properties.sync_sliders(state, report["attributes"])
-    material.apply(mat, core, paint_text)
-    from . import preview
-
+    _states[mat.name] = st
+    sync_sliders(state, st.attributes)
+    material.apply(mat, st)
     preview.on_paint_changed(mat)
 
 
+def set_paint_text(mat, text, source=None):
+    """`set_paint` for paint file text (one call of the core)."""
+    set_paint(mat, native.core.PaintState.of_text(text, source or "<paint>"), source=source)
+
+
 def move(mat, name, value):
-    """A slider moved: the design move in the core, then the material."""
+    """A slider moved: the design move in the core (one call), then the material. A refused
+    move leaves the paint as it was and says why in the panel."""
     global last_move_seconds
     t0 = time.perf_counter()
-    core = native.core
     try:
-        text, report_text = core._native.design(mat.flakelab.paint_json, [f"{name}={value!r}"])
-    except core.FlakelabError as err:
+        st = state_of(mat).moved([(name, value)])
+    except native.core.FlakelabError as err:
         mat.flakelab.last_error = str(err)
-        properties.sync_sliders(mat.flakelab, json.loads(mat.flakelab.paint_json).get("attributes", {}))
+        try:
+            sync_sliders(mat.flakelab, state_of(mat).attributes)
+        except native.core.FlakelabError:
+            pass
         return
-    set_paint(mat, text, report=json.loads(report_text))
+    set_paint(mat, st)
     last_move_seconds = time.perf_counter() - t0
+
+
+def set_sparkle(mat, on):
+    """The Sparkle checkbox: switches the glints of the node tree (no call of the core)."""
+    material.set_sparkle_on(mat, on)
+    preview.on_paint_changed(mat)

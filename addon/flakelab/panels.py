@@ -1,11 +1,9 @@
 """The Flakelab panel in Material Properties. Drawing only: every number shown comes from the
 paint stored on the material or from the core."""
 
-import json
-
 import bpy
 
-from . import native, properties
+from . import native, paint as paint_ops, preview, properties
 
 
 def _rgb(v):
@@ -46,11 +44,16 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
             layout.label(text="No paint yet: import a measurement or start from a preset.")
             return
         try:
-            paint = native.core.paint_from_text(state.paint_json, context.material.name)
+            st = paint_ops.state_of(context.material)
         except native.core.FlakelabError as err:
-            layout.label(text=f"Stored paint is invalid: {err}", icon="ERROR")
+            box = layout.box()
+            box.alert = True
+            box.label(text="The stored paint is invalid; nothing was changed:", icon="ERROR")
+            for line in _wrap(str(err), _chars(context, 60)):
+                box.label(text=line)
             return
-        _draw_sliders(layout, state)
+        paint = st.paint
+        _draw_sliders(layout, state, st)
         layout.operator("flakelab.render_views", icon="RENDER_STILL")
         _draw_preview(layout, context)
         e = paint["effective"]
@@ -58,7 +61,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         col.label(text=f"Paint: {paint['name']}")
         col.label(text=f"a_eff  {_rgb(e['a_eff'])}")
         col.label(text=f"R_eff  {_rgb(e['r_eff'])}")
-        a = paint.get("attributes") or {}
+        a = st.attributes
         spread = f"glitter spread {a['glitter_spread']:.2f}°   " if "glitter_spread" in a else ""
         col.label(text=f"{spread}η {e['eta']:.3f}   w {e['w']:.4f}")
         c = paint.get("composition")
@@ -80,7 +83,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
                 box.label(text=f"  incidence {g['incidence_deg']:g}°: {g['log_rms']:.3f}")
             for w in f.get("warnings", []):
                 box.label(text=w, icon="INFO")
-        r = json.loads(state.readings_json) if state.readings_json else native.core.measure(paint)
+        r = st.readings
         box = layout.box()
         box.label(text=f"Readings: flop index {r['flop_index']:.2f}")
         for a in r["multi_angle"]:
@@ -89,19 +92,17 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         box.label(text="  gloss " + ", ".join(f"{g['incidence_deg']:g}°: {g['gloss_units']:.1f} GU" for g in r["gloss"]))
 
 
-def _draw_sliders(layout, state):
-    """The appearance sliders, each with its feasible range now and the limit that binds there."""
-    try:
-        design = json.loads(state.design_json) if state.design_json else {}
-    except ValueError:
-        design = {}
-    ranges = design.get("ranges", {})
-    bound = {m["attribute"]: m["binding"] for m in design.get("moves", []) if m.get("binding")}
+def _draw_sliders(layout, state, st):
+    """The appearance sliders, each with its feasible range now and the limit that binds there
+    (the last move's, from the paint's state)."""
+    ranges = st.ranges
+    bound = {m["attribute"]: m["binding"] for m in (st.report or {}).get("moves", []) if m.get("binding")}
     box = layout.box()
     row = box.row()
     row.label(text="Appearance", icon="SHADING_RENDERED")
     row.prop(state, "sparkle")
-    for name, *_ in properties.SLIDERS:
+    for a in properties.SLIDERS:
+        name = a["name"]
         col = box.column(align=True)
         row = col.row(align=True)
         if name in bound:
@@ -122,8 +123,6 @@ def _draw_sliders(layout, state):
 
 def _draw_preview(layout, context):
     """The exact preview: the view, its size, the button, its state and its image."""
-    from . import preview
-
     settings = context.scene.flakelab_preview
     box = layout.box()
     box.label(text="Exact Preview (the model itself)", icon="IMAGE_DATA")
@@ -132,11 +131,11 @@ def _draw_preview(layout, context):
     row = box.row(align=True)
     row.operator("flakelab.preview", icon="SHADING_RENDERED")
     row.operator("flakelab.preview", text="Rebuild Pass", icon="FILE_REFRESH").rebuild = True
-    if preview.last.get("status"):
-        for line in _wrap(preview.last["status"], _chars(context, 40)):
+    if preview.state.status:
+        for line in _wrap(preview.state.status, _chars(context, 40)):
             box.label(text=line)
     img = bpy.data.images.get(preview.IMAGE)
-    if img is not None and preview.active.get("material") == context.material.name and img.preview is not None:
+    if img is not None and preview.state.material == context.material.name and img.preview is not None:
         box.template_icon(icon_value=img.preview.icon_id, scale=10.0)
 
 

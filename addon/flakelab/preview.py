@@ -20,15 +20,37 @@ from .preview_pass import BACKDROP_SAMPLES, PASS_SAMPLES, render, scene_key
 IMAGE = "Flakelab Preview"
 #: Loaded views are kept up to this many bytes together (and at most 4).
 MEMORY_LIMIT = 1_500_000_000
-#: Loaded views: cache path → native Preview, least recently shown first.
-_loaded = {}
-#: Set by the depsgraph handler when geometry, a camera, a light or the world changed.
-_dirty = True
-_keys = {}
-#: Why the last pass was rebuilt (missing, damaged, stale: the core's message).
-last_rebuild_reason = ""
-#: Timings of the last refresh (seconds) and a one-line status for the panel.
-last = {"shade": 0.0, "total": 0.0, "status": ""}
+
+
+class PreviewState:
+    """Everything the preview remembers between calls, in one place (one per Blender session)."""
+
+    def __init__(self):
+        #: Loaded views: cache path → native Preview, least recently shown first.
+        self.loaded = {}
+        #: Set by the depsgraph handler when geometry, a camera, a light or the world changed.
+        self.dirty = True
+        #: Cache path → the scene key its pass was made for.
+        self.keys = {}
+        #: Why the last pass was rebuilt (missing, damaged, stale: the core's message).
+        self.rebuild_reason = ""
+        #: A one-line status for the panel, and the timings of the last refresh (seconds).
+        self.status = ""
+        self.shade_seconds = 0.0
+        self.total_seconds = 0.0
+        #: The preview being shown: the material and the view it follows.
+        self.material = None
+        self.view = None
+        self.camera = None
+        self.percent = 50
+
+    def follow(self, material=None, view=None, camera=None, percent=None):
+        self.material, self.view, self.camera = material, view, camera
+        if percent is not None:
+            self.percent = percent
+
+
+state = PreviewState()
 
 
 def cache_dir():
@@ -53,28 +75,27 @@ def bake(scene, camera, mat, view, size, path=None, samples=PASS_SAMPLES, backdr
     file's path and the core's summary of it."""
     path = path or cache_path(view)
     key, summary = render(scene, camera, mat, view, size, path, samples, backdrop_samples, progress)
-    _keys[path] = key
-    _loaded.pop(path, None)
+    state.keys[path] = key
+    state.loaded.pop(path, None)
     return path, summary
 
 def load(scene, camera, mat, view, size, rebuild=True, progress=None):
     """The view's loaded preview, from memory, from its file, or rebuilt: a missing, damaged or
-    stale file is rebuilt (with the reason in `last['status']`), never shown."""
-    global _dirty
+    stale file is rebuilt (with the reason in `state.status`), never shown."""
     path = cache_path(view)
-    if _dirty:
-        _keys.clear()
-        _dirty = False
-    key = _keys.get(path) or scene_key(scene, camera, mat, size)
-    _keys[path] = key
-    pv = _loaded.get(path)
+    if state.dirty:
+        state.keys.clear()
+        state.dirty = False
+    key = state.keys.get(path) or scene_key(scene, camera, mat, size)
+    state.keys[path] = key
+    pv = state.loaded.get(path)
     if pv is not None and pv.scene_key == key:
-        _loaded[path] = _loaded.pop(path)  # the most recently shown last
+        state.loaded[path] = state.loaded.pop(path)  # the most recently shown last
         return pv
     reason = None
     if os.path.exists(path):
         try:
-            pv = native.core._native.Preview(path, key)
+            pv = native.core.Preview(path, key)
         except native.core.FlakelabError as err:
             reason = str(err)
     else:
@@ -82,18 +103,17 @@ def load(scene, camera, mat, view, size, rebuild=True, progress=None):
     if reason is not None:
         if not rebuild:
             raise native.core.FlakelabError(reason)
-        global last_rebuild_reason
-        last_rebuild_reason = reason
-        last["status"] = f"rebuilding the pass: {reason}"
-        print(f"Flakelab preview: {last['status']}")
+        state.rebuild_reason = reason
+        state.status = f"rebuilding the pass: {reason}"
+        print(f"Flakelab preview: {state.status}")
         bake(scene, camera, mat, view, size, path, progress=progress)
-        pv = native.core._native.Preview(path, key)
-    _loaded.pop(path, None)
-    _loaded[path] = pv
+        pv = native.core.Preview(path, key)
+    state.loaded.pop(path, None)
+    state.loaded[path] = pv
     # Views stay loaded (switching back is one frame), the least recently shown ones dropped
     # beyond 4 views or MEMORY_LIMIT bytes.
-    while len(_loaded) > 1 and (len(_loaded) > 4 or sum(v.memory_bytes for v in _loaded.values()) > MEMORY_LIMIT):
-        _loaded.pop(next(iter(_loaded)))
+    while len(state.loaded) > 1 and (len(state.loaded) > 4 or sum(v.memory_bytes for v in state.loaded.values()) > MEMORY_LIMIT):
+        state.loaded.pop(next(iter(state.loaded)))
     return pv
 
 
@@ -101,9 +121,9 @@ def show(mat, pv, bottom_up=True, sparkle=None):
     """Shades `pv` with the material's paint into the "Flakelab Preview" image (float, linear:
     the Image Editor applies the scene's view transform to it, as to a render)."""
     t0 = time.perf_counter()
-    state = mat.flakelab
-    sp = state.sparkle if sparkle is None else sparkle
-    data = pv.shade_linear(state.paint_json, sparkle=sp, bottom_up=bottom_up)
+    paint = mat.flakelab
+    sp = paint.sparkle if sparkle is None else sparkle
+    data = pv.shade_linear(paint.paint_json, sparkle=sp, bottom_up=bottom_up)
     t1 = time.perf_counter()
     img = bpy.data.images.get(IMAGE)
     if img is None or tuple(img.size) != (pv.width, pv.height) or not img.is_float:
@@ -118,12 +138,8 @@ def show(mat, pv, bottom_up=True, sparkle=None):
         img.preview_ensure()
         img.preview.reload()  # the panel's thumbnail
     t2 = time.perf_counter()
-    last.update(shade=t1 - t0, total=t2 - t0)
+    state.shade_seconds, state.total_seconds = t1 - t0, t2 - t0
     return img
-
-
-#: The preview being shown: the material and the view it follows.
-active = {"material": None, "view": None}
 
 
 def view_name(camera):
@@ -147,31 +163,31 @@ def refresh(context, mat, camera, percent, rebuild=False, progress=None):
     view = view_name(camera)
     size = size_for(scene, percent)
     if rebuild:
-        _loaded.pop(cache_path(view), None)
+        state.loaded.pop(cache_path(view), None)
         try:
             os.remove(cache_path(view))
         except OSError:
             pass
     pv = load(scene, camera, mat, view, size, progress=progress)
     img = show(mat, pv)
-    active.update(material=mat.name, view=view, camera=camera.name, percent=percent)
-    last["status"] = f"{view}: {pv.width}×{pv.height}, {pv.paint_pixels} paint pixels, {pv.memory_bytes / 1e6:.0f} MB in memory; shaded in {1e3 * last['shade']:.1f} ms"
+    state.follow(material=mat.name, view=view, camera=camera.name, percent=percent)
+    state.status = f"{view}: {pv.width}×{pv.height}, {pv.paint_pixels} paint pixels, {pv.memory_bytes / 1e6:.0f} MB in memory; shaded in {1e3 * state.shade_seconds:.1f} ms"
     return img
 
 
 def on_paint_changed(mat):
     """Called by paint.set_paint: re-shades the preview when it follows this material."""
-    if active.get("material") != mat.name or not active.get("camera"):
+    if state.material != mat.name or not state.camera:
         return
     scene = bpy.context.scene
-    cam = scene.objects.get(active["camera"])
+    cam = scene.objects.get(state.camera)
     if cam is None:
-        active.update(material=None, camera=None)
+        state.follow()
         return
     try:
-        refresh(bpy.context, mat, cam, active["percent"])
+        refresh(bpy.context, mat, cam, state.percent)
     except (native.core.FlakelabError, ValueError, RuntimeError) as err:
-        last["status"] = f"preview not updated: {err}"
+        state.status = f"preview not updated: {err}"
 
 
 def open_in_image_editor(context, img):
@@ -199,14 +215,13 @@ def open_in_image_editor(context, img):
 def _on_depsgraph(scene, depsgraph):
     """Marks the cached keys dirty when geometry, a transform, a camera, a light or the world
     changed (a material's node tree, which every slider move updates, does not count)."""
-    global _dirty
     for u in depsgraph.updates:
         idb = u.id
         if isinstance(idb, (bpy.types.Light, bpy.types.Camera, bpy.types.World, bpy.types.Mesh)):
-            _dirty = True
+            state.dirty = True
             return
         if isinstance(idb, bpy.types.Object) and (u.is_updated_geometry or u.is_updated_transform):
-            _dirty = True
+            state.dirty = True
             return
 
 
@@ -217,5 +232,5 @@ def register():
 def unregister():
     if _on_depsgraph in bpy.app.handlers.depsgraph_update_post:
         bpy.app.handlers.depsgraph_update_post.remove(_on_depsgraph)
-    _loaded.clear()
+    state.loaded.clear()
 

@@ -132,12 +132,12 @@ def _environment_lights(world, k):
         px = np.empty(w * h * ch, dtype=np.float32)
         image.pixels.foreach_get(px)
         px *= rgb[0]
-        return json.loads(native.core._native.env_lights(px, w, h, ch, k)), image.name
+        return json.loads(native.core.env_lights(px, w, h, ch, k)), image.name
     if max(rgb) <= 0.0:
         return [], "black"
     w, h = 256, 128
     buf = np.tile(np.asarray(rgb, dtype=np.float32), w * h)
-    return json.loads(native.core._native.env_lights(buf, w, h, 3, k)), "uniform"
+    return json.loads(native.core.env_lights(buf, w, h, 3, k)), "uniform"
 
 
 class _Saved:
@@ -303,7 +303,7 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
             "camera": _camera_meta(camera, size), "lights": lights, "paint_index": 1, "group_prefix": GROUP,
             "made_by": f"Flakelab {native.core.__version__} in Blender {bpy.app.version_string}",
         }
-        summary = native.core._native.gbuffer_from_blender(os.path.join(tmp, "passes.exr"), json.dumps(meta), path, os.path.join(tmp, "backdrop.exr"))
+        summary = native.core.gbuffer_from_blender(os.path.join(tmp, "passes.exr"), json.dumps(meta), path, os.path.join(tmp, "backdrop.exr"))
     finally:
         saved.restore()
         for name in group_names:

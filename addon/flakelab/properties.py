@@ -1,40 +1,35 @@
 """Paint state on the material: saved in the .blend, restored on reload, undoable.
 
 The paint file's JSON is the state; the sliders mirror its appearance attributes. Moving a slider
-asks the core for the design move (`flakelab.design`): the new paint, the value actually reached
-(clamped at a manufacturing limit) and every attribute's feasible range, which the panel shows.
+asks the core for the design move (one call, `paint.move`): the new paint, the value actually
+reached (clamped at a manufacturing limit) and every attribute's feasible range, which the panel
+shows. The sliders themselves — names, labels, units, ranges, tooltips — are the core's attribute
+table (`flakelab.attribute_table`), not typed again here.
 """
+
+import math
 
 import bpy
 
-from . import native
+from . import native, paint as paint_ops, preview
 
-#: (attribute, label, soft min, soft max, step) — the attributes of rust/core/src/design.rs.
-SLIDERS = (
-    ("shade_hue", "Shade Hue", 0.0, 360.0, 100),
-    ("shade_saturation", "Shade Saturation", 0.0, 1.0, 1),
-    ("shade_lightness", "Shade Lightness", 0.0, 1.0, 1),
-    ("gloss_spread", "Gloss Spread", 0.23, 20.0, 10),
-    ("glitter_hue", "Glitter Hue", 0.0, 360.0, 100),
-    ("glitter_saturation", "Glitter Saturation", 0.0, 1.0, 1),
-    ("glitter_intensity", "Glitter Intensity", 0.0, 1.0, 1),
-    ("glitter_spread", "Glitter Spread", 1.0, 25.0, 10),
-    ("sparkle_density", "Sparkle Density", 0.0, 20000.0, 1000),
-    ("sparkle_size", "Sparkle Size", 5.0, 60.0, 10),
-    ("glitter_sharpness", "Glitter Sharpness", 0.0, 1.0, 1),
-)
-UNITS = {"shade_hue": "°", "glitter_hue": "°", "gloss_spread": "°", "glitter_spread": "°", "sparkle_density": "/mm²", "sparkle_size": "µm"}
 
-# Set while the add-on writes slider values itself, so that their update callbacks do nothing.
-_syncing = False
+def _step(lo, hi):
+    """Blender's step (hundredths of the value per click): a power of ten near 1 % of the range."""
+    return 100.0 * 10.0 ** math.floor(math.log10(max(hi - lo, 1e-9) / 100.0))
+
+
+#: The appearance sliders, from the core: dicts of name, label, unit, symbol, slider_min,
+#: slider_max and description. Empty when the core could not be loaded (the panel says why).
+SLIDERS = tuple(native.core.attribute_table()) if native.core is not None else ()
+#: The unit shown beside each attribute's values.
+UNITS = {a["name"]: a["symbol"] for a in SLIDERS}
 
 
 def _slider_update(name):
     def update(self, context):
-        if _syncing or native.core is None or not self.paint_json:
+        if paint_ops.syncing() or native.core is None or not self.paint_json:
             return
-        from . import paint as paint_ops
-
         paint_ops.move(self.id_data, name, getattr(self, name))
 
     return update
@@ -43,21 +38,7 @@ def _slider_update(name):
 def _sparkle_update(self, context):
     if native.core is None or not self.paint_json:
         return
-    from . import material
-
-    material.apply(self.id_data, native.core, self.paint_json)
-
-
-def sync_sliders(state, attributes):
-    """Writes the paint's attribute values into the sliders without triggering a design move."""
-    global _syncing
-    _syncing = True
-    try:
-        for name, *_ in SLIDERS:
-            if name in attributes:
-                setattr(state, name, attributes[name])
-    finally:
-        _syncing = False
+    paint_ops.set_sparkle(self.id_data, self.sparkle)
 
 
 def _annotations():
@@ -72,10 +53,12 @@ def _annotations():
         name="Sparkle", default=False, update=_sparkle_update,
         description="Render discrete flakes (glints) instead of their average, the flake lobe",
     )
-    for name, label, lo, hi, step in SLIDERS:
-        ann[name] = bpy.props.FloatProperty(
-            name=label, soft_min=lo, soft_max=hi, step=step, precision=3,
-            description=f"{label} ({UNITS.get(name, 'dimensionless')}); the others stay as they are", update=_slider_update(name),
+    for a in SLIDERS:
+        lo, hi = a["slider_min"], a["slider_max"]
+        unit = f" ({a['symbol']})" if a["symbol"] else ""
+        ann[a["name"]] = bpy.props.FloatProperty(
+            name=a["label"], soft_min=lo, soft_max=hi, step=_step(lo, hi), precision=3,
+            description=f"{a['description']}{unit}. The other attributes stay as they are", update=_slider_update(a["name"]),
         )
     return ann
 
@@ -83,24 +66,15 @@ def _annotations():
 FlakelabPaintState = type("FlakelabPaintState", (bpy.types.PropertyGroup,), {"__annotations__": _annotations()})
 
 
-def _preview_camera_items(self, context):
-    from . import preview
-
-    cams = preview.cameras(context.scene) if context is not None and context.scene is not None else []
-    return [(c.name, preview.view_name(c), f"The view of camera {c.name}") for c in cams] or [("", "(no camera)", "")]
-
-
 def _preview_update(self, context):
-    from . import preview
-
-    mat = bpy.data.materials.get(preview.active.get("material") or "")
+    mat = bpy.data.materials.get(preview.state.material or "")
     cam = context.scene.objects.get(self.camera) if self.camera else None
     if mat is None or cam is None or native.core is None:
         return
     try:
         preview.refresh(context, mat, cam, self.percent)  # switching views: instant once its pass exists
     except (native.core.FlakelabError, ValueError, RuntimeError, OSError) as err:
-        preview.last["status"] = f"preview not updated: {err}"
+        preview.state.status = f"preview not updated: {err}"
 
 
 class FlakelabPreviewSettings(bpy.types.PropertyGroup):

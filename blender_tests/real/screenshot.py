@@ -18,7 +18,7 @@ import flakelab  # noqa: E402
 
 mat = bpy.data.materials.new("Silver Paint")
 built = default_scene.build(bpy.context.scene, mat)
-paint_ops.set_paint(mat, flakelab._native.preset("silver-metallic"), source="preset:silver-metallic")
+paint_ops.set_paint_text(mat, flakelab._native.preset("silver-metallic"), source="preset:silver-metallic")
 mat.flakelab.glitter_intensity = 0.99  # a move that stops at a limit, so the panel shows one
 body = built["paint"][0]
 for o in bpy.context.view_layer.objects:

@@ -27,7 +27,7 @@ for name in ("Cube",):  # the factory scene's cube would stand in the view
 scene.render.resolution_x, scene.render.resolution_y = 640, 480
 mat = bpy.data.materials.new("Blue Paint")
 built = default_scene.build(scene, mat)
-paint_ops.set_paint(mat, flakelab._native.preset("blue-metallic"), source="preset:blue-metallic")
+paint_ops.set_paint_text(mat, flakelab._native.preset("blue-metallic"), source="preset:blue-metallic")
 body = built["paint"][0]
 for o in bpy.context.view_layer.objects:
     o.select_set(False)
@@ -57,7 +57,7 @@ def run_preview():
     props = next(ar for ar in a if ar.type == "PROPERTIES")
     with bpy.context.temp_override(window=win, screen=win.screen, area=props, material=mat):
         report["operator"] = list(bpy.ops.flakelab.preview())
-    report["status"] = preview.last["status"]
+    report["status"] = preview.state.status
     img = bpy.data.images.get(preview.IMAGE)
     report["image"] = list(img.size) if img else None
     report["shown"] = any(ar.type == "IMAGE_EDITOR" and ar.spaces.active.image == img for ar in a)
@@ -69,7 +69,7 @@ def move_slider():
     mat.flakelab.shade_hue = (mat.flakelab.shade_hue + 150.0) % 360.0
     after = list(bpy.data.images[preview.IMAGE].pixels[:])
     report["slider_changed_preview"] = before != after
-    report["slider_shade_ms"] = 1e3 * preview.last["shade"]
+    report["slider_shade_ms"] = 1e3 * preview.state.shade_seconds
     win, a = areas()
     props = next(ar for ar in a if ar.type == "PROPERTIES")
     region = next(r for r in props.regions if r.type == "WINDOW")

@@ -5,6 +5,7 @@
 
 mod errors;
 mod preview;
+mod state;
 
 use errors::to_py;
 use flakelab_core::design as design_core;
@@ -24,7 +25,7 @@ fn loss_of(name: &str) -> PyResult<Loss> {
     }
 }
 
-fn paint_of(text: &str, name: &str) -> PyResult<Paint> {
+pub(crate) fn paint_of(text: &str, name: &str) -> PyResult<Paint> {
     Paint::from_json(text, name).map_err(to_py)
 }
 
@@ -49,7 +50,7 @@ fn fit_file(
 }
 
 /// The fit job of the binding's keyword arguments (names checked, η's range too).
-fn fit_job(
+pub(crate) fn fit_job(
     eta: Option<f64>,
     loss: &str,
     flakes: &str,
@@ -268,7 +269,7 @@ fn delta_e(paint_a: &str, paint_b: &str) -> PyResult<Vec<(f64, f64)>> {
 
 /// A JSON value as Python objects (what `json.loads` of its text gives, without the text):
 /// objects in their serialisation order, integers as int, other numbers as float.
-fn py_of<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn py_of<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
     use pyo3::types::{PyDict, PyList};
     use serde_json::Value;
     Ok(match v {
@@ -457,6 +458,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(preview::standard_view_transform, m)?)?;
     m.add_class::<preview::Preview>()?;
     m.add_function(wrap_pyfunction!(fit_samples, m)?)?;
+    m.add_function(wrap_pyfunction!(state::paint_state, m)?)?;
+    m.add_function(wrap_pyfunction!(state::preset_state, m)?)?;
+    m.add_function(wrap_pyfunction!(state::fit_state, m)?)?;
+    m.add_function(wrap_pyfunction!(state::attribute_table, m)?)?;
+    m.add_function(wrap_pyfunction!(state::table_axes, m)?)?;
     m.add_function(wrap_pyfunction!(parse_paint, m)?)?;
     m.add_function(wrap_pyfunction!(read_paint, m)?)?;
     m.add_function(wrap_pyfunction!(write_paint, m)?)?;

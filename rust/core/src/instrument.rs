@@ -15,7 +15,7 @@
 use crate::fresnel::{fresnel, gauss_legendre_nodes};
 use crate::geometry::specular_centred;
 use crate::model::{fresnel_entering, Effective};
-use crate::rgb::Rgb;
+use crate::rgb::{Rgb, LUMA};
 use serde::{Deserialize, Serialize};
 use wide::f64x4;
 
@@ -29,11 +29,7 @@ pub struct Lab {
 /// Linear Rec.709 RGB → CIE XYZ (D65), IEC 61966-2-1.
 pub fn rgb_to_xyz(c: Rgb) -> [f64; 3] {
     let [r, g, b] = c.0;
-    [
-        0.4124564 * r + 0.3575761 * g + 0.1804375 * b,
-        0.2126729 * r + 0.7151522 * g + 0.0721750 * b,
-        0.0193339 * r + 0.1191920 * g + 0.9503041 * b,
-    ]
+    [0.4124564 * r + 0.3575761 * g + 0.1804375 * b, LUMA[0] * r + LUMA[1] * g + LUMA[2] * b, 0.0193339 * r + 0.1191920 * g + 0.9503041 * b]
 }
 
 /// CIELAB of a reflectance factor given in linear RGB (1 = the perfect white diffuser).
@@ -143,8 +139,6 @@ pub fn flop_index(readings: &[AngleReading]) -> f64 {
 /// ISO 2813 geometries: incidence (degrees) and the receptor aperture's full angular widths in
 /// and perpendicular to the plane of incidence (degrees).
 pub const GLOSS_GEOMETRIES: [(f64, f64, f64); 3] = [(20.0, 1.8, 3.6), (60.0, 4.4, 11.7), (85.0, 4.0, 6.0)];
-/// Luminance Y of linear Rec.709 RGB (the middle row of the XYZ matrix).
-const LUMA: [f64; 3] = [0.2126729, 0.7151522, 0.0721750];
 /// Refractive index of the black glass standard (100 GU at every geometry).
 pub const BLACK_GLASS_INDEX: f64 = 1.567;
 
@@ -266,7 +260,7 @@ pub fn gloss_units(p: &Effective) -> Vec<GlossReading> {
                     if wo[2] > 0.0 {
                         let t = p.terms(wi, wo);
                         let coloured = t.glitter + t.shade;
-                        flux += wa * wb * cb * LUMA.iter().zip(coloured.0).map(|(k, v)| k * v).sum::<f64>() * wo[2];
+                        flux += wa * wb * cb * coloured.luminance() * wo[2];
                     }
                 }
             }
@@ -362,7 +356,7 @@ mod tests {
                         let (sb, cb) = beta.sin_cos();
                         let wo = [cb * (ca * mirror[0] + sa * e1[0]), sb, cb * (ca * mirror[2] + sa * e1[2])];
                         let t = p.terms(wi, wo);
-                        let f = t.gloss / wi[2] + LUMA.iter().zip((t.glitter + t.shade).0).map(|(k, v)| k * v).sum::<f64>();
+                        let f = t.gloss / wi[2] + (t.glitter + t.shade).luminance();
                         flux += wa * wb * cb * f * wo[2];
                     }
                 }

@@ -2,11 +2,12 @@
 //! Blender add-on, batch scripts) runs the same code: read → fit → paint file; paint → model
 //! values at a measurement's geometry.
 
+use crate::atomic::write_bytes as write_atomic;
 use crate::composition::FlakeKind;
 use crate::design::{project, Design, DesignReport, SetRequest};
 use crate::error::{Error, Result};
 use crate::fit::{fit, FitOptions, FlakeModel, Loss};
-use crate::measurement::{read_measurement, write_atomic, write_csv, ReadOptions};
+use crate::measurement::{read_measurement, write_csv, ReadOptions};
 use crate::paint::{FlakeChoice, Paint, Provenance};
 
 #[derive(Debug, Clone, Default)]
@@ -126,6 +127,8 @@ fn short(v: f64) -> String {
     }
 }
 
+/// Applies `sets` in order to a paint. A paint outside the limits is first projected to the
+/// nearest feasible one (reported). Fails, leaving nothing changed, on a paint without a
 /// composition or an out-of-domain value.
 pub fn design_paint(paint: &Paint, sets: &[SetRequest]) -> Result<(Paint, DesignReport)> {
     let c = paint.composition.ok_or_else(|| {

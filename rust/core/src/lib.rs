@@ -15,6 +15,7 @@
 // (fit/single.rs: the one `lanes_dispatch!` macro, used for `linearise`, `grid_table`, `fitted_values`).
 #![deny(unsafe_code)]
 
+pub mod atomic;
 pub mod composition;
 pub mod design;
 pub mod error;

@@ -26,7 +26,7 @@ pub use closure::beckmann;
 pub use export::{openpbr, read_lut_exr, write_lut_exr, OpenPbr};
 pub use fidelity::{delta_e_of_brdf, fidelity, fidelity_geometries, stats, FIDELITY_GAMMA_DEG, FIDELITY_SIGMA_DEG};
 pub use sparkle::{jitter_coverage, sparkle, Sparkle, GLINT};
-pub use table::{bake, Lut, BROAD, LUT_ROWS, LUT_SIZE};
+pub use table::{bake, column_cos, row_v, texel_u, texel_u_coefficients, Lut, BROAD, LUT_ROWS, LUT_SIZE, ROW_NAMES};
 
 #[cfg(test)]
 mod tests {
@@ -83,7 +83,7 @@ mod tests {
         let p = crate::synth::sample_paint();
         let lut = bake(&p);
         let (median, p95, max) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
-        // Issue 4: at most half the naive Principled baseline (median 3.3, p95 23).
+        // At most half the naive Principled baseline (README, "The paint material") (median 3.3, p95 23).
         assert!(median <= 1.6 && p95 <= 11.0, "median {median:.2}, p95 {p95:.2}, max {max:.2}");
     }
 }

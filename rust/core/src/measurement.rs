@@ -169,22 +169,6 @@ pub fn directions(kind: GeometryKind, c: &[f64; 4]) -> ([f64; 3], [f64; 3]) {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary sibling file and a rename.
-pub fn write_atomic(path: &str, bytes: &[u8]) -> Result<()> {
-    let p = std::path::Path::new(path);
-    let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
-    if !dir.is_dir() {
-        return Err(Error::Io { path: path.to_string(), reason: format!("folder {} does not exist", dir.display()) });
-    }
-    let tmp = dir.join(format!(".{}.partial", p.file_name().and_then(|n| n.to_str()).unwrap_or("out")));
-    let tmps = tmp.to_string_lossy().to_string();
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmps, &e))?;
-    std::fs::rename(&tmp, p).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, &e)
-    })
-}
-
 mod csv;
 pub mod merl;
 

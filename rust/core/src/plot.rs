@@ -217,7 +217,7 @@ pub fn write_png(path: &str, w: usize, h: usize, px: &[[u8; 3]]) -> Result<()> {
         out.extend_from_slice(&crc_data);
         out.extend_from_slice(&crc32(&crc_data).to_be_bytes());
     }
-    crate::measurement::write_atomic(path, &out)
+    crate::atomic::write_bytes(path, &out)
 }
 
 fn crc32(data: &[u8]) -> u32 {

@@ -8,6 +8,9 @@ use std::ops::{Add, Index, IndexMut, Mul};
 #[serde(transparent)]
 pub struct Rgb(pub [f64; 3]);
 
+/// Luminance weights of linear Rec.709 RGB (IEC 61966-2-1, the Y row of RGB → XYZ).
+pub const LUMA: [f64; 3] = [0.2126729, 0.7151522, 0.0721750];
+
 impl Rgb {
     pub const ZERO: Rgb = Rgb([0.0; 3]);
     pub fn splat(v: f64) -> Rgb {
@@ -15,6 +18,11 @@ impl Rgb {
     }
     pub fn map(self, f: impl Fn(f64) -> f64) -> Rgb {
         Rgb([f(self.0[0]), f(self.0[1]), f(self.0[2])])
+    }
+    /// Luminance Y of linear Rec.709 RGB (D65): the middle row of the RGB → XYZ matrix of
+    /// IEC 61966-2-1 ([`crate::instrument::rgb_to_xyz`]); the one luminance every module uses.
+    pub fn luminance(self) -> f64 {
+        LUMA[0] * self.0[0] + LUMA[1] * self.0[1] + LUMA[2] * self.0[2]
     }
     pub fn max_component(self) -> f64 {
         self.0[0].max(self.0[1]).max(self.0[2])

@@ -160,7 +160,7 @@ fn projection_lands_inside_every_limit() {
     assert!(violations(&p).is_empty());
 }
 
-// ---- must-show 2: each attribute moves the BRDF the way its name says --------------------------
+// ---- each attribute moves the BRDF the way its name says --------------------------
 
 fn design() -> Design {
     Design::new(Composition::new(1.5, 0.03, 0.02, Rgb([0.4, 0.15, 0.08]), Rgb([0.6, 0.55, 0.5]), 2.0e5, 201.0, 15.0).unwrap()).unwrap()

@@ -9,6 +9,7 @@ import array
 import json
 
 from . import _native, names  # noqa: F401  (names: output names from file-derived text)
+from .state import PaintState  # noqa: F401  (re-exported API: one crossing per user action)
 from ._native import (  # noqa: F401  (re-exported API)
     PAINT_FORMAT,
     FileError,
@@ -16,17 +17,39 @@ from ._native import (  # noqa: F401  (re-exported API)
     FlakelabError,
     InputError,
     ParameterError,
+    Preview,
     __version__,
     average_fresnel,
     check_output_path,
+    env_lights,
     fresnel,
+    gbuffer_from_blender,
 )
 
 
-def fit(path, *, eta=None, loss="log", drop_invalid=False, name=None, merl_stride=0):
-    """Fit a measurement file; returns the paint as a dict (the paint file's content)."""
-    text = _native.fit_file(str(path), eta=eta, loss=loss, drop_invalid=drop_invalid, name=name, merl_stride=merl_stride)
-    return json.loads(text)
+def fit(path, **options):
+    """Fit a measurement file; returns the paint as a dict (the paint file's content). Options:
+    eta (fixes η), loss, drop_invalid, name, merl_stride, flakes, flake_kind, eta_range."""
+    return json.loads(fit_to_files(path, **options))
+
+
+def fit_to_files(meas_path, paint_path=None, plot_path=None, *, drop_invalid=False, **options):
+    """Fits a measurement and writes the paint file and its polar plot (measured against fitted,
+    per incidence) where their paths are given; returns the paint file's text. The one
+    fit → paint → plot path of both command lines. A fixed `eta` outside (1, 3] is refused before
+    anything is read or written."""
+    eta = options.get("eta")
+    if eta is not None and not (1.0 < eta <= 3.0):
+        raise ParameterError(f"--eta {eta}: a binder index lies in (1, 3] (clear coats 1.40–1.60)")
+    for out in (paint_path, plot_path):
+        if out is not None:
+            check_output_path(str(out))
+    text = _native.fit_file(str(meas_path), drop_invalid=drop_invalid, **options)
+    if paint_path is not None:
+        _native.write_paint(text, str(paint_path))
+    if plot_path is not None:
+        _native.write_polar_plot(text, str(meas_path), str(plot_path), drop_invalid=drop_invalid)
+    return text
 
 
 def _doubles(rows):
@@ -130,6 +153,53 @@ def limits():
 def attribute_names():
     """[(name, unit)] of the appearance attributes, in order."""
     return list(_native.attribute_names())
+
+
+def attribute_table():
+    """The appearance attributes in order, as a panel shows them: dicts of name, label, unit,
+    symbol, slider_min, slider_max and description (what it does to the look)."""
+    return list(_native.attribute_table())
+
+
+def table_axes():
+    """The material table's axes: width, height, rows (names, bottom first), u_scale and
+    u_offset (u = u_scale·cos ϑ + u_offset reads texel centres), column_cos, row_v."""
+    return dict(_native.table_axes())
+
+
+def read_material_exr(path):
+    """(header {flakelab:* key: value}, pixels) of a material table EXR."""
+    header, pixels = _native.read_material_exr(str(path))
+    return dict(header), pixels
+
+
+def write_material_exr(paint_text, path):
+    """Writes the paint's material table (paint file text) as an EXR with its provenance."""
+    _native.write_material_exr(paint_text, str(path))
+
+
+def openpbr_parameters(paint_text):
+    """OpenPBR surface parameters (dict) of a paint given as paint file text."""
+    return json.loads(_native.openpbr_parameters(paint_text))
+
+
+def write_paint_text(text, path):
+    """Validate paint file text and write it atomically."""
+    _native.write_paint(text, str(path))
+
+
+def write_polar_plot(paint_text, meas_path, out_path, *, drop_invalid=False):
+    """Polar plots (PNG, one panel per incidence) of a measurement against a paint's text;
+    returns the number of panels."""
+    return _native.write_polar_plot(paint_text, str(meas_path), str(out_path), drop_invalid=drop_invalid)
+
+
+def load_paint_text(spec):
+    """The paint file text of `spec`: a paint file's path, or ``preset:NAME``."""
+    spec = str(spec)
+    if spec.startswith("preset:"):
+        return _native.preset(spec[len("preset:"):])
+    return _native.read_paint(spec)
 
 
 def preset_names():

@@ -11,7 +11,7 @@ import os
 import sys
 import time
 
-from . import FlakelabError, _native
+from . import FlakelabError, ParameterError, _native, fit_to_files, load_paint_text
 
 def _rgb(v, fmt="{:.4f}"):
     return "(" + ", ".join(fmt.format(x) for x in v) + ")"
@@ -66,22 +66,17 @@ def summary(paint, seconds=None):
 def cmd_fit(args):
     if not args.json and not args.output:
         raise FlakelabError("fit: give -o PAINT.json or --json")
-    if args.output:
-        _native.check_output_path(args.output)
     t0 = time.perf_counter()
-    if args.eta is not None and not (1.0 < args.eta <= 3.0):
-        raise FlakelabError(f"fit: --eta {args.eta}: a binder index lies in (1, 3] (clear coats 1.40–1.60)")
-    text = _native.fit_file(
-        args.measurement, eta=args.eta, loss=args.loss, drop_invalid=args.drop_invalid, name=args.name,
-        flakes=args.flakes, flake_kind=args.flake_kind,
-    )
+    plot = os.path.splitext(args.output)[0] + ".polar.png" if args.output else None
+    try:
+        text = fit_to_files(
+            args.measurement, args.output, plot, drop_invalid=args.drop_invalid,
+            eta=args.eta, loss=args.loss, name=args.name, flakes=args.flakes, flake_kind=args.flake_kind,
+        )
+    except ParameterError as err:
+        raise FlakelabError(f"fit: {err}") from None
     seconds = time.perf_counter() - t0
     paint = json.loads(text)
-    plot = None
-    if args.output:
-        _native.write_paint(text, args.output)
-        plot = os.path.splitext(args.output)[0] + ".polar.png"
-        _native.write_polar_plot(text, args.measurement, plot, drop_invalid=args.drop_invalid)
     if args.json:
         sys.stdout.write(text)
     else:
@@ -147,11 +142,7 @@ def cmd_measure(args):
     return 0
 
 
-def _load(spec):
-    """A paint file, or `preset:NAME` for a built-in preset."""
-    if spec.startswith("preset:"):
-        return _native.preset(spec[len("preset:"):])
-    return _native.read_paint(spec)
+_load = load_paint_text  # a paint file, or `preset:NAME` for a built-in preset
 
 
 def _num(v):

@@ -66,6 +66,62 @@ impl Attribute {
         }
     }
 
+    /// The unit as a designer reads it beside a value ("°", "/mm²", "µm", or none).
+    pub fn symbol(self) -> &'static str {
+        match self.unit() {
+            "deg" => "°",
+            "1/mm²" => "/mm²",
+            u => u,
+        }
+    }
+
+    /// The attribute's name in the panel.
+    pub fn label(self) -> &'static str {
+        match self {
+            ShadeHue => "Shade Hue",
+            ShadeSaturation => "Shade Saturation",
+            ShadeLightness => "Shade Lightness",
+            GlossSpread => "Gloss Spread",
+            GlitterHue => "Glitter Hue",
+            GlitterSaturation => "Glitter Saturation",
+            GlitterIntensity => "Glitter Intensity",
+            GlitterSpread => "Glitter Spread",
+            SparkleDensity => "Sparkle Density",
+            SparkleSize => "Sparkle Size",
+            GlitterSharpness => "Glitter Sharpness",
+        }
+    }
+
+    /// What the attribute does to the look, and what moving it trades against (the tooltip).
+    pub fn description(self) -> &'static str {
+        match self {
+            ShadeHue => "Hue of the colour seen away from the highlight (the pigmented substrate under the flakes)",
+            ShadeSaturation => "How colourful the shade is; more saturation needs purer pigment",
+            ShadeLightness => "How light the paint looks away from the highlight; limited by the pigment and carbon black loadings",
+            GlossSpread => "Width of the clear coat's mirror highlight; wider reads as satin, narrower as wet",
+            GlitterHue => "Hue of the flake glow around the highlight (the flakes' colour)",
+            GlitterSaturation => "How colourful the flakes are; white aluminium has none, pearl interference some",
+            GlitterIntensity => "How bright the flake glow is; more needs more flakes, which darkens the shade",
+            GlitterSpread => "How far from the highlight the flakes still glow (their orientation spread); wider flop is softer",
+            SparkleDensity => "Glints per mm² of paint; limited by the flake loading and the flake size",
+            SparkleSize => "Diameter of one glint (the flake size); larger flakes sparkle coarser",
+            GlitterSharpness => "Share of the flakes that lie flattest (the sharpest population); a flake grade and orientation choice",
+        }
+    }
+
+    /// The range a slider spans by default (values outside it can still be typed, within
+    /// [`Attribute::domain`]); the feasible range of a paint is narrower and shown beside it.
+    pub fn slider_range(self) -> (f64, f64) {
+        match self {
+            ShadeHue | GlitterHue => (0.0, 360.0),
+            ShadeSaturation | ShadeLightness | GlitterSaturation | GlitterIntensity | GlitterSharpness => (0.0, 1.0),
+            GlossSpread => (0.23, 20.0),
+            GlitterSpread => (1.0, 25.0),
+            SparkleDensity => (0.0, 20000.0),
+            SparkleSize => (5.0, 60.0),
+        }
+    }
+
     pub fn from_name(name: &str) -> Result<Attribute> {
         Attribute::ALL.iter().copied().find(|a| a.name() == name).ok_or_else(|| {
             let names: Vec<&str> = Attribute::ALL.iter().map(|a| a.name()).collect();

@@ -13,6 +13,18 @@ pub struct SetRequest {
     pub targets: Vec<(Attribute, f64)>,
 }
 
+impl SetRequest {
+    /// One attribute to one value, as a slider sets it (no text to parse); the error names the
+    /// attribute and the value.
+    pub fn one(name: &str, value: f64) -> Result<SetRequest> {
+        let a = Attribute::from_name(name)?;
+        if !value.is_finite() {
+            return Err(Error::param(name, value, "not a finite number".to_string()));
+        }
+        Ok(SetRequest { text: format!("{name}={value}"), targets: vec![(a, value)] })
+    }
+}
+
 /// Parses `name=value` (or an HSL triple); the error names the request and what is wrong.
 pub fn parse_set(text: &str) -> Result<SetRequest> {
     let bad = |why: String| Error::parse(&format!("--set {text}"), crate::error::Location::File, why);
@@ -58,8 +70,6 @@ pub struct DesignReport {
     pub ranges: std::collections::BTreeMap<&'static str, Range>,
 }
 
-/// Applies `sets` in order to a paint. A paint outside the limits is first projected to the
-/// nearest feasible one (reported). Fails, leaving nothing changed, on a paint without a
 #[cfg(test)]
 mod set_tests {
     use super::*;

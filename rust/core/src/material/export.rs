@@ -23,12 +23,12 @@ pub fn write_lut_exr(lut: &Lut, path: &str, provenance: &[(&str, String)]) -> cr
         };
         layer.attributes.other.insert(key, AttributeValue::Text(value));
     }
-    let tmp = format!("{path}.tmp.exr");
-    Image::from_layer(layer)
-        .write()
-        .to_file(&tmp)
-        .map_err(|e| crate::error::Error::Io { path: path.to_string(), reason: format!("writing EXR: {e}") })?;
-    std::fs::rename(&tmp, path).map_err(|e| crate::error::Error::io(path, &e))
+    crate::atomic::write_with(path, |tmp| {
+        Image::from_layer(layer)
+            .write()
+            .to_file(tmp)
+            .map_err(|e| crate::error::Error::Io { path: path.to_string(), reason: format!("writing EXR: {e}") })
+    })
 }
 
 /// Reads back a table EXR's `flakelab:*` header attributes and pixels (bottom row first).
@@ -80,7 +80,7 @@ pub fn openpbr(p: &Effective, lut: &Lut) -> OpenPbr {
     let k = LUT_SIZE - 1; // normal view
     let flakes = lut.flake[k] + lut.broad[k];
     let total = flakes + lut.shade[k];
-    let lum = |v: Rgb| 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2];
+    let lum = Rgb::luminance;
     OpenPbr {
         base_weight: 1.0,
         base_color: total.map(|v| v.min(1.0)).0,

@@ -13,6 +13,33 @@ pub const LUT_SIZE: usize = 32;
 /// (gloss roughness, flake roughness, broad roughness) — roughness as Cycles takes it, √α.
 pub const LUT_ROWS: usize = 5;
 
+/// What each row of the table image holds, bottom row first.
+pub const ROW_NAMES: [&str; LUT_ROWS] = ["gloss", "flake", "broad", "shade", "roughness"];
+
+/// The view angle of column `k`: cos ϑ = k/(LUT_SIZE − 1).
+pub fn column_cos(k: usize) -> f64 {
+    k as f64 / (LUT_SIZE - 1) as f64
+}
+
+/// The texture coordinate u at which the node tree reads view angle cos ϑ: texel centres,
+/// cos ϑ = 0 at u = 0.5/W and cos ϑ = 1 at u = 1 − 0.5/W, linear in between (u = a·cos ϑ + b with
+/// the pair [`texel_u_coefficients`] returns).
+pub fn texel_u(cos_view: f64) -> f64 {
+    let (a, b) = texel_u_coefficients();
+    a * cos_view + b
+}
+
+/// (a, b) of u = a·cos ϑ + b: a = (W − 1)/W, b = 0.5/W.
+pub fn texel_u_coefficients() -> (f64, f64) {
+    let w = LUT_SIZE as f64;
+    ((w - 1.0) / w, 0.5 / w)
+}
+
+/// The texture coordinate v of row `row`'s centre.
+pub fn row_v(row: usize) -> f64 {
+    (row as f64 + 0.5) / LUT_ROWS as f64
+}
+
 /// The material's closure weights at the view angles of the table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lut {
@@ -208,8 +235,8 @@ fn solve_colours(weights: &[Rgb], target: &[Rgb], basis: [&[f64]; NB]) -> ([[f64
 pub fn bake(p: &Effective) -> Lut {
     let fits: Vec<ViewFit> = std::thread::scope(|scope| {
         let half = LUT_SIZE / 2;
-        let other = scope.spawn(move || (half..LUT_SIZE).map(|k| fit_view(p, k as f64 / (LUT_SIZE - 1) as f64)).collect::<Vec<_>>());
-        let mut v: Vec<ViewFit> = (0..half).map(|k| fit_view(p, k as f64 / (LUT_SIZE - 1) as f64)).collect();
+        let other = scope.spawn(move || (half..LUT_SIZE).map(|k| fit_view(p, column_cos(k))).collect::<Vec<_>>());
+        let mut v: Vec<ViewFit> = (0..half).map(|k| fit_view(p, column_cos(k))).collect();
         v.extend(other.join().unwrap_or_default());
         v
     });
@@ -225,7 +252,8 @@ pub fn bake(p: &Effective) -> Lut {
 
 impl Lut {
     /// The table as an RGBA float image, row-major from the bottom row (Blender's pixel order):
-    /// rows gloss, flake, shade, (√α_g, √α_f, 0); alpha 1.
+    /// rows [`ROW_NAMES`]: the gloss, flake, broad flake and shade colours, then the roughnesses
+    /// (√α_g, √α_f, √α_broad); alpha 1.
     pub fn pixels(&self) -> Vec<f32> {
         let mut v = Vec::with_capacity(LUT_SIZE * LUT_ROWS * 4);
         for row in 0..LUT_ROWS {

@@ -200,5 +200,5 @@ pub fn write_csv(path: &str, m: &Measurement, values: &[Rgb], comment: &str) -> 
         }
         writeln!(out, "{:e},{:e},{:e}", v[0], v[1], v[2]).ok();
     }
-    write_atomic(path, &out)
+    crate::atomic::write_bytes(path, &out)
 }

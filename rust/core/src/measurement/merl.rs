@@ -159,5 +159,5 @@ pub fn write(path: &str, brdf: impl Fn([f64; 3], [f64; 3]) -> Rgb) -> Result<()>
     for v in table {
         out.extend_from_slice(&v.to_le_bytes());
     }
-    write_atomic(path, &out)
+    crate::atomic::write_bytes(path, &out)
 }

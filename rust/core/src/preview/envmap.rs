@@ -5,6 +5,7 @@
 //! solid angle, so a uniform sky gives `k` lights of equal solid angle.
 
 use crate::error::{Error, Result};
+use crate::rgb::Rgb;
 use std::f64::consts::PI;
 
 /// One distant light of the environment.
@@ -47,7 +48,7 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
                 return Err(Error::param("environment", px[0] as f64, format!("pixel ({x}, {y}) is negative or not finite")));
             }
             energy[i] = [px[0] as f64 * dw, px[1] as f64 * dw, px[2] as f64 * dw];
-            lum[i] = 0.2126 * energy[i][0] + 0.7152 * energy[i][1] + 0.0722 * energy[i][2] + 1e-300 * dw;
+            lum[i] = Rgb(energy[i]).luminance() + 1e-300 * dw;
         }
     }
     // Regions [x0, x1) × [y0, y1), split the most energetic first (ties: the first).

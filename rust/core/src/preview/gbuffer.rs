@@ -273,12 +273,12 @@ impl GBuffer {
         let mut layer = Layer::new((w, h), LayerAttributes::named("flakelab_gbuffer"), Encoding::SMALL_LOSSLESS, AnyChannels::sort(list));
         let meta = ascii_json(&serde_json::to_string(&self.meta).expect("meta serialises"));
         layer.attributes.other.insert(Text::from("flakelab:meta"), AttributeValue::Text(Text::from(meta.as_str())));
-        let tmp = format!("{path}.tmp{}.exr", std::process::id());
-        Image::from_layer(layer)
-            .write()
-            .to_file(&tmp)
-            .map_err(|e| crate::error::Error::Io { path: path.to_string(), reason: format!("writing EXR: {e}") })?;
-        std::fs::rename(&tmp, path).map_err(|e| crate::error::Error::io(path, &e))
+        crate::atomic::write_with(path, |tmp| {
+            Image::from_layer(layer)
+                .write()
+                .to_file(tmp)
+                .map_err(|e| crate::error::Error::Io { path: path.to_string(), reason: format!("writing EXR: {e}") })
+        })
     }
 
     /// Reads a G-buffer written by [`GBuffer::write`]; a missing, truncated or foreign file is an

@@ -1,0 +1,97 @@
+//! The one way Flakelab writes a file: into a temporary sibling, then a rename over the target.
+//! A reader never sees half a file, a failure leaves the previous file as it was and removes the
+//! temporary one, and two processes writing the same output never share a temporary file.
+
+use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// A hidden temporary sibling of `path`, unique to this process and call; it keeps the
+/// extension of `path` (writers such as EXR's pick nothing by it, but a person reading a folder
+/// mid-write sees what it will be).
+fn temporary(path: &Path) -> Result<PathBuf> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(Error::Io { path: path.display().to_string(), reason: format!("folder {} does not exist", dir.display()) });
+    }
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| format!(".{e}")).unwrap_or_default();
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    Ok(dir.join(format!(".{name}.{}-{n}.partial{ext}", std::process::id())))
+}
+
+/// Writes `path` by `write(temporary_path)` and a rename; on any failure the temporary file is
+/// removed and the error names `path`.
+pub fn write_with(path: &str, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let target = Path::new(path);
+    let tmp = temporary(target)?;
+    let result = write(&tmp).and_then(|()| std::fs::rename(&tmp, target).map_err(|e| Error::io(path, &e)));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Writes `bytes` to `path` atomically ([`write_with`]).
+pub fn write_bytes(path: &str, bytes: &[u8]) -> Result<()> {
+    write_with(path, |tmp| std::fs::write(tmp, bytes).map_err(|e| Error::io(path, &e)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn folder(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("flakelab-atomic-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn entries(d: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn a_write_replaces_the_file_and_leaves_nothing_else() {
+        let d = folder("ok");
+        let p = d.join("paint.json");
+        let ps = p.to_str().unwrap();
+        write_bytes(ps, b"first").unwrap();
+        write_bytes(ps, b"second").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"second");
+        assert_eq!(entries(&d), vec!["paint.json".to_string()]);
+    }
+
+    #[test]
+    fn a_failed_write_keeps_the_previous_file_and_removes_its_temporary() {
+        let d = folder("fail");
+        let p = d.join("table.exr");
+        let ps = p.to_str().unwrap();
+        write_bytes(ps, b"good").unwrap();
+        let e = write_with(ps, |tmp| {
+            std::fs::write(tmp, b"half").unwrap();
+            Err(Error::Io { path: ps.to_string(), reason: "disk full".into() })
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("table.exr") && e.to_string().contains("disk full"), "{e}");
+        assert_eq!(std::fs::read(&p).unwrap(), b"good");
+        assert_eq!(entries(&d), vec!["table.exr".to_string()]);
+        // A target that is a folder: the rename fails, the temporary file goes.
+        let sub = d.join("sub");
+        std::fs::create_dir(&sub).unwrap();
+        std::fs::write(sub.join("x"), b"x").unwrap();
+        assert!(write_bytes(sub.to_str().unwrap(), b"y").is_err());
+        assert_eq!(entries(&d), vec!["sub".to_string(), "table.exr".to_string()]);
+    }
+
+    #[test]
+    fn a_missing_folder_is_named() {
+        let e = write_bytes("/nonexistent-flakelab-folder/p.json", b"x").unwrap_err();
+        assert!(e.to_string().contains("/nonexistent-flakelab-folder"), "{e}");
+    }
+}
