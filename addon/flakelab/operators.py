@@ -36,10 +36,8 @@ class FLAKELAB_OT_fit_measurement(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-def _preset_items(self, context):
-    if native.core is None:
-        return []
-    return [(n, n.replace("-", " ").title(), f"Preset {n}") for n in native.core.preset_names()]
+#: The built-in presets as enum items, read from the core once (they are compiled into it).
+PRESET_ITEMS = [(n, n.replace("-", " ").title(), f"Preset {n}") for n in (native.core.preset_names() if native.core is not None else [])]
 
 
 class FLAKELAB_OT_load_preset(bpy.types.Operator):
@@ -49,7 +47,7 @@ class FLAKELAB_OT_load_preset(bpy.types.Operator):
     bl_label = "Start from Preset"
     bl_options = {"REGISTER", "UNDO"}
 
-    preset: bpy.props.EnumProperty(name="Preset", items=_preset_items)
+    preset: bpy.props.EnumProperty(name="Preset", items=PRESET_ITEMS or [("", "(no presets)", "")])
 
     @classmethod
     def poll(cls, context):
