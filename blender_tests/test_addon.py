@@ -104,7 +104,7 @@ def test_a_slider_move_calls_the_native_module_once(material):
     paint = json.loads(mat.flakelab.paint_json)
     assert paint["attributes"]["glitter_spread"] == pytest.approx(6.0, abs=1e-6)
     # What the one call returned reached the material, the readings and the ranges.
-    w, h, pixels = flakelab._native.material_lut(mat.flakelab.paint_json)
+    w, h, pixels = flakelab._native.material_table(mat.flakelab.paint_json)
     assert list(img.pixels[:]) == pytest.approx(pixels, abs=0) and list(img.pixels[:]) != before
     assert json.loads(mat.flakelab.readings_json) == flakelab.measure(paint)
     assert json.loads(mat.flakelab.design_json)["ranges"]["glitter_spread"]["lo"] <= 6.0

@@ -100,7 +100,7 @@ def test_export_library_materialx_usd(batch, tmp_path):
         stage = Usd.Stage.Open(str(f))
         mats = [p for p in stage.Traverse() if p.IsA(UsdShade.Material)]
         assert len(mats) == 1 and stage.GetRootLayer().customLayerData["flakelab:version"]
-    # The baked tables carry their provenance in the EXR header, and the pixels the material uses.
+    # The fitted tables carry their provenance in the EXR header, and the pixels the material uses.
     tables = sorted(exr.glob("*_table.exr"))
     assert [t.name for t in tables] == ["gold-metallic_table.exr", "white-pearl_table.exr"]
     attrs, px = flakelab._native.read_material_exr(str(tables[0]))
@@ -109,7 +109,7 @@ def test_export_library_materialx_usd(batch, tmp_path):
     assert attrs["flakelab:format"] == "flakelab.material_table/1" and attrs["flakelab:paint"] == "gold-metallic"
     assert attrs["flakelab:flakelab_version"] == flakelab.__version__ and len(attrs["flakelab:paint_sha256"]) == 64
     assert "MERL" in attrs["flakelab:source"]
-    assert px == pytest.approx(flakelab._native.material_lut(paint)[2], rel=1e-7)
+    assert px == pytest.approx(flakelab._native.material_table(paint)[2], rel=1e-7)
     # OpenImageIO (Blender's) reads the same header.
     import OpenImageIO as oiio
 

@@ -31,7 +31,7 @@ def test_preset_builds_the_material(material):
     glossy = [n for n in group.nodes if n.type == "BSDF_GLOSSY"]
     assert len(glossy) == 4 and all(n.distribution == "BECKMANN" for n in glossy)  # gloss, flake, broad, glint
     img = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
-    w, h, px = _native.material_lut(mat.flakelab.paint_json)
+    w, h, px = _native.material_table(mat.flakelab.paint_json)
     assert tuple(img.size) == (w, h) and img.colorspace_settings.name == "Non-Color"
     assert list(img.pixels[:8]) == pytest.approx(px[:8], rel=1e-6)
     for name, value in attributes(mat).items():
@@ -53,7 +53,7 @@ def test_every_slider_moves_only_its_attribute(material, name):
             assert after[k] == pytest.approx(v, rel=1e-6, abs=1e-9), f"moving {name} changed {k}"
     # The material followed: its table is the new paint's.
     img = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
-    _, _, px = _native.material_lut(mat.flakelab.paint_json)
+    _, _, px = _native.material_table(mat.flakelab.paint_json)
     assert list(img.pixels[:64]) == pytest.approx(px[:64], rel=1e-5, abs=1e-7)
 
 
@@ -98,7 +98,7 @@ def test_several_paint_materials_save_and_reload(material, tmp_path):
         assert m.flakelab.paint_json == text
         img = next(n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
         assert img.packed_file is not None, "the table travels inside the .blend"
-        _, _, px = _native.material_lut(text)
+        _, _, px = _native.material_table(text)
         assert list(img.pixels[:32]) == pytest.approx(px[:32], rel=1e-5, abs=1e-7)
 
 

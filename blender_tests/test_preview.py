@@ -79,7 +79,7 @@ def test_flat_patch_preview_equals_brdf_times_cos_times_light(tmp_path, sigma, g
     scene.collection.objects.link(sun)
     _look_at(sun, (0, 0, 0))
     text = flakelab.paint_text(flakelab.preset("blue-metallic"))
-    path, summary = preview.bake(scene, cam, mat, "patch", (12, 8), path=str(tmp_path / "patch.exr"), samples=1, backdrop_samples=1)
+    path, summary = preview.render_pass(scene, cam, mat, "patch", (12, 8), path=str(tmp_path / "patch.exr"), samples=1, backdrop_samples=1)
     assert summary["paint_pixels"] == 96 and summary["lights"] == 1
     pv = _native.Preview(path)
     img = _image(pv.shade_linear(text), 12, 8)
@@ -142,7 +142,7 @@ def test_default_scene_preview_against_a_cycles_render(tmp_path, paint):
     paint_ops.set_paint_text(mat, text)
     cam = built["cameras"]["three_quarter"]
     size = (160, 120)
-    path, _ = preview.bake(scene, cam, mat, "three_quarter", size, path=str(tmp_path / "tq.exr"), samples=64, backdrop_samples=16)
+    path, _ = preview.render_pass(scene, cam, mat, "three_quarter", size, path=str(tmp_path / "tq.exr"), samples=64, backdrop_samples=16)
     pv = _native.Preview(path)
     fast = _image(pv.shade_linear(text), *size)[:, :, :3].astype(np.float64)
     mask = _image(pv.mask(), *size, channels=1)[:, :, 0]
@@ -268,7 +268,7 @@ def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatc
     Path(path).write_bytes(data[: len(data) // 2])
     preview.state.loaded.clear()
     messages = []
-    monkeypatch.setattr(preview, "bake", _recording(preview.bake, messages))
+    monkeypatch.setattr(preview, "render_pass", _recording(preview.render_pass, messages))
     again = _shade(preview, scene, mat, cam)
     assert messages and "not a readable EXR" in preview.state.rebuild_reason, preview.state.rebuild_reason
     assert np.allclose(again, first, atol=0.02)  # a new pass (same seed): the same image within render noise
@@ -288,10 +288,10 @@ def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatc
     assert len(messages) == 3
 
 
-def _recording(bake, messages):
+def _recording(render_pass, messages):
     def wrapper(*args, **kwargs):
         messages.append(args[3])
-        return bake(*args, **kwargs)
+        return render_pass(*args, **kwargs)
 
     return wrapper
 
@@ -304,7 +304,7 @@ def test_slider_move_reshades_the_preview(small_scene, tmp_path, monkeypatch):
     cam = built["cameras"]["three_quarter"]
     before = _shade(preview, scene, mat, cam)
     calls = []
-    monkeypatch.setattr(preview, "bake", lambda *a, **k: calls.append(a))
+    monkeypatch.setattr(preview, "render_pass", lambda *a, **k: calls.append(a))
     mat.flakelab.shade_hue = (mat.flakelab.shade_hue + 120.0) % 360.0
     img = bpy.data.images[preview.IMAGE]
     after = np.array(img.pixels[:], dtype=np.float32)

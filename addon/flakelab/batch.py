@@ -126,14 +126,24 @@ def contact_sheet(paths, out, columns=2):
                 d = ((row * h + y) * W + col * w) * 4
                 px[d : d + w * 4] = src[y * w * 4 : (y + 1) * w * 4]
         sheet.pixels.foreach_set(px)
-        sheet.filepath_raw = out
         sheet.file_format = "PNG"
-        sheet.save()
+        with native.files.atomic_path(out) as tmp:
+            sheet.filepath_raw = tmp
+            sheet.save()
         bpy.data.images.remove(sheet)
     finally:
         for img in imgs:
             bpy.data.images.remove(img)
     return out
+
+
+def render_still(scene, path):
+    """Renders the scene's camera into `path` (atomically: a cancelled or failed render leaves
+    the previous image as it was)."""
+    with native.files.atomic_path(path) as tmp:
+        scene.render.filepath = tmp
+        bpy.ops.render.render(write_still=True)
+    scene.render.filepath = path
 
 
 def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progress=None):
@@ -144,7 +154,7 @@ def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progr
     mat = bpy.data.materials.get("Flakelab Batch Paint") or bpy.data.materials.new("Flakelab Batch Paint")
     built = default_scene.build(scene, mat)
     mat.flakelab.sparkle = sparkle
-    paint_ops.set_paint_text(mat, paint_text)  # the table baked once, with the sparkle set
+    paint_ops.set_paint_text(mat, paint_text)  # the table fitted once, with the sparkle set
     default_scene.configure_render(scene, size[0], size[1], samples)
     os.makedirs(out_dir, exist_ok=True)
     paths, seconds = [], []
@@ -153,9 +163,8 @@ def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progr
             break
         scene.camera = built["cameras"][view]
         path = native.names.inside(out_dir, f"{view}.png")
-        scene.render.filepath = path
         t0 = time.perf_counter()
-        bpy.ops.render.render(write_still=True)
+        render_still(scene, path)
         seconds.append(time.perf_counter() - t0)
         paths.append(path)
     return paths, seconds
@@ -208,7 +217,7 @@ def cmd_preview(args):
         except native.core.FlakelabError as err:
             print(f"flakelab preview: {view}: building the G-buffer ({err})")
             t0 = time.perf_counter()
-            preview.bake(scene, cam, mat, view, size, path)
+            preview.render_pass(scene, cam, mat, view, size, path)
             loaded[view] = native.core.Preview(path, key)
             print(f"flakelab preview: {view}: pass {time.perf_counter() - t0:.1f} s")
 
@@ -316,7 +325,8 @@ def write_materialx(text, path):
     ok, msg = doc.validate()
     if not ok:
         raise ValueError(f"MaterialX validation failed: {msg}")
-    mx.writeToXmlFile(doc, path)
+    with native.files.atomic_path(path) as tmp:
+        mx.writeToXmlFile(doc, tmp)
     return path
 
 
@@ -326,6 +336,12 @@ def write_usd(text, path):
 
     paint = json.loads(text)
     p = openpbr_parameters(text)
+    with native.files.atomic_path(path) as tmp:
+        _write_usd(Usd, Sdf, UsdShade, paint, p, tmp)
+    return path
+
+
+def _write_usd(Usd, Sdf, UsdShade, paint, p, path):
     stage = Usd.Stage.CreateNew(path)
     name = re.sub(r"[^A-Za-z0-9_]+", "_", paint["name"]).strip("_") or "paint"  # a USD prim name: ASCII, no leading digit
     if name[0].isdigit():
@@ -343,7 +359,6 @@ def write_usd(text, path):
     mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
     stage.GetRootLayer().customLayerData = {"flakelab:paint": paint["name"], "flakelab:version": paint["provenance"]["flakelab_version"]}
     stage.GetRootLayer().Save()
-    return path
 
 
 def cmd_export(args):
@@ -386,13 +401,13 @@ def cmd_export(args):
         material.pack_tables()
         lib_dir = os.path.dirname(os.path.abspath(args.library))
         os.makedirs(lib_dir, exist_ok=True)
-        tmp = args.library + ".tmp.blend"
-        bpy.data.libraries.write(tmp, set(mats), fake_user=True, compress=True)
-        os.replace(tmp, args.library)
-        cats = os.path.join(lib_dir, "blender_assets.cats.txt")
-        with open(cats, "w", encoding="utf-8") as f:
-            f.write("# Blender asset catalog definition file (written by Flakelab)\nVERSION 1\n\n")
-            f.write(f"{CATALOG_ID}:{CATALOG_PATH}:{CATALOG_PATH.replace('/', '-')}\n")
+        with native.files.atomic_path(args.library) as tmp:
+            bpy.data.libraries.write(tmp, set(mats), fake_user=True, compress=True)
+        native.files.write_text(
+            os.path.join(lib_dir, "blender_assets.cats.txt"),
+            "# Blender asset catalog definition file (written by Flakelab)\nVERSION 1\n\n"
+            f"{CATALOG_ID}:{CATALOG_PATH}:{CATALOG_PATH.replace('/', '-')}\n",
+        )
         print(f"flakelab export: asset library {args.library} ({len(mats)} materials, catalog {CATALOG_PATH})")
     return done, failed
 

@@ -192,7 +192,7 @@ def _math(nt, op, a=None, b=None, c=None, loc=(0, 0)):
     return n.outputs[0]
 
 
-def lut_image(mat, width, height, pixels):
+def table_image(mat, width, height, pixels):
     """The material's lookup image (float, non-colour, packed into the .blend), updated in place."""
     name = IMAGE_PREFIX + mat.name
     img = bpy.data.images.get(name)
@@ -219,7 +219,7 @@ def pack_tables():
 
 def build(mat, width, height, pixels):
     """(Re)builds the material's node tree around the lookup image."""
-    img = lut_image(mat, width, height, pixels)
+    img = table_image(mat, width, height, pixels)
     # Blender 5.0 gives every material a node tree and deprecates use_nodes; 4.5 needs it set.
     if bpy.app.version < (5, 0, 0) and not mat.use_nodes:
         mat.use_nodes = True
@@ -310,7 +310,7 @@ def apply(mat, st, sparkle=None):
     width, height = table["width"], table["height"]
     pixels = np.frombuffer(table["pixels"], dtype="<f4")
     if mat.get("flakelab_material") == 1 and _group_node(mat) is not None:
-        lut_image(mat, width, height, pixels)
+        table_image(mat, width, height, pixels)
     else:
         build(mat, width, height, pixels)
     on = getattr(getattr(mat, "flakelab", None), "sparkle", False) if sparkle is None else sparkle

@@ -140,8 +140,7 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
         sc = context.scene
         sc.camera = cam
         path = self.files[self.k]
-        sc.render.filepath = path
-        bpy.ops.render.render(write_still=True)
+        batch.render_still(sc, path)
         self.paths.append(path)
         self.k += 1
 

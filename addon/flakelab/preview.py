@@ -70,7 +70,7 @@ def cache_path(view):
     return native.names.inside(cache_dir(), f"{safe}.exr")
 
 
-def bake(scene, camera, mat, view, size, path=None, samples=PASS_SAMPLES, backdrop_samples=BACKDROP_SAMPLES, progress=None):
+def render_pass(scene, camera, mat, view, size, path=None, samples=PASS_SAMPLES, backdrop_samples=BACKDROP_SAMPLES, progress=None):
     """Renders the view's pass (`preview_pass.render`) into the cache, or at `path`. Returns the
     file's path and the core's summary of it."""
     path = path or cache_path(view)
@@ -106,7 +106,7 @@ def load(scene, camera, mat, view, size, rebuild=True, progress=None):
         state.rebuild_reason = reason
         state.status = f"rebuilding the pass: {reason}"
         print(f"Flakelab preview: {state.status}")
-        bake(scene, camera, mat, view, size, path, progress=progress)
+        render_pass(scene, camera, mat, view, size, path, progress=progress)
         pv = native.core.Preview(path, key)
     state.loaded.pop(path, None)
     state.loaded[path] = pv

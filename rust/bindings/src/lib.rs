@@ -309,19 +309,19 @@ fn design(py: Python<'_>, paint_json: &str, sets: Vec<String>) -> PyResult<(Stri
 /// The material's lookup table for a paint: (width, height, RGBA float pixels, bottom row
 /// first — Blender's order). Rows: gloss, flake, broad flake, shade colours; roughnesses.
 #[pyfunction]
-fn material_lut(py: Python<'_>, paint_json: &str) -> PyResult<(usize, usize, Vec<f32>)> {
+fn material_table(py: Python<'_>, paint_json: &str) -> PyResult<(usize, usize, Vec<f32>)> {
     let paint = paint_of(paint_json, "<paint>")?;
-    let lut = py.detach(|| flakelab_core::material::bake(&paint.effective));
-    Ok((flakelab_core::material::LUT_SIZE, flakelab_core::material::LUT_ROWS, lut.pixels()))
+    let lut = py.detach(|| flakelab_core::material::fit_table(&paint.effective));
+    Ok((flakelab_core::material::TABLE_COLUMNS, flakelab_core::material::TABLE_ROWS, lut.pixels()))
 }
 
-/// What the node group computes (the closures of the baked table, by the reference
+/// What the node group computes (the closures of the fitted table, by the reference
 /// implementation of Cycles' Beckmann BSDF) at pairs of directions, and the model there.
 #[pyfunction]
 fn material_eval(py: Python<'_>, paint_json: &str, wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>) -> PyResult<(Vec<[f64; 3]>, Vec<[f64; 3]>)> {
     let paint = paint_of(paint_json, "<paint>")?;
     Ok(py.detach(|| {
-        let lut = flakelab_core::material::bake(&paint.effective);
+        let lut = flakelab_core::material::fit_table(&paint.effective);
         let m = wi.iter().zip(&wo).map(|(a, b)| lut.eval(*a, *b).0).collect();
         let f = wi.iter().zip(&wo).map(|(a, b)| paint.effective.eval(*a, *b).0).collect();
         (m, f)
@@ -347,7 +347,7 @@ fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyResul
     let text = paint.to_json();
     py.detach(|| {
         jobs::check_output_path(&path)?;
-        let lut = flakelab_core::material::bake(&paint.effective);
+        let lut = flakelab_core::material::fit_table(&paint.effective);
         let sha: String = Sha256::digest(text.as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
         let prov = [
             ("format", "flakelab.material_table/1".to_string()),
@@ -360,7 +360,7 @@ fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyResul
                 "bottom to top: gloss, flake, broad flake, shade colours; roughness (gloss, flake, broad); u = cos(view angle)".to_string(),
             ),
         ];
-        flakelab_core::material::write_lut_exr(&lut, &path, &prov)
+        flakelab_core::material::write_table_exr(&lut, &path, &prov)
     })
     .map_err(to_py)
 }
@@ -368,7 +368,7 @@ fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyResul
 /// The `flakelab:*` header attributes and the pixels of a material-table EXR.
 #[pyfunction]
 fn read_material_exr(py: Python<'_>, path: String) -> PyResult<(Vec<(String, String)>, Vec<f32>)> {
-    py.detach(|| flakelab_core::material::read_lut_exr(&path)).map_err(to_py)
+    py.detach(|| flakelab_core::material::read_table_exr(&path)).map_err(to_py)
 }
 
 /// Polar plots (one panel per incidence, plane of incidence, log scale) of a measurement against
@@ -389,7 +389,7 @@ fn write_polar_plot(py: Python<'_>, paint_json: &str, meas_path: String, out_pat
 #[pyfunction]
 fn openpbr_parameters(py: Python<'_>, paint_json: &str) -> PyResult<String> {
     let paint = paint_of(paint_json, "<paint>")?;
-    let p = py.detach(|| flakelab_core::material::openpbr(&paint.effective, &flakelab_core::material::bake(&paint.effective)));
+    let p = py.detach(|| flakelab_core::material::openpbr(&paint.effective, &flakelab_core::material::fit_table(&paint.effective)));
     json(&p)
 }
 
@@ -480,7 +480,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design, m)?)?;
     m.add_function(wrap_pyfunction!(limits, m)?)?;
     m.add_function(wrap_pyfunction!(preset_names, m)?)?;
-    m.add_function(wrap_pyfunction!(material_lut, m)?)?;
+    m.add_function(wrap_pyfunction!(material_table, m)?)?;
     m.add_function(wrap_pyfunction!(material_eval, m)?)?;
     m.add_function(wrap_pyfunction!(material_sparkle, m)?)?;
     m.add_function(wrap_pyfunction!(write_material_exr, m)?)?;

@@ -187,7 +187,7 @@ pub fn shade_reference<'py>(py: Python<'py>, path: String, paint_json: &str, brd
         .detach(|| {
             let g = GBuffer::read(&path)?;
             let out = if material {
-                let lut = flakelab_core::material::bake(&p.effective);
+                let lut = flakelab_core::material::fit_table(&p.effective);
                 core::shade_reference(&g, |wi, wo| lut.eval(wi, wo))
             } else {
                 core::shade_reference(&g, |wi, wo| p.effective.eval(wi, wo))

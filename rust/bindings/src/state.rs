@@ -7,7 +7,7 @@ use crate::errors::{self, to_py};
 use crate::{fit_job, paint_of, py_of};
 use flakelab_core::design::{DesignReport, SetRequest};
 use flakelab_core::jobs;
-use flakelab_core::material::{self, Lut};
+use flakelab_core::material::{self, MaterialTable};
 use flakelab_core::measurement::ReadOptions;
 use flakelab_core::paint::Paint;
 use pyo3::prelude::*;
@@ -18,7 +18,7 @@ struct Computed {
     paint: Paint,
     report: Result<DesignReport, String>,
     readings: flakelab_core::instrument::Readings,
-    table: Lut,
+    table: MaterialTable,
     sparkle: Result<material::Sparkle, String>,
 }
 
@@ -27,7 +27,7 @@ fn compute(paint: Paint, report: Option<DesignReport>) -> Computed {
         Some(r) => Ok(r),
         None => jobs::design_paint(&paint, &[]).map(|(_, r)| r).map_err(|e| e.to_string()),
     };
-    let table = material::bake(&paint.effective);
+    let table = material::fit_table(&paint.effective);
     let readings = flakelab_core::instrument::readings(&paint.effective);
     let sparkle = paint
         .composition
@@ -57,8 +57,8 @@ fn to_dict<'py>(py: Python<'py>, c: Computed) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("readings", py_of(py, &value(&c.readings)?)?)?;
     let pixels: Vec<u8> = c.table.pixels().iter().flat_map(|v| v.to_le_bytes()).collect();
     let table = PyDict::new(py);
-    table.set_item("width", material::LUT_SIZE)?;
-    table.set_item("height", material::LUT_ROWS)?;
+    table.set_item("width", material::TABLE_COLUMNS)?;
+    table.set_item("height", material::TABLE_ROWS)?;
     table.set_item("pixels", PyBytes::new(py, &pixels))?;
     d.set_item("table", table)?;
     match &c.sparkle {
@@ -154,12 +154,12 @@ pub fn attribute_table(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
 pub fn table_axes(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
     let (a, b) = material::texel_u_coefficients();
-    d.set_item("width", material::LUT_SIZE)?;
-    d.set_item("height", material::LUT_ROWS)?;
+    d.set_item("width", material::TABLE_COLUMNS)?;
+    d.set_item("height", material::TABLE_ROWS)?;
     d.set_item("rows", material::ROW_NAMES.to_vec())?;
     d.set_item("u_scale", a)?;
     d.set_item("u_offset", b)?;
-    d.set_item("column_cos", (0..material::LUT_SIZE).map(material::column_cos).collect::<Vec<_>>())?;
-    d.set_item("row_v", (0..material::LUT_ROWS).map(material::row_v).collect::<Vec<_>>())?;
+    d.set_item("column_cos", (0..material::TABLE_COLUMNS).map(material::column_cos).collect::<Vec<_>>())?;
+    d.set_item("row_v", (0..material::TABLE_ROWS).map(material::row_v).collect::<Vec<_>>())?;
     Ok(d)
 }

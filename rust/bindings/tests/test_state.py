@@ -1,5 +1,5 @@
 """PaintState: one call of the native module per user action, holding what the separate calls
-(design, measure, material_lut, material_sparkle) give — the same values, not recomputed ones."""
+(design, measure, material_table, material_sparkle) give — the same values, not recomputed ones."""
 
 import array
 import json
@@ -22,7 +22,7 @@ def test_a_preset_state_is_what_the_separate_calls_give(silver):
     _, report = _native.design(text, [])
     assert silver.report == json.loads(report)
     assert silver.readings == json.loads(_native.measure(text))
-    w, h, pixels = _native.material_lut(text)
+    w, h, pixels = _native.material_table(text)
     assert (silver.table["width"], silver.table["height"]) == (w, h) == (32, 5)
     got = array.array("f", silver.table["pixels"])
     assert len(got) == w * h * 4

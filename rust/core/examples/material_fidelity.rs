@@ -2,7 +2,7 @@
 //! geometries (ΔE00 of π·BRDF): median, p95, max, and the worst geometries.
 //! Run: cargo run --release --example material_fidelity [-- --detail]
 
-use flakelab_core::material::{bake, fidelity, fidelity_geometries, stats};
+use flakelab_core::material::{fidelity, fidelity_geometries, fit_table, stats};
 use flakelab_core::presets::{preset, PRESETS};
 
 fn main() {
@@ -10,11 +10,11 @@ fn main() {
     for (name, _) in PRESETS {
         let p = preset(name).unwrap().effective;
         let t0 = std::time::Instant::now();
-        let lut = bake(&p);
-        let bake_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let lut = fit_table(&p);
+        let fit_ms = t0.elapsed().as_secs_f64() * 1e3;
         let f = fidelity(&p, &lut);
         let (m, p95, max) = stats(f.iter().map(|x| x.2).collect());
-        println!("{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2}   bake {bake_ms:.1} ms");
+        println!("{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2}   table fit {fit_ms:.1} ms");
         if detail {
             for ((s, g, de), (_, _, wi, wo)) in f.iter().zip(fidelity_geometries()) {
                 let (a, b) = (lut.eval(wi, wo), p.eval(wi, wo));

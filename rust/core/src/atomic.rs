@@ -16,10 +16,13 @@ fn temporary(path: &Path) -> Result<PathBuf> {
     if !dir.is_dir() {
         return Err(Error::Io { path: path.display().to_string(), reason: format!("folder {} does not exist", dir.display()) });
     }
+    // At most 64 bytes of the target's name (cut on a character boundary), so that the
+    // temporary name stays within the file system's 255 bytes whatever the target's length.
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| format!(".{e}")).unwrap_or_default();
+    let cut = (0..=name.len().min(64)).rev().find(|&i| name.is_char_boundary(i)).unwrap_or(0);
+    let ext = path.extension().and_then(|e| e.to_str()).filter(|e| e.len() <= 16).map(|e| format!(".{e}")).unwrap_or_default();
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    Ok(dir.join(format!(".{name}.{}-{n}.partial{ext}", std::process::id())))
+    Ok(dir.join(format!(".{}.{}-{n}.partial{ext}", &name[..cut], std::process::id())))
 }
 
 /// Writes `path` by `write(temporary_path)` and a rename; on any failure the temporary file is
@@ -87,6 +90,17 @@ mod tests {
         std::fs::write(sub.join("x"), b"x").unwrap();
         assert!(write_bytes(sub.to_str().unwrap(), b"y").is_err());
         assert_eq!(entries(&d), vec!["sub".to_string(), "table.exr".to_string()]);
+    }
+
+    #[test]
+    fn a_name_of_250_bytes_can_still_be_written() {
+        let d = folder("long");
+        // é straddles the 64-byte cut of the temporary name.
+        let name = format!("{}é{}.csv", "x".repeat(63), "x".repeat(181));
+        assert_eq!(name.len(), 250);
+        let p = d.join(&name);
+        write_bytes(p.to_str().unwrap(), b"long").unwrap();
+        assert_eq!(entries(&d), vec![name]);
     }
 
     #[test]

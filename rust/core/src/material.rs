@@ -1,6 +1,6 @@
 //! The renderer's material: what Cycles' closures compute (a reference implementation, tested
 //! against Cycles renders in `blender_tests/`), and the weights of those closures fitted to the
-//! model per view angle, baked into a lookup table the node group reads.
+//! model per view angle: the table the node group reads.
 //!
 //! No shading node sees the light direction, so the material is a sum of closures whose colours
 //! and roughnesses may depend only on the view angle ϑ (cos ϑ = N·V):
@@ -10,7 +10,7 @@
 //! with G, C, B, A RGB and three Beckmann microfacet lobes (Cycles' Glossy BSDF, no Fresnel):
 //! the binder's gloss, and the flake lobe as the sum of a narrow and a broad lobe, which follows
 //! the refracted Gaussian seen from air better than one lobe does. For each
-//! of [`LUT_SIZE`] view angles the roughnesses are searched around the model's own widths (gloss
+//! of [`TABLE_COLUMNS`] view angles the roughnesses are searched around the model's own widths (gloss
 //! w/√2, flakes η√(2δ), the refracted lobe seen from air) and the colours are the non-negative
 //! least-squares fit, relative error, of the model over light directions in and out of the plane
 //! of incidence. The remaining error — the model's light-side factors tη(σ) and the refracted
@@ -23,10 +23,10 @@ mod sparkle;
 mod table;
 
 pub use closure::beckmann;
-pub use export::{openpbr, read_lut_exr, write_lut_exr, OpenPbr};
+pub use export::{openpbr, read_table_exr, write_table_exr, OpenPbr};
 pub use fidelity::{delta_e_of_brdf, fidelity, fidelity_geometries, stats, FIDELITY_GAMMA_DEG, FIDELITY_SIGMA_DEG};
 pub use sparkle::{jitter_coverage, sparkle, Sparkle, GLINT};
-pub use table::{bake, column_cos, row_v, texel_u, texel_u_coefficients, Lut, BROAD, LUT_ROWS, LUT_SIZE, ROW_NAMES};
+pub use table::{column_cos, fit_table, row_v, texel_u, texel_u_coefficients, MaterialTable, BROAD, ROW_NAMES, TABLE_COLUMNS, TABLE_ROWS};
 
 #[cfg(test)]
 mod tests {
@@ -56,12 +56,12 @@ mod tests {
 
     #[test]
     fn table_exr_round_trips_pixels_and_provenance() {
-        let lut = bake(&crate::synth::sample_paint());
+        let lut = fit_table(&crate::synth::sample_paint());
         let dir = std::env::temp_dir().join(format!("flakelab_exr_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("t.exr").to_string_lossy().to_string();
-        write_lut_exr(&lut, &path, &[("paint", "sample → red".into()), ("version", crate::VERSION.into())]).unwrap();
-        let (attrs, px) = read_lut_exr(&path).unwrap();
+        write_table_exr(&lut, &path, &[("paint", "sample → red".into()), ("version", crate::VERSION.into())]).unwrap();
+        let (attrs, px) = read_table_exr(&path).unwrap();
         assert_eq!(px, lut.pixels());
         assert!(attrs.contains(&("flakelab:paint".to_string(), "sample ? red".to_string())), "{attrs:?}");
         assert!(attrs.iter().any(|(k, v)| k == "flakelab:version" && v == crate::VERSION));
@@ -79,9 +79,9 @@ mod tests {
     }
 
     #[test]
-    fn the_baked_material_follows_the_model() {
+    fn the_table_material_follows_the_model() {
         let p = crate::synth::sample_paint();
-        let lut = bake(&p);
+        let lut = fit_table(&p);
         let (median, p95, max) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
         // At most half the naive Principled baseline (README, "The paint material") (median 3.3, p95 23).
         assert!(median <= 1.6 && p95 <= 11.0, "median {median:.2}, p95 {p95:.2}, max {max:.2}");

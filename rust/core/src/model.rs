@@ -51,7 +51,7 @@ pub struct Effective {
     /// Effective bulk reflectance of all flakes (Eq. 3): < 1/2 for translucent flakes, < 1 for
     /// opaque ones (README "Opaque and translucent flakes").
     pub r_eff: Rgb,
-    /// Flake disalignment δ, the mean of the populations' δ_k (dimensionless; the angular spread
+    /// Flake disalignment δ, the mean of the populations' δ_k (rad²; the angular spread
     /// is √δ radians).
     pub delta: f64,
     /// The shape of P(β): the populations' relative spreads and shares (`flakes.rs`). Absent in
@@ -60,7 +60,7 @@ pub struct Effective {
     pub flakes: FlakeShape,
     /// Refractive index of the binder.
     pub eta: f64,
-    /// Gloss width w (dimensionless; the lobe's angular spread is about w radians).
+    /// Gloss width w (radians; the lobe's angular spread is about w radians).
     pub w: f64,
 }
 

@@ -232,7 +232,7 @@ fn cache_file_round_trips_and_faults_are_named() {
     let e = GBuffer::read(&path).unwrap_err().to_string();
     assert!(e.contains("front.exr"), "{e}");
     // Another EXR (no flakelab header).
-    flakelab_core::material::write_lut_exr(&flakelab_core::material::bake(&paints()[0]), &path, &[]).unwrap();
+    flakelab_core::material::write_table_exr(&flakelab_core::material::fit_table(&paints()[0]), &path, &[]).unwrap();
     let e = GBuffer::read(&path).unwrap_err().to_string();
     assert!(e.contains("not a Flakelab G-buffer"), "{e}");
     // Stale: a key that is not the scene's.

@@ -8,7 +8,7 @@ file format (``flakelab.paint/2``, see README.md).
 import array
 import json
 
-from . import _native, names  # noqa: F401  (names: output names from file-derived text)
+from . import _native, files, names  # noqa: F401  (files: atomic writes; names: output names from file-derived text)
 from .state import PaintState  # noqa: F401  (re-exported API: one crossing per user action)
 from ._native import (  # noqa: F401  (re-exported API)
     PAINT_FORMAT,

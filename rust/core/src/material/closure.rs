@@ -3,6 +3,16 @@
 
 use std::f64::consts::PI;
 
+/// Cycles' rational approximation of the Beckmann Λ at a = 1/(α tan θ) (0 for a ≥ 1.6).
+#[inline]
+fn lambda_of(a: f64) -> f64 {
+    if a < 1.6 {
+        (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a)
+    } else {
+        0.0
+    }
+}
+
 /// Cycles' Beckmann microfacet BSDF (Glossy BSDF, `distribution = 'BECKMANN'`, Fresnel 1):
 /// D G₂ / (4 cos σ cos ϑ), D = exp(−tan²θh/α²)/(π α² cos⁴θh), G₂ = 1/(1 + Λ(wi) + Λ(wo)) with
 /// Cycles' rational approximation of the Beckmann Λ; α = roughness².
@@ -23,12 +33,7 @@ pub fn beckmann(wi: [f64; 3], wo: [f64; 3], alpha: f64) -> f64 {
         if t2 <= 0.0 {
             return 0.0;
         }
-        let a = 1.0 / (alpha * t2.sqrt());
-        if a < 1.6 {
-            (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a)
-        } else {
-            0.0
-        }
+        lambda_of(1.0 / (alpha * t2.sqrt()))
     };
     let g = 1.0 / (1.0 + lambda(ci) + lambda(co));
     d * g / (4.0 * ci * co)
@@ -67,12 +72,7 @@ impl BeckmannGeom {
             if t <= 0.0 {
                 return 0.0;
             }
-            let a = 1.0 / (alpha * t);
-            if a < 1.6 {
-                (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a)
-            } else {
-                0.0
-            }
+            lambda_of(1.0 / (alpha * t))
         };
         (-self.tan2_h / a2).exp() * self.scale / a2 / (1.0 + lambda(self.tan_i) + lambda(self.tan_o))
     }

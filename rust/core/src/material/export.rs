@@ -1,16 +1,16 @@
 //! The table as an EXR file, and the OpenPBR parameters of the standard-material exports.
 
-use super::table::{Lut, LUT_ROWS, LUT_SIZE};
+use super::table::{MaterialTable, TABLE_COLUMNS, TABLE_ROWS};
 use crate::model::Effective;
 use crate::rgb::Rgb;
 
 /// Writes the material's table as an RGBA float EXR (top row first, as EXR stores it; the same
-/// rows as [`Lut::pixels`]) with `provenance` as text attributes of its header (`flakelab:*`),
+/// rows as [`MaterialTable::pixels`]) with `provenance` as text attributes of its header (`flakelab:*`),
 /// atomically. Non-Latin-1 characters (EXR text is bytes) become '?'.
-pub fn write_lut_exr(lut: &Lut, path: &str, provenance: &[(&str, String)]) -> crate::error::Result<()> {
+pub fn write_table_exr(lut: &MaterialTable, path: &str, provenance: &[(&str, String)]) -> crate::error::Result<()> {
     use exr::prelude::*;
     let px = lut.pixels();
-    let (w, h) = (LUT_SIZE, LUT_ROWS);
+    let (w, h) = (TABLE_COLUMNS, TABLE_ROWS);
     let channels = SpecificChannels::rgba(|Vec2(x, y): Vec2<usize>| {
         let k = ((h - 1 - y) * w + x) * 4; // EXR's first row is the top
         (px[k], px[k + 1], px[k + 2], px[k + 3])
@@ -32,7 +32,7 @@ pub fn write_lut_exr(lut: &Lut, path: &str, provenance: &[(&str, String)]) -> cr
 }
 
 /// Reads back a table EXR's `flakelab:*` header attributes and pixels (bottom row first).
-pub fn read_lut_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>, Vec<f32>)> {
+pub fn read_table_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>, Vec<f32>)> {
     use exr::prelude::*;
     let bad = |e: exr::error::Error| crate::error::Error::parse(path, crate::error::Location::File, format!("not a readable EXR: {e}"));
     let image = read_first_rgba_layer_from_file(
@@ -76,8 +76,8 @@ pub struct OpenPbr {
     pub coat_color: [f64; 3],
 }
 
-pub fn openpbr(p: &Effective, lut: &Lut) -> OpenPbr {
-    let k = LUT_SIZE - 1; // normal view
+pub fn openpbr(p: &Effective, lut: &MaterialTable) -> OpenPbr {
+    let k = TABLE_COLUMNS - 1; // normal view
     let flakes = lut.flake[k] + lut.broad[k];
     let total = flakes + lut.shade[k];
     let lum = Rgb::luminance;

@@ -1,6 +1,6 @@
 //! How far the material is from the model: ΔE00 of π·BRDF at the fidelity geometries.
 
-use super::table::Lut;
+use super::table::MaterialTable;
 use crate::instrument::{ciede2000, lab_of_reflectance};
 use crate::model::Effective;
 use crate::rgb::Rgb;
@@ -49,8 +49,8 @@ pub fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
     (q(0.5), q(0.95), *v.last().unwrap_or(&f64::NAN))
 }
 
-/// ΔE00 of the material (as [`Lut::eval`] computes it) against the model at the fidelity
+/// ΔE00 of the material (as [`MaterialTable::eval`] computes it) against the model at the fidelity
 /// geometries: (σ, γ, ΔE00) each.
-pub fn fidelity(p: &Effective, lut: &Lut) -> Vec<(f64, f64, f64)> {
+pub fn fidelity(p: &Effective, lut: &MaterialTable) -> Vec<(f64, f64, f64)> {
     fidelity_geometries().into_iter().map(|(s, g, wi, wo)| (s, g, delta_e_of_brdf(lut.eval(wi, wo), p.eval(wi, wo)))).collect()
 }

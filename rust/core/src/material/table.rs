@@ -7,18 +7,18 @@ use crate::model::Effective;
 use crate::rgb::Rgb;
 use std::f64::consts::PI;
 
-/// View angles of the table: cos ϑ = k/(LUT_SIZE − 1), k = 0 … LUT_SIZE − 1.
-pub const LUT_SIZE: usize = 32;
+/// View angles of the table: cos ϑ = k/(TABLE_COLUMNS − 1), k = 0 … TABLE_COLUMNS − 1.
+pub const TABLE_COLUMNS: usize = 32;
 /// Rows of the table image: gloss colour, flake colour, broad flake colour, shade colour,
 /// (gloss roughness, flake roughness, broad roughness) — roughness as Cycles takes it, √α.
-pub const LUT_ROWS: usize = 5;
+pub const TABLE_ROWS: usize = 5;
 
 /// What each row of the table image holds, bottom row first.
-pub const ROW_NAMES: [&str; LUT_ROWS] = ["gloss", "flake", "broad", "shade", "roughness"];
+pub const ROW_NAMES: [&str; TABLE_ROWS] = ["gloss", "flake", "broad", "shade", "roughness"];
 
-/// The view angle of column `k`: cos ϑ = k/(LUT_SIZE − 1).
+/// The view angle of column `k`: cos ϑ = k/(TABLE_COLUMNS − 1).
 pub fn column_cos(k: usize) -> f64 {
-    k as f64 / (LUT_SIZE - 1) as f64
+    k as f64 / (TABLE_COLUMNS - 1) as f64
 }
 
 /// The texture coordinate u at which the node tree reads view angle cos ϑ: texel centres,
@@ -31,18 +31,18 @@ pub fn texel_u(cos_view: f64) -> f64 {
 
 /// (a, b) of u = a·cos ϑ + b: a = (W − 1)/W, b = 0.5/W.
 pub fn texel_u_coefficients() -> (f64, f64) {
-    let w = LUT_SIZE as f64;
+    let w = TABLE_COLUMNS as f64;
     ((w - 1.0) / w, 0.5 / w)
 }
 
 /// The texture coordinate v of row `row`'s centre.
 pub fn row_v(row: usize) -> f64 {
-    (row as f64 + 0.5) / LUT_ROWS as f64
+    (row as f64 + 0.5) / TABLE_ROWS as f64
 }
 
 /// The material's closure weights at the view angles of the table.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Lut {
+pub struct MaterialTable {
     pub gloss: Vec<Rgb>,
     pub flake: Vec<Rgb>,
     /// The broad flake lobe (roughness α_f·[`BROAD`]).
@@ -231,16 +231,16 @@ fn solve_colours(weights: &[Rgb], target: &[Rgb], basis: [&[f64]; NB]) -> ([[f64
     (cols, cost)
 }
 
-/// Bakes the material's table for a paint (the view angles on two threads).
-pub fn bake(p: &Effective) -> Lut {
+/// Fits the material's table to a paint's model (the view angles on two threads).
+pub fn fit_table(p: &Effective) -> MaterialTable {
     let fits: Vec<ViewFit> = std::thread::scope(|scope| {
-        let half = LUT_SIZE / 2;
-        let other = scope.spawn(move || (half..LUT_SIZE).map(|k| fit_view(p, column_cos(k))).collect::<Vec<_>>());
+        let half = TABLE_COLUMNS / 2;
+        let other = scope.spawn(move || (half..TABLE_COLUMNS).map(|k| fit_view(p, column_cos(k))).collect::<Vec<_>>());
         let mut v: Vec<ViewFit> = (0..half).map(|k| fit_view(p, column_cos(k))).collect();
         v.extend(other.join().unwrap_or_default());
         v
     });
-    Lut {
+    MaterialTable {
         gloss: fits.iter().map(|f| f.cols[0]).collect(),
         flake: fits.iter().map(|f| f.cols[1]).collect(),
         broad: fits.iter().map(|f| f.cols[2]).collect(),
@@ -250,14 +250,14 @@ pub fn bake(p: &Effective) -> Lut {
     }
 }
 
-impl Lut {
+impl MaterialTable {
     /// The table as an RGBA float image, row-major from the bottom row (Blender's pixel order):
     /// rows [`ROW_NAMES`]: the gloss, flake, broad flake and shade colours, then the roughnesses
     /// (√α_g, √α_f, √α_broad); alpha 1.
     pub fn pixels(&self) -> Vec<f32> {
-        let mut v = Vec::with_capacity(LUT_SIZE * LUT_ROWS * 4);
-        for row in 0..LUT_ROWS {
-            for k in 0..LUT_SIZE {
+        let mut v = Vec::with_capacity(TABLE_COLUMNS * TABLE_ROWS * 4);
+        for row in 0..TABLE_ROWS {
+            for k in 0..TABLE_COLUMNS {
                 let c = match row {
                     0 => self.gloss[k],
                     1 => self.flake[k],
@@ -277,8 +277,8 @@ impl Lut {
         if wi[2] <= 0.0 || wo[2] <= 0.0 {
             return Rgb::ZERO;
         }
-        let x = wo[2].clamp(0.0, 1.0) * (LUT_SIZE - 1) as f64;
-        let k = (x.floor() as usize).min(LUT_SIZE - 2);
+        let x = wo[2].clamp(0.0, 1.0) * (TABLE_COLUMNS - 1) as f64;
+        let k = (x.floor() as usize).min(TABLE_COLUMNS - 2);
         let t = x - k as f64;
         let mix = |a: Rgb, b: Rgb| a * (1.0 - t) + b * t;
         // Cycles interpolates the stored roughness √α, as the image holds it.
