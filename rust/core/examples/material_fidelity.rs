@@ -1,4 +1,4 @@
-//! Prints, per preset, the fidelity of the baked material against the model at the issue-4
+//! Prints, per preset, the fidelity of the fitted table material against the model at the fidelity
 //! geometries (ΔE00 of π·BRDF): median, p95, max, and the worst geometries.
 //! Run: cargo run --release --example material_fidelity [-- --detail]
 
