@@ -25,8 +25,14 @@ pub fn fresnel(cos_theta: f64, eta: f64) -> f64 {
 /// Cosine of the refracted polar angle ϑ̄ for a direction of polar cosine `cos_theta` entering a
 /// medium of relative index `eta` ≥ 1 (Eq. 2).
 pub fn refracted_cos(cos_theta: f64, eta: f64) -> f64 {
-    let sin2_t = (1.0 - cos_theta * cos_theta) / (eta * eta);
-    (1.0 - sin2_t).max(0.0).sqrt()
+    refracted_cos_at_least(cos_theta, eta, 0.0)
+}
+
+/// [`refracted_cos`] with cos²ϑ̄ held at `floor` or above (the preview's per-pixel directions
+/// keep it away from 0, where a grazing ray would divide by it).
+#[inline]
+pub fn refracted_cos_at_least(cos_theta: f64, eta: f64, floor: f64) -> f64 {
+    (1.0 - (1.0 - cos_theta * cos_theta) / (eta * eta)).max(floor).sqrt()
 }
 
 /// F(η) = ∫₀^{π/2} r_{1/η}(ϑ) sin 2ϑ dϑ (Eq. 4): the average reflectance, for diffuse light, of

@@ -1,5 +1,7 @@
 """Type stub of the native module (rust/bindings/src). Paints cross as paint-file JSON text
-(`flakelab.paint/2`), except `fit_samples`, which returns the paint as a dict. Checked against the
+(`flakelab.paint/2`), except `fit_samples`, which returns the paint as a dict, and the state
+functions (`paint_state`, `preset_state`, `fit_state`: one call per user action), which return the
+paint's text with its report, readings, table and sparkle as Python objects. Checked against the
 module by rust/bindings/tests/test_stub.py: every name, parameter and default."""
 
 from collections.abc import Buffer, Sequence

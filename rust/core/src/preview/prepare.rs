@@ -2,6 +2,7 @@
 //! of arrays, f32), and the small vector and random helpers it needs.
 
 use super::*;
+use crate::fresnel::refracted_cos_at_least;
 use crate::random::{hash_uniform, normal_quantile};
 
 /// What the η-dependent preparation reads: the camera, the rig and the paint pixels' surface.
@@ -109,8 +110,8 @@ impl View {
                     };
                     let (g, _) = Geometry::from_invariants(&inv, eta);
                     // Refracted cosines for the widening and the half-vector solid angle.
-                    let cs_in = (1.0 - (1.0 - cs * cs) / (eta * eta)).max(1e-12).sqrt();
-                    let ct_in = (1.0 - (1.0 - ct * ct) / (eta * eta)).max(1e-12).sqrt();
+                    let cs_in = refracted_cos_at_least(cs, eta, 1e-12);
+                    let ct_in = refracted_cos_at_least(ct, eta, 1e-12);
                     let dot_in = (d.dot - cs * ct) / (eta * eta) + cs_in * ct_in;
                     let cos_d_in = (0.5 * (1.0 + dot_in)).max(1e-6).sqrt();
                     let slope = cs / (2.0 * eta * cs_in);
