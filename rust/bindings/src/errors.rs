@@ -25,3 +25,24 @@ pub fn to_py(e: Error) -> PyErr {
         Error::Unidentifiable { .. } => FitError::new_err(msg),
     }
 }
+
+create_exception!(
+    _native,
+    InternalError,
+    FlakelabError,
+    "A defect inside Flakelab (a Rust panic), caught at the binding: the message says where; the inputs and files are untouched."
+);
+
+/// Runs `f` without the GIL and turns a panic inside it into an InternalError naming the panic
+/// (where and why), so that no defect of the core ends the user's Blender or Python session
+/// with an abort, and a caller's `except FlakelabError` sees it like any other error.
+pub fn guarded<T: Send, F: FnOnce() -> T + Send>(py: pyo3::Python<'_>, f: F) -> pyo3::PyResult<T> {
+    py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))).map_err(|payload| {
+        let why = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic without a message".to_string());
+        InternalError::new_err(format!("internal error in Flakelab (please report it): {why}"))
+    })
+}

@@ -1,13 +1,16 @@
 //! Thin pyo3 binding of `flakelab-core`: convert → release the GIL → call the core → convert.
 //! Paints cross the boundary as their JSON text (the paint file format), so Python never holds
 //! a second definition of them; `fit_samples`, the in-memory fit that loops call, hands over the
-//! same content already as Python objects (`py_of`: what `json.loads` of that text gives). No `unwrap()` here: a panic would end the user's Blender session.
+//! same content already as Python objects (`py_of`: what `json.loads` of that text gives).
+//! Every call into the core runs in `errors::guarded`: without the GIL, and with a panic caught
+//! and raised as `InternalError` (a FlakelabError naming the panic), so a defect of the core never
+//! aborts the user's Blender. No `unwrap()` here all the same.
 
 mod errors;
 mod preview;
 mod state;
 
-use errors::to_py;
+use errors::{guarded, to_py};
 use flakelab_core::design as design_core;
 use flakelab_core::fit::{closed_form, Loss};
 use flakelab_core::jobs::{self, FitJob};
@@ -46,7 +49,7 @@ fn fit_file(
     eta_range: Option<(f64, f64)>,
 ) -> PyResult<String> {
     let job = fit_job(eta, loss, flakes, flake_kind, eta_range, ReadOptions { drop_invalid, merl_stride }, name)?;
-    py.detach(|| jobs::fit_file(&path, &job).map(|p| p.to_json())).map_err(to_py)
+    guarded(py, || jobs::fit_file(&path, &job).map(|p| p.to_json()))?.map_err(to_py)
 }
 
 /// The fit job of the binding's keyword arguments (names checked, η's range too).
@@ -136,14 +139,14 @@ fn parse_paint(text: &str, source: &str) -> PyResult<String> {
 /// Reads and validates a paint file; returns its JSON text.
 #[pyfunction]
 fn read_paint(py: Python<'_>, path: String) -> PyResult<String> {
-    py.detach(|| jobs::read_paint(&path).map(|p| p.to_json())).map_err(to_py)
+    guarded(py, || jobs::read_paint(&path).map(|p| p.to_json()))?.map_err(to_py)
 }
 
 /// Writes a paint (JSON text, validated first) to `path` atomically.
 #[pyfunction]
 fn write_paint(py: Python<'_>, text: &str, path: String) -> PyResult<()> {
     let paint = paint_of(text, "<paint>")?;
-    py.detach(|| jobs::write_paint(&paint, &path)).map_err(to_py)
+    guarded(py, || jobs::write_paint(&paint, &path))?.map_err(to_py)
 }
 
 /// Fails with FileError unless `path` can be written.
@@ -158,7 +161,7 @@ fn check_output_path(path: &str) -> PyResult<()> {
 fn eval_file(py: Python<'_>, paint_json: &str, meas_path: String, out_path: String, drop_invalid: bool) -> PyResult<usize> {
     let paint = paint_of(paint_json, "<paint>")?;
     let read = ReadOptions { drop_invalid, merl_stride: 1 };
-    py.detach(|| jobs::eval_file(&paint, &meas_path, read, &out_path)).map_err(to_py)
+    guarded(py, || jobs::eval_file(&paint, &meas_path, read, &out_path))?.map_err(to_py)
 }
 
 /// BRDF (1/sr, RGB) of a paint at pairs of unit directions (local frame, z = normal).
@@ -168,7 +171,7 @@ fn brdf(py: Python<'_>, paint_json: &str, wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>) 
     if wi.len() != wo.len() {
         return Err(errors::ParameterError::new_err(format!("wi has {} directions, wo {}", wi.len(), wo.len())));
     }
-    Ok(py.detach(|| wi.iter().zip(&wo).map(|(a, b)| paint.effective.eval(*a, *b).0).collect()))
+    guarded(py, || wi.iter().zip(&wo).map(|(a, b)| paint.effective.eval(*a, *b).0).collect())
 }
 
 /// The built-in reference paint (a red metallic) as paint JSON.
@@ -204,7 +207,7 @@ fn paint_from_effective(name: &str, a_eff: [f64; 3], r_eff: [f64; 3], spread_deg
 #[pyo3(signature = (paint_json, out_path, *, noise=0.01, seed=1))]
 fn write_paper_grid(py: Python<'_>, paint_json: &str, out_path: String, noise: f64, seed: u64) -> PyResult<usize> {
     let paint = paint_of(paint_json, "<paint>")?;
-    py.detach(|| {
+    guarded(py, || {
         jobs::check_output_path(&out_path)?;
         let m = synth::paper_grid_measurement(&paint.effective, noise, seed);
         let values: Vec<_> = m.samples.iter().map(|s| s.value).collect();
@@ -215,7 +218,7 @@ fn write_paper_grid(py: Python<'_>, paint_json: &str, out_path: String, noise: f
         );
         measurement::write_csv(&out_path, &m, &values, &comment)?;
         Ok(values.len())
-    })
+    })?
     .map_err(to_py)
 }
 
@@ -223,10 +226,10 @@ fn write_paper_grid(py: Python<'_>, paint_json: &str, out_path: String, noise: f
 #[pyfunction]
 fn write_merl(py: Python<'_>, paint_json: &str, out_path: String) -> PyResult<()> {
     let paint = paint_of(paint_json, "<paint>")?;
-    py.detach(|| {
+    guarded(py, || {
         jobs::check_output_path(&out_path)?;
         measurement::merl::write(&out_path, |wi, wo| paint.effective.eval(wi, wo))
-    })
+    })?
     .map_err(to_py)
 }
 
@@ -234,10 +237,10 @@ fn write_merl(py: Python<'_>, paint_json: &str, out_path: String) -> PyResult<()
 #[pyfunction]
 #[pyo3(signature = (path, *, drop_invalid=false))]
 fn inspect_measurement(py: Python<'_>, path: String, drop_invalid: bool) -> PyResult<(String, usize, usize, String)> {
-    py.detach(|| {
+    guarded(py, || {
         measurement::read_measurement(&path, ReadOptions { drop_invalid, merl_stride: 0 })
             .map(|m| (m.kind.name().to_string(), m.samples.len(), m.dropped_invalid, m.sha256))
-    })
+    })?
     .map_err(to_py)
 }
 
@@ -245,10 +248,10 @@ fn inspect_measurement(py: Python<'_>, path: String, drop_invalid: bool) -> PyRe
 /// without gloss; returns (a_eff, r_eff, delta).
 #[pyfunction]
 fn closed_form_file(py: Python<'_>, path: String, eta: f64) -> PyResult<([f64; 3], [f64; 3], f64)> {
-    py.detach(|| {
+    guarded(py, || {
         let m = measurement::read_measurement(&path, ReadOptions::default())?;
         closed_form::solve_adaptive(&m.samples, eta).map(|c| (c.a_eff.0, c.r_eff.0, c.delta))
-    })
+    })?
     .map_err(to_py)
 }
 
@@ -302,7 +305,7 @@ fn json<T: serde::Serialize>(v: &T) -> PyResult<String> {
 fn design(py: Python<'_>, paint_json: &str, sets: Vec<String>) -> PyResult<(String, String)> {
     let paint = paint_of(paint_json, "<paint>")?;
     let requests = sets.iter().map(|t| design_core::parse_set(t)).collect::<Result<Vec<_>, _>>().map_err(to_py)?;
-    let (out, report) = py.detach(|| jobs::design_paint(&paint, &requests)).map_err(to_py)?;
+    let (out, report) = guarded(py, || jobs::design_paint(&paint, &requests))?.map_err(to_py)?;
     Ok((out.to_json(), json(&report)?))
 }
 
@@ -311,7 +314,7 @@ fn design(py: Python<'_>, paint_json: &str, sets: Vec<String>) -> PyResult<(Stri
 #[pyfunction]
 fn material_table(py: Python<'_>, paint_json: &str) -> PyResult<(usize, usize, Vec<f32>)> {
     let paint = paint_of(paint_json, "<paint>")?;
-    let lut = py.detach(|| flakelab_core::material::fit_table(&paint.effective));
+    let lut = guarded(py, || flakelab_core::material::fit_table(&paint.effective))?;
     Ok((flakelab_core::material::TABLE_COLUMNS, flakelab_core::material::TABLE_ROWS, lut.pixels()))
 }
 
@@ -320,12 +323,12 @@ fn material_table(py: Python<'_>, paint_json: &str) -> PyResult<(usize, usize, V
 #[pyfunction]
 fn material_eval(py: Python<'_>, paint_json: &str, wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>) -> PyResult<(Vec<[f64; 3]>, Vec<[f64; 3]>)> {
     let paint = paint_of(paint_json, "<paint>")?;
-    Ok(py.detach(|| {
+    guarded(py, || {
         let lut = flakelab_core::material::fit_table(&paint.effective);
         let m = wi.iter().zip(&wo).map(|(a, b)| lut.eval(*a, *b).0).collect();
         let f = wi.iter().zip(&wo).map(|(a, b)| paint.effective.eval(*a, *b).0).collect();
         (m, f)
-    }))
+    })
 }
 
 /// The node tree's sparkle parameters for a paint (JSON: cells_per_m, radius_cells, coverage, glint).
@@ -345,7 +348,7 @@ fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyResul
     use sha2::{Digest, Sha256};
     let paint = paint_of(paint_json, "<paint>")?;
     let text = paint.to_json();
-    py.detach(|| {
+    guarded(py, || {
         jobs::check_output_path(&path)?;
         let lut = flakelab_core::material::fit_table(&paint.effective);
         let sha: String = Sha256::digest(text.as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
@@ -361,14 +364,14 @@ fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyResul
             ),
         ];
         flakelab_core::material::write_table_exr(&lut, &path, &prov)
-    })
+    })?
     .map_err(to_py)
 }
 
 /// The `flakelab:*` header attributes and the pixels of a material-table EXR.
 #[pyfunction]
 fn read_material_exr(py: Python<'_>, path: String) -> PyResult<(Vec<(String, String)>, Vec<f32>)> {
-    py.detach(|| flakelab_core::material::read_table_exr(&path)).map_err(to_py)
+    guarded(py, || flakelab_core::material::read_table_exr(&path))?.map_err(to_py)
 }
 
 /// Polar plots (one panel per incidence, plane of incidence, log scale) of a measurement against
@@ -377,11 +380,11 @@ fn read_material_exr(py: Python<'_>, path: String) -> PyResult<(Vec<(String, Str
 #[pyo3(signature = (paint_json, meas_path, out_path, *, drop_invalid=false))]
 fn write_polar_plot(py: Python<'_>, paint_json: &str, meas_path: String, out_path: String, drop_invalid: bool) -> PyResult<usize> {
     let paint = paint_of(paint_json, "<paint>")?;
-    py.detach(|| {
+    guarded(py, || {
         jobs::check_output_path(&out_path)?;
         let m = measurement::read_measurement(&meas_path, ReadOptions { drop_invalid, merl_stride: 0 })?;
         flakelab_core::plot::write_polar_png(&m.samples, &paint.effective, &out_path)
-    })
+    })?
     .map_err(to_py)
 }
 
@@ -389,7 +392,7 @@ fn write_polar_plot(py: Python<'_>, paint_json: &str, meas_path: String, out_pat
 #[pyfunction]
 fn openpbr_parameters(py: Python<'_>, paint_json: &str) -> PyResult<String> {
     let paint = paint_of(paint_json, "<paint>")?;
-    let p = py.detach(|| flakelab_core::material::openpbr(&paint.effective, &flakelab_core::material::fit_table(&paint.effective)));
+    let p = guarded(py, || flakelab_core::material::openpbr(&paint.effective, &flakelab_core::material::fit_table(&paint.effective)))?;
     json(&p)
 }
 
@@ -440,6 +443,13 @@ fn average_fresnel(eta: f64) -> f64 {
     flakelab_core::fresnel::average_fresnel_internal(eta)
 }
 
+/// Panics inside the core's call path on purpose, so that a test can check a panic arrives as
+/// InternalError with its message (and Python goes on). Not part of the API.
+#[pyfunction]
+fn _panic_for_tests(py: Python<'_>, message: String) -> PyResult<()> {
+    guarded(py, || -> () { panic!("{message}") })
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -450,6 +460,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ParameterError", py.get_type::<errors::ParameterError>())?;
     m.add("FileError", py.get_type::<errors::FileError>())?;
     m.add("FitError", py.get_type::<errors::FitError>())?;
+    m.add("InternalError", py.get_type::<errors::InternalError>())?;
+    m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_function(wrap_pyfunction!(fit_file, m)?)?;
     m.add_function(wrap_pyfunction!(preview::gbuffer_from_blender, m)?)?;
     m.add_function(wrap_pyfunction!(preview::gbuffer_key, m)?)?;

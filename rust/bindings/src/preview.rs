@@ -1,7 +1,7 @@
 //! The exact preview (core `preview`): G-buffer conversion, the environment's directions, and a
 //! loaded view that shades any paint.
 
-use crate::errors::{self, to_py};
+use crate::errors::{self, guarded, to_py};
 use flakelab_core::design::Attribute;
 use flakelab_core::paint::Paint;
 use flakelab_core::preview::gbuffer::GBuffer;
@@ -19,19 +19,19 @@ fn paint(text: &str) -> PyResult<Paint> {
 #[pyfunction]
 #[pyo3(signature = (passes, meta_json, out, backdrop=None))]
 pub fn gbuffer_from_blender(py: Python<'_>, passes: String, meta_json: String, out: String, backdrop: Option<String>) -> PyResult<String> {
-    py.detach(|| {
+    guarded(py, || {
         let g = GBuffer::from_blender(&passes, backdrop.as_deref(), &meta_json)?;
         g.write(&out)?;
         let paint_pixels = g.mask.iter().filter(|&&m| m > 0.0).count();
         Ok(serde_json::json!({"width": g.meta.width, "height": g.meta.height, "paint_pixels": paint_pixels, "lights": g.meta.lights.len(), "bytes": g.memory_bytes()}).to_string())
-    })
+    })?
     .map_err(to_py)
 }
 
 /// The scene key a G-buffer file was made for (reads the whole file: a damaged one fails here).
 #[pyfunction]
 pub fn gbuffer_key(py: Python<'_>, path: String) -> PyResult<String> {
-    py.detach(|| GBuffer::read(&path).map(|g| g.meta.scene_key)).map_err(to_py)
+    guarded(py, || GBuffer::read(&path).map(|g| g.meta.scene_key))?.map_err(to_py)
 }
 
 /// Median cut of an equirectangular environment (float32 buffer, bottom row first, 3 or 4
@@ -41,7 +41,8 @@ pub fn env_lights(py: Python<'_>, pixels: &Bound<'_, PyAny>, width: usize, heigh
     let buf = PyBuffer::<f32>::get(pixels)
         .map_err(|e| errors::ParameterError::new_err(format!("environment pixels: {e} (expected a buffer of float32)")))?;
     let v = buf.to_vec(py)?;
-    py.detach(|| envmap::median_cut(&v, width, height, channels, k).map(|l| serde_json::to_string(&l).unwrap_or_default())).map_err(to_py)
+    guarded(py, || envmap::median_cut(&v, width, height, channels, k).map(|l| serde_json::to_string(&l).unwrap_or_default()))?
+        .map_err(to_py)
 }
 
 /// A predefined view loaded from its G-buffer file, ready to shade paints.
@@ -57,13 +58,13 @@ impl Preview {
     #[new]
     #[pyo3(signature = (path, scene_key=None))]
     fn new(py: Python<'_>, path: String, scene_key: Option<String>) -> PyResult<Preview> {
-        py.detach(|| {
+        guarded(py, || {
             let g = match &scene_key {
                 Some(k) => GBuffer::read_for(&path, k)?,
                 None => GBuffer::read(&path)?,
             };
             Ok(Preview { inner: core::Preview::new(&g), key: g.meta.scene_key })
-        })
+        })?
         .map_err(to_py)
     }
 
@@ -110,7 +111,7 @@ impl Preview {
         let opts = options(&p, sparkle, threads);
         let (w, h) = (self.inner.width, self.inner.height);
         let inner = &mut self.inner;
-        let bytes = py.detach(|| {
+        let bytes = guarded(py, || {
             let px = inner.shade(&p.effective, opts);
             let mut out = Vec::with_capacity(px.len() * 4);
             for y in 0..h {
@@ -120,7 +121,7 @@ impl Preview {
                 }
             }
             out
-        });
+        })?;
         Ok(PyBytes::new(py, &bytes))
     }
 
@@ -137,7 +138,7 @@ impl Preview {
         let p = paint(paint_json)?;
         let opts = options(&p, sparkle, threads);
         let inner = &mut self.inner;
-        let bytes = py.detach(|| inner.shade_rgba8(&p.effective, opts, exposure).to_vec());
+        let bytes = guarded(py, || inner.shade_rgba8(&p.effective, opts, exposure).to_vec())?;
         Ok(PyBytes::new(py, &bytes))
     }
 
@@ -148,10 +149,10 @@ impl Preview {
         let opts = options(&p, sparkle, 0);
         let (w, h) = (self.inner.width, self.inner.height);
         let inner = &mut self.inner;
-        py.detach(|| {
+        guarded(py, || {
             let px: Vec<[u8; 3]> = inner.shade_rgba8(&p.effective, opts, exposure).chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect();
             flakelab_core::plot::write_png(&path, w, h, &px)
-        })
+        })?
         .map_err(to_py)
     }
 }

@@ -3,7 +3,7 @@
 //! attributes and their feasible ranges), the instrument readings, the material's table and the
 //! sparkle parameters — as Python objects (`py_of`), so nothing is parsed twice.
 
-use crate::errors::{self, to_py};
+use crate::errors::{self, guarded, to_py};
 use crate::{fit_job, paint_of, py_of};
 use flakelab_core::design::{DesignReport, SetRequest};
 use flakelab_core::jobs;
@@ -102,7 +102,7 @@ pub fn paint_state<'py>(py: Python<'py>, paint_json: &str, moves: Vec<(String, f
 #[pyfunction]
 pub fn preset_state<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
     let paint = flakelab_core::presets::preset(name).map_err(to_py)?;
-    let computed = py.detach(|| compute(paint, None));
+    let computed = guarded(py, || compute(paint, None))?;
     to_dict(py, computed)
 }
 
@@ -123,7 +123,7 @@ pub fn fit_state<'py>(
     eta_range: Option<(f64, f64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let job = fit_job(eta, loss, flakes, flake_kind, eta_range, ReadOptions { drop_invalid, merl_stride }, name)?;
-    let computed = py.detach(|| jobs::fit_file(&path, &job).map(|p| compute(p, None))).map_err(to_py)?;
+    let computed = guarded(py, || jobs::fit_file(&path, &job).map(|p| compute(p, None)))?.map_err(to_py)?;
     to_dict(py, computed)
 }
 

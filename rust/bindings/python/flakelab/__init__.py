@@ -16,6 +16,7 @@ from ._native import (  # noqa: F401  (re-exported API)
     FitError,
     FlakelabError,
     InputError,
+    InternalError,
     ParameterError,
     Preview,
     __version__,
