@@ -42,3 +42,14 @@ def test_a_long_name_still_fits(tmp_path):
 def test_a_missing_folder_is_named(tmp_path):
     with pytest.raises(FileNotFoundError, match="nowhere"):
         files.write_text(tmp_path / "nowhere" / "x.txt", "x")
+
+
+def test_a_killed_writers_temporary_file_goes_with_the_next_write(tmp_path):
+    out = tmp_path / "sheet.png"
+    dead = tmp_path / ".sheet.png.4194399-0.partial.png"  # above Linux's largest pid (2²²)
+    live = tmp_path / f".sheet.png.{os.getpid()}-999.partial.png"
+    other = tmp_path / ".other.png.4194399-0.partial.png"
+    for f in (dead, live, other):
+        f.write_bytes(b"half")
+    files.write_text(out, "whole")
+    assert not dead.exists() and live.exists() and other.exists() and out.read_text() == "whole"

@@ -18,18 +18,49 @@ fn temporary(path: &Path) -> Result<PathBuf> {
     }
     // At most 64 bytes of the target's name (cut on a character boundary), so that the
     // temporary name stays within the file system's 255 bytes whatever the target's length.
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    let cut = (0..=name.len().min(64)).rev().find(|&i| name.is_char_boundary(i)).unwrap_or(0);
     let ext = path.extension().and_then(|e| e.to_str()).filter(|e| e.len() <= 16).map(|e| format!(".{e}")).unwrap_or_default();
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    Ok(dir.join(format!(".{}.{}-{n}.partial{ext}", &name[..cut], std::process::id())))
+    Ok(dir.join(format!(".{}.{}-{n}.partial{ext}", stem(path), std::process::id())))
+}
+
+/// The cut of the target's name that starts its temporary files' names (at most 64 bytes).
+fn stem(path: &Path) -> &str {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let cut = (0..=name.len().min(64)).rev().find(|&i| name.is_char_boundary(i)).unwrap_or(0);
+    &name[..cut]
+}
+
+/// Removes the temporary files of `path` left by processes that no longer run (a writer killed
+/// mid-write cannot remove its own). Only where the process table can be read (/proc); a
+/// temporary file of a live process, this one's included, is never touched.
+fn remove_stale(path: &Path) {
+    let proc_fs = Path::new("/proc/self");
+    let Some(dir) = path.parent().map(|d| if d.as_os_str().is_empty() { Path::new(".") } else { d }) else { return };
+    if !proc_fs.exists() {
+        return;
+    }
+    let prefix = format!(".{}.", stem(path));
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let Some(rest) = name.strip_prefix(&prefix) else { continue };
+        let Some((pid, tail)) = rest.split_once('-') else { continue };
+        let Ok(pid) = pid.parse::<u32>() else { continue };
+        if !tail.contains(".partial") || pid == std::process::id() || Path::new("/proc").join(pid.to_string()).exists() {
+            continue;
+        }
+        let _ = std::fs::remove_file(e.path());
+    }
 }
 
 /// Writes `path` by `write(temporary_path)` and a rename; on any failure the temporary file is
-/// removed and the error names `path`.
+/// removed and the error names `path`. Temporary files of this path left by killed writers are
+/// removed first.
 pub fn write_with(path: &str, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let target = Path::new(path);
     let tmp = temporary(target)?;
+    remove_stale(target);
     let result = write(&tmp).and_then(|()| std::fs::rename(&tmp, target).map_err(|e| Error::io(path, &e)));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -101,6 +132,23 @@ mod tests {
         let p = d.join(&name);
         write_bytes(p.to_str().unwrap(), b"long").unwrap();
         assert_eq!(entries(&d), vec![name]);
+    }
+
+    #[test]
+    fn a_killed_writers_temporary_file_goes_with_the_next_write() {
+        let d = folder("stale");
+        let p = d.join("paint.json");
+        // A temporary file of a process that does not run (pid beyond the kernel's maximum),
+        // one of this process (a write in flight), and someone else's file.
+        let dead = d.join(".paint.json.4294967294-0.partial.json");
+        let live = d.join(format!(".paint.json.{}-999.partial.json", std::process::id()));
+        let other = d.join(".other.json.4294967294-0.partial.json");
+        for f in [&dead, &live, &other] {
+            std::fs::write(f, b"half").unwrap();
+        }
+        write_bytes(p.to_str().unwrap(), b"whole").unwrap();
+        assert!(!dead.exists() && live.exists() && other.exists());
+        assert_eq!(std::fs::read(&p).unwrap(), b"whole");
     }
 
     #[test]
