@@ -1,8 +1,10 @@
 """The add-on in real Blender: registration, import + fit, save/reload, bad input."""
 
 import json
+import math
 import os
 import sys
+import types
 
 import bpy
 import flakelab
@@ -118,6 +120,82 @@ def test_a_slider_move_calls_the_native_module_once(material):
     assert native_calls(lambda: setattr(mat.flakelab, "sparkle", True)) == []
     grp = next(n for n in mat.node_tree.nodes if n.type == "GROUP")
     assert grp.inputs["Sparkle"].default_value == 1.0
+
+
+class RecordingLayout:
+    """Stands in for the panel's layout and records every text the panel would show."""
+
+    def __init__(self):
+        self.texts, self.alert = [], False
+
+    def label(self, text="", icon="NONE"):
+        self.texts.append(text)
+
+    def box(self):
+        return self
+
+    row = column = lambda self, align=False: self
+
+    def operator(self, *args, **kwargs):
+        return types.SimpleNamespace()
+
+    def prop(self, *args, **kwargs):
+        pass
+
+    operator_menu_enum = prop_search = template_icon = prop
+
+
+def panel_texts(mat):
+    from bl_ext.flakelab_src.flakelab import panels
+
+    layout = RecordingLayout()
+    ctx = types.SimpleNamespace(material=mat, scene=bpy.context.scene, region=None, preferences=None)
+    panels.FLAKELAB_PT_paint.draw(types.SimpleNamespace(layout=layout), ctx)
+    return " ".join(layout.texts)
+
+
+def tree_of(mat):
+    img = next(i for i in bpy.data.images if i.name == "Flakelab LUT " + mat.name)
+    return [n.bl_idname for n in mat.node_tree.nodes], list(img.pixels[:])
+
+
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (lambda t: t[:200], "not valid JSON"),
+        (lambda t: t.replace("flakelab.paint/2", "flakelab.paint/9"), "format is 'flakelab.paint/9'"),
+    ],
+    ids=["broken-json", "another-version"],
+)
+def test_a_hand_edited_stored_paint_is_a_message_and_touches_nothing(material, edit, words):
+    obj, mat = material
+    other = bpy.data.materials.new("Other paint")
+    for m in (mat, other):
+        with bpy.context.temp_override(object=obj, active_object=obj, material=m):
+            assert bpy.ops.flakelab.load_preset(preset="gold-metallic") == {"FINISHED"}
+    trees, other_text = (tree_of(mat), tree_of(other)), other.flakelab.paint_json
+    mat.flakelab.paint_json = edit(mat.flakelab.paint_json)
+    shown = panel_texts(mat)
+    assert "The stored paint is invalid" in shown and words in shown and "'Paint'" in shown, shown
+    # A slider move on it says why and changes nothing; the other material is untouched.
+    mat.flakelab.glitter_spread = 7.0
+    assert words in mat.flakelab.last_error
+    assert (tree_of(mat), tree_of(other)) == trees and other.flakelab.paint_json == other_text
+    assert "Readings" in panel_texts(other)
+
+
+def test_a_stored_paint_outside_the_limits_loads_projected(material):
+    obj, mat = material
+    wide = flakelab.paint_from_effective("wide", (0.30, 0.08, 0.05), (0.20, 0.12, 0.05), 30.0, 1.5, 0.05)
+    mat.flakelab.paint_json = json.dumps(wide)  # edited by hand: √δ 30° is beyond the 25° limit
+    shown = panel_texts(mat)
+    assert "Readings" in shown and "The stored paint is invalid" not in shown, shown
+    from bl_ext.flakelab_src.flakelab import paint as paint_ops
+
+    st = paint_ops.state_of(mat)
+    assert [b["parameter"] for b in st.report["projected"]] == ["delta"], st.report["projected"]
+    delta_hi = next(lim["hi"] for lim in flakelab.limits() if lim["parameter"] == "delta")
+    assert st.ranges["glitter_spread"]["hi"] == pytest.approx(math.degrees(math.sqrt(delta_hi)), rel=1e-9)
 
 
 def test_built_zip_installs_and_enables(tmp_path):
