@@ -249,6 +249,13 @@ def test_sparkle_averages_to_the_flake_lobe(patch_scene, name):
 
 
 EXPORT_ERROR = {}
+#: The export's error per preset as the README states it (ΔE00 median, p95). The test allows 15 %
+#: above: the patch renders' sampling noise moves these figures by less than 3 %, and a wrong
+#: parameter moves them by far more (a wrong coat roughness triples silver's median).
+EXPORT_STATED = {
+    "silver-metallic": (4.8, 11.4), "blue-metallic": (6.6, 37.6), "red-metallic": (3.9, 18.9), "white-pearl": (16.0, 39.6),
+    "gold-metallic": (7.1, 21.2), "dark-grey-metallic": (6.4, 15.0), "solid-yellow": (13.6, 16.0),
+}
 
 
 @pytest.mark.parametrize("name", PRESETS)
@@ -286,4 +293,9 @@ def test_export_error_against_the_model(patch_scene, name):
     EXPORT_ERROR[name] = (med, p95, mx)
     print(f"\n{name} export (OpenPBR as Principled v2): ΔE00 vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}")
     assert all(math.isfinite(v) for v in de)
-    assert med > 1.6 or p95 > 11.0 or med >= FIDELITY.get(name, (0,))[0], "the export should not beat the fitted material"
+    stated_med, stated_p95 = EXPORT_STATED[name]
+    assert med <= 1.15 * stated_med and p95 <= 1.15 * stated_p95, f"export ΔE00 median {med:.2f} / p95 {p95:.2f}, the README states {stated_med} / {stated_p95}"
+    # The parameters the export takes from the paint as they are: the coat is the binder.
+    effective = json.loads(paint)["effective"]
+    assert p["coat_ior"] == effective["eta"] and p["coat_weight"] == 1.0 and p["base_weight"] == 1.0
+    assert 0.0 <= p["base_metalness"] <= 1.0 and all(0.0 <= c <= 1.0 for c in p["base_color"])
