@@ -102,5 +102,23 @@ def test_blender_killed_during_saves(tmp_path):
     bpy.ops.wm.read_homefile(use_empty=True)
 
 
+def test_two_blender_batches_writing_the_same_outputs(tmp_path):
+    """Two farm tasks that render the same paint into the same folder at once: both finish, and
+    every image is whole (one of theirs), with no temporary file left."""
+    out = tmp_path / "renders"
+    args = ["render", "preset:red-metallic", "--views", "front,side", "--size", "48x36", "--samples", "2", "-o", out]
+    runs = []
+    for k in range(2):
+        d = tmp_path / f"task{k}"
+        d.mkdir()
+        runs.append(_start(d, BATCH, *args))
+    for p in runs:
+        log, _ = p.communicate(timeout=600)
+        assert p.returncode == 0, log[-3000:]
+    names = sorted(os.listdir(out / "red-metallic"))
+    assert names == ["contact_sheet.png", "front.png", "side.png"], names
+    assert all(_png_ok(out / "red-metallic" / n) for n in ("front.png", "side.png"))
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(pytest.main([__file__]))
