@@ -65,11 +65,17 @@ def test_render_views_and_contact_sheet(batch, tmp_path):
     assert batch.main(["render", "preset:blue-metallic", "--size", "big", "-o", str(out)]) == 2
 
 
-def test_export_library_materialx_usd(batch, tmp_path):
+def test_export_library_materialx_usd(batch, tmp_path, capsys):
     lib = tmp_path / "lib" / "paints.blend"
     mtlx, usd, exr = tmp_path / "mtlx", tmp_path / "usd", tmp_path / "exr"
-    rc = batch.main(["export", "preset:gold-metallic", "preset:nonexistent", "preset:white-pearl",
-                     "--library", str(lib), "--materialx", str(mtlx), "--usd", str(usd), "--exr", str(exr)])
+    paints = ["preset:gold-metallic", "preset:nonexistent", "preset:white-pearl"]
+    formats = ["--materialx", str(mtlx), "--usd", str(usd)]
+    if not (batch.bundled("MaterialX") and batch.bundled("pxr")):
+        # The bpy 4.2 module bundles neither: refused up front, one line, nothing written.
+        assert batch.main(["export", *paints, "--library", str(lib), *formats, "--exr", str(exr)]) == 2
+        assert "does not bundle" in capsys.readouterr().err and not os.path.exists(tmp_path / "lib")
+        formats = []
+    rc = batch.main(["export", *paints, "--library", str(lib), *formats, "--exr", str(exr)])
     assert rc == 1  # the unknown preset is reported and skipped
     assert (lib.parent / "blender_assets.cats.txt").read_text().count("Flakelab/Paints") == 1
     # The library appends into a fresh file with the material intact.
@@ -84,22 +90,23 @@ def test_export_library_materialx_usd(batch, tmp_path):
         tex = next(n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage")
         assert tex.image is not None and tex.image.packed_file is not None
         assert any(n.type == "GROUP" and n.node_tree is not None for n in m.node_tree.nodes)
-    batch._site_python()
-    import MaterialX as mx
-    from pxr import Usd, UsdShade
+    if formats:  # the bundled MaterialX and USD read back what the export wrote
+        batch._site_python()
+        import MaterialX as mx
+        from pxr import Usd, UsdShade
 
-    for f in sorted(mtlx.glob("*.mtlx")):
-        doc = mx.createDocument()
-        mx.readFromXmlFile(doc, str(f))
-        ok, msg = doc.validate()
-        assert ok, msg
-        assert doc.getNodes()[0].getCategory() == "open_pbr_surface"
-    stages = sorted(usd.glob("*.usda"))
-    assert len(stages) == 2
-    for f in stages:
-        stage = Usd.Stage.Open(str(f))
-        mats = [p for p in stage.Traverse() if p.IsA(UsdShade.Material)]
-        assert len(mats) == 1 and stage.GetRootLayer().customLayerData["flakelab:version"]
+        for f in sorted(mtlx.glob("*.mtlx")):
+            doc = mx.createDocument()
+            mx.readFromXmlFile(doc, str(f))
+            ok, msg = doc.validate()
+            assert ok, msg
+            assert doc.getNodes()[0].getCategory() == "open_pbr_surface"
+        stages = sorted(usd.glob("*.usda"))
+        assert len(stages) == 2
+        for f in stages:
+            stage = Usd.Stage.Open(str(f))
+            mats = [p for p in stage.Traverse() if p.IsA(UsdShade.Material)]
+            assert len(mats) == 1 and stage.GetRootLayer().customLayerData["flakelab:version"]
     # The fitted tables carry their provenance in the EXR header, and the pixels the material uses.
     tables = sorted(exr.glob("*_table.exr"))
     assert [t.name for t in tables] == ["gold-metallic_table.exr", "white-pearl_table.exr"]
@@ -110,7 +117,9 @@ def test_export_library_materialx_usd(batch, tmp_path):
     assert attrs["flakelab:flakelab_version"] == flakelab.__version__ and len(attrs["flakelab:paint_sha256"]) == 64
     assert "MERL" in attrs["flakelab:source"]
     assert px == pytest.approx(flakelab._native.material_table(paint)[2], rel=1e-7)
-    # OpenImageIO (Blender's) reads the same header.
+    # OpenImageIO (Blender's, where it bundles one for Python) reads the same header.
+    if not batch.bundled("OpenImageIO"):
+        return
     import OpenImageIO as oiio
 
     spec = oiio.ImageInput.open(str(tables[0])).spec()

@@ -85,8 +85,10 @@ def test_blender_killed_during_a_batch_render(tmp_path):
 
 
 def test_blender_killed_during_saves(tmp_path):
-    """Blender saves a .blend through a temporary file and a rename of its own; the paint state
-    rides in it, so a kill at any moment leaves a .blend that opens with a whole paint."""
+    """Blender saves a .blend through a temporary file (`design.blend@`) and renames of its own;
+    the paint state rides in it. A kill at any moment leaves a .blend that opens with a whole
+    paint — in Blender 4.2, a kill between its two renames leaves the previous save as
+    `design.blend1` (its backup) and no `design.blend`: then that backup is the good file."""
     blend = tmp_path / "design.blend"
     for wait in (0.05, 0.2, 0.45):
         p = _start(tmp_path, SAVES, blend)
@@ -96,7 +98,8 @@ def test_blender_killed_during_saves(tmp_path):
         time.sleep(wait)
         p.send_signal(signal.SIGKILL)
         p.communicate(timeout=60)
-        bpy.ops.wm.open_mainfile(filepath=str(blend))
+        good = blend if blend.exists() else blend.with_suffix(".blend1")
+        bpy.ops.wm.open_mainfile(filepath=str(good))
         text = bpy.data.materials["Paint"].flakelab.paint_json
         assert flakelab.paint_from_text(text)["name"], "the stored paint is not whole"
     bpy.ops.wm.read_homefile(use_empty=True)

@@ -121,11 +121,14 @@ def test_export_keeps_hostile_names_inside_the_folders(batch, paints, tmp_path, 
     (work / "out").mkdir(parents=True)
     before = _tree(tmp_path)
     tmp_before = set(os.listdir(bpy.app.tempdir)) if bpy.app.tempdir else None
-    rc = batch.main(["export", *paints, "--materialx", str(mtlx), "--usd", str(usd), "--exr", str(exr), "--library", str(lib)])
+    # MaterialX and USD where this Blender bundles them (the bpy 4.2 module bundles neither).
+    formats = ["--materialx", str(mtlx), "--usd", str(usd)] if batch.bundled("MaterialX") and batch.bundled("pxr") else []
+    rc = batch.main(["export", *paints, *formats, "--exr", str(exr), "--library", str(lib)])
     assert rc == 0
-    got = _check(tmp_path, before, work / "out", lambda o: [f[: -len(".mtlx")] for f in os.listdir(mtlx)], capsys)
-    assert sorted(f[: -len(".usda")] for f in os.listdir(usd)) == got
-    assert sorted(f[: -len("_table.exr")] for f in os.listdir(exr)) == got
+    got = _check(tmp_path, before, work / "out", lambda o: [f[: -len("_table.exr")] for f in os.listdir(exr)], capsys)
+    if formats:
+        assert sorted(f[: -len(".usda")] for f in os.listdir(usd)) == got
+        assert sorted(f[: -len(".mtlx")] for f in os.listdir(mtlx)) == got
     if tmp_before is not None:  # the material previews' temporary files stay in Blender's temp folder
         assert all(f.startswith("flakelab_preview_Flakelab") and f.endswith(".png") for f in set(os.listdir(bpy.app.tempdir)) - tmp_before)
     # Every paint is a material of its own in the library.

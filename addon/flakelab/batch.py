@@ -304,9 +304,19 @@ def _site_python():
                 sys.path.append(sp)
 
 
+def _missing(what, err):
+    """The error for an export whose library this Blender does not bundle (the bpy 4.2 module
+    ships neither MaterialX's nor USD's Python bindings)."""
+    return RuntimeError(f"{what} export needs Blender's bundled {err.name} module, which this Blender ({bpy.app.version_string}) does not ship; "
+                        "the other exports are not affected")
+
+
 def write_materialx(text, path):
     _site_python()
-    import MaterialX as mx  # Blender's bundled MaterialX: on sys.path only after _site_python()
+    try:
+        import MaterialX as mx  # Blender's bundled MaterialX: on sys.path only after _site_python()
+    except ImportError as err:
+        raise _missing("MaterialX", err) from None
 
     paint = json.loads(text)
     p = openpbr_parameters(text)
@@ -332,7 +342,10 @@ def write_materialx(text, path):
 
 def write_usd(text, path):
     _site_python()
-    from pxr import Sdf, Usd, UsdShade  # Blender's bundled USD: on sys.path only after _site_python()
+    try:
+        from pxr import Sdf, Usd, UsdShade  # Blender's bundled USD: on sys.path only after _site_python()
+    except ImportError as err:
+        raise _missing("USD", err) from None
 
     paint = json.loads(text)
     p = openpbr_parameters(text)
@@ -361,9 +374,20 @@ def _write_usd(Usd, Sdf, UsdShade, paint, p, path):
     stage.GetRootLayer().Save()
 
 
+def bundled(module):
+    """Whether this Blender bundles the Python module (MaterialX, pxr) an export needs."""
+    _site_python()
+    return any(os.path.isdir(os.path.join(d, module)) for d in sys.path if isinstance(d, str))
+
+
 def cmd_export(args):
     if not (args.library or args.materialx or args.usd or args.exr):
         raise Usage("export: give --library LIB.blend, --materialx DIR, --usd DIR and/or --exr DIR")
+    # Refused before anything is written: an export whose library this Blender lacks.
+    for flag, what, module in ((args.materialx, "--materialx", "MaterialX"), (args.usd, "--usd", "pxr")):
+        if flag and not bundled(module):
+            raise Usage(f"export {what}: this Blender ({bpy.app.version_string}) does not bundle the {module} Python module it needs "
+                        f"(the bpy 4.2 module ships neither MaterialX nor USD); leave {what} out or use Blender 4.5 or later")
     bpy.ops.wm.read_homefile(use_empty=True)
     mats = []
     names = native.names.Names()
