@@ -97,7 +97,7 @@ def test_a_session_writes_only_next_to_the_blend_and_in_the_temp_folder(tmp_path
                        cwd=dirs["cwd"], env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     written = _files(tmp_path) - {str(script)}
-    # Blender's own, not the add-on's: from 5.1 on it writes a freedesktop thumbnail of each
+    # Blender's own, not the add-on's: Blender 5.3 writes a freedesktop thumbnail of each
     # .blend it saves into ~/.cache/thumbnails.
     allowed = (str(dirs["project"]), str(dirs["tmp"]), str(dirs["user"]), str(dirs["home"] / ".cache" / "thumbnails"))
     outside = sorted(p for p in written if not p.startswith(allowed))
