@@ -44,7 +44,7 @@ impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Error::InvalidParameter { name, value, reason } => {
-                write!(f, "invalid parameter {name} = {value}: {reason}")
+                write!(f, "invalid parameter {name} = {}: {reason}", short_num(*value))
             }
             Error::Parse { file, at, reason } => match at {
                 Location::Line(l) => write!(f, "{file}:{l}: {reason}"),
@@ -84,6 +84,61 @@ pub fn excerpt(s: &str) -> String {
     out
 }
 
+/// A number for a message: as `{}` writes it where that is short, else in exponent form (`{}`
+/// writes 1e308 with 309 digits, 1e-300 with 302).
+pub fn short_num(v: f64) -> String {
+    let s = format!("{v}");
+    if s.len() <= 24 {
+        s
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// The longest message of another library (serde's, exr's) that an error carries, in characters.
+pub const MESSAGE_CHARS: usize = 160;
+
+/// Another library's message made short and safe to print: control characters escaped, and
+/// cut in the middle (its end keeps where the problem is, e.g. "at line 3 column 7") when it is
+/// longer than [`MESSAGE_CHARS`]. A JSON library quotes the rejected string or key whole.
+pub fn shorten(msg: &str) -> String {
+    // Streams over the message: one of ten million characters costs no more than its own bytes.
+    let width = |c: char| if c.is_control() { c.escape_debug().count() } else { 1 };
+    let push = |out: &mut String, c: char| {
+        if c.is_control() {
+            out.extend(c.escape_debug());
+        } else {
+            out.push(c);
+        }
+    };
+    let mut out = String::new();
+    if msg.chars().map(width).sum::<usize>() <= MESSAGE_CHARS {
+        msg.chars().for_each(|c| push(&mut out, c));
+        return out;
+    }
+    let (head, tail) = (MESSAGE_CHARS - 41, 40);
+    let mut used = 0;
+    for c in msg.chars() {
+        used += width(c);
+        if used > head {
+            break;
+        }
+        push(&mut out, c);
+    }
+    let mut end: Vec<char> = Vec::new();
+    let mut used_end = 0;
+    for c in msg.chars().rev() {
+        used_end += width(c);
+        if used_end > tail {
+            break;
+        }
+        end.push(c);
+    }
+    out.push('…');
+    end.into_iter().rev().for_each(|c| push(&mut out, c));
+    out
+}
+
 /// Checks that `value` is finite and inside `[lo, hi]` (or the open ends where `open` says so).
 pub(crate) fn check_range(name: &str, value: f64, lo: f64, hi: f64, lo_open: bool, hi_open: bool) -> Result<f64> {
     if !value.is_finite() {
@@ -113,5 +168,27 @@ mod tests {
         // An escape is never cut in half: 40 / 5 = 8 whole `\u{1}`.
         assert_eq!(excerpt(&"\u{1}".repeat(100)), format!("{}…", "\\u{1}".repeat(8)));
         assert_eq!(excerpt(&"é".repeat(41)), format!("{}…", "é".repeat(40)));
+    }
+
+    #[test]
+    fn numbers_and_foreign_messages_in_messages_are_short() {
+        assert_eq!(short_num(95.0), "95");
+        assert_eq!(short_num(-0.25), "-0.25");
+        assert_eq!(short_num(1e308), "1e308");
+        assert_eq!(short_num(-1.7976931348623157e308), "-1.7976931348623157e308");
+        assert_eq!(short_num(1e-300), "1e-300");
+        assert_eq!(short_num(f64::NAN), "NaN");
+        // Found by the fuzzer: "sigma_deg = 1000…(309 digits) is outside [0, 90]".
+        let e = Error::param("sigma_deg", 1e308, "must lie in [0, 90]").to_string();
+        assert_eq!(e, "invalid parameter sigma_deg = 1e308: must lie in [0, 90]");
+        assert_eq!(shorten("unknown field `a\u{1b}b`"), "unknown field `a\\u{1b}b`");
+        let long = format!("invalid type: string \"{}\", expected f64 at line 3 column 100007", "9".repeat(100_000));
+        let s = shorten(&long);
+        assert_eq!(s.chars().count(), MESSAGE_CHARS, "{s}");
+        assert!(s.starts_with("invalid type: string \"999") && s.ends_with("expected f64 at line 3 column 100007"), "{s}");
+        // Found by the fuzzer (gbuffer-meta, a 10 MB meta; too large to keep as a seed): shortening a ten-million-character
+        // message took 283 MiB; now it takes the result's few bytes.
+        let esc = shorten(&"\u{1b}".repeat(10_000_000));
+        assert!(esc.chars().count() <= MESSAGE_CHARS && esc.starts_with("\\u{1b}") && esc.contains('…'), "{esc}");
     }
 }

@@ -257,6 +257,22 @@ mod tests {
         }
     }
 
+    #[test]
+    fn out_of_range_numbers_are_written_short() {
+        // Found by the fuzzer (rust/fuzz/seeds/csv): `{}` writes 1e308 with 309 digits.
+        let h = "sigma_deg,theta_deg,phi_deg,r,g,b\n";
+        for (row, want) in [
+            ("1.7976931348623157e308,0,0,1,2,3", "m.csv:2: sigma_deg = 1.7976931348623157e308 is outside [0, 90]"),
+            ("30,0,-1e300,1,2,3", "m.csv:2: phi_deg = -1e300 is outside [-360, 360]"),
+            ("30,0,0,1,-1e300,3", "m.csv:2: column g: negative BRDF value -1e300"),
+        ] {
+            let err = parse(&format!("{h}{row}\n")).unwrap_err().to_string();
+            assert_eq!(err, want);
+        }
+        let err = parse("theta_h_deg,theta_d_deg,phi_d_deg,r,g,b\n0,0,1e-300,1,2,3\n0,0,-1e-300,1,2,3\n").unwrap_err().to_string();
+        assert_eq!(err, "m.csv:3: phi_d_deg = -1e-300 is outside [0, 360]");
+    }
+
     fn temp_file(name: &str, bytes: &[u8]) -> String {
         let p = std::env::temp_dir().join(format!("flakelab-measurement-{}-{name}", std::process::id()));
         std::fs::write(&p, bytes).unwrap();

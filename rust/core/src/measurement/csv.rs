@@ -2,6 +2,7 @@
 //! writer.
 
 use super::*;
+use crate::error::short_num;
 
 /// Parses the CSV formats of README "Measurement CSV". `name` is used in error messages.
 pub fn parse_csv(text: &str, name: &str, opts: ReadOptions) -> Result<Measurement> {
@@ -46,7 +47,7 @@ pub fn parse_csv(text: &str, name: &str, opts: ReadOptions) -> Result<Measuremen
         let value = Rgb([vals[ngeo], vals[ngeo + 1], vals[ngeo + 2]]);
         for (c, ch) in ["r", "g", "b"].iter().enumerate() {
             if value[c] < 0.0 {
-                return Err(Error::parse(name, Location::Line(ln), format!("column {ch}: negative BRDF value {}", value[c])));
+                return Err(Error::parse(name, Location::Line(ln), format!("column {ch}: negative BRDF value {}", short_num(value[c]))));
             }
         }
         let mut coords = [0.0; 4];
@@ -135,7 +136,9 @@ fn match_header(cols: &[String], name: &str, line: usize) -> Result<(GeometryKin
 }
 
 fn check_angles(kind: GeometryKind, c: &[f64; 4], name: &str, ln: usize) -> Result<()> {
-    let bad = |col: &str, v: f64, range: &str| Err(Error::parse(name, Location::Line(ln), format!("{col} = {v} is outside {range}")));
+    let bad = |col: &str, v: f64, range: &str| {
+        Err(Error::parse(name, Location::Line(ln), format!("{col} = {} is outside {range}", short_num(v))))
+    };
     match kind {
         GeometryKind::SpecularCentred => {
             if !(0.0..=90.0).contains(&c[0]) {
