@@ -58,7 +58,11 @@ impl FlakeKind {
         match name {
             "translucent" => Ok(FlakeKind::Translucent),
             "opaque" => Ok(FlakeKind::Opaque),
-            other => Err(Error::param("flake_kind", f64::NAN, format!("'{other}' is not a flake kind (translucent, opaque)"))),
+            other => Err(Error::param(
+                "flake_kind",
+                f64::NAN,
+                format!("'{}' is not a flake kind (translucent, opaque)", crate::error::excerpt(other)),
+            )),
         }
     }
     /// The largest effective flake reflectance these flakes can give.

@@ -6,7 +6,7 @@
 
 use crate::composition::{Composition, FlakeKind, FlakeLoading};
 use crate::design::{attributes, Attributes};
-use crate::error::{Error, Location, Result};
+use crate::error::{excerpt, shorten, Error, Location, Result};
 use crate::fit::FitReport;
 use crate::model::Effective;
 use serde::{Deserialize, Serialize};
@@ -129,8 +129,8 @@ impl Paint {
 
     /// Parses and validates a paint file; `name` is used in error messages.
     pub fn from_json(text: &str, name: &str) -> Result<Paint> {
-        let value: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| Error::parse(name, Location::Line(e.line()), format!("not valid JSON: {e}")))?;
+        let value: serde_json::Value = serde_json::from_str(text)
+            .map_err(|e| Error::parse(name, Location::Line(e.line()), format!("not valid JSON: {}", shorten(&e.to_string()))))?;
         let mut value = value;
         match value.get("format").and_then(|f| f.as_str()) {
             Some(FORMAT) => {}
@@ -153,12 +153,12 @@ impl Paint {
                 return Err(Error::parse(
                     name,
                     Location::File,
-                    format!("format is '{other}'; this Flakelab reads '{FORMAT}' and '{FORMAT_1}'"),
+                    format!("format is '{}'; this Flakelab reads '{FORMAT}' and '{FORMAT_1}'", excerpt(other)),
                 ))
             }
             None => return Err(Error::parse(name, Location::File, format!("no \"format\" field; not a Flakelab paint file ({FORMAT})"))),
         }
-        let mut paint: Paint = serde_json::from_value(value).map_err(|e| Error::parse(name, Location::File, format!("{e}")))?;
+        let mut paint: Paint = serde_json::from_value(value).map_err(|e| Error::parse(name, Location::File, shorten(&e.to_string())))?;
         let e = paint.effective;
         Effective::new(e.a_eff, e.r_eff, e.delta, e.eta, e.w)
             .map_err(|err| Error::parse(name, Location::File, format!("effective: {err}")))?;
@@ -198,5 +198,35 @@ impl Paint {
         // The attributes are a read-out of the composition, never an input.
         paint.attributes = paint.composition.as_ref().map(attributes);
         Ok(paint)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SILVER_1: &str = include_str!("../tests/data/silver-metallic.paint1.json");
+
+    #[test]
+    fn what_a_file_says_wrong_is_quoted_short() {
+        // Found by the fuzzer (rust/fuzz/seeds/paint): the format field, an unknown field's name
+        // and a string of the wrong type came back whole.
+        let long = "x".repeat(1_000_000);
+        let with = |from: &str, to: &str| {
+            assert!(SILVER_1.contains(from), "{from}");
+            SILVER_1.replacen(from, to, 1)
+        };
+        for (text, want) in [
+            (with("flakelab.paint/1", &long), format!("format is '{}…'", "x".repeat(40))),
+            (with("\"name\"", &format!("\"{long}\"")), "unknown field `xxx".to_string()),
+            (with("\"eta\": 1.4", &format!("\"eta\": \"{long}\"")), "invalid type: string \"xxx".to_string()),
+            (with("\"eta\": 1.4", "\"eta\": \"a\\u001b[2J\""), "invalid type: string \"a\\u{1b}[2J\"".to_string()),
+            (with("\"eta\": 1.4", "\"eta\": 1e999"), "not valid JSON: number out of range at line".to_string()),
+            (with("\"eta\": 1.4", "\"eta\": 1e308"), "invalid parameter eta = 1e308".to_string()),
+        ] {
+            let e = Paint::from_json(&text, "p.json").unwrap_err().to_string();
+            assert!(e.contains(&want), "want '{want}' in '{}'", &e[..e.len().min(400)]);
+            assert!(e.chars().count() <= 300, "a {}-character message", e.chars().count());
+        }
     }
 }
