@@ -3,7 +3,7 @@
 use super::attributes::{Attribute, Attribute::*, Attributes};
 use super::limits::Binding;
 use super::session::{Move, Range};
-use crate::error::{Error, Result};
+use crate::error::{excerpt, Error, Result};
 use serde::Serialize;
 
 /// One `--set` request: `name=value`, or `shade_hsl=h,s,l` / `glitter_hsl=h,s,l`.
@@ -15,12 +15,13 @@ pub struct SetRequest {
 
 /// Parses `name=value` (or an HSL triple); the error names the request and what is wrong.
 pub fn parse_set(text: &str) -> Result<SetRequest> {
-    let bad = |why: String| Error::parse(&format!("--set {text}"), crate::error::Location::File, why);
+    // The request is quoted as a short excerpt (a long one is cut, its control characters escaped).
+    let bad = |why: String| Error::parse(&format!("--set {}", excerpt(text)), crate::error::Location::File, why);
     let (name, value) = text.split_once('=').ok_or_else(|| bad("expected NAME=VALUE".into()))?;
     let (name, value) = (name.trim(), value.trim());
     let numbers = value
         .split(',')
-        .map(|v| v.trim().parse::<f64>().map_err(|_| bad(format!("'{}' is not a number", v.trim()))))
+        .map(|v| v.trim().parse::<f64>().map_err(|_| bad(format!("'{}' is not a number", excerpt(v.trim())))))
         .collect::<Result<Vec<f64>>>()?;
     if let Some(v) = numbers.iter().find(|v| !v.is_finite()) {
         return Err(bad(format!("{v} is not a finite number")));
@@ -38,7 +39,10 @@ pub fn parse_set(text: &str) -> Result<SetRequest> {
             t.iter().copied().zip(numbers).collect()
         }
         None => {
-            let a = Attribute::from_name(name).map_err(|e| bad(e.to_string().replace(" = NaN", "")))?;
+            let a = Attribute::from_name(name).map_err(|e| match e {
+                Error::InvalidParameter { reason, .. } => bad(reason),
+                e => bad(e.to_string()),
+            })?;
             if numbers.len() != 1 {
                 return Err(bad(format!("{name} takes one number, got {}", numbers.len())));
             }
@@ -80,6 +84,22 @@ mod set_tests {
         ] {
             let e = parse_set(text).unwrap_err().to_string();
             assert!(e.contains(why) && e.contains(text), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_long_request_is_quoted_short() {
+        // Found by the fuzzer (rust/fuzz/seeds/set): the request was quoted whole, and an unknown
+        // name twice.
+        let digits = "9".repeat(100_000);
+        for (text, why) in [
+            (format!("glitter_spread={digits}x"), format!("'{}…' is not a number", "9".repeat(40))),
+            (format!("{digits}=1"), format!("--set {}…: unknown attribute", "9".repeat(40))),
+            ("glitter_\0\u{1b}spread=1".to_string(), "--set glitter_\\0\\u{1b}spread=1: unknown attribute".to_string()),
+        ] {
+            let e = parse_set(&text).unwrap_err().to_string();
+            assert!(e.contains(&why), "{e}");
+            assert!(e.chars().count() <= 300, "a {}-character message: {}", e.chars().count(), &e[..300]);
         }
     }
 }
