@@ -11,7 +11,7 @@
 //! light group's value is E·cos·V/π: π times it is the irradiance the preview multiplies the BRDF
 //! by (Cycles integrates area lights, spot cones, falloff and shadows into it).
 
-use crate::error::{Error, Location, Result};
+use crate::error::{excerpt, shorten, Error, Location, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::f32::consts::PI;
@@ -102,13 +102,50 @@ fn parse_err(path: &str, reason: impl Into<String>) -> Error {
     Error::parse(path, Location::File, reason)
 }
 
+/// The most pixels a G-buffer has (and each part of an EXR read as one).
+pub const MAX_PIXELS: usize = 64 << 20;
+
+/// How many bytes of pixels one byte of an EXR can hold at most: deflate (ZIP) packs at most
+/// 1032:1, RLE 64:1, PIZ, PXR24 and B44 less; more is a header that claims what the file lacks.
+const MAX_PACKING: u64 = 1100;
+
+/// Refuses an EXR whose headers claim more pixels than a G-buffer has, or more than its length
+/// can hold, before any pixel buffer is allocated (the exr crate allocates every channel at the
+/// size the header claims, up to 2³⁰ × 2³⁰, before it reads a block).
+fn check_claims(path: &str) -> Result<()> {
+    let refuse = |why: String| Err(parse_err(path, format!("not a readable EXR (truncated or damaged?): {why}")));
+    let len = std::fs::metadata(path).map_err(|e| crate::error::Error::io(path, &e))?.len();
+    let meta = match exr::meta::MetaData::read_from_file(path, false) {
+        Ok(m) => m,
+        Err(e) => return refuse(shorten(&e.to_string())),
+    };
+    let mut claimed: u64 = 0;
+    for h in meta.headers.iter() {
+        let (w, ht) = (h.layer_size.width() as u64, h.layer_size.height() as u64);
+        if w.saturating_mul(ht) > MAX_PIXELS as u64 {
+            return refuse(format!("its header claims {w}×{ht} pixels; a G-buffer has at most {MAX_PIXELS}"));
+        }
+        let per_pixel: u64 = h.channels.list.iter().map(|c| c.sample_type.bytes_per_sample() as u64).sum();
+        claimed = claimed.saturating_add(w * ht * per_pixel);
+        // Every block has its 8-byte entry in the offset table.
+        if (h.chunk_count as u64).saturating_mul(8) > len {
+            return refuse(format!("its header claims {} blocks, more than its {len} bytes can index", h.chunk_count));
+        }
+    }
+    if claimed > MAX_PACKING * len + (1 << 20) {
+        return refuse(format!("its header claims {claimed} bytes of pixels, more than its {len} bytes can hold in any EXR compression"));
+    }
+    Ok(())
+}
+
 /// Every channel of every part, by its full name (`layer.channel` where the channel name does
 /// not already carry the layer's), as f32.
 fn read_channels(path: &str) -> Result<(usize, usize, HashMap<String, Vec<f32>>, Vec<(String, String)>)> {
     use exr::prelude::*;
+    check_claims(path)?;
     let image = read_all_flat_layers_from_file(path).map_err(|e| match e {
         exr::error::Error::Io(io) if io.kind() == std::io::ErrorKind::NotFound => crate::error::Error::io(path, &io),
-        e => parse_err(path, format!("not a readable EXR (truncated or damaged?): {e}")),
+        e => parse_err(path, format!("not a readable EXR (truncated or damaged?): {}", shorten(&e.to_string()))),
     })?;
     let mut size = None;
     let mut channels = HashMap::new();
@@ -150,7 +187,10 @@ fn find_pass<'a>(path: &str, ch: &'a HashMap<String, Vec<f32>>, names: &[&str], 
         match hit {
             Some((_, v)) => out.push(v),
             None => {
-                return Err(parse_err(path, format!("no {} pass (channel {}.{c}) — was the pass enabled?", names[0], names.join("|"))));
+                return Err(parse_err(
+                    path,
+                    format!("no {} pass (channel {}.{c}) — was the pass enabled?", excerpt(names[0]), excerpt(&names.join("|"))),
+                ));
             }
         }
     }
@@ -167,7 +207,7 @@ impl GBuffer {
     /// view's ordinary render (`backdrop`, its Combined pass) into a G-buffer. `meta` is the
     /// JSON of [`Meta`].
     pub fn from_blender(passes: &str, backdrop: Option<&str>, meta: &str) -> Result<GBuffer> {
-        let meta: Meta = serde_json::from_str(meta).map_err(|e| parse_err("<g-buffer meta>", format!("{e}")))?;
+        let meta: Meta = serde_json::from_str(meta).map_err(|e| parse_err("<g-buffer meta>", shorten(&e.to_string())))?;
         meta.validate("<g-buffer meta>")?;
         let (w, h, ch, _) = read_channels(passes)?;
         if (w, h) != (meta.width, meta.height) {
@@ -291,7 +331,8 @@ impl GBuffer {
             .iter()
             .find(|(k, _)| k == "flakelab:meta")
             .ok_or_else(|| parse_err(path, format!("not a Flakelab G-buffer (no flakelab:meta header; expected {FORMAT})")))?;
-        let meta: Meta = serde_json::from_str(&meta.1).map_err(|e| parse_err(path, format!("header flakelab:meta: {e}")))?;
+        let meta: Meta =
+            serde_json::from_str(&meta.1).map_err(|e| parse_err(path, format!("header flakelab:meta: {}", shorten(&e.to_string()))))?;
         meta.validate(path)?;
         if (w, h) != (meta.width, meta.height) {
             return Err(parse_err(path, format!("{w}×{h} pixels, its header says {}×{}", meta.width, meta.height)));
@@ -317,7 +358,10 @@ impl GBuffer {
     pub fn read_for(path: &str, scene_key: &str) -> Result<GBuffer> {
         let g = GBuffer::read(path)?;
         if g.meta.scene_key != scene_key {
-            return Err(parse_err(path, format!("stale: made for scene {}, the scene is now {scene_key}", g.meta.scene_key)));
+            return Err(parse_err(
+                path,
+                format!("stale: made for scene {}, the scene is now {}", excerpt(&g.meta.scene_key), excerpt(scene_key)),
+            ));
         }
         Ok(g)
     }
@@ -332,9 +376,9 @@ impl GBuffer {
 impl Meta {
     fn validate(&self, path: &str) -> Result<()> {
         if self.format != FORMAT {
-            return Err(parse_err(path, format!("format {:?}, expected {FORMAT:?}", self.format)));
+            return Err(parse_err(path, format!("format '{}', expected {FORMAT:?}", excerpt(&self.format))));
         }
-        if self.width == 0 || self.height == 0 || self.width * self.height > 64 << 20 {
+        if self.width == 0 || self.height == 0 || self.width.checked_mul(self.height).is_none_or(|n| n > MAX_PIXELS) {
             return Err(parse_err(path, format!("image size {}×{} out of range", self.width, self.height)));
         }
         let unit = |v: &[f64; 3]| v.iter().all(|x| x.is_finite()) && ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() - 1.0).abs() < 1e-3;
@@ -352,7 +396,7 @@ impl Meta {
                 Light::Sun { direction, angle, .. } => unit(direction) && *angle >= 0.0 && *angle < std::f64::consts::PI,
             };
             if !ok {
-                return Err(parse_err(path, format!("light {:?}: position/direction/size not valid", l.name())));
+                return Err(parse_err(path, format!("light '{}': position/direction/size not valid", excerpt(l.name()))));
             }
         }
         Ok(())
@@ -373,4 +417,91 @@ fn ascii_json(s: &str) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> GBuffer {
+        let (w, h) = (4, 3);
+        let n = w * h;
+        GBuffer {
+            meta: Meta {
+                format: FORMAT.into(),
+                view: "v".into(),
+                scene_key: "k".into(),
+                width: w,
+                height: h,
+                camera: Camera { position: [0.0, 0.0, 2.0], forward: [0.0, 0.0, -1.0], ortho: true, pixel_scale: 1e-3 },
+                lights: vec![Light::Sun { name: "s".into(), direction: [0.0, 0.6, 0.8], angle: 0.1 }],
+                paint_index: 1,
+                group_prefix: String::new(),
+                made_by: "test".into(),
+            },
+            mask: vec![1.0; n],
+            position: vec![[0.0; 3]; n],
+            normal: vec![[0.0, 0.0, 1.0]; n],
+            backdrop: vec![[0.0; 3]; n],
+            irradiance: vec![vec![[1.0; 3]; n]],
+        }
+    }
+
+    fn temp(name: &str) -> String {
+        std::env::temp_dir().join(format!("flakelab-gbuffer-{}-{name}.exr", std::process::id())).to_string_lossy().to_string()
+    }
+
+    /// The EXR with its `dataWindow` rewritten to claim `w × h` pixels.
+    fn claim(bytes: &[u8], w: i32, h: i32) -> Vec<u8> {
+        let key = b"dataWindow\0box2i\0";
+        let at = bytes.windows(key.len()).position(|x| x == key).expect("a dataWindow") + key.len() + 4;
+        let mut b = bytes.to_vec();
+        for (k, v) in [0i32, 0, w - 1, h - 1].iter().enumerate() {
+            b[at + 4 * k..at + 4 * k + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        b
+    }
+
+    #[test]
+    fn a_header_that_claims_more_pixels_than_the_file_holds_is_refused_before_reading() {
+        // Found by the fuzzer (rust/fuzz/seeds/gbuffer): the exr crate allocates every channel at
+        // the size the header claims (10⁵ × 10⁵ pixels: 40 GB a channel) before it reads a block.
+        let path = temp("claim");
+        small().write(&path).unwrap();
+        let good = std::fs::read(&path).unwrap();
+        for (w, h, want) in [
+            (100_000, 100_000, "its header claims 100000×100000 pixels; a G-buffer has at most 67108864"),
+            (4, 40_000, "its header claims 2500 blocks, more than its"),
+            (100_000, 16, "its header claims 83200000 bytes of pixels, more than its"),
+        ] {
+            std::fs::write(&path, claim(&good, w, h)).unwrap();
+            let t0 = std::time::Instant::now();
+            let e = GBuffer::read(&path).unwrap_err().to_string();
+            assert!(e.contains(want) && e.contains(&path) && e.contains("not a readable EXR"), "{e}");
+            assert!(t0.elapsed().as_secs_f64() < 0.5, "{:?}", t0.elapsed());
+        }
+        std::fs::write(&path, &good).unwrap();
+        assert_eq!(GBuffer::read(&path).unwrap(), small());
+        std::fs::remove_file(&path).ok();
+    }
+
+    #[test]
+    fn what_a_meta_says_wrong_is_quoted_short() {
+        // Found by the fuzzer (rust/fuzz/seeds/gbuffer-meta): serde's message quoted a string whole.
+        let long = "x".repeat(100_000);
+        let good = serde_json::to_string(&small().meta).unwrap();
+        let cases = [
+            (good.replace("\"width\":4", &format!("\"width\":\"{long}\"")), "invalid type: string \"xxx".to_string()),
+            (good.replace("\"kind\":\"sun\"", &format!("\"kind\":\"{long}\"")), "unknown variant `xxx".to_string()),
+            (good.replace(FORMAT, &long), format!("format '{}…'", "x".repeat(40))),
+            (good.replace("\"name\":\"s\"", &format!("\"name\":\"{long}\"")).replace("0.8", "0.9"), format!("light '{}…'", "x".repeat(40))),
+            // width × height overflows usize: refused, not wrapped (or a panic in a checked build).
+            (good.replace("\"width\":4", &format!("\"width\":{}", usize::MAX / 2)), "out of range".to_string()),
+        ];
+        for (meta, want) in cases {
+            let e = GBuffer::from_blender("/nonexistent.exr", None, &meta).unwrap_err().to_string();
+            assert!(e.contains(&want), "want '{want}' in '{}'", &e[..e.len().min(400)]);
+            assert!(e.chars().count() <= 300, "a {}-character message", e.chars().count());
+        }
+    }
 }
