@@ -28,7 +28,9 @@ pub fn equirect_direction(x: f64, y: f64, w: usize, h: usize) -> [f64; 3] {
 
 /// `rgb`: `w·h·channels` floats (channels 3 or 4), bottom row first.
 pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) -> Result<Vec<EnvLight>> {
-    if w == 0 || h == 0 || !(channels == 3 || channels == 4) || rgb.len() != w * h * channels {
+    // w·h·channels checked: sizes come from the caller, and a product that wraps could match.
+    let floats = w.checked_mul(h).and_then(|n| n.checked_mul(channels));
+    if w == 0 || h == 0 || !(channels == 3 || channels == 4) || floats != Some(rgb.len()) {
         return Err(Error::param("environment", rgb.len() as f64, format!("expected {w}×{h}×{channels} floats")));
     }
     if k == 0 || k > 1024 {
@@ -120,6 +122,17 @@ fn median_cut_at(lo: usize, hi: usize, total: f64, slice: impl Fn(usize) -> f64)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sizes_whose_product_overflows_are_refused() {
+        // Found by the fuzzer (rust/fuzz/seeds/envmap): w·h·channels overflowed (a panic in a
+        // checked build; wrapped, 2⁶² × 4 × 4 matched 4 floats, then indexing panicked).
+        let px = [1.0f32; 4];
+        for (w, h) in [(1usize << 62, 4usize), (usize::MAX, usize::MAX), (4, 1 << 62)] {
+            let e = median_cut(&px, w, h, 4, 1).unwrap_err().to_string();
+            assert!(e.contains(&format!("expected {w}×{h}×4 floats")), "{e}");
+        }
+    }
 
     #[test]
     fn uniform_sky_splits_into_equal_solid_angles_whose_sum_is_the_sphere() {
