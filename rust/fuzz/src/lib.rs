@@ -336,7 +336,10 @@ pub fn fuzz(target: &'static Target, cfg: &Config, mut on_failure: impl FnMut(&F
             if cfg.runs.is_some_and(|r| mutated >= r) || (cfg.runs.is_none() && Instant::now() >= deadline) {
                 break;
             }
-            let a = m.below(corpus.len());
+            let mut a = m.below(corpus.len());
+            if (target.heavy)(&corpus[a]) && m.below(8) != 0 {
+                a = m.below(corpus.len());
+            }
             let b = m.below(corpus.len());
             m.mutate(&corpus[a], &corpus[b])
         };
@@ -406,7 +409,7 @@ mod tests {
         }
     }
 
-    static FAULTY: Target = Target { name: "faulty", about: "", max_len: 16, dict: &[], seeds: no_seeds, run: faulty };
+    static FAULTY: Target = Target { name: "faulty", about: "", max_len: 16, dict: &[], seeds: no_seeds, run: faulty, heavy: |_| false };
 
     #[test]
     fn panics_long_messages_and_hangs_are_failures() {

@@ -43,6 +43,12 @@ pub struct Target {
     pub dict: &'static [&'static str],
     pub seeds: fn() -> Vec<Vec<u8>>,
     pub run: fn(&[u8]) -> Outcome,
+    /// Inputs that take long (a full MERL table): picked as a base an eighth as often.
+    pub heavy: fn(&[u8]) -> bool,
+}
+
+fn light(_: &[u8]) -> bool {
+    false
 }
 
 pub const TARGETS: &[Target] = &[
@@ -76,6 +82,7 @@ pub const TARGETS: &[Target] = &[
         ],
         seeds: csv_seeds,
         run: run_csv,
+        heavy: light,
     },
     Target {
         name: "merl",
@@ -84,6 +91,7 @@ pub const TARGETS: &[Target] = &[
         dict: &[],
         seeds: merl_seeds,
         run: run_merl,
+        heavy: |b| b.starts_with(MERL_FULL),
     },
     Target {
         name: "paint",
@@ -116,6 +124,7 @@ pub const TARGETS: &[Target] = &[
         ],
         seeds: paint_seeds,
         run: run_paint,
+        heavy: light,
     },
     Target {
         name: "gbuffer",
@@ -138,6 +147,7 @@ pub const TARGETS: &[Target] = &[
         ],
         seeds: gbuffer_seeds,
         run: run_gbuffer,
+        heavy: light,
     },
     Target {
         name: "gbuffer-meta",
@@ -160,6 +170,16 @@ pub const TARGETS: &[Target] = &[
         ],
         seeds: meta_seeds,
         run: run_meta,
+        heavy: light,
+    },
+    Target {
+        name: "envmap",
+        about: "environment images from Blender: preview::envmap::median_cut (sizes, channels, light count, pixels)",
+        max_len: 16 << 10,
+        dict: &[],
+        seeds: envmap_seeds,
+        run: run_envmap,
+        heavy: light,
     },
     Target {
         name: "set",
@@ -168,6 +188,7 @@ pub const TARGETS: &[Target] = &[
         dict: &["=", ",", "shade_hsl", "glitter_hsl", "glitter_spread", "gloss_spread", "glitter_sharpness"],
         seeds: set_seeds,
         run: run_set,
+        heavy: light,
     },
 ];
 
@@ -646,4 +667,49 @@ fn set_seeds() -> Vec<Vec<u8>> {
         .iter()
         .map(|s| s.as_bytes().to_vec())
         .collect()
+}
+
+// ---------------------------------------------------------------- environment images
+
+/// An input: `w: u64`, `h: u64`, `channels: u8`, `k: u16` (little-endian), then f32 pixels.
+pub fn envmap_input(w: u64, h: u64, channels: u8, k: u16, px: &[f32]) -> Vec<u8> {
+    let mut b = Vec::new();
+    b.extend_from_slice(&w.to_le_bytes());
+    b.extend_from_slice(&h.to_le_bytes());
+    b.push(channels);
+    b.extend_from_slice(&k.to_le_bytes());
+    px.iter().for_each(|v| b.extend_from_slice(&v.to_le_bytes()));
+    b
+}
+
+fn run_envmap(input: &[u8]) -> Outcome {
+    let mut out = Outcome::default();
+    if input.len() < 19 {
+        return out;
+    }
+    let u64_at = |o: usize| u64::from_le_bytes(input[o..o + 8].try_into().unwrap_or([0; 8]));
+    let (w, h, channels, k) =
+        (u64_at(0) as usize, u64_at(8) as usize, input[16] as usize, u16::from_le_bytes([input[17], input[18]]) as usize);
+    let px: Vec<f32> = input[19..].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+    if let Some(lights) = out.add(flakelab_core::preview::envmap::median_cut(&px, w, h, channels, k)) {
+        assert!(!lights.is_empty() && lights.len() <= k, "{} lights for k = {k}", lights.len());
+        for l in &lights {
+            let n = l.direction.iter().map(|v| v * v).sum::<f64>().sqrt();
+            assert!((n - 1.0).abs() < 1e-9, "a light direction of length {n}");
+            assert!(l.irradiance.iter().all(|v| v.is_finite() && *v >= 0.0), "irradiance {:?}", l.irradiance);
+        }
+    }
+    out
+}
+
+fn envmap_seeds() -> Vec<Vec<u8>> {
+    let sky: Vec<f32> = (0..8 * 4 * 3).map(|i| (i % 7) as f32 * 0.5).collect();
+    let rgba: Vec<f32> = (0..4 * 2 * 4).map(|i| if i % 4 == 3 { 1.0 } else { 2.0 }).collect();
+    vec![
+        envmap_input(8, 4, 3, 6, &sky),
+        envmap_input(4, 2, 4, 1, &rgba),
+        envmap_input(4, 2, 4, 1024, &rgba),
+        envmap_input(1, 1, 3, 2, &[1.0, f32::NAN, 0.0]),
+        envmap_input(3, 1, 3, 2, &[1.0, 2.0, 3.0, -1.0, 0.0, 0.0, 1.0, 1.0, 1.0]),
+    ]
 }

@@ -65,13 +65,18 @@ fn gbuffer_meta() {
 }
 
 #[test]
+fn envmap() {
+    assert!(replay("envmap") > 4);
+}
+
+#[test]
 fn set() {
     assert!(replay("set") > 5);
 }
 
 #[test]
 fn every_target_is_replayed_here() {
-    let here = ["csv", "merl", "paint", "gbuffer", "gbuffer-meta", "set"];
+    let here = ["csv", "merl", "paint", "gbuffer", "gbuffer-meta", "envmap", "set"];
     for t in TARGETS {
         assert!(here.contains(&t.name), "target {} has no replay test", t.name);
     }
