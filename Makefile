@@ -5,6 +5,8 @@
 #   make test   — every test (Rust, the Python package, the add-on in Blender 4.5 and 5.0 via bpy)
 #   make lint   — rustfmt and clippy (warnings denied) on the Rust, ruff on the Python (run by make test)
 #   make bench  — the benchmarks (criterion, and the fit against scipy)
+#   make fuzz-ci — the fuzz harness (rust/fuzz, README "Fuzzing"): each of 7 targets for 30 s (about 4 min with the build)
+#   make fuzz   — the same for 10 min a target (70 min); FUZZ_SEED=N picks another input sequence
 
 PY ?= python3
 VENV := .venv
@@ -14,7 +16,7 @@ WHEEL_STAMP := $(VENV)/.flakelab-wheel
 VENV50 := .venv-bpy50
 VPY50 := $(VENV50)/bin/python
 
-.PHONY: demo test lint bench venv wheel clean
+.PHONY: demo test lint bench venv wheel clean fuzz fuzz-ci
 
 $(VPY):
 	$(PY) -m venv $(VENV)
@@ -61,6 +63,14 @@ bench: wheel
 	$(VPY) blender_tests/bench_ui.py
 	$(VPY) blender_tests/bench_render.py 32
 	$(VPY) blender_tests/bench_preview.py
+
+FUZZ_SEED ?= 1
+# Exits 1 with one line per failure; the inputs are in rust/fuzz/findings/.
+fuzz-ci:
+	cargo run --profile fuzz -p flakelab-fuzz -- --target all --seconds 30 --seed $(FUZZ_SEED)
+
+fuzz:
+	cargo run --profile fuzz -p flakelab-fuzz -- --target all --seconds 600 --seed $(FUZZ_SEED) --corpus target/fuzz-corpus
 
 clean:
 	rm -rf $(VENV) $(VENV50) dist out target
