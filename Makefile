@@ -2,7 +2,9 @@
 # environment in .venv, maturin, pytest and Blender as a Python module (bpy 4.5 from PyPI) in it,
 # the release build of the native wheel.
 #   make demo   — the main job on the built-in data (writes out/)
-#   make test   — every test (Rust, the Python package, the add-on in Blender 4.5 and 5.0 via bpy)
+#   make test   — every test: lint, Rust, the fuzz harness's bounded run, the Python package, and the add-on
+#                 in every Blender the manifest promises (bpy 4.2 LTS, 4.5 LTS with the real 4.3 binary,
+#                 5.0, and the newest, 5.3 on Python 3.13)
 #   make lint   — rustfmt and clippy (warnings denied) on the Rust, ruff on the Python (run by make test)
 #   make bench  — the benchmarks (criterion, and the fit against scipy)
 #   make fuzz-ci — the fuzz harness (rust/fuzz, README "Fuzzing"): each of 7 targets for 30 s (about 4 min with the build)
@@ -15,6 +17,13 @@ WHEEL_STAMP := $(VENV)/.flakelab-wheel
 # Blender 5.0 as a Python module, for the add-on tests (4.5 lives in .venv).
 VENV50 := .venv-bpy50
 VPY50 := $(VENV50)/bin/python
+# The oldest Blender the manifest supports (4.2 LTS, Python 3.11) and the newest release (5.3,
+# whose bpy needs Python 3.13: PY313, found in pyenv or on the PATH).
+VENV42 := .venv-bpy42
+VPY42 := $(VENV42)/bin/python
+VENV53 := .venv-bpy53
+VPY53 := $(VENV53)/bin/python
+PY313 ?= $(firstword $(wildcard $(HOME)/.pyenv/versions/3.13*/bin/python3) $(shell command -v python3.13 2>/dev/null))
 
 .PHONY: demo test lint bench venv wheel clean fuzz fuzz-ci
 
@@ -27,6 +36,17 @@ $(VPY50):
 	$(PY) -m venv $(VENV50)
 	$(VPY50) -m pip install --quiet --upgrade pip
 	$(VPY50) -m pip install --quiet pytest "bpy==5.0.*"
+
+$(VPY42):
+	$(PY) -m venv $(VENV42)
+	$(VPY42) -m pip install --quiet --upgrade pip
+	$(VPY42) -m pip install --quiet pytest "bpy==4.2.*"
+
+$(VPY53):
+	@test -n "$(PY313)" || { echo "make test: the newest Blender's bpy (5.3) needs Python 3.13; set PY313=/path/to/python3.13"; exit 2; }
+	$(PY313) -m venv $(VENV53)
+	$(VPY53) -m pip install --quiet --upgrade pip
+	$(VPY53) -m pip install --quiet pytest numpy "bpy==5.3.*"
 
 venv: $(VPY)
 
@@ -46,12 +66,16 @@ lint: $(VPY)
 	$(VPY) -m pip install --quiet ruff
 	$(VENV)/bin/ruff check --quiet addon blender_tests rust/bindings/python rust/bindings/tests rust/bindings/bench rust/core/presets
 
-test: lint wheel $(VPY50)
+test: lint wheel $(VPY50) $(VPY42) $(VPY53)
 	cargo test --workspace --exclude flakelab-bindings
+	$(MAKE) --no-print-directory fuzz-ci
 	$(VPY) -m pytest -q
 	$(VPY) -m pytest -q blender_tests
-	$(VPY50) -m pip install --quiet --force-reinstall --no-deps dist/flakelab-*.whl
-	FLAKELAB_SKIP_REAL_BLENDER=1 $(VPY50) -m pytest -q blender_tests  # the real 4.3 binary ran in the pass above
+	# The other Blenders (the real 4.3 binary ran in the pass above, once is enough):
+	for v in $(VPY50) $(VPY42) $(VPY53); do \
+	  $$v -m pip install --quiet --force-reinstall --no-deps dist/flakelab-*.whl && \
+	  FLAKELAB_SKIP_REAL_BLENDER=1 $$v -m pytest -q blender_tests || exit 1; \
+	done
 
 bench: wheel
 	$(VPY) -m pip install --quiet numpy scipy

@@ -69,6 +69,15 @@ mod tests {
     }
 
     #[test]
+    fn a_table_exr_claiming_a_huge_size_is_refused_before_allocating() {
+        // A G-buffer seed of the fuzz harness whose header claims 100000 × 100000 pixels (the
+        // exr crate would allocate 160 GB for its RGBA before reading a pixel).
+        let seed = concat!(env!("CARGO_MANIFEST_DIR"), "/../fuzz/seeds/gbuffer/zip-claims-100000x100000");
+        let e = read_table_exr(seed).unwrap_err().to_string();
+        assert!(e.contains("claims 100000×100000 pixels") && e.contains("a table has 32×5"), "{e}");
+    }
+
+    #[test]
     fn jittered_grid_coverage_has_the_small_ball_limit() {
         // Small balls do not overlap: f → (4/3)πr³ (one point per unit cell).
         for r in [0.1, 0.2] {

@@ -34,7 +34,26 @@ pub fn write_table_exr(lut: &MaterialTable, path: &str, provenance: &[(&str, Str
 /// Reads back a table EXR's `flakelab:*` header attributes and pixels (bottom row first).
 pub fn read_table_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>, Vec<f32>)> {
     use exr::prelude::*;
-    let bad = |e: exr::error::Error| crate::error::Error::parse(path, crate::error::Location::File, format!("not a readable EXR: {e}"));
+    let bad = |e: exr::error::Error| {
+        crate::error::Error::parse(
+            path,
+            crate::error::Location::File,
+            format!("not a readable EXR: {}", crate::error::shorten(&e.to_string())),
+        )
+    };
+    // The header is read first and a table's size demanded before any pixel is allocated: a
+    // damaged or hostile header claiming 10⁵ × 10⁵ pixels would otherwise cost 160 GB here.
+    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(bad)?;
+    for h in meta.headers.iter() {
+        let (w, h) = (h.layer_size.width(), h.layer_size.height());
+        if (w, h) != (TABLE_COLUMNS, TABLE_ROWS) {
+            return Err(crate::error::Error::parse(
+                path,
+                crate::error::Location::File,
+                format!("not a material table: its header claims {w}×{h} pixels, a table has {TABLE_COLUMNS}×{TABLE_ROWS}"),
+            ));
+        }
+    }
     let image = read_first_rgba_layer_from_file(
         path,
         |res, _| (res, vec![0f32; res.width() * res.height() * 4]),
