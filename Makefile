@@ -30,7 +30,7 @@ PY313 ?= $(firstword $(wildcard $(HOME)/.pyenv/versions/3.13*/bin/python3) $(she
 $(VPY):
 	$(PY) -m venv $(VENV)
 	$(VPY) -m pip install --quiet --upgrade pip
-	$(VPY) -m pip install --quiet "maturin>=1.7,<2" pytest numpy ruff "bpy==4.5.*"
+	$(VPY) -m pip install --quiet "maturin>=1.7,<2" pytest numpy ruff "bpy==4.5.*" openjd-cli
 
 $(VPY50):
 	$(PY) -m venv $(VENV50)
@@ -67,6 +67,7 @@ lint: $(VPY)
 	$(VENV)/bin/ruff check --quiet addon blender_tests rust/bindings/python rust/bindings/tests rust/bindings/bench rust/core/presets
 
 test: lint wheel $(VPY50) $(VPY42) $(VPY53)
+	$(VPY) -m pip install --quiet openjd-cli  # the OpenJD template's tests (blender_tests/test_pipelines.py)
 	cargo test --workspace --exclude flakelab-bindings
 	$(MAKE) --no-print-directory fuzz-ci
 	$(VPY) -m pytest -q

@@ -8,7 +8,7 @@
                                                  the same views shaded by the exact model from
                                                  G-buffers (one Cycles pass per view, reused for
                                                  every paint and every later run)
-    export PAINT.json... [--library LIB.blend] [--materialx DIR] [--usd DIR] [--exr DIR]
+    export PAINT.json... [--library LIB.blend] [--materialx DIR] [--usd DIR] [--exr DIR] [--skip-invalid]
                                                  asset library (marked, previewed, catalogued),
                                                  MaterialX (OpenPBR) and USD materials, the
                                                  material's table as EXR (provenance in its header)
@@ -420,7 +420,18 @@ def cmd_export(args):
             outs.append(path)
         return ", ".join(outs)
 
-    done, failed = _each(args.paints, "export", job)
+    paints = args.paints
+    if args.skip_invalid:
+        # A farm's final task: a paint that cannot be read failed its own task already; it is
+        # named here and left out of the library, and the others are exported.
+        paints = []
+        for spec in args.paints:
+            try:
+                _load_paint(spec)
+                paints.append(spec)
+            except (native.core.FlakelabError, OSError) as err:
+                print(f"flakelab export: {spec}: left out (--skip-invalid): {err}", file=sys.stderr)
+    done, failed = _each(paints, "export", job)
     if args.library and mats:
         material.pack_tables()
         lib_dir = os.path.dirname(os.path.abspath(args.library))
@@ -466,6 +477,7 @@ def build_parser():
     e.add_argument("--materialx")
     e.add_argument("--usd")
     e.add_argument("--exr")
+    e.add_argument("--skip-invalid", action="store_true", help="leave out (and name) paints that cannot be read, instead of failing")
     e.set_defaults(run=cmd_export)
     return p
 
