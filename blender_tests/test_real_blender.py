@@ -136,3 +136,44 @@ def test_batch_command_in_blender_4_3(installed, tmp_path):
     with open(os.path.join(tmp, "paints", "good.json"), encoding="utf-8") as f:
         paint = json.load(f)
     assert paint["format"] == "flakelab.paint/2" and paint["fit"]["samples"] == 733
+
+
+def test_flamenco_job_type_tasks_in_blender_4_3(installed, tmp_path):
+    """The Flamenco job type's tasks (compiled by node against the stand-in of Flamenco's API,
+    as in test_pipelines.py) run on the real binary, a worker's `{blender}`: two good paints and
+    a bad one; the bad one fails its own task only."""
+    import flakelab
+
+    node = shutil.which("node")
+    assert node, "node (a JavaScript engine) is needed to compile the Flamenco job type"
+    tmp = os.path.join(CHROOT, "tmp", "flakelab_farm")
+    shutil.rmtree(tmp, ignore_errors=True)
+    os.makedirs(os.path.join(tmp, "paints"))
+    for name in ("gold-metallic", "white-pearl"):
+        flakelab.write_paint(flakelab.preset(name), os.path.join(tmp, "paints", f"{name}.json"))
+    with open(os.path.join(tmp, "paints", "bad.json"), "w") as f:
+        f.write('{"format": "flakelab.paint/2"')
+    settings = {"paints_dir": "/tmp/flakelab_farm/paints", "paints": "gold-metallic.json\nbad.json\nwhite-pearl.json",
+                "output_dir": "/tmp/flakelab_farm/out", "views": "front", "size": "48x36", "samples": 2}
+    sf = tmp_path / "settings.json"
+    sf.write_text(json.dumps(settings))
+    r = subprocess.run([node, os.path.join(ROOT, "blender_tests", "pipelines", "flamenco_standin.js"),
+                        os.path.join(ROOT, "pipelines", "flamenco", "flakelab.js"), str(sf)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    status = {}
+    for task in json.loads(r.stdout)["tasks"]:
+        for cmd in task["commands"]:
+            args = cmd["parameters"]["args"]
+            if args[3] == "export":  # Debian's 4.3 build: whether it bundles MaterialX and USD for Python decides
+                probe = in_chroot("blender", "--background", "--factory-startup", "--python-expr",
+                                  "import sys\ntry:\n import MaterialX, pxr\nexcept ImportError:\n sys.exit(3)", "--python-exit-code", "3")
+                if probe.returncode == 3:
+                    args = [a for k, a in enumerate(args) if a not in ("--materialx", "--usd") and args[k - 1] not in ("--materialx", "--usd")]
+            rr = in_chroot("blender", *args, timeout=900)
+            status[task["name"]] = rr.returncode
+    print(f"\nFlamenco tasks on Blender 4.3: {status}")
+    assert status == {"render gold-metallic": 0, "render bad": 1, "render white-pearl": 0, "export library": 0}, status
+    for name in ("gold-metallic", "white-pearl"):
+        assert sorted(os.listdir(os.path.join(tmp, "out", "views", name))) == ["contact_sheet.png", "front.png"]
+    assert sorted(os.listdir(os.path.join(tmp, "out", "tables"))) == ["gold-metallic_table.exr", "white-pearl_table.exr"]
+    assert os.path.exists(os.path.join(tmp, "out", "library", "flakelab_paints.blend"))
