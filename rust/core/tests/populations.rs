@@ -176,3 +176,37 @@ fn populations_are_recovered_from_the_noisy_grid() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// The instrument readings follow every population of a paint: the multi-angle reflectance
+/// factors at ASTM E2194's geometry (light at 45°, the detector γ from the specular direction,
+/// towards the light for γ > 0) are π times the reference BRDF of all three populations there.
+/// Planted defects this catches: readings from one lobe of the mean δ, or from the sharpest only.
+#[test]
+fn readings_follow_every_population() {
+    use flakelab_core::instrument::{multi_angle, ILLUMINATION_DEG};
+    let a = Rgb([0.05, 0.06, 0.09]);
+    let pops = [(deg2(1.5), Rgb([0.10, 0.11, 0.12])), (deg2(5.0), Rgb([0.20, 0.18, 0.15])), (deg2(14.0), Rgb([0.08, 0.10, 0.14]))];
+    let (eta, w) = (1.5, 0.03);
+    let paint = Effective::with_populations(a, &pops, eta, w).unwrap();
+    let il = ILLUMINATION_DEG.to_radians();
+    let wi = [il.sin(), 0.0, il.cos()];
+    for r in multi_angle(&paint) {
+        let v = (ILLUMINATION_DEG - r.aspecular_deg).to_radians(); // signed: < 0 is on the light's side
+        let wo = [-v.sin(), 0.0, v.cos()];
+        let want = reference_brdf(a, &pops, eta, w, wi, wo) * PI;
+        for c in 0..3 {
+            // The reference and the core differ by rounding only (1.7e-13 relative over the grid).
+            assert!(
+                (r.reflectance[c] - want[c]).abs() <= 1e-10 * want[c],
+                "aspecular {}° channel {c}: {} vs {}",
+                r.aspecular_deg,
+                r.reflectance[c],
+                want[c]
+            );
+        }
+    }
+    // And the mean-δ single lobe would read differently (what the test tells apart).
+    let single = Effective::new(a, pops.iter().fold(Rgb::ZERO, |s, p| s + p.1), paint.delta, eta, w).unwrap();
+    let (m, s) = (multi_angle(&paint), multi_angle(&single));
+    assert!(m.iter().zip(&s).any(|(x, y)| (x.reflectance[1] - y.reflectance[1]).abs() > 0.05 * x.reflectance[1]));
+}
