@@ -37,8 +37,9 @@ pub(super) const D: usize = 5;
 pub(super) const S: usize = 6;
 pub(super) const H: usize = 7;
 
-/// A limit that a requested paint would cross.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// A limit that a requested paint would cross. Serialised with `words`, the limit in a
+/// designer's words ([`Binding::words`]).
+#[derive(Debug, Clone, PartialEq)]
 pub struct Binding {
     /// The composition parameter, with its channel where it has one (`substrate_albedo.g`).
     pub parameter: String,
@@ -53,6 +54,63 @@ pub struct Binding {
 impl Binding {
     pub fn describe(&self) -> String {
         format!("{} would be {:.6} ({} limit {})", self.parameter, self.needed, self.side, self.limit)
+    }
+
+    /// The limit as a designer reads it: what cannot go further, and why, in units
+    /// ("the base cannot be darker in blue: carbon-black mixtures reflect at least 0.5 %").
+    pub fn words(&self) -> String {
+        let (base, rest) = self.parameter.split_once('.').unwrap_or((self.parameter.as_str(), ""));
+        let colour = match rest {
+            "r" => " in red",
+            "g" => " in green",
+            "b" => " in blue",
+            _ => "",
+        };
+        let population = base.strip_prefix("flakes[").and_then(|t| t.strip_suffix(']')).and_then(|k| k.parse::<usize>().ok());
+        let upper = self.side == "upper";
+        match (population.map(|_| "delta").unwrap_or(base), upper) {
+            ("eta", false) => "the clear coat cannot reflect less: no binder has an index below 1.40 (fluoropolymers)".into(),
+            ("eta", true) => "the clear coat cannot reflect more: no binder has an index above 1.60 (epoxies)".into(),
+            ("w", false) => "the gloss cannot be sharper: 0.23° is a polished automotive clear coat".into(),
+            ("w", true) => "the gloss cannot be broader: 20° is a satin finish".into(),
+            ("delta", false) => match population {
+                Some(k) => format!("flake population {} cannot lie flatter: 1° of spread is leafing aluminium in a thin film", k + 1),
+                None => "the flakes cannot lie flatter: 1° of spread is leafing aluminium in a thin film".into(),
+            },
+            ("delta", true) => match population {
+                Some(k) => format!("flake population {} cannot be more disordered: 25° of spread is a poorly oriented spray", k + 1),
+                None => "the flakes cannot be more disordered: 25° of spread is a poorly oriented spray".into(),
+            },
+            ("substrate_albedo", false) => format!("the base cannot be darker{colour}: carbon-black mixtures reflect at least 0.5 %"),
+            ("substrate_albedo", true) => format!("the base cannot be lighter{colour}: rutile white reflects at most 95 %"),
+            ("flake_reflectance", false) => format!("the flakes already reflect no light{colour}"),
+            ("flake_reflectance", true) => {
+                format!("the flakes cannot reflect more{colour}: no pigment flake reflects above 95 % (aluminium 91 %)")
+            }
+            ("flake_density", false) => "there are no flakes left to take away: this is a solid colour".into(),
+            ("flake_density", true) => "no more flakes fit in the layer: about 25 % pigment volume (5 million flakes per mm³)".into(),
+            ("flake_area", false) => "the flakes cannot be smaller: 5 µm is the finest aluminium and pearl grade".into(),
+            ("flake_area", true) => "the flakes cannot be larger: 60 µm is the coarsest sparkle grade".into(),
+            ("thickness", false) => "the base coat cannot be thinner: 8 µm of dry film".into(),
+            ("thickness", true) => "the base coat cannot be thicker: 40 µm of dry film".into(),
+            ("flakes (one population)", _) => {
+                "this paint has one flake population: all its flakes are the sharpest; a paint fitted with several can trade them".into()
+            }
+            _ => format!("{} is at its {} limit {}", self.parameter, self.side, self.limit),
+        }
+    }
+}
+
+impl Serialize for Binding {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut m = s.serialize_struct("Binding", 5)?;
+        m.serialize_field("parameter", &self.parameter)?;
+        m.serialize_field("side", self.side)?;
+        m.serialize_field("limit", &self.limit)?;
+        m.serialize_field("needed", &self.needed)?;
+        m.serialize_field("words", &self.words())?;
+        m.end()
     }
 }
 
@@ -155,4 +213,37 @@ pub fn project(c: &Composition) -> (Composition, Vec<Binding>) {
         thickness: cl(H, c.thickness),
     };
     (p, v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_limit_has_words_for_both_sides_and_every_channel() {
+        for lim in LIMITS {
+            let channels: &[&str] =
+                if matches!(lim.parameter, "substrate_albedo" | "flake_reflectance") { &[".r", ".g", ".b"] } else { &[""] };
+            for ch in channels {
+                for (side, limit) in [("lower", lim.lo), ("upper", lim.hi)] {
+                    let b = Binding { parameter: format!("{}{ch}", lim.parameter), side, limit, needed: limit };
+                    let w = b.words();
+                    assert!(!w.contains(" is at its "), "{} {side}: no words ({w})", b.parameter);
+                    assert!(!w.contains('_'), "{} {side}: an engineering name in '{w}'", b.parameter);
+                    let colour = match *ch {
+                        ".r" => "red",
+                        ".g" => "green",
+                        ".b" => "blue",
+                        _ => "",
+                    };
+                    assert!(w.contains(colour), "{} {side}: '{w}' does not name the colour", b.parameter);
+                }
+            }
+        }
+        let b = Binding { parameter: "flakes[1].delta".into(), side: "upper", limit: 0.19, needed: 0.3 };
+        assert!(b.words().starts_with("flake population 2 cannot be more disordered"), "{}", b.words());
+        let json = serde_json::to_value(&b).unwrap();
+        assert_eq!(json["words"], b.words());
+        assert_eq!(json["parameter"], "flakes[1].delta");
+    }
 }
