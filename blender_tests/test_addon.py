@@ -198,6 +198,17 @@ def test_a_stored_paint_outside_the_limits_loads_projected(material):
     assert st.ranges["glitter_spread"]["hi"] == pytest.approx(math.degrees(math.sqrt(delta_hi)), rel=1e-9)
 
 
+def test_the_panel_says_limits_and_fit_quality_in_words(material, measurement):
+    obj, mat = material
+    assert fit(obj, mat, measurement) == {"FINISHED"}
+    shown = panel_texts(mat)
+    assert "Fit: excellent (RMS log error" in shown and "worst at" in shown, shown  # 1 % noise on the paper's grid
+    mat.flakelab.glitter_spread = 40.0  # beyond the 25° limit of flake orientation: clamped there
+    shown = panel_texts(mat)
+    assert "Stopped: the flakes cannot be more disordered: 25° of spread is a poorly oriented spray" in shown, shown
+    assert "delta" not in shown.split("Readings")[0], shown
+
+
 def test_built_zip_installs_and_enables(tmp_path):
     """The zip made by addon/build.py passes Blender's validator, installs with its wheel, and enables."""
     import subprocess

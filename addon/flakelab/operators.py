@@ -32,7 +32,7 @@ class FLAKELAB_OT_fit_measurement(bpy.types.Operator, ImportHelper):
             return {"CANCELLED"}
         paint_ops.set_paint(mat, st, source=self.filepath)
         e = st.paint["fit"]
-        self.report({"INFO"}, f"Fitted {e['samples']} samples: RMS log error {e['log_rms']:.3f}")
+        self.report({"INFO"}, f"Fitted {e['samples']} samples: {native.core.fit_judgement(e['log_rms'])} (RMS log error {e['log_rms']:.3f})")
         return {"FINISHED"}
 
 

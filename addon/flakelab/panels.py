@@ -53,7 +53,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
                 box.label(text=line)
             return
         paint = st.paint
-        _draw_sliders(layout, state, st)
+        _draw_sliders(layout, context, state, st)
         layout.operator("flakelab.render_views", icon="RENDER_STILL")
         _draw_preview(layout, context)
         e = paint["effective"]
@@ -76,7 +76,9 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         f = paint.get("fit")
         if f:
             box = layout.box()
-            box.label(text=f"Fit: {f['samples']} samples, RMS log error {f['log_rms']:.3f}")
+            worst = max(f["per_geometry"], key=lambda g: g["log_rms"], default=None)
+            where = f", worst at {worst['incidence_deg']:g}° incidence" if worst else ""
+            box.label(text=f"Fit: {native.core.fit_judgement(f['log_rms'])} (RMS log error {f['log_rms']:.3f}{where}), {f['samples']} samples")
             for pop in f.get("populations", []):
                 box.label(text=f"  flake population {pop['spread_deg']:.2f}° ± {pop['spread_deg_se']:.2f}°, R_eff {_rgb(pop['r_eff'])}")
             for g in f["per_geometry"]:
@@ -92,7 +94,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         box.label(text="  gloss " + ", ".join(f"{g['incidence_deg']:g}°: {g['gloss_units']:.1f} GU" for g in r["gloss"]))
 
 
-def _draw_sliders(layout, state, st):
+def _draw_sliders(layout, context, state, st):
     """The appearance sliders, each with its feasible range now and the limit that binds there
     (the last move's, from the paint's state)."""
     ranges = st.ranges
@@ -111,14 +113,12 @@ def _draw_sliders(layout, state, st):
         r = ranges.get(name)
         if r:
             unit = properties.UNITS.get(name, "")
-            lim = [b["parameter"] for b in (r.get("lo_binding"), r.get("hi_binding")) if b]
-            text = f"feasible {r['lo']:.4g} – {r['hi']:.4g}{unit}"
-            if lim:
-                text += "  (limits: " + ", ".join(dict.fromkeys(lim)) + ")"
-            col.label(text=text)
+            col.label(text=f"feasible {r['lo']:.4g} – {r['hi']:.4g}{unit}")
         if name in bound:
             b = bound[name]
-            col.label(text=f"stopped by the {b['side']} limit of {b['parameter']} ({b['limit']:g})", icon="ERROR")
+            words = b.get("words") or f"the {b['side']} limit of {b['parameter']} ({b['limit']:g})"
+            for k, line in enumerate(_wrap(f"Stopped: {words}", _chars(context, 60))):
+                col.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
 
 
 def _draw_preview(layout, context):

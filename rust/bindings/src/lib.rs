@@ -432,6 +432,12 @@ fn attribute_names() -> Vec<(&'static str, &'static str)> {
     design_core::Attribute::ALL.iter().map(|a| (a.name(), a.unit())).collect()
 }
 
+/// The fit's RMS log error in a word: excellent, good, fair or poor (README "The fit").
+#[pyfunction]
+fn fit_judgement(log_rms: f64) -> &'static str {
+    flakelab_core::fit::judgement(log_rms)
+}
+
 /// Unpolarised Fresnel reflectance and F(η) (Eq. 4), for checks from Python.
 #[pyfunction]
 fn fresnel(cos_theta: f64, eta: f64) -> f64 {
@@ -504,6 +510,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add_function(wrap_pyfunction!(attribute_names, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_judgement, m)?)?;
     m.add_function(wrap_pyfunction!(average_fresnel, m)?)?;
     Ok(())
 }

@@ -43,6 +43,8 @@ def test_fit_then_eval_round_trip(sample, tmp_path):
     r = run("fit", str(sample), "-o", str(out))
     assert r.returncode == 0, r.stderr
     assert "RMS log error" in r.stdout and "time" in r.stdout
+    # 1 % noise on the paper's grid: the judgement's first word (README "The fit").
+    assert "(excellent; worst at " in r.stdout, r.stdout
     paint = json.loads(out.read_text())
     assert paint["format"] == "flakelab.paint/2"
     assert paint["provenance"]["sha256"] and paint["provenance"]["input"] == str(sample)

@@ -126,6 +126,28 @@ pub struct FitReport {
     pub populations: Vec<PopulationFit>,
 }
 
+/// The fit's RMS log error in a word, with the thresholds of README "The fit": a measurement's
+/// own repeatability is about 5 % (log error 0.05), so below 0.10 the model is within a few
+/// times the noise ("excellent"); below 0.25 a designer sees no difference in the views ("good");
+/// below 0.45 (the worst published paints of the table) some angles show it ("fair"); above, the
+/// model does not describe the paint ("poor").
+pub fn judgement(log_rms: f64) -> &'static str {
+    match log_rms {
+        e if e < 0.10 => "excellent",
+        e if e < 0.25 => "good",
+        e if e < 0.45 => "fair",
+        _ => "poor",
+    }
+}
+
+impl FitReport {
+    /// The judgement of the whole fit and the incidence (degrees) where it is worst.
+    pub fn quality(&self) -> (&'static str, Option<f64>) {
+        let worst = self.per_geometry.iter().max_by(|a, b| a.log_rms.total_cmp(&b.log_rms)).map(|g| g.incidence_deg);
+        (judgement(self.log_rms), worst)
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct FitResult {
     pub effective: Effective,
@@ -137,6 +159,15 @@ pub struct FitResult {
 pub const SHAPE_ETA: (f64, f64) = (1.2, 2.2);
 /// Nearest sample to the mirror direction needed to see the gloss peak at all.
 const MAX_SPECULAR_GAP_DEG: f64 = 8.0;
+
+#[cfg(test)]
+mod judgement_tests {
+    #[test]
+    fn the_words_follow_the_thresholds() {
+        let words: Vec<_> = [0.0, 0.099, 0.10, 0.249, 0.25, 0.449, 0.45, 2.0, f64::NAN].iter().map(|&e| super::judgement(e)).collect();
+        assert_eq!(words, ["excellent", "excellent", "good", "good", "fair", "fair", "poor", "poor", "poor"]);
+    }
+}
 
 /// The floor ε of the log loss: 1e-6 of the largest measured value (a measured paint spans about
 /// four orders of magnitude, so ε sits two orders below its darkest tail), at least 1e-9 /sr.

@@ -23,6 +23,7 @@ from ._native import (  # noqa: F401  (re-exported API)
     average_fresnel,
     check_output_path,
     env_lights,
+    fit_judgement,
     fresnel,
     gbuffer_from_blender,
 )

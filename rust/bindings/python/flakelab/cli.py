@@ -45,9 +45,11 @@ def summary(paint, seconds=None):
     f = paint.get("fit")
     if f:
         se = f["std_errors"]
+        worst = max(f["per_geometry"], key=lambda g: g["log_rms"], default=None)
+        where = f"; worst at {worst['incidence_deg']:g}° incidence ({worst['log_rms']:.3f})" if worst else ""
         lines.append(
-            f"  fit: {f['samples']} samples, {f['loss']} loss, RMS log error {f['log_rms']:.4f}, "
-            f"relative RMS {f['rel_rms']:.4f}, {f['iterations']} iterations"
+            f"  fit: {f['samples']} samples, {f['loss']} loss, RMS log error {f['log_rms']:.4f} "
+            f"({_native.fit_judgement(f['log_rms'])}{where}), relative RMS {f['rel_rms']:.4f}, {f['iterations']} iterations"
         )
         lines.append(
             f"  standard errors: eta ±{se['eta']:.4f}, w ±{se['w']:.5f}, √δ ±{se['glitter_spread_deg']:.3f}°"
