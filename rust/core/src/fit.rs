@@ -160,15 +160,6 @@ pub const SHAPE_ETA: (f64, f64) = (1.2, 2.2);
 /// Nearest sample to the mirror direction needed to see the gloss peak at all.
 const MAX_SPECULAR_GAP_DEG: f64 = 8.0;
 
-#[cfg(test)]
-mod judgement_tests {
-    #[test]
-    fn the_words_follow_the_thresholds() {
-        let words: Vec<_> = [0.0, 0.099, 0.10, 0.249, 0.25, 0.449, 0.45, 2.0, f64::NAN].iter().map(|&e| super::judgement(e)).collect();
-        assert_eq!(words, ["excellent", "excellent", "good", "good", "fair", "fair", "poor", "poor", "poor"]);
-    }
-}
-
 /// The floor ε of the log loss: 1e-6 of the largest measured value (a measured paint spans about
 /// four orders of magnitude, so ε sits two orders below its darkest tail), at least 1e-9 /sr.
 fn log_floor(samples: &[Sample]) -> f64 {
@@ -306,4 +297,13 @@ fn sum_errors(terms: impl Iterator<Item = [[f64; 3]; 3]>) -> (f64, f64) {
 /// (relative RMS in linear space, RMS of log values) over channels of the given pairs.
 pub fn errors<'a>(pairs: impl Iterator<Item = (&'a Sample, &'a Rgb)>, eps: f64) -> (f64, f64) {
     sum_errors(pairs.map(|(s, m)| error_terms(s, m, &log_ratio(s, m, eps))))
+}
+
+#[cfg(test)]
+mod judgement_tests {
+    #[test]
+    fn the_words_follow_the_thresholds() {
+        let words: Vec<_> = [0.0, 0.099, 0.10, 0.249, 0.25, 0.449, 0.45, 2.0, f64::NAN].iter().map(|&e| super::judgement(e)).collect();
+        assert_eq!(words, ["excellent", "excellent", "good", "good", "fair", "fair", "poor", "poor", "poor"]);
+    }
 }
