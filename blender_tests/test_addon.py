@@ -110,12 +110,13 @@ def test_a_slider_move_calls_the_native_module_once(material):
     assert list(img.pixels[:]) == pytest.approx(pixels, abs=0) and list(img.pixels[:]) != before
     assert json.loads(mat.flakelab.readings_json) == flakelab.measure(paint)
     assert json.loads(mat.flakelab.design_json)["ranges"]["glitter_spread"]["lo"] <= 6.0
-    # A typed value outside the attribute's domain: one call, the paint kept, the reason shown.
-    text = mat.flakelab.paint_json
+    # A typed value beyond what any paint allows is clamped by the slider itself, as a drag is
+    # (hue 400° → 360°), and then moves like any value: one call, no error.
     calls = native_calls(lambda: setattr(mat.flakelab, "shade_hue", 400.0))
     assert calls == ["paint_state"], calls
-    assert mat.flakelab.paint_json == text and "shade_hue" in mat.flakelab.last_error
-    assert mat.flakelab.shade_hue == pytest.approx(paint["attributes"]["shade_hue"], abs=1e-4)
+    assert mat.flakelab.last_error == "" and mat.flakelab.shade_hue <= 360.0
+    hue = json.loads(mat.flakelab.paint_json)["attributes"]["shade_hue"]
+    assert min(hue, 360.0 - hue) == pytest.approx(0.0, abs=0.5), hue  # 360° is 0°
     # The sparkle checkbox switches the node tree only: no call at all.
     assert native_calls(lambda: setattr(mat.flakelab, "sparkle", True)) == []
     grp = next(n for n in mat.node_tree.nodes if n.type == "GROUP")
@@ -207,6 +208,23 @@ def test_the_panel_says_limits_and_fit_quality_in_words(material, measurement):
     shown = panel_texts(mat)
     assert "Stopped: the flakes cannot be more disordered: 25° of spread is a poorly oriented spray" in shown, shown
     assert "delta" not in shown.split("Readings")[0], shown
+
+
+def test_the_material_takes_the_paints_name_and_survives_a_rename(material):
+    obj, mat = material
+    default = bpy.data.materials.new("Material")  # Blender's name for a new material
+    obj.data.materials.append(default)
+    for m in (mat, default):
+        with bpy.context.temp_override(object=obj, active_object=obj, material=m):
+            assert bpy.ops.flakelab.load_preset(preset="red-metallic") == {"FINISHED"}
+    assert mat.name == "Paint" and default.name == "Flakelab red-metallic"
+    # The user renames it; a slider move still reaches the image its tree reads.
+    default.name = "Hood paint"
+    img = next(n.image for n in default.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage")
+    before = list(img.pixels[:])
+    default.flakelab.glitter_spread = 9.0
+    assert img.name == "Flakelab LUT Hood paint" and list(img.pixels[:]) != before
+    assert next(n.image for n in default.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage") == img
 
 
 def test_built_zip_installs_and_enables(tmp_path):

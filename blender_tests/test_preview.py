@@ -315,7 +315,17 @@ def test_slider_move_reshades_the_preview(small_scene, tmp_path, monkeypatch):
     assert np.array_equal(after, want)
     # The operator in the UI path too.
     with bpy.context.temp_override(material=mat):
-        scene.flakelab_preview.camera = cam.name
+        scene.flakelab_preview.camera = cam
+        assert bpy.ops.flakelab.preview() == {"FINISHED"}
+    # The view list offers cameras only; a mesh put there by a script is no view (nothing
+    # raises, the preview stays), and the operator falls back to the scene's camera.
+    prop = type(scene.flakelab_preview).bl_rna.properties["camera"]
+    assert prop.fixed_type.identifier == "Object"
+    mesh = next(o for o in scene.objects if o.type == "MESH")
+    status = preview.state.status
+    scene.flakelab_preview.camera = mesh
+    assert preview.state.status == status
+    with bpy.context.temp_override(material=mat):
         assert bpy.ops.flakelab.preview() == {"FINISHED"}
 
 

@@ -192,10 +192,21 @@ def _math(nt, op, a=None, b=None, c=None, loc=(0, 0)):
     return n.outputs[0]
 
 
+def tree_image(mat):
+    """The lookup image the material's tree reads (whatever the material is called now)."""
+    if mat.node_tree is None:
+        return None
+    return next((n.image for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image is not None
+                 and n.image.name.startswith(IMAGE_PREFIX)), None)
+
+
 def table_image(mat, width, height, pixels):
-    """The material's lookup image (float, non-colour, packed into the .blend), updated in place."""
+    """The material's lookup image (float, non-colour, packed into the .blend), updated in place;
+    the one its tree reads, renamed after the material when the material was renamed."""
     name = IMAGE_PREFIX + mat.name
-    img = bpy.data.images.get(name)
+    img = tree_image(mat) or bpy.data.images.get(name)
+    if img is not None and img.name != name and name not in bpy.data.images:
+        img.name = name
     if img is None or tuple(img.size) != (width, height):
         if img is not None:
             bpy.data.images.remove(img)
@@ -309,7 +320,8 @@ def apply(mat, st, sparkle=None):
     table = st.table
     width, height = table["width"], table["height"]
     pixels = np.frombuffer(table["pixels"], dtype="<f4")
-    if mat.get("flakelab_material") == 1 and _group_node(mat) is not None:
+    img = tree_image(mat) if mat.get("flakelab_material") == 1 and _group_node(mat) is not None else None
+    if img is not None and tuple(img.size) == (width, height):
         table_image(mat, width, height, pixels)
     else:
         build(mat, width, height, pixels)

@@ -215,8 +215,8 @@ class FLAKELAB_OT_preview(bpy.types.Operator):
 
     def execute(self, context):
         settings = context.scene.flakelab_preview
-        cam = context.scene.objects.get(settings.camera) if settings.camera else None
-        if cam is None or cam.type != "CAMERA":
+        cam = settings.camera
+        if cam is None or cam.type != "CAMERA" or cam.name not in context.scene.objects:
             cams = preview.cameras(context.scene)
             if not cams:
                 self.report({"ERROR"}, "the scene has no camera to preview; add one or build the default scene (Render Predefined Views)")

@@ -7,6 +7,7 @@ table and the sparkle parameters together. This module stores the text on the ma
 Nothing here decides a number."""
 
 import json
+import re
 import time
 
 from . import material, native, preview
@@ -70,10 +71,24 @@ def set_paint(mat, st, source=None):
     if source is not None:
         state.source = source
     state.last_error = ""
+    _name_after_paint(mat, st.paint.get("name", ""))
     _states[mat.name] = st
     sync_sliders(state, st.attributes)
     material.apply(mat, st)
     preview.on_paint_changed(mat)
+
+
+#: Blender's own names for a new material ("Material", "Material.001", …): a material so named
+#: takes the paint's name; one the user named keeps it.
+_DEFAULT_NAME = re.compile(r"Material(\.\d{3})?")
+
+
+def _name_after_paint(mat, paint_name):
+    if _DEFAULT_NAME.fullmatch(mat.name) and paint_name:
+        old = mat.name
+        mat.name = f"Flakelab {paint_name}"[:63]
+        if old in _states:
+            _states[mat.name] = _states.pop(old)
 
 
 def set_paint_text(mat, text, source=None):

@@ -37,7 +37,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         if state.last_error:
             box = layout.box()
             box.alert = True
-            box.label(text="Last import failed; the paint was kept:", icon="ERROR")
+            box.label(text="Not done; the paint was kept as it was:", icon="ERROR")
             for line in _wrap(state.last_error, 60):
                 box.label(text=line)
         if not state.paint_json:
@@ -126,7 +126,7 @@ def _draw_preview(layout, context):
     settings = context.scene.flakelab_preview
     box = layout.box()
     box.label(text="Exact Preview (the model itself)", icon="IMAGE_DATA")
-    box.prop_search(settings, "camera", context.scene, "objects", text="View", icon="CAMERA_DATA")
+    box.prop(settings, "camera", text="View", icon="CAMERA_DATA")
     box.prop(settings, "percent")
     row = box.row(align=True)
     row.operator("flakelab.preview", icon="SHADING_RENDERED")

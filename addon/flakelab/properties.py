@@ -56,8 +56,9 @@ def _annotations():
     for a in SLIDERS:
         lo, hi = a["slider_min"], a["slider_max"]
         unit = f" ({a['symbol']})" if a["symbol"] else ""
+        # Hard min/max: a typed value beyond what any paint allows is clamped there, as a drag is.
         ann[a["name"]] = bpy.props.FloatProperty(
-            name=a["label"], soft_min=lo, soft_max=hi, step=_step(lo, hi), precision=3,
+            name=a["label"], soft_min=lo, soft_max=hi, min=a["min"], max=a["max"], step=_step(lo, hi), precision=3,
             description=f"{a['description']}{unit}. The other attributes stay as they are", update=_slider_update(a["name"]),
         )
     return ann
@@ -68,8 +69,8 @@ FlakelabPaintState = type("FlakelabPaintState", (bpy.types.PropertyGroup,), {"__
 
 def _preview_update(self, context):
     mat = bpy.data.materials.get(preview.state.material or "")
-    cam = context.scene.objects.get(self.camera) if self.camera else None
-    if mat is None or cam is None or native.core is None:
+    cam = self.camera
+    if mat is None or cam is None or cam.type != "CAMERA" or cam.name not in context.scene.objects or native.core is None:
         return
     try:
         preview.refresh(context, mat, cam, self.percent)  # switching views: instant once its pass exists
@@ -77,8 +78,15 @@ def _preview_update(self, context):
         preview.state.status = f"preview not updated: {err}"
 
 
+def _is_camera(self, obj):
+    return obj.type == "CAMERA"
+
+
 class FlakelabPreviewSettings(bpy.types.PropertyGroup):
-    camera: bpy.props.StringProperty(name="View", description="The camera whose view the exact preview shows", update=_preview_update)
+    camera: bpy.props.PointerProperty(
+        name="View", type=bpy.types.Object, poll=_is_camera, update=_preview_update,
+        description="The camera whose view the exact preview shows (cameras only)",
+    )
     percent: bpy.props.IntProperty(
         name="Size", default=50, min=5, max=100, subtype="PERCENTAGE", update=_preview_update,
         description="The preview's size, per cent of the render resolution (a new size needs a new pass)",

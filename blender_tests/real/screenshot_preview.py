@@ -33,7 +33,7 @@ for o in bpy.context.view_layer.objects:
     o.select_set(False)
 body.select_set(True)
 bpy.context.view_layer.objects.active = body
-scene.flakelab_preview.camera = built["cameras"]["three_quarter"].name
+scene.flakelab_preview.camera = built["cameras"]["three_quarter"]
 scene.flakelab_preview.percent = 60
 report = {}
 

@@ -128,7 +128,8 @@ pub fn fit_state<'py>(
 }
 
 /// The appearance attributes, in order, as the panel shows them: name, label, unit (as stored),
-/// symbol (as shown), slider range and what the attribute does to the look.
+/// symbol (as shown), slider range, the hard range any paint allows (min, max) and what the
+/// attribute does to the look.
 #[pyfunction]
 pub fn attribute_table(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
     flakelab_core::design::Attribute::ALL
@@ -142,6 +143,9 @@ pub fn attribute_table(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
             d.set_item("symbol", a.symbol())?;
             d.set_item("slider_min", lo)?;
             d.set_item("slider_max", hi)?;
+            let (min, max) = a.any_domain();
+            d.set_item("min", min)?;
+            d.set_item("max", max)?;
             d.set_item("description", a.description())?;
             Ok(d)
         })

@@ -86,7 +86,9 @@ def test_the_attribute_table_is_the_attribute_list():
         assert a["slider_min"] < a["slider_max"], a
         assert a["label"] and len(a["description"]) > 20, a
     hue = next(a for a in table if a["name"] == "shade_hue")
-    assert (hue["symbol"], hue["slider_min"], hue["slider_max"]) == ("°", 0.0, 360.0)
+    assert (hue["symbol"], hue["slider_min"], hue["slider_max"], hue["min"], hue["max"]) == ("°", 0.0, 360.0, 0.0, 360.0)
+    for a in table:  # the slider's default span lies within what any paint allows
+        assert a["min"] <= a["slider_min"] < a["slider_max"] <= a["max"], a
 
 
 def test_the_table_axes_read_texel_centres():

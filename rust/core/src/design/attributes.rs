@@ -122,6 +122,16 @@ impl Attribute {
         }
     }
 
+    /// The values the attribute can take at all, for any paint: [`Attribute::domain`] with the
+    /// sparkle density's upper end at the smallest flake size (a slider's hard range: a typed
+    /// value beyond it is clamped there, as a drag is).
+    pub fn any_domain(self) -> (f64, f64) {
+        match self {
+            SparkleDensity => (0.0, UM2_PER_MM2 / flake_area_of(Attribute::SparkleSize.any_domain().0)),
+            a => a.domain(&Attributes([0.0; 11])),
+        }
+    }
+
     pub fn from_name(name: &str) -> Result<Attribute> {
         Attribute::ALL.iter().copied().find(|a| a.name() == name).ok_or_else(|| {
             let names: Vec<&str> = Attribute::ALL.iter().map(|a| a.name()).collect();
