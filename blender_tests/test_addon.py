@@ -227,6 +227,17 @@ def test_the_material_takes_the_paints_name_and_survives_a_rename(material):
     assert next(n.image for n in default.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage") == img
 
 
+def test_the_sparkle_parameters_are_no_editable_numbers(material):
+    obj, mat = material
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        bpy.ops.flakelab.load_preset(preset="silver-metallic")
+    grp = next(n for n in mat.node_tree.nodes if n.type == "GROUP")
+    hidden = {i.name for i in grp.node_tree.interface.items_tree if getattr(i, "in_out", "") == "INPUT" and i.hide_value}
+    assert hidden == {"Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint"}, hidden
+    mat.flakelab.sparkle = True  # still driven from the paint state
+    assert grp.inputs["Sparkle"].default_value == 1.0 and grp.inputs["Cell Scale"].default_value > 1000.0
+
+
 def test_built_zip_installs_and_enables(tmp_path):
     """The zip made by addon/build.py passes Blender's validator, installs with its wheel, and enables."""
     import subprocess

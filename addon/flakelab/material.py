@@ -40,13 +40,15 @@ def _sock(sockets, identifier):
 
 
 SPARKLE_INPUTS = ("Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint")
+#: Bumped when the group's nodes or sockets change: an older group in a .blend is rebuilt.
+GROUP_VERSION = 5
 
 
 def _group():
     """The closures, shared by every paint material: inputs are colours, roughnesses and the
     sparkle's parameters (from the core)."""
     g = bpy.data.node_groups.get(GROUP)
-    if g is not None and g.get("flakelab_version") == 4:
+    if g is not None and g.get("flakelab_version") == GROUP_VERSION:
         return g
     if g is None:
         g = bpy.data.node_groups.new(GROUP, "ShaderNodeTree")
@@ -58,7 +60,10 @@ def _group():
         ("Broad Color", "NodeSocketColor"), ("Broad Roughness", "NodeSocketFloat"),
         ("Shade Color", "NodeSocketColor"),
     ] + [(n, "NodeSocketFloat") for n in SPARKLE_INPUTS]:
-        g.interface.new_socket(name, in_out="INPUT", socket_type=kind)
+        sock = g.interface.new_socket(name, in_out="INPUT", socket_type=kind)
+        # The sparkle's parameters are the paint's (written from the core, the Sparkle checkbox
+        # switches them): no editable number in the material's Surface panel.
+        sock.hide_value = name in SPARKLE_INPUTS
     g.interface.new_socket("BSDF", in_out="OUTPUT", socket_type="NodeSocketShader")
     gin = g.nodes.new("NodeGroupInput")
     gout = g.nodes.new("NodeGroupOutput")
@@ -174,7 +179,7 @@ def _group():
         g.links.new(sh, _sock(add.inputs, "Shader_001"))
         acc = add.outputs[0]
     g.links.new(acc, gout.inputs[0])
-    g["flakelab_version"] = 4
+    g["flakelab_version"] = GROUP_VERSION
     return g
 
 
