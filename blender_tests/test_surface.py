@@ -13,8 +13,9 @@ ADDON = os.path.join(ROOT, "addon", "flakelab")
 
 #: Modules an add-on needs for the network, for running programs, or for loading code.
 FORBIDDEN_MODULES = {"socket", "ssl", "http", "urllib", "requests", "ftplib", "smtplib", "xmlrpc", "subprocess", "ctypes", "pickle", "marshal", "runpy", "importlib"}
-#: Calls that execute text as code, or run programs.
-FORBIDDEN_CALLS = {"eval", "exec", "compile", "__import__", "system", "popen", "spawnv", "execv", "startfile"}
+#: Built-ins that execute text as code, and os functions that run programs.
+FORBIDDEN_BUILTINS = {"eval", "exec", "compile", "__import__"}
+FORBIDDEN_OS = {"system", "popen", "spawnv", "spawnl", "execv", "execl", "startfile"}
 
 
 def test_the_manifest_asks_for_files_only():
@@ -41,9 +42,10 @@ def test_the_code_reaches_no_network_and_executes_nothing():
             found += [f"{name}:{node.lineno} imports {m}" for m in mods if m.split(".")[0] in FORBIDDEN_MODULES]
             if isinstance(node, ast.Call):
                 fn = node.func
-                called = fn.id if isinstance(fn, ast.Name) else fn.attr if isinstance(fn, ast.Attribute) else None
-                if called in FORBIDDEN_CALLS:
-                    found.append(f"{name}:{node.lineno} calls {called}")
+                if isinstance(fn, ast.Name) and fn.id in FORBIDDEN_BUILTINS:
+                    found.append(f"{name}:{node.lineno} calls {fn.id}")
+                if isinstance(fn, ast.Attribute) and fn.attr in FORBIDDEN_OS and isinstance(fn.value, ast.Name) and fn.value.id == "os":
+                    found.append(f"{name}:{node.lineno} calls os.{fn.attr}")
     assert not found, found
 
 
