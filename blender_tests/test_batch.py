@@ -144,3 +144,25 @@ def test_render_views_operator_with_a_collection_of_cameras(material, tmp_path):
     # A missing collection is reported (bpy.ops raises the operator's error report).
     with bpy.context.temp_override(object=obj, active_object=obj, material=mat), pytest.raises(RuntimeError, match="no collection named 'Nope'"):
         bpy.ops.flakelab.render_views("EXEC_DEFAULT", directory=str(tmp_path), collection="Nope")
+
+
+def test_a_contact_sheet_shows_8_and_16_bit_views_alike(batch, tmp_path):
+    """Blender loads a 16-bit PNG as linear floats: the sheet sRGB-encodes them, so a view kept at
+    16 bits (as a pass once left the output) is not darker in the sheet (it was: 0.41 → 0.14)."""
+    paths = []
+    scene = bpy.context.scene
+    for depth in ("8", "16"):
+        img = bpy.data.images.new(f"view{depth}", 4, 2, alpha=False)
+        img.pixels.foreach_set([0.42, 0.26, 0.23, 1.0] * 8)
+        scene.render.image_settings.file_format = "PNG"
+        scene.render.image_settings.color_depth = depth
+        p = str(tmp_path / f"view{depth}.png")
+        img.save_render(p, scene=scene)
+        bpy.data.images.remove(img)
+        paths.append(p)
+    sheet = bpy.data.images.load(batch.contact_sheet(paths, str(tmp_path / "sheet.png")), check_existing=False)
+    px = list(sheet.pixels[:])
+    bpy.data.images.remove(sheet)
+    left, right = px[0:3], px[16:19]  # the first pixel of each view (bottom row)
+    # 8-bit quantisation and the sRGB round trip: within 2/255.
+    assert left == pytest.approx([0.42, 0.26, 0.23], abs=0.02) and right == pytest.approx(left, abs=2 / 255), (left, right)

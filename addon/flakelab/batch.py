@@ -30,6 +30,7 @@ import tempfile
 import time
 
 import bpy
+import numpy as np
 
 from . import material, native, paint as paint_ops, preview, scene as default_scene
 
@@ -110,6 +111,24 @@ def _size(spec):
     return int(m.group(1)), int(m.group(2))
 
 
+def _srgb_encode(v):
+    """Linear values → sRGB-encoded ones (IEC 61966-2-1), as a byte image stores them."""
+    v = np.clip(v, 0.0, 1.0)
+    return np.where(v <= 0.0031308, 12.92 * v, 1.055 * np.power(v, 1.0 / 2.4) - 0.055)
+
+
+def _display_pixels(img):
+    """An image's RGBA as a byte image of it holds them: a float image (a 16-bit PNG, which
+    Blender loads as linear floats) is sRGB-encoded first, so a sheet of 8- and 16-bit views
+    shows them alike."""
+    px = np.empty(len(img.pixels), dtype=np.float32)
+    img.pixels.foreach_get(px)
+    if img.is_float and img.colorspace_settings.name in ("sRGB", "sRGB EOTF"):
+        rgba = px.reshape(-1, 4)
+        rgba[:, :3] = _srgb_encode(rgba[:, :3])
+    return px
+
+
 def contact_sheet(paths, out, columns=2):
     """One image of the views side by side (row-major, first view top left)."""
     imgs = [bpy.data.images.load(p, check_existing=False) for p in paths]
@@ -117,15 +136,13 @@ def contact_sheet(paths, out, columns=2):
         w, h = imgs[0].size
         rows = (len(imgs) + columns - 1) // columns
         sheet = bpy.data.images.new("flakelab contact sheet", w * columns, h * rows, alpha=False)
-        W = w * columns
-        px = [0.0] * (W * h * rows * 4)
+        grid = np.zeros((h * rows, w * columns, 4), dtype=np.float32)
         for k, img in enumerate(imgs):
-            src = list(img.pixels[:])
+            if tuple(img.size) != (w, h):
+                raise ValueError(f"contact sheet: {paths[k]} is {img.size[0]}×{img.size[1]}, the first view {w}×{h}")
             col, row = k % columns, rows - 1 - k // columns  # Blender's pixels start bottom left
-            for y in range(h):
-                d = ((row * h + y) * W + col * w) * 4
-                px[d : d + w * 4] = src[y * w * 4 : (y + 1) * w * 4]
-        sheet.pixels.foreach_set(px)
+            grid[row * h:(row + 1) * h, col * w:(col + 1) * w] = _display_pixels(img).reshape(h, w, 4)
+        sheet.pixels.foreach_set(grid.ravel())
         sheet.file_format = "PNG"
         with native.files.atomic_path(out) as tmp:
             sheet.filepath_raw = tmp

@@ -150,12 +150,21 @@ class _Saved:
         self.items.append((obj, attr, getattr(obj, attr)))
         setattr(obj, attr, value)
 
+    def remember(self, obj, attr):
+        """Records a value that setting another attribute may change (and puts it back)."""
+        self.items.append((obj, attr, getattr(obj, attr)))
+
     def restore(self):
-        for obj, attr, value in reversed(self.items):
-            try:
-                setattr(obj, attr, value)
-            except (ReferenceError, AttributeError, TypeError):
-                pass
+        # Last set, first restored, twice: a value the half-restored state does not take (an
+        # 8-bit colour depth while the format is still EXR, which Blender quietly turns into
+        # 16 bits) takes on the second round, once everything else is back.
+        for _round in range(2):
+            for obj, attr, value in reversed(self.items):
+                try:
+                    if getattr(obj, attr) != value:
+                        setattr(obj, attr, value)
+                except (ReferenceError, AttributeError, TypeError):
+                    pass
 
 
 def _remove_lightgroup(vl, name):
@@ -172,6 +181,10 @@ def _remove_lightgroup(vl, name):
 
 
 def _exr_multilayer(saved, settings):
+    # The depth and codec first: changing the format changes them (EXR has no 8-bit depth), so
+    # what the user had would be lost by the time they are set.
+    saved.remember(settings, "color_depth")
+    saved.remember(settings, "exr_codec")
     if bpy.app.version >= (5, 0, 0):
         saved.set(settings, "media_type", "MULTI_LAYER_IMAGE")
     else:
