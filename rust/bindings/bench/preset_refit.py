@@ -1,14 +1,13 @@
 """What refitting the presets with the default fit (flake populations, η in the binder limits)
 would do: per preset, the fit's RMS log error and η, the composition's flake kind, and the table
-material's ΔE00 against the model (median / p95 over the in-plane fidelity sweep of
-blender_tests/test_material.py, through the core's reference of Cycles' closures), for the
-committed preset and for the refit.
+material's ΔE00 against the model (median / p95 over the core's in-plane fidelity sweep, the one
+blender_tests/test_material.py renders, through the core's reference of Cycles' closures:
+`material_fidelity`), for the committed preset and for the refit.
 
 Run: .venv/bin/python rust/bindings/bench/preset_refit.py
 """
 
 import json
-import math
 import os
 import sys
 
@@ -23,27 +22,7 @@ from make_presets import PRESETS  # noqa: E402
 from published_paints import grid, sample  # noqa: E402
 
 
-def geometries():
-    """The fidelity sweep: incidence σ, aspecular γ, in the plane of incidence."""
-    out = []
-    for s in (0, 15, 30, 45, 60, 75):
-        for g in (-15, 15, 25, 45, 75, 110):
-            v = s - g
-            if abs(v) < 90:
-                sr, vr = math.radians(s), math.radians(v)
-                out.append(((-math.sin(sr), 0.0, math.cos(sr)), (math.sin(vr), 0.0, math.cos(vr))))
-    return out
-
-
-def percentile(v, p):
-    v = sorted(v)
-    x = p * (len(v) - 1)
-    i = int(x)
-    return v[i] if i + 1 >= len(v) else v[i] * (1 - (x - i)) + v[i + 1] * (x - i)
-
-
 def main():
-    geo = geometries()
     rows = grid()
     wi = np.ascontiguousarray([r[3] for r in rows], dtype=np.float64)
     wo = np.ascontiguousarray([r[4] for r in rows], dtype=np.float64)
@@ -52,12 +31,11 @@ def main():
         vals = np.ascontiguousarray(sample(source, wi, wo), dtype=np.float64)
         refit = flakelab.paint_text(flakelab.fit_samples(wi, wo, vals, name=name))
         for label, text in (("now", _native.preset(name)), ("refit", refit)):
-            table, model = _native.material_eval(text, [g[0] for g in geo], [g[1] for g in geo])
-            de = _native.delta_e_brdf(table, model)
+            median, p95, _ = _native.material_fidelity(text)
             p = json.loads(text)
             c = p.get("composition") or {}
             print(f"{name:<20} {label:>6} {p['fit']['log_rms']:8.4f} {p['effective']['eta']:6.3f} {c.get('flake_kind', 'none'):>12}  "
-                  f"{percentile(de, 0.5):5.2f} / {percentile(de, 0.95):5.2f}")
+                  f"{median:5.2f} / {p95:5.2f}")
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@
 //! aborts the user's Blender. No `unwrap()` here all the same.
 
 mod errors;
+mod material;
 mod preview;
 mod state;
 
@@ -295,7 +296,7 @@ pub(crate) fn py_of<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bou
     })
 }
 
-fn json<T: serde::Serialize>(v: &T) -> PyResult<String> {
+pub(crate) fn json<T: serde::Serialize>(v: &T) -> PyResult<String> {
     serde_json::to_string(v).map_err(|e| errors::FlakelabError::new_err(e.to_string()))
 }
 
@@ -307,71 +308,6 @@ fn design(py: Python<'_>, paint_json: &str, sets: Vec<String>) -> PyResult<(Stri
     let requests = sets.iter().map(|t| design_core::parse_set(t)).collect::<Result<Vec<_>, _>>().map_err(to_py)?;
     let (out, report) = guarded(py, || jobs::design_paint(&paint, &requests))?.map_err(to_py)?;
     Ok((out.to_json(), json(&report)?))
-}
-
-/// The material's lookup table for a paint: (width, height, RGBA float pixels, bottom row
-/// first — Blender's order). Rows: gloss, flake, broad flake, shade colours; roughnesses.
-#[pyfunction]
-fn material_table(py: Python<'_>, paint_json: &str) -> PyResult<(usize, usize, Vec<f32>)> {
-    let paint = paint_of(paint_json, "<paint>")?;
-    let lut = guarded(py, || flakelab_core::material::fit_table(&paint.effective))?;
-    Ok((flakelab_core::material::TABLE_COLUMNS, flakelab_core::material::TABLE_ROWS, lut.pixels()))
-}
-
-/// What the node group computes (the closures of the fitted table, by the reference
-/// implementation of Cycles' Beckmann BSDF) at pairs of directions, and the model there.
-#[pyfunction]
-fn material_eval(py: Python<'_>, paint_json: &str, wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>) -> PyResult<(Vec<[f64; 3]>, Vec<[f64; 3]>)> {
-    let paint = paint_of(paint_json, "<paint>")?;
-    guarded(py, || {
-        let lut = flakelab_core::material::fit_table(&paint.effective);
-        let m = wi.iter().zip(&wo).map(|(a, b)| lut.eval(*a, *b).0).collect();
-        let f = wi.iter().zip(&wo).map(|(a, b)| paint.effective.eval(*a, *b).0).collect();
-        (m, f)
-    })
-}
-
-/// The node tree's sparkle parameters for a paint (JSON: cells_per_m, radius_cells, coverage, glint).
-#[pyfunction]
-fn material_sparkle(paint_json: &str) -> PyResult<String> {
-    let paint = paint_of(paint_json, "<paint>")?;
-    let c = paint
-        .composition
-        .ok_or_else(|| errors::ParameterError::new_err(format!("paint '{}' has no composition, so no flakes to sparkle", paint.name)))?;
-    json(&flakelab_core::material::sparkle(&c))
-}
-
-/// Writes the paint's material table as an EXR with its provenance in the header
-/// (flakelab:format, paint, paint_sha256, source, flakelab_version, rows).
-#[pyfunction]
-fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyResult<()> {
-    use sha2::{Digest, Sha256};
-    let paint = paint_of(paint_json, "<paint>")?;
-    let text = paint.to_json();
-    guarded(py, || {
-        jobs::check_output_path(&path)?;
-        let lut = flakelab_core::material::fit_table(&paint.effective);
-        let sha: String = Sha256::digest(text.as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
-        let prov = [
-            ("format", "flakelab.material_table/1".to_string()),
-            ("paint", paint.name.clone()),
-            ("paint_sha256", sha),
-            ("source", paint.provenance.input.clone()),
-            ("flakelab_version", flakelab_core::VERSION.to_string()),
-            (
-                "rows",
-                "bottom to top: gloss, flake, broad flake, shade colours; roughness (gloss, flake, broad); u = cos(view angle)".to_string(),
-            ),
-        ];
-        flakelab_core::material::write_table_exr(&lut, &path, &prov)
-    })?
-    .map_err(to_py)
-}
-
-/// The `flakelab:*` header attributes and the pixels of a material-table EXR.
-#[pyfunction]
-fn read_material_exr(py: Python<'_>, path: String) -> PyResult<(Vec<(String, String)>, Vec<f32>)> {
-    guarded(py, || flakelab_core::material::read_table_exr(&path))?.map_err(to_py)
 }
 
 /// Polar plots (one panel per incidence, plane of incidence, log scale) of a measurement against
@@ -386,26 +322,6 @@ fn write_polar_plot(py: Python<'_>, paint_json: &str, meas_path: String, out_pat
         flakelab_core::plot::write_polar_png(&m.samples, &paint.effective, &out_path)
     })?
     .map_err(to_py)
-}
-
-/// OpenPBR surface parameters of a paint (JSON), for the MaterialX and USD exports.
-#[pyfunction]
-fn openpbr_parameters(py: Python<'_>, paint_json: &str) -> PyResult<String> {
-    let paint = paint_of(paint_json, "<paint>")?;
-    let p = guarded(py, || flakelab_core::material::openpbr(&paint.effective, &flakelab_core::material::fit_table(&paint.effective)))?;
-    json(&p)
-}
-
-/// Cycles' Beckmann Glossy BSDF (reference implementation) at pairs of directions.
-#[pyfunction]
-fn beckmann(wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>, alpha: f64) -> Vec<f64> {
-    wi.iter().zip(&wo).map(|(a, b)| flakelab_core::material::beckmann(*a, *b, alpha)).collect()
-}
-
-/// CIEDE2000 between BRDF values as CIELAB of their reflectance factors π·f, pairwise.
-#[pyfunction]
-fn delta_e_brdf(a: Vec<[f64; 3]>, b: Vec<[f64; 3]>) -> Vec<f64> {
-    a.iter().zip(&b).map(|(x, y)| flakelab_core::material::delta_e_of_brdf(flakelab_core::Rgb(*x), flakelab_core::Rgb(*y))).collect()
 }
 
 /// The names of the built-in presets, in order.
@@ -498,15 +414,16 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design, m)?)?;
     m.add_function(wrap_pyfunction!(limits, m)?)?;
     m.add_function(wrap_pyfunction!(preset_names, m)?)?;
-    m.add_function(wrap_pyfunction!(material_table, m)?)?;
-    m.add_function(wrap_pyfunction!(material_eval, m)?)?;
-    m.add_function(wrap_pyfunction!(material_sparkle, m)?)?;
-    m.add_function(wrap_pyfunction!(write_material_exr, m)?)?;
-    m.add_function(wrap_pyfunction!(openpbr_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(material::material_table, m)?)?;
+    m.add_function(wrap_pyfunction!(material::material_eval, m)?)?;
+    m.add_function(wrap_pyfunction!(material::material_sparkle, m)?)?;
+    m.add_function(wrap_pyfunction!(material::write_material_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(material::openpbr_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(write_polar_plot, m)?)?;
-    m.add_function(wrap_pyfunction!(read_material_exr, m)?)?;
-    m.add_function(wrap_pyfunction!(beckmann, m)?)?;
-    m.add_function(wrap_pyfunction!(delta_e_brdf, m)?)?;
+    m.add_function(wrap_pyfunction!(material::read_material_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(material::beckmann, m)?)?;
+    m.add_function(wrap_pyfunction!(material::delta_e_brdf, m)?)?;
+    m.add_function(wrap_pyfunction!(material::material_fidelity, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add_function(wrap_pyfunction!(attribute_names, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel, m)?)?;

@@ -1,0 +1,105 @@
+//! The renderer's material from Python: the per-view table, what its closures compute, the
+//! sparkle's parameters, the table's EXR, the OpenPBR parameters of the exports and fidelity.
+
+use crate::errors::{self, guarded, to_py};
+use crate::{json, paint_of};
+use flakelab_core::jobs;
+use flakelab_core::material;
+use pyo3::prelude::*;
+
+/// The material's lookup table for a paint: (width, height, RGBA float pixels, bottom row
+/// first — Blender's order). Rows: gloss, flake, broad flake, shade colours; roughnesses.
+#[pyfunction]
+pub fn material_table(py: Python<'_>, paint_json: &str) -> PyResult<(usize, usize, Vec<f32>)> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    let lut = guarded(py, || material::fit_table(&paint.effective))?;
+    Ok((material::TABLE_COLUMNS, material::TABLE_ROWS, lut.pixels()))
+}
+
+/// What the node group computes (the closures of the fitted table, by the reference
+/// implementation of Cycles' Beckmann BSDF) at pairs of directions, and the model there.
+#[pyfunction]
+pub fn material_eval(py: Python<'_>, paint_json: &str, wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>) -> PyResult<(Vec<[f64; 3]>, Vec<[f64; 3]>)> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    guarded(py, || {
+        let lut = material::fit_table(&paint.effective);
+        let m = wi.iter().zip(&wo).map(|(a, b)| lut.eval(*a, *b).0).collect();
+        let f = wi.iter().zip(&wo).map(|(a, b)| paint.effective.eval(*a, *b).0).collect();
+        (m, f)
+    })
+}
+
+/// The node tree's sparkle parameters for a paint (JSON: cells_per_m, radius_cells, coverage, glint).
+#[pyfunction]
+pub fn material_sparkle(paint_json: &str) -> PyResult<String> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    let c = paint
+        .composition
+        .ok_or_else(|| errors::ParameterError::new_err(format!("paint '{}' has no composition, so no flakes to sparkle", paint.name)))?;
+    json(&material::sparkle(&c))
+}
+
+/// Writes the paint's material table as an EXR with its provenance in the header
+/// (flakelab:format, paint, paint_sha256, source, flakelab_version, rows).
+#[pyfunction]
+pub fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyResult<()> {
+    use sha2::{Digest, Sha256};
+    let paint = paint_of(paint_json, "<paint>")?;
+    let text = paint.to_json();
+    guarded(py, || {
+        jobs::check_output_path(&path)?;
+        let lut = material::fit_table(&paint.effective);
+        let sha: String = Sha256::digest(text.as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
+        let prov = [
+            ("format", "flakelab.material_table/1".to_string()),
+            ("paint", paint.name.clone()),
+            ("paint_sha256", sha),
+            ("source", paint.provenance.input.clone()),
+            ("flakelab_version", flakelab_core::VERSION.to_string()),
+            (
+                "rows",
+                "bottom to top: gloss, flake, broad flake, shade colours; roughness (gloss, flake, broad); u = cos(view angle)".to_string(),
+            ),
+        ];
+        material::write_table_exr(&lut, &path, &prov)
+    })?
+    .map_err(to_py)
+}
+
+/// The `flakelab:*` header attributes and the pixels of a material-table EXR.
+#[pyfunction]
+pub fn read_material_exr(py: Python<'_>, path: String) -> PyResult<(Vec<(String, String)>, Vec<f32>)> {
+    guarded(py, || material::read_table_exr(&path))?.map_err(to_py)
+}
+
+/// OpenPBR surface parameters of a paint (JSON), for the MaterialX and USD exports.
+#[pyfunction]
+pub fn openpbr_parameters(py: Python<'_>, paint_json: &str) -> PyResult<String> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    let p = guarded(py, || material::openpbr(&paint.effective, &material::fit_table(&paint.effective)))?;
+    json(&p)
+}
+
+/// Cycles' Beckmann Glossy BSDF (reference implementation) at pairs of directions.
+#[pyfunction]
+pub fn beckmann(wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>, alpha: f64) -> Vec<f64> {
+    wi.iter().zip(&wo).map(|(a, b)| material::beckmann(*a, *b, alpha)).collect()
+}
+
+/// CIEDE2000 between BRDF values as CIELAB of their reflectance factors π·f, pairwise.
+#[pyfunction]
+pub fn delta_e_brdf(a: Vec<[f64; 3]>, b: Vec<[f64; 3]>) -> Vec<f64> {
+    a.iter().zip(&b).map(|(x, y)| material::delta_e_of_brdf(flakelab_core::Rgb(*x), flakelab_core::Rgb(*y))).collect()
+}
+
+/// The table material's fidelity to the model over the core's in-plane sweep (ΔE00 of π·BRDF):
+/// (median, p95, max) — the figures the Blender test measures in Cycles, by the core's reference
+/// of Cycles' closures.
+#[pyfunction]
+pub fn material_fidelity(py: Python<'_>, paint_json: &str) -> PyResult<(f64, f64, f64)> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    guarded(py, || {
+        let f = material::fidelity(&paint.effective, &material::fit_table(&paint.effective));
+        material::stats(f.iter().map(|x| x.2).collect())
+    })
+}
