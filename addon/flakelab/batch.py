@@ -26,13 +26,13 @@ import json
 import os
 import re
 import sys
-import tempfile
 import time
 
 import bpy
 import numpy as np
 
 from . import material, native, paint as paint_ops, preview, scene as default_scene
+from .exports import _site_python, asset_preview, bundled, material_for, openpbr_parameters, write_materialx, write_usd  # noqa: F401 (_site_python, openpbr_parameters: the tests' and the add-on's)
 
 CATALOG_ID = "0d4a6c1e-5b7f-4a58-9a43-6f1e2b9c7d10"
 CATALOG_PATH = "Flakelab/Paints"
@@ -262,141 +262,6 @@ def cmd_preview(args):
 
 # ---- export ---------------------------------------------------------------------------------
 
-def _material_for(text, name):
-    # Always a new material: two paints of one batch with the same name (or the same first 63
-    # bytes, Blender's limit) get two materials, the second named "….001" by Blender.
-    mat = bpy.data.materials.new(name)
-    paint_ops.set_paint_text(mat, text)
-    return mat
-
-
-def _preview(mat, size=64):
-    """A rendered preview: the paint on a sphere under the default scene's key light, Cycles."""
-    scene = bpy.data.scenes.new("Flakelab Preview")
-    win_scene = bpy.context.window.scene if bpy.context.window else None
-    try:
-        if bpy.context.window:
-            bpy.context.window.scene = scene
-        default_scene.build(scene, mat)
-        cam = bpy.data.objects.new("Flakelab Preview Camera", bpy.data.cameras.new("Flakelab Preview Camera"))
-        cam.location = (2.1, -2.4, 1.0)
-        default_scene._aim(cam, (2.1, -0.9, 0.45))
-        cam.data.lens = 90
-        scene.collection.objects.link(cam)
-        scene.camera = cam
-        default_scene.configure_render(scene, size, size, 16)
-        tmp = bpy.app.tempdir or tempfile.gettempdir()
-        path = native.names.inside(tmp, f"flakelab_preview_{native.names.safe_name(mat.name)}.png")
-        scene.render.filepath = path
-        bpy.ops.render.render(write_still=True, scene=scene.name)
-        img = bpy.data.images.load(path, check_existing=False)
-        px = list(img.pixels[:])
-        bpy.data.images.remove(img)
-        prev = mat.preview_ensure()
-        prev.image_size = (size, size)
-        prev.image_pixels_float = px
-    finally:
-        if bpy.context.window and win_scene is not None:
-            bpy.context.window.scene = win_scene
-        coll = bpy.data.collections.get(default_scene.COLLECTION)
-        if coll is not None:
-            for o in list(coll.objects):
-                bpy.data.objects.remove(o, do_unlink=True)
-            bpy.data.collections.remove(coll)
-        bpy.data.scenes.remove(scene)
-
-
-def openpbr_parameters(text):
-    """OpenPBR surface parameters for a paint, decided in the core (`material::openpbr`)."""
-    return native.core.openpbr_parameters(text)
-
-
-def _site_python():
-    """Blender's bundled MaterialX and pxr live next to its Python's site-packages."""
-    lib = os.path.join(bpy.utils.system_resource("PYTHON"), "lib")
-    if os.path.isdir(lib):
-        for d in os.listdir(lib):
-            sp = os.path.join(lib, d, "site-packages")
-            if d.startswith("python") and os.path.isdir(sp) and sp not in sys.path:
-                sys.path.append(sp)
-
-
-def _missing(what, err):
-    """The error for an export whose library this Blender does not bundle (the bpy 4.2 module
-    ships neither MaterialX's nor USD's Python bindings)."""
-    return RuntimeError(f"{what} export needs Blender's bundled {err.name} module, which this Blender ({bpy.app.version_string}) does not ship; "
-                        "the other exports are not affected")
-
-
-def write_materialx(text, path):
-    _site_python()
-    try:
-        import MaterialX as mx  # Blender's bundled MaterialX: on sys.path only after _site_python()
-    except ImportError as err:
-        raise _missing("MaterialX", err) from None
-
-    paint = json.loads(text)
-    p = openpbr_parameters(text)
-    doc = mx.createDocument()
-    name = mx.createValidName(paint["name"])
-    shader = doc.addNode("open_pbr_surface", f"{name}_surface", "surfaceshader")
-    for key, v in p.items():
-        inp = shader.addInput(key, "color3" if isinstance(v, list) else "float")
-        if isinstance(v, list):
-            inp.setValue(mx.Color3(*v))
-        else:
-            inp.setValue(float(v))
-    mat = doc.addMaterialNode(f"{name}_material", shader)
-    doc.setDocString(f"Flakelab paint '{paint['name']}' (flakelab.paint/2, Flakelab {paint['provenance']['flakelab_version']})")
-    mat.setAttribute("doc", "the flake lobe's view dependence and sparkle are not representable in OpenPBR")
-    ok, msg = doc.validate()
-    if not ok:
-        raise ValueError(f"MaterialX validation failed: {msg}")
-    with native.files.atomic_path(path) as tmp:
-        mx.writeToXmlFile(doc, tmp)
-    return path
-
-
-def write_usd(text, path):
-    _site_python()
-    try:
-        from pxr import Sdf, Usd, UsdShade  # Blender's bundled USD: on sys.path only after _site_python()
-    except ImportError as err:
-        raise _missing("USD", err) from None
-
-    paint = json.loads(text)
-    p = openpbr_parameters(text)
-    with native.files.atomic_path(path) as tmp:
-        _write_usd(Usd, Sdf, UsdShade, paint, p, tmp)
-    return path
-
-
-def _write_usd(Usd, Sdf, UsdShade, paint, p, path):
-    stage = Usd.Stage.CreateNew(path)
-    name = re.sub(r"[^A-Za-z0-9_]+", "_", paint["name"]).strip("_") or "paint"  # a USD prim name: ASCII, no leading digit
-    if name[0].isdigit():
-        name = "_" + name
-    mat = UsdShade.Material.Define(stage, f"/Materials/{name}")
-    sh = UsdShade.Shader.Define(stage, f"/Materials/{name}/PreviewSurface")
-    sh.CreateIdAttr("UsdPreviewSurface")
-    col = [p["base_color"][c] for c in range(3)]
-    sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(tuple(col))
-    sh.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(float(p["base_metalness"]))
-    sh.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(float(p["specular_roughness"]))
-    sh.CreateInput("clearcoat", Sdf.ValueTypeNames.Float).Set(1.0)
-    sh.CreateInput("clearcoatRoughness", Sdf.ValueTypeNames.Float).Set(float(p["coat_roughness"]))
-    sh.CreateInput("ior", Sdf.ValueTypeNames.Float).Set(float(p["coat_ior"]))
-    mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
-    stage.GetRootLayer().customLayerData = {"flakelab:paint": paint["name"], "flakelab:version": paint["provenance"]["flakelab_version"]}
-    stage.GetRootLayer().Save()
-
-
-def bundled(module):
-    """Whether this Blender bundles the Python module (MaterialX, pxr) an export needs."""
-    _site_python()
-    return any(os.path.isdir(os.path.join(d, module)) for d in sys.path if isinstance(d, str))
-
-
 def cmd_export(args):
     if not (args.library or args.materialx or args.usd or args.exr):
         raise Usage("export: give --library LIB.blend, --materialx DIR, --usd DIR and/or --exr DIR")
@@ -415,8 +280,8 @@ def cmd_export(args):
         stem = _name(names, "export", name, spec)
         outs = []
         if args.library:
-            mat = _material_for(text, f"Flakelab {name}")
-            _preview(mat)
+            mat = material_for(text, f"Flakelab {name}")
+            asset_preview(mat)
             mat.asset_mark()
             mat.asset_data.catalog_id = CATALOG_ID
             mat.asset_data.description = f"Flakelab paint '{name}' ({json.loads(text)['provenance']['input'][:200]})"
