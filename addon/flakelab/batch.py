@@ -111,12 +111,6 @@ def _size(spec):
     return int(m.group(1)), int(m.group(2))
 
 
-def _srgb_encode(v):
-    """Linear values → sRGB-encoded ones (IEC 61966-2-1), as a byte image stores them."""
-    v = np.clip(v, 0.0, 1.0)
-    return np.where(v <= 0.0031308, 12.92 * v, 1.055 * np.power(v, 1.0 / 2.4) - 0.055)
-
-
 def _display_pixels(img):
     """An image's RGBA as a byte image of it holds them: a float image (a 16-bit PNG, which
     Blender loads as linear floats) is sRGB-encoded first, so a sheet of 8- and 16-bit views
@@ -125,7 +119,10 @@ def _display_pixels(img):
     img.pixels.foreach_get(px)
     if img.is_float and img.colorspace_settings.name in ("sRGB", "sRGB EOTF"):
         rgba = px.reshape(-1, 4)
-        rgba[:, :3] = _srgb_encode(rgba[:, :3])
+        # The core's Standard view transform (the sRGB encoding Blender's byte images hold).
+        rgb = np.ascontiguousarray(rgba[:, :3]).ravel()
+        codes = np.frombuffer(native.core.standard_view_transform(rgb), dtype=np.uint8)
+        rgba[:, :3] = codes.reshape(-1, 3) / 255.0
     return px
 
 
