@@ -155,16 +155,13 @@ class _Saved:
         self.items.append((obj, attr, getattr(obj, attr)))
 
     def restore(self):
-        # Last set, first restored, twice: a value the half-restored state does not take (an
-        # 8-bit colour depth while the format is still EXR, which Blender quietly turns into
-        # 16 bits) takes on the second round, once everything else is back.
-        for _round in range(2):
-            for obj, attr, value in reversed(self.items):
-                try:
-                    if getattr(obj, attr) != value:
-                        setattr(obj, attr, value)
-                except (ReferenceError, AttributeError, TypeError):
-                    pass
+        # Last set, first restored: a value recorded before another setting changed it (the
+        # colour depth before the format, `remember`) is put back after that setting.
+        for obj, attr, value in reversed(self.items):
+            try:
+                setattr(obj, attr, value)
+            except (ReferenceError, AttributeError, TypeError):
+                pass
 
 
 def _remove_lightgroup(vl, name):
