@@ -19,9 +19,11 @@ use crate::rgb::Rgb;
 use serde::{Deserialize, Serialize};
 
 pub mod closed_form;
+#[macro_use]
 mod lanes;
 pub mod mixture;
 mod nnls;
+mod packed;
 pub mod single;
 
 /// Which error the default fit minimises.

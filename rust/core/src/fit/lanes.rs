@@ -8,6 +8,30 @@
 //! instruction. IEEE operations round the same whatever the vector width, so the results are
 //! the same bits as `wide::f64x4` on SSE2 (tested in `fit.rs`): the fit does not depend on the CPU.
 
+/// `fn name(args) -> T` running `generic::<L4>` on AVX2 where the CPU has it, else
+/// `generic::<f64x4>` (SSE2): the same operations, on 256-bit registers where they exist, and the
+/// same bits (`fit/lanes.rs`). Also defines `avx2_name`, the body compiled for AVX2.
+macro_rules! lanes_dispatch {
+    ($(#[$doc:meta])* $vis:vis fn $name:ident / $avx:ident ($($arg:ident: $ty:ty),*) -> $ret:ty = $generic:ident) => {
+        $(#[$doc])*
+        $vis fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            if crate::fit::lanes::avx2() {
+                // SAFETY: the CPU has AVX2 (checked at run time), all that the function requires.
+                #[allow(unsafe_code)]
+                return unsafe { $avx($($arg),*) };
+            }
+            $generic::<wide::f64x4>($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx($($arg: $ty),*) -> $ret {
+            $generic::<crate::fit::lanes::L4>($($arg),*)
+        }
+    };
+}
+
 use crate::real::Real;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 use wide::f64x4;
