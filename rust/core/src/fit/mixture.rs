@@ -17,8 +17,9 @@
 
 use super::{log_floor, FitOptions, FitResult, Loss};
 use crate::error::Result;
+use crate::fit::packed::{FitData, PerSample};
 use crate::measurement::Sample;
-use crate::model::{Effective, Geometry, Invariants};
+use crate::model::{Effective, Invariants};
 use crate::rgb::Rgb;
 use nalgebra::{DMatrix, DVector};
 
@@ -35,7 +36,7 @@ pub const MAX_POPULATIONS: usize = 3;
 /// The grid's lobe spreads √δ_j (degrees): log-spaced, neighbours 1.43× apart.
 const BASIS_SPREADS: (f64, f64, usize) = (0.6, 25.0, 12);
 const W_GRID: (f64, f64, usize) = (0.003, 0.3, 24);
-const ETA_GRID: usize = 5;
+const ETA_GRID: usize = 3;
 const LN_W_BOUNDS: (f64, f64) = (-6.9, -0.7); // w in [1e-3, 0.5]
 /// √δ in [0.18°, 25°]: up to the manufacturing limit of flake orientation (`design::LIMITS`);
 /// a broader "population" would stand in for the shade with another angular dependence.
@@ -46,7 +47,7 @@ const R_MAX: f64 = 0.999;
 const MAX_ITERATIONS: usize = 150;
 /// Iterations a trial (a population split or dropped) runs before the information criterion
 /// judges it; the trial chosen then runs to convergence.
-const TRIAL_ITERATIONS: usize = 25;
+const TRIAL_ITERATIONS: usize = 8;
 /// The grid sees every GRID_STRIDE-th sample of a measurement of 200 or more.
 const GRID_STRIDE: usize = 3;
 /// A population tried as two splits its δ by this factor either way (√δ by 1.6×).
@@ -56,25 +57,19 @@ const SPLIT: f64 = 2.5;
 struct Data {
     inv: Vec<Invariants>,
     y: Vec<[f64; 3]>,
-    ln_y: Vec<[f64; 3]>,
     eps: f64,
     loss: Loss,
-    /// The geometry and its η-derivative per sample at the η of the last evaluation (the bits
-    /// of η): most steps keep η (held at a binder limit, or fixed), and then reuse it.
-    geometry: std::cell::RefCell<(Option<u64>, Vec<(Geometry, Geometry)>)>,
+    /// The samples packed four at a time for the Levenberg–Marquardt loop, with its geometry
+    /// cache: most steps keep η (held at a binder limit, or fixed), and then reuse it.
+    packed: FitData,
 }
 
 impl Data {
     fn new(samples: &[Sample], loss: Loss) -> Data {
         let eps = log_floor(samples);
-        Data {
-            inv: samples.iter().map(|s| Invariants::new(s.wi, s.wo)).collect(),
-            y: samples.iter().map(|s| s.value.0).collect(),
-            ln_y: samples.iter().map(|s| s.value.0.map(|v| (v + eps).ln())).collect(),
-            eps,
-            loss,
-            geometry: Default::default(),
-        }
+        let per = PerSample::new(samples, eps);
+        let packed = FitData::new(samples, &per, 1, eps);
+        Data { inv: per.inv, y: samples.iter().map(|s| s.value.0).collect(), eps, loss, packed }
     }
 }
 

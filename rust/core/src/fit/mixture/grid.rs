@@ -2,18 +2,23 @@
 //! fixed spreads, and the starting populations from the lobes the best cell uses.
 
 use super::{Data, Params, BASIS_SPREADS, ETA_GRID, MAX_POPULATIONS, W_GRID};
-use crate::fit::nnls::nnls_quadratic;
+use crate::fit::nnls::Nnls;
 use crate::model::{Geometry, Lobes};
 use crate::rgb::Rgb;
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::PI;
 
-/// min ‖A x − b‖² over x ≥ 0 from G = AᵀA and h = Aᵀb: x and xᵀG x − 2 hᵀx.
-fn nnls(g: &DMatrix<f64>, h: &DVector<f64>) -> (DVector<f64>, f64) {
-    let x = DVector::from_vec(nnls_quadratic(g, h));
+/// min ‖A x − b‖² over x ≥ 0 from G = AᵀA and h = Aᵀb, warm-started from the workspace's last
+/// solution: x and xᵀG x − 2 hᵀx.
+fn nnls(ws: &mut Nnls, g: &DMatrix<f64>, h: &DVector<f64>) -> (DVector<f64>, f64) {
+    ws.solve(g, h, true);
+    let x = DVector::from_column_slice(&ws.x);
     let obj = x.dot(&(g * &x)) - 2.0 * h.dot(&x);
     (x, obj)
 }
+
+/// (1 − cos Θ)/w² beyond which the gloss lobe e^{(cos Θ − 1)/w²} is below e^−45 of its peak.
+const GLOSS_REACH: f64 = 45.0;
 
 fn log_spaced((lo, hi, n): (f64, f64, usize)) -> Vec<f64> {
     (0..n).map(|j| lo * (hi / lo).powf(j as f64 / (n - 1) as f64)).collect()
@@ -29,7 +34,12 @@ pub(super) fn grid_start(data: &Data, eta: (f64, f64)) -> Params {
         (0..ETA_GRID).map(|k| eta.0 + (eta.1 - eta.0) * k as f64 / (ETA_GRID - 1) as f64).collect()
     };
     let nb = spreads.len() + 1;
+    let basis: Vec<Lobes> = spreads.iter().map(|&d| Lobes::new(1.0, d)).collect();
     let u: Vec<[f64; 3]> = data.y.iter().map(|y| y.map(|v| 1.0 / ((v + data.eps) * (v + data.eps)))).collect();
+    // Σ u y² per channel, and the samples in order of their distance from the mirror direction.
+    let yy: [f64; 3] = [0, 1, 2].map(|c| u.iter().zip(&data.y).map(|(uu, y)| uu[c] * y[c] * y[c]).sum());
+    let mut order: Vec<usize> = (0..data.inv.len()).collect();
+    order.sort_by(|&i, &j| data.inv[j].cos_theta_spec.total_cmp(&data.inv[i].cos_theta_spec));
     let mut best: Option<(f64, f64, f64, [DVector<f64>; 3])> = None;
     for &e in &etas {
         let geo: Vec<Geometry> = data.inv.iter().map(|inv| Geometry::from_invariants(inv, e).0).collect();
@@ -38,47 +48,67 @@ pub(super) fn grid_start(data: &Data, eta: (f64, f64)) -> Params {
             .iter()
             .map(|g| {
                 let mut c = vec![g.t_eta / PI];
-                c.extend(spreads.iter().map(|&d| g.f * Lobes::new(1.0, d).flake(g.cos_beta)));
+                c.extend(basis.iter().map(|lobe| g.f * lobe.flake(g.cos_beta)));
                 c
             })
             .collect();
-        let grams: Vec<DMatrix<f64>> = (0..3)
-            .map(|c| {
-                let mut gm = DMatrix::<f64>::zeros(nb, nb);
-                for (col, uu) in cols.iter().zip(&u) {
-                    for a in 0..nb {
-                        let ua = uu[c] * col[a];
-                        for b in a..nb {
-                            gm[(a, b)] += ua * col[b];
-                        }
+        // AᵀA per channel (its upper triangle row by row, flat) and Aᵀb without the gloss (the
+        // gloss is subtracted from y below, near the mirror only), in one pass over the samples.
+        let mut tri = [vec![0.0f64; nb * (nb + 1) / 2], vec![0.0; nb * (nb + 1) / 2], vec![0.0; nb * (nb + 1) / 2]];
+        let mut h0: [DVector<f64>; 3] = [DVector::zeros(nb), DVector::zeros(nb), DVector::zeros(nb)];
+        for ((col, uu), y) in cols.iter().zip(&u).zip(&data.y) {
+            for c in 0..3 {
+                let (t, h) = (&mut tri[c], &mut h0[c]);
+                let mut k = 0;
+                for a in 0..nb {
+                    let ua = uu[c] * col[a];
+                    h[a] += ua * y[c];
+                    for &cb in &col[a..] {
+                        t[k] += ua * cb;
+                        k += 1;
                     }
                 }
+            }
+        }
+        let grams: Vec<DMatrix<f64>> = tri
+            .iter()
+            .map(|t| {
+                let mut gm = DMatrix::<f64>::zeros(nb, nb);
+                let mut k = 0;
                 for a in 0..nb {
-                    for b in 0..a {
-                        gm[(a, b)] = gm[(b, a)];
+                    for b in a..nb {
+                        gm[(a, b)] = t[k];
+                        gm[(b, a)] = t[k];
+                        k += 1;
                     }
                 }
                 gm
             })
             .collect();
+        // Neighbouring w share most of their active set: each channel's solve starts from the last.
+        let mut ws: [Nnls; 3] = [Nnls::new(nb), Nnls::new(nb), Nnls::new(nb)];
         for &w in &w_grid {
             let lobes = Lobes::new(w, 1.0);
-            // The gloss at this w, once per sample for the three channels.
-            let gloss: Vec<f64> = geo.iter().map(|g| g.r_gloss * lobes.gloss(g.cos_theta_spec)).collect();
+            // The gloss lobe is below e^−45 of its peak beyond these samples: they see none of it.
+            let near = &order[..order.partition_point(|&i| (1.0 - data.inv[i].cos_theta_spec) < GLOSS_REACH * w * w)];
             let mut total = 0.0;
             let mut xs: Vec<DVector<f64>> = Vec::with_capacity(3);
-            for c in 0..3 {
-                let mut h = DVector::<f64>::zeros(nb);
-                let mut zz = 0.0;
-                for ((col, uu), (k, y)) in cols.iter().zip(&u).zip(gloss.iter().zip(&data.y)) {
-                    let z = y[c] - k;
-                    zz += uu[c] * z * z;
+            let mut h: [DVector<f64>; 3] = [h0[0].clone(), h0[1].clone(), h0[2].clone()];
+            let mut zz = yy;
+            for &i in near {
+                let k = geo[i].r_gloss * lobes.gloss(geo[i].cos_theta_spec);
+                let (col, uu, y) = (&cols[i], &u[i], &data.y[i]);
+                for c in 0..3 {
+                    zz[c] -= uu[c] * k * (2.0 * y[c] - k);
+                    let uk = uu[c] * k;
                     for a in 0..nb {
-                        h[a] += uu[c] * col[a] * z;
+                        h[c][a] -= uk * col[a];
                     }
                 }
-                let (x, obj) = nnls(&grams[c], &h);
-                total += zz + obj;
+            }
+            for c in 0..3 {
+                let (x, obj) = nnls(&mut ws[c], &grams[c], &h[c]);
+                total += zz[c] + obj;
                 xs.push(x);
             }
             if best.as_ref().is_none_or(|b| total < b.0) {
