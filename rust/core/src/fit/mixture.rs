@@ -151,20 +151,22 @@ fn bic(cost: f64, n: usize, p: usize) -> f64 {
 pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     let data = Data::new(samples, opts.loss);
     let eta = opts.fixed_eta.map_or(opts.eta_range, |e| (e, e));
-    // The grid on every GRID_STRIDE-th sample (of 200 or more): the same basin, a third of the work.
-    let start = if samples.len() >= 200 {
-        let coarse: Vec<Sample> = samples.iter().step_by(GRID_STRIDE).cloned().collect();
-        grid_start(&Data::new(&coarse, opts.loss), eta)
-    } else {
-        grid_start(&data, eta)
-    };
+    // The structure (the grid, the populations' split and drop trials) is chosen on every
+    // GRID_STRIDE-th sample of 200 or more: the same basin and the same populations, a third of
+    // the work. The chosen paint is then polished on all samples.
+    let coarse = (samples.len() >= 200).then(|| {
+        let every: Vec<Sample> = samples.iter().step_by(GRID_STRIDE).cloned().collect();
+        Data::new(&every, opts.loss)
+    });
+    let judge = coarse.as_ref().unwrap_or(&data);
+    let start = grid_start(judge, eta);
     // The populations' spreads held at the grid's first, while the rest settles; then all free.
     let spreads: Vec<usize> = (0..start.populations()).map(|k| 5 + 4 * k).collect();
-    let settled = levenberg_marquardt(&data, start, eta, &spreads, MAX_ITERATIONS);
-    let mut run = levenberg_marquardt(&data, settled.p, eta, &[], MAX_ITERATIONS);
+    let settled = levenberg_marquardt(judge, start, eta, &spreads, MAX_ITERATIONS);
+    let mut run = levenberg_marquardt(judge, settled.p, eta, &[], MAX_ITERATIONS);
     run.iterations += settled.iterations;
     let mut iterations = run.iterations;
-    let n_res = 3 * samples.len();
+    let n_res = 3 * judge.inv.len();
     // A population the grid merged (two neighbouring spreads read as one run of lobes) is split
     // in two, one sharper and one broader, while the information criterion asks for it.
     while run.p.populations() < MAX_POPULATIONS && run.p.populations() > 0 {
@@ -176,7 +178,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
             pops.push((d / SPLIT, r * 0.5));
             pops.push((d * SPLIT, r * 0.5));
             pops.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let trial = levenberg_marquardt(&data, run.p.with_pops(&pops), eta, &[], TRIAL_ITERATIONS);
+            let trial = levenberg_marquardt(judge, run.p.with_pops(&pops), eta, &[], TRIAL_ITERATIONS);
             iterations += trial.iterations;
             let b = bic(trial.cost, n_res, trial.p.v.len());
             if best.as_ref().is_none_or(|x| b < x.0) {
@@ -185,7 +187,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
         }
         match best {
             Some((b, trial)) if b < base => {
-                run = levenberg_marquardt(&data, trial.p, eta, &[], MAX_ITERATIONS);
+                run = levenberg_marquardt(judge, trial.p, eta, &[], MAX_ITERATIONS);
                 iterations += run.iterations;
             }
             _ => break,
@@ -201,7 +203,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
         let base = bic(run.cost, n_res, run.p.v.len());
         let mut best: Option<(f64, usize, Lm)> = None;
         for k in 0..k_pop {
-            let trial = levenberg_marquardt(&data, run.p.with_pops(&run.p.pops_without(k)), eta, &[], TRIAL_ITERATIONS);
+            let trial = levenberg_marquardt(judge, run.p.with_pops(&run.p.pops_without(k)), eta, &[], TRIAL_ITERATIONS);
             iterations += trial.iterations;
             let b = bic(trial.cost, n_res, trial.p.v.len());
             if best.as_ref().is_none_or(|x| b < x.0) {
@@ -217,7 +219,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
                 d.sqrt().to_degrees(),
                 100.0 * (trial.cost - run.cost).max(0.0) / trial.cost.max(1e-300)
             ));
-            run = levenberg_marquardt(&data, trial.p, eta, &[], MAX_ITERATIONS);
+            run = levenberg_marquardt(judge, trial.p, eta, &[], MAX_ITERATIONS);
             iterations += run.iterations;
         } else {
             break;
@@ -226,7 +228,11 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     // Populations with no reflectance left are dropped (a population at zero is no population).
     let pops_live: Vec<(f64, Rgb)> = run.p.pops().into_iter().filter(|(_, r)| r.max_component() > 1e-7).collect();
     if pops_live.len() < run.p.populations() && !pops_live.is_empty() {
-        run = levenberg_marquardt(&data, run.p.with_pops(&pops_live), eta, &[], MAX_ITERATIONS);
+        run = levenberg_marquardt(judge, run.p.with_pops(&pops_live), eta, &[], MAX_ITERATIONS);
+        iterations += run.iterations;
+    }
+    if coarse.is_some() {
+        run = levenberg_marquardt(&data, run.p, eta, &[], MAX_ITERATIONS);
         iterations += run.iterations;
     }
     // A population whose spread the data leave uncertain (over 25 %, one standard error) is
