@@ -34,19 +34,7 @@ pub fn rgb_to_xyz(c: Rgb) -> [f64; 3] {
 
 /// CIELAB of a reflectance factor given in linear RGB (1 = the perfect white diffuser).
 pub fn lab_of_reflectance(c: Rgb) -> Lab {
-    let white = rgb_to_xyz(Rgb::splat(1.0));
-    let xyz = rgb_to_xyz(c);
-    let f = |t: f64| {
-        const E: f64 = 216.0 / 24389.0;
-        const K: f64 = 24389.0 / 27.0;
-        if t > E {
-            t.cbrt()
-        } else {
-            (K * t + 16.0) / 116.0
-        }
-    };
-    let (fx, fy, fz) = (f(xyz[0] / white[0]), f(xyz[1] / white[1]), f(xyz[2] / white[2]));
-    Lab { l: 116.0 * fy - 16.0, a: 500.0 * (fx - fy), b: 200.0 * (fy - fz) }
+    crate::colorimetry::xyz_to_lab(rgb_to_xyz(c), rgb_to_xyz(Rgb::splat(1.0)))
 }
 
 /// CIEDE2000 colour difference (CIE 142-2001; the implementation notes of Sharma, Wu, Dalal

@@ -16,6 +16,7 @@
 #![deny(unsafe_code)]
 
 pub mod atomic;
+pub mod colorimetry;
 pub mod composition;
 pub mod design;
 pub mod error;
@@ -33,6 +34,7 @@ pub mod plot;
 pub mod presets;
 pub mod preview;
 pub mod random;
+pub mod readings;
 pub mod real;
 pub mod rgb;
 pub mod synth;
