@@ -9,6 +9,7 @@
 mod errors;
 mod material;
 mod preview;
+mod readings;
 mod state;
 
 use errors::{guarded, to_py};
@@ -429,5 +430,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fresnel, m)?)?;
     m.add_function(wrap_pyfunction!(fit_judgement, m)?)?;
     m.add_function(wrap_pyfunction!(average_fresnel, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::spectrum_lab, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::spectrum_xyz, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::spectrum_rgb, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::read_readings, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::write_readings, m)?)?;
     Ok(())
 }
