@@ -162,7 +162,7 @@ pub(super) fn fit(samples: &[Sample], opts: FitOptions) -> Result<FitResult> {
     let start = grid_start(judge, eta);
     // The populations' spreads held at the grid's first, while the rest settles; then all free.
     let spreads: Vec<usize> = (0..start.populations()).map(|k| 5 + 4 * k).collect();
-    let settled = levenberg_marquardt(judge, start, eta, &spreads, MAX_ITERATIONS);
+    let settled = levenberg_marquardt(judge, start, eta, &spreads, TRIAL_ITERATIONS);
     let mut run = levenberg_marquardt(judge, settled.p, eta, &[], MAX_ITERATIONS);
     run.iterations += settled.iterations;
     let mut iterations = run.iterations;
