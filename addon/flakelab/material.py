@@ -40,8 +40,11 @@ def _sock(sockets, identifier):
 
 
 SPARKLE_INPUTS = ("Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint")
+#: Cycles' Anisotropy of the three lobes, with the view direction as the tangent (the table's
+#: last row; the core's `material/table.rs`).
+ANISOTROPY_INPUTS = ("Gloss Anisotropy", "Flake Anisotropy", "Broad Anisotropy")
 #: Bumped when the group's nodes or sockets change: an older group in a .blend is rebuilt.
-GROUP_VERSION = 5
+GROUP_VERSION = 6
 
 
 def _group():
@@ -59,7 +62,7 @@ def _group():
         ("Flake Color", "NodeSocketColor"), ("Flake Roughness", "NodeSocketFloat"),
         ("Broad Color", "NodeSocketColor"), ("Broad Roughness", "NodeSocketFloat"),
         ("Shade Color", "NodeSocketColor"),
-    ] + [(n, "NodeSocketFloat") for n in SPARKLE_INPUTS]:
+    ] + [(n, "NodeSocketFloat") for n in ANISOTROPY_INPUTS + SPARKLE_INPUTS]:
         sock = g.interface.new_socket(name, in_out="INPUT", socket_type=kind)
         # The sparkle's parameters are the paint's (written from the core, the Sparkle checkbox
         # switches them): no editable number in the material's Surface panel.
@@ -70,7 +73,7 @@ def _group():
     gin.location, gout.location = (-1400, 0), (900, 0)
     inp = {s.name: s for s in gin.outputs}
 
-    def glossy(color, rough, normal=None, loc=(0, 0)):
+    def glossy(color, rough, normal=None, aniso=None, loc=(0, 0)):
         b = g.nodes.new("ShaderNodeBsdfGlossy")
         b.distribution = "BECKMANN"
         b.location = loc
@@ -78,6 +81,11 @@ def _group():
         g.links.new(rough, _sock(b.inputs, "Roughness"))
         if normal is not None:
             g.links.new(normal, _sock(b.inputs, "Normal"))
+        if aniso is not None:
+            # Stretched across the plane of the view: the tangent is the view direction (Cycles
+            # projects it onto the surface).
+            g.links.new(aniso, _sock(b.inputs, "Anisotropy"))
+            g.links.new(_sock(geo.outputs, "Incoming"), _sock(b.inputs, "Tangent"))
         return b.outputs[0]
 
     def mix_rgb(op, a, b, loc):
@@ -162,9 +170,9 @@ def _group():
     smooth_col = mix_rgb("SCALE", inp["Flake Color"], m("SUBTRACT", 1.0, inp["Sparkle"], loc=(-650, -100)), (-500, -50))
 
     lobes = [
-        glossy(inp["Gloss Color"], inp["Gloss Roughness"], loc=(300, 400)),
-        glossy(smooth_col, inp["Flake Roughness"], loc=(300, 200)),
-        glossy(inp["Broad Color"], inp["Broad Roughness"], loc=(300, 0)),
+        glossy(inp["Gloss Color"], inp["Gloss Roughness"], aniso=inp["Gloss Anisotropy"], loc=(300, 400)),
+        glossy(smooth_col, inp["Flake Roughness"], aniso=inp["Flake Anisotropy"], loc=(300, 200)),
+        glossy(inp["Broad Color"], inp["Broad Roughness"], aniso=inp["Broad Anisotropy"], loc=(300, 0)),
         glossy(glint_col, glint_rough, tilted, loc=(1050, -500)),
     ]
     d = g.nodes.new("ShaderNodeBsdfDiffuse")
@@ -282,6 +290,11 @@ def build(mat, width, height, pixels):
     nt.links.new(reads["broad"], gi[4])
     nt.links.new(sep.outputs[2], gi[5])
     nt.links.new(reads["shade"], gi[6])
+    sep_a = nt.nodes.new("ShaderNodeSeparateColor")
+    sep_a.location = (350, -700)
+    nt.links.new(reads["anisotropy"], sep_a.inputs[0])
+    for k, name in enumerate(ANISOTROPY_INPUTS):
+        nt.links.new(sep_a.outputs[k], gi[name])
     mat["flakelab_material"] = 1
     return img
 

@@ -22,11 +22,17 @@ mod fidelity;
 mod sparkle;
 mod table;
 
-pub use closure::beckmann;
+pub use closure::{beckmann, beckmann_aniso};
 pub use export::{openpbr, read_table_exr, write_table_exr, OpenPbr};
-pub use fidelity::{delta_e_of_brdf, fidelity, fidelity_geometries, stats, FIDELITY_GAMMA_DEG, FIDELITY_SIGMA_DEG};
+pub use fidelity::{
+    delta_e_of_brdf, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, stats, FIDELITY_GAMMA_DEG,
+    FIDELITY_SIGMA_DEG, OUT_OF_PLANE_PHI_DEG, OUT_OF_PLANE_THETA_DEG,
+};
 pub use sparkle::{jitter_coverage, sparkle, Sparkle, GLINT};
-pub use table::{column_cos, fit_table, row_v, texel_u, texel_u_coefficients, MaterialTable, BROAD, ROW_NAMES, TABLE_COLUMNS, TABLE_ROWS};
+pub use table::{
+    column_cos, cycles_alpha, fit_table, fit_table_with, gloss_ratio, row_v, texel_u, texel_u_coefficients, GlossShape, MaterialTable,
+    BROAD, ROW_NAMES, TABLE_COLUMNS, TABLE_ROWS,
+};
 
 #[cfg(test)]
 mod tests {
@@ -74,7 +80,7 @@ mod tests {
         // exr crate would allocate 160 GB for its RGBA before reading a pixel).
         let seed = concat!(env!("CARGO_MANIFEST_DIR"), "/../fuzz/seeds/gbuffer/zip-claims-100000x100000");
         let e = read_table_exr(seed).unwrap_err().to_string();
-        assert!(e.contains("claims 100000×100000 pixels") && e.contains("a table has 32×5"), "{e}");
+        assert!(e.contains("claims 100000×100000 pixels") && e.contains("a table has 32×6"), "{e}");
     }
 
     #[test]
@@ -94,5 +100,72 @@ mod tests {
         let (median, p95, max) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
         // At most half the naive Principled baseline (README, "The paint material") (median 3.3, p95 23).
         assert!(median <= 1.6 && p95 <= 11.0, "median {median:.2}, p95 {p95:.2}, max {max:.2}");
+        // Out of the plane of incidence, the gloss lobe stretched about the mirror direction (the
+        // table this paint gets) is much nearer the model than a round Beckmann lobe: median 1.8
+        // against 3.7, p95 11.6 against 24.9 (README "The paint material").
+        let (median, p95, max) = stats(fidelity_out_of_plane(&p, &lut));
+        let (m0, q0, _) = stats(fidelity_out_of_plane(&p, &fit_table_with(&p, GlossShape::Round)));
+        assert!(
+            median <= 0.6 * m0 && p95 <= 0.6 * q0,
+            "out of plane: median {median:.2}, p95 {p95:.2}, max {max:.2} (round lobe {m0:.2}, {q0:.2})"
+        );
+    }
+
+    #[test]
+    fn the_anisotropic_lobe_is_cycles_beckmann_stretched() {
+        // No anisotropy: the isotropic lobe, bit for bit.
+        let (wi, wo) = ([0.3, 0.2, 0.93f64.sqrt()], [-0.5, 0.1, 0.74f64.sqrt()]);
+        assert!((beckmann_aniso(wi, wo, 0.2, 0.0) / beckmann(wi, wo, 0.2) - 1.0).abs() < 1e-12);
+        // Normalised like any microfacet lobe: for a view near the normal (10°, so the tangent is
+        // defined) and a narrow lobe (G₂ ≈ 1), ∫ f cos σ dωi = ∫ D (wo·h)/cos ϑ dωh ≈ 1, whatever
+        // the anisotropy (the frame is fixed by wo).
+        let (sv, cv) = 10f64.to_radians().sin_cos();
+        let wo = [sv, 0.0, cv];
+        for a in [0.0, 0.3, 0.6, -0.4] {
+            let (alpha, n) = (0.05, 600);
+            let mut sum = 0.0;
+            for i in 0..n {
+                let t = (i as f64 + 0.5) / n as f64 * 0.6;
+                for j in 0..128 {
+                    let ph = (j as f64 + 0.5) / 128.0 * 2.0 * PI;
+                    // Light directions around the mirror of wo, (−sin ϑ, 0, cos ϑ).
+                    let (_, wi) = crate::geometry::specular_centred(10.0, t.to_degrees(), ph.to_degrees());
+                    sum += beckmann_aniso(wi, wo, alpha, a) * wi[2] * t.sin() * (0.6 / n as f64) * (2.0 * PI / 128.0);
+                }
+            }
+            assert!((sum - 1.0).abs() < 0.02, "a {a}: {sum}");
+        }
+        // Cycles' (α, a) gives back the widths asked for: α_x = α(1 − a), α_y = α/(1 − a), or for
+        // a < 0 α_x = α/(1 + a), α_y = α(1 + a).
+        for (ax, r) in [(0.05, 2.0), (0.1, 0.5), (0.02, 30.0)] {
+            let (alpha, a) = cycles_alpha(ax, r);
+            let (x, y) = if a >= 0.0 { (alpha * (1.0 - a), alpha / (1.0 - a)) } else { (alpha / (1.0 + a), alpha * (1.0 + a)) };
+            assert!((x - ax).abs() < 1e-12 && (y / x - r).abs() < 1e-9, "{ax} {r}: {x} {y}");
+        }
+    }
+
+    #[test]
+    fn stretched_by_one_over_cos_the_gloss_lobe_is_round_about_the_mirror() {
+        // At view ϑ, light a small angle Θ from the view's mirror direction in the plane and
+        // across it: a Beckmann lobe of ratio 1/cos ϑ falls off alike both ways (the model's
+        // gloss lobe e^{(cos Θ − 1)/w²} does by construction), a round one does not.
+        for view in [30.0f64, 50.0, 65.0] {
+            let (sv, cv) = view.to_radians().sin_cos();
+            let wo = [sv, 0.0, cv];
+            // A narrow lobe, so that D's fall-off dominates the slower factors (1/cos σ, G₂).
+            let (alpha, a) = cycles_alpha(0.01, gloss_ratio(cv));
+            let theta = 0.008f64;
+            // Light around the mirror direction of wo, (−sin ϑ, 0, cos ϑ): in the plane, then across it.
+            let along = [-(view.to_radians() + theta).sin(), 0.0, (view.to_radians() + theta).cos()];
+            let across = [-sv * theta.cos(), theta.sin(), cv * theta.cos()];
+            // f cos σ: the lobe's fall-off without the light's foreshortening in 1/(4 cos σ cos ϑ).
+            let lobe = |l: [f64; 3], a: f64, alpha: f64| beckmann_aniso(l, wo, alpha, a) * l[2];
+            let peak = lobe([-sv, 0.0, cv], a, alpha);
+            let (fa, fc) = (lobe(along, a, alpha) / peak, lobe(across, a, alpha) / peak);
+            assert!((fa.ln() / fc.ln() - 1.0).abs() < 0.1, "view {view}: falloff along {fa:.4}, across {fc:.4}");
+            let peak0 = lobe([-sv, 0.0, cv], 0.0, 0.01);
+            let (fa0, fc0) = (lobe(along, 0.0, 0.01) / peak0, lobe(across, 0.0, 0.01) / peak0);
+            assert!((fa0.ln() / fc0.ln() - 1.0).abs() > 0.2, "view {view}: a round lobe is round too? {fa0:.4} {fc0:.4}");
+        }
     }
 }

@@ -39,6 +39,16 @@ pub fn beckmann(wi: [f64; 3], wo: [f64; 3], alpha: f64) -> f64 {
     d * g / (4.0 * ci * co)
 }
 
+/// Cycles' anisotropic Beckmann Glossy BSDF with the tangent T = the view direction `wo`
+/// (the node tree feeds `Geometry → Incoming` to the Tangent socket), anisotropy `aniso` ≥ 0:
+/// Cycles builds the frame Y = normalize(N × T), X = Y × N (so X is `wo` projected onto the
+/// surface) and sets α_x = α(1 − a), α_y = α/(1 − a) (a clamped to 0.99; isotropic for
+/// |a| ≤ 1e-4). Then D = exp(−(h_x²/α_x² + h_y²/α_y²)/h_z²)/(π α_x α_y h_z⁴) and the Smith Λ of
+/// each direction v at α² tan²θ → (α_x² v_x² + α_y² v_y²)/v_z², Cycles' rational Beckmann Λ.
+pub fn beckmann_aniso(wi: [f64; 3], wo: [f64; 3], alpha: f64, aniso: f64) -> f64 {
+    BeckmannGeom::with_anisotropy(wi, wo, aniso).eval(alpha)
+}
+
 /// The parts of [`beckmann`] that do not depend on α, for evaluating many roughnesses.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct BeckmannGeom {
@@ -61,6 +71,35 @@ impl BeckmannGeom {
         let tan = |c: f64| ((1.0 - c * c).max(0.0)).sqrt() / c;
         BeckmannGeom { tan2_h: (1.0 - c2) / c2, scale: 1.0 / (PI * c2 * c2 * 4.0 * ci * co), tan_i: tan(ci), tan_o: tan(co), valid: true }
     }
+    /// The parts of [`beckmann_aniso`] that do not depend on α: the isotropic geometry with each
+    /// squared tangent taken in the stretched frame (α_x = α(1 − a), α_y = α/(1 − a), so α_x α_y = α²).
+    pub(super) fn with_anisotropy(wi: [f64; 3], wo: [f64; 3], aniso: f64) -> BeckmannGeom {
+        let a = aniso.clamp(-0.99, 0.99);
+        if a.abs() <= 1e-4 {
+            return BeckmannGeom::new(wi, wo);
+        }
+        let mut g = BeckmannGeom::new(wi, wo);
+        let t = (wo[0] * wo[0] + wo[1] * wo[1]).sqrt();
+        if !g.valid || t <= 0.0 {
+            return g;
+        }
+        // The frame: X along wo's projection, Y = N × X.
+        let (xx, xy) = (wo[0] / t, wo[1] / t);
+        let local = |v: [f64; 3]| (v[0] * xx + v[1] * xy, -v[0] * xy + v[1] * xx, v[2]);
+        // α_x/α = 1 − a and α_y/α = 1/(1 − a) for a ≥ 0; (1/(1 + a), 1 + a) for a < 0.
+        let (sx, sy) = if a >= 0.0 { (1.0 - a, 1.0 / (1.0 - a)) } else { (1.0 / (1.0 + a), 1.0 + a) };
+        let h = [wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]];
+        let (hx, hy, hz) = local(h);
+        g.tan2_h = ((hx / sx).powi(2) + (hy / sy).powi(2)) / (hz * hz);
+        let stretched_tan = |v: [f64; 3]| {
+            let (vx, vy, vz) = local(v);
+            ((sx * vx).powi(2) + (sy * vy).powi(2)).sqrt() / vz
+        };
+        g.tan_i = stretched_tan(wi);
+        g.tan_o = stretched_tan(wo);
+        g
+    }
+
     /// [`beckmann`] at this geometry.
     #[inline]
     pub(super) fn eval(&self, alpha: f64) -> f64 {

@@ -29,6 +29,85 @@ pub fn fidelity_geometries() -> Vec<(f64, f64, [f64; 3], [f64; 3])> {
     v
 }
 
+/// Out-of-plane fidelity geometries (σ, Θ, φ, wi, wo): the light at polar σ, the viewer Θ from
+/// the mirror direction rotated by φ about it (`specular_centred`; φ = 90° is perpendicular to the
+/// plane of incidence, φ = 180° away from the normal), and the instruments' out-of-plane
+/// geometries (X-Rite's 45as25az90 and 45as60az125.3, 15as38.3az43 and 15as46.9az104.5, their
+/// 45° pairs, from `readings::geometry`). Views within 5° of the horizon are left out.
+pub fn fidelity_geometries_out_of_plane() -> Vec<(f64, f64, f64, [f64; 3], [f64; 3])> {
+    let mut v = Vec::new();
+    for &s in &[15.0, 30.0, 45.0, 60.0, 75.0] {
+        for &t in &OUT_OF_PLANE_THETA_DEG {
+            for &ph in &OUT_OF_PLANE_PHI_DEG {
+                let (wi, wo) = crate::geometry::specular_centred(s, t, ph);
+                if wo[2] > 5f64.to_radians().sin() {
+                    v.push((s, t, ph, wi, wo));
+                }
+            }
+        }
+    }
+    for name in ["45as25az90", "45as60az125.3", "15as38.3az43", "15as46.9az104.5"] {
+        let g = crate::readings::Geometry::parse(name).expect("a valid instrument geometry");
+        let (wi, wo) = g.directions();
+        v.push((g.illumination_deg, g.aspecular_deg, g.azimuth_deg, wi, wo));
+    }
+    v
+}
+
+/// The out-of-plane set's angles from the mirror direction and rotations about it (degrees).
+pub const OUT_OF_PLANE_THETA_DEG: [f64; 5] = [3.0, 8.0, 15.0, 25.0, 40.0];
+pub const OUT_OF_PLANE_PHI_DEG: [f64; 3] = [45.0, 90.0, 135.0];
+
+/// ΔE00 of the material against the model at the out-of-plane geometries.
+pub fn fidelity_out_of_plane(p: &Effective, lut: &MaterialTable) -> Vec<f64> {
+    fidelity_geometries_out_of_plane().into_iter().map(|(_, _, _, wi, wo)| delta_e_of_brdf(lut.eval(wi, wo), p.eval(wi, wo))).collect()
+}
+
+/// The geometries the table's fit chooses between gloss shapes on, disjoint from the fidelity
+/// measurement's: in-plane σ 10–70° × γ −10…90°, and σ 20–70° × Θ 5–30° × φ 60°, 120° out of it.
+fn selection_geometries() -> Vec<(bool, [f64; 3], [f64; 3])> {
+    let mut v = Vec::new();
+    for &s in &[10.0f64, 25.0, 40.0, 55.0, 70.0] {
+        for &g in &[-10.0f64, 10.0, 20.0, 35.0, 60.0, 90.0] {
+            let view = s - g;
+            if view.abs() < 85.0 {
+                let (sr, vr) = (s.to_radians(), view.to_radians());
+                v.push((true, [-sr.sin(), 0.0, sr.cos()], [vr.sin(), 0.0, vr.cos()]));
+            }
+        }
+    }
+    for &s in &[20.0, 40.0, 55.0, 70.0] {
+        for &t in &[5.0, 12.0, 20.0, 30.0] {
+            for &ph in &[60.0, 120.0] {
+                let (wi, wo) = crate::geometry::specular_centred(s, t, ph);
+                if wo[2] > 5f64.to_radians().sin() {
+                    v.push((false, wi, wo));
+                }
+            }
+        }
+    }
+    v
+}
+
+/// How far a table is from the model at the selection geometries: median + p95/5 of ΔE00 in the
+/// plane of incidence, and the same out of it.
+pub(super) fn selection_score(p: &Effective, lut: &MaterialTable) -> (f64, f64) {
+    let (mut inside, mut outside) = (Vec::new(), Vec::new());
+    for (in_plane, wi, wo) in selection_geometries() {
+        let de = delta_e_of_brdf(lut.eval(wi, wo), p.eval(wi, wo));
+        if in_plane {
+            inside.push(de);
+        } else {
+            outside.push(de);
+        }
+    }
+    let score = |v: Vec<f64>| {
+        let (m, p95, _) = stats(v);
+        m + p95 / 5.0
+    };
+    (score(inside), score(outside))
+}
+
 /// CIEDE2000 between two BRDF values as CIELAB of their reflectance factors π·f.
 pub fn delta_e_of_brdf(a: Rgb, b: Rgb) -> f64 {
     ciede2000(lab_of_reflectance(a * PI), lab_of_reflectance(b * PI))

@@ -1,7 +1,7 @@
 //! The per-view table: the closures' colours and roughnesses fitted to the model at each view
 //! angle (the module notes of `material.rs`).
 
-use super::closure::{beckmann, BeckmannGeom};
+use super::closure::{beckmann_aniso, BeckmannGeom};
 use crate::geometry::specular_centred;
 use crate::model::Effective;
 use crate::rgb::Rgb;
@@ -10,11 +10,12 @@ use std::f64::consts::PI;
 /// View angles of the table: cos ϑ = k/(TABLE_COLUMNS − 1), k = 0 … TABLE_COLUMNS − 1.
 pub const TABLE_COLUMNS: usize = 32;
 /// Rows of the table image: gloss colour, flake colour, broad flake colour, shade colour,
-/// (gloss roughness, flake roughness, broad roughness) — roughness as Cycles takes it, √α.
-pub const TABLE_ROWS: usize = 5;
+/// (gloss roughness, flake roughness, broad roughness) — roughness as Cycles takes it, √α —
+/// and (gloss, flake, broad) anisotropy, Cycles' Anisotropy with the view as the tangent.
+pub const TABLE_ROWS: usize = 6;
 
 /// What each row of the table image holds, bottom row first.
-pub const ROW_NAMES: [&str; TABLE_ROWS] = ["gloss", "flake", "broad", "shade", "roughness"];
+pub const ROW_NAMES: [&str; TABLE_ROWS] = ["gloss", "flake", "broad", "shade", "roughness", "anisotropy"];
 
 /// The view angle of column `k`: cos ϑ = k/(TABLE_COLUMNS − 1).
 pub fn column_cos(k: usize) -> f64 {
@@ -49,8 +50,12 @@ pub struct MaterialTable {
     pub broad: Vec<Rgb>,
     pub shade: Vec<Rgb>,
     /// Beckmann α of the gloss and flake lobes.
+    /// Cycles' α (roughness²) and Anisotropy of the gloss lobe and of the flake lobes (the
+    /// broad one has α × [`BROAD`] and the flake lobe's anisotropy); the tangent is the view.
     pub alpha_gloss: Vec<f64>,
     pub alpha_flake: Vec<f64>,
+    pub aniso_gloss: Vec<f64>,
+    pub aniso_flake: Vec<f64>,
 }
 
 /// One light direction of a view's fit, with its weight.
@@ -151,54 +156,105 @@ const FLOOR: f64 = 3e-3;
 #[derive(Debug, Clone, Copy)]
 struct ViewFit {
     cols: [Rgb; NB],
-    alpha_gloss: f64,
-    alpha_flake: f64,
+    /// (in-plane α_x, across/along ratio) of the gloss lobe and of the flake lobes.
+    gloss: (f64, f64),
+    flake: (f64, f64),
     cost: f64,
 }
 
-/// Fits the closure weights of one view angle.
-fn fit_view(p: &Effective, cos_view: f64) -> ViewFit {
+/// Cycles' (α, Anisotropy) of a Beckmann lobe of width `alpha_x` along the view's plane and
+/// `ratio` × that across it: α_x = α(1 − a), α_y = α/(1 − a) for a ≥ 0 and α_x = α/(1 + a),
+/// α_y = α(1 + a) for a < 0 (Cycles' Glossy BSDF), so α = α_x √ratio and a = 1 − 1/√ratio
+/// (ratio ≥ 1) or √ratio − 1; |a| ≤ 0.9 (Cycles clamps it at 0.99).
+/// Cycles caps α at 1 (roughness ≤ 1), so a ratio above 1/α_x² is reduced to it: the in-plane
+/// width is kept, the lobe is as wide across as Cycles allows.
+pub fn cycles_alpha(alpha_x: f64, ratio: f64) -> (f64, f64) {
+    let cap = (1.0 / (alpha_x * alpha_x)).max(1.0);
+    let r = ratio.min(cap).clamp(0.01, 100.0).sqrt();
+    (alpha_x * r, if r >= 1.0 { 1.0 - 1.0 / r } else { r - 1.0 })
+}
+
+/// The gloss lobe's width across the view's plane relative to along it, for a round lobe about
+/// the mirror direction. The model's gloss lobe e^{(cos Θ − 1)/w²} is round there; a Beckmann
+/// lobe is round in the half vector, which turns by Θ/2 when the view leaves the mirror
+/// direction in the plane of incidence but by Θ/(2 cos ϑ) across it, so across the plane it
+/// must be wider by 1/cos ϑ (README "The paint material").
+pub fn gloss_ratio(cos_view: f64) -> f64 {
+    1.0 / cos_view.clamp(0.01, 1.0)
+}
+
+/// The gloss ratios the table's fit tries: [`gloss_ratio`] × cos^k ϑ (k = 1: a round Beckmann
+/// lobe). The flake lobes stay round: the model's P(β) and a Beckmann D both depend on the
+/// tangential part of wi + wo alone (tan β̄ = |t|/(η(cos σ̄ + cos ϑ̄)), tan θh = |t|/(cos σ + cos ϑ)),
+/// so the two are alike across the plane of incidence.
+const GLOSS_RATIO_POWERS: [f64; 4] = [1.0, 0.5, -0.5, -1.0];
+
+/// The probes' values of one lobe: Cycles' anisotropic Beckmann at in-plane width α_x and ratio.
+struct Lobe<'a> {
+    probes: &'a [Probe],
+    wo: [f64; 3],
+}
+
+impl Lobe<'_> {
+    fn basis(&self, alpha_x: f64, ratio: f64, scale: f64) -> Vec<f64> {
+        let (alpha, a) = cycles_alpha(alpha_x, ratio);
+        self.probes.iter().map(|q| BeckmannGeom::with_anisotropy(q.wi, self.wo, a).eval((alpha * scale).min(1.0))).collect()
+    }
+}
+
+/// Fits the closure weights of one view angle: a coordinate search over the lobes' in-plane
+/// roughnesses (multiplicative grids around the model's widths: gloss w/√2, flakes η√(2δ); the
+/// refracted flake lobe seen from air widens towards grazing views, up to several ×), then over
+/// their widths across the view's plane; the colours by non-negative least squares.
+fn fit_view(p: &Effective, cos_view: f64, shape: GlossShape) -> ViewFit {
     let cv = cos_view.clamp(0.02, 1.0);
     let wo = [(1.0 - cv * cv).sqrt(), 0.0, cv];
     let probes = probes(wo, p);
     let target: Vec<Rgb> = probes.iter().map(|q| p.eval(q.wi, wo)).collect();
     // ΔE00 follows L* ∝ Y^⅓: an error dY weighs as dY / Y^⅔.
     let weights: Vec<Rgb> = probes.iter().zip(&target).map(|(q, y)| y.map(|v| q.weight * (v + FLOOR).powf(-4.0 / 3.0))).collect();
-    let geoms: Vec<BeckmannGeom> = probes.iter().map(|q| BeckmannGeom::new(q.wi, wo)).collect();
+    let lobe = Lobe { probes: &probes, wo };
     let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
+    let rg0 = if shape == GlossShape::Round { 1.0 } else { gloss_ratio(cv) };
     let shade: Vec<f64> = vec![1.0 / PI; probes.len()];
-    // The roughnesses: a coordinate search on multiplicative grids around the model's widths
-    // (the refracted flake lobe seen from air widens towards grazing views, up to several ×).
     const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
     const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
-    let basis = |alpha: f64| -> Vec<f64> { geoms.iter().map(|g| g.eval(alpha.min(1.0))).collect() };
-    // Flake bases on demand (the search visits about 10 of the 15 multipliers).
-    let flakes: Vec<std::cell::OnceCell<(Vec<f64>, Vec<f64>)>> = SF.iter().map(|_| std::cell::OnceCell::new()).collect();
-    let flake = |j: usize| flakes[j].get_or_init(|| (basis(af0 * SF[j]), basis(af0 * SF[j] * BROAD)));
-    let mut best = ViewFit { cols: [Rgb::ZERO; NB], alpha_gloss: ag0, alpha_flake: af0, cost: f64::INFINITY };
-    let consider = |ig: usize, jf: usize, bg: &[f64], best: &mut ViewFit| {
-        let (f, b) = flake(jf);
-        let (cols, cost) = solve_colours(&weights, &target, [bg, f, b, &shade]);
+    type Bases = (Vec<f64>, Vec<f64>);
+    let mut best = ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), cost: f64::INFINITY };
+    let consider = |gloss: (f64, f64), flake: (f64, f64), bg: &[f64], bf: &Bases, best: &mut ViewFit| {
+        let (cols, cost) = solve_colours(&weights, &target, [bg, &bf.0, &bf.1, &shade]);
         if cost < best.cost {
-            *best = ViewFit { cols: cols.map(Rgb), alpha_gloss: ag0 * SG[ig], alpha_flake: af0 * SF[jf], cost };
+            *best = ViewFit { cols: cols.map(Rgb), gloss, flake, cost };
         }
     };
-    let bg1 = basis(ag0);
-    // Coarse to fine over the flake multipliers (every other one, then the neighbours).
+    let flake_bases = |ax: f64, r: f64| -> Bases { (lobe.basis(ax, r, 1.0), lobe.basis(ax, r, BROAD)) };
+    // The flake lobe's in-plane width, coarse to fine (every other multiplier, then the neighbours).
+    let bg = lobe.basis(ag0, rg0, 1.0);
+    let mut tried: Vec<(usize, Bases)> = Vec::new();
+    let mut try_flake = |jf: usize, best: &mut ViewFit| {
+        let bf = flake_bases(af0 * SF[jf], 1.0);
+        consider((ag0, rg0), (af0 * SF[jf], 1.0), &bg, &bf, best);
+        tried.push((jf, bf));
+    };
     for jf in (0..SF.len()).step_by(2) {
-        consider(0, jf, &bg1, &mut best);
+        try_flake(jf, &mut best);
     }
-    let coarse = SF.iter().position(|&m| (af0 * m - best.alpha_flake).abs() < 1e-15).unwrap_or(6);
+    let coarse = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
     for jf in [coarse.wrapping_sub(1), coarse + 1] {
         if jf < SF.len() {
-            consider(0, jf, &bg1, &mut best);
+            try_flake(jf, &mut best);
         }
     }
-    let jf = SF.iter().position(|&m| (af0 * m - best.alpha_flake).abs() < 1e-15).unwrap_or(6);
-    for (ig, &m) in SG.iter().enumerate() {
-        if ig != 0 {
-            consider(ig, jf, &basis(ag0 * m), &mut best);
-        }
+    let jf = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
+    let bf = tried.into_iter().find(|t| t.0 == jf).map(|t| t.1).unwrap_or_else(|| flake_bases(af0 * SF[jf], 1.0));
+    // The gloss lobe's in-plane width, then its width across the view's plane.
+    for &m in &SG[1..] {
+        consider((ag0 * m, rg0), best.flake, &lobe.basis(ag0 * m, rg0, 1.0), &bf, &mut best);
+    }
+    let ag = best.gloss.0;
+    for &k in if shape == GlossShape::Round { &[][..] } else { &GLOSS_RATIO_POWERS[..] } {
+        let r = rg0 * cv.powf(k);
+        consider((ag, r), best.flake, &lobe.basis(ag, r, 1.0), &bf, &mut best);
     }
     best
 }
@@ -231,12 +287,36 @@ fn solve_colours(weights: &[Rgb], target: &[Rgb], basis: [&[f64]; NB]) -> ([[f64
     (cols, cost)
 }
 
-/// Fits the material's table to a paint's model (the view angles on two threads).
+/// How the gloss lobe is shaped across the plane of the view: round in the half vector (a plain
+/// Beckmann lobe) or stretched to be round about the mirror direction, as the model's is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GlossShape {
+    Round,
+    MirrorCentred,
+}
+
+/// Fits the material's table to a paint's model: the view angles on two threads, once with the
+/// gloss lobe round and once mirror-centred. The mirror-centred table is kept where it is nearer
+/// the model at the selection geometries out of the plane of incidence without being further in
+/// it (disjoint from the fidelity measurement's; `fidelity::selection_score`): the plane of
+/// incidence, where instruments measure, is not given up for the rest of the hemisphere.
 pub fn fit_table(p: &Effective) -> MaterialTable {
+    let round = fit_table_with(p, GlossShape::Round);
+    let mirror = fit_table_with(p, GlossShape::MirrorCentred);
+    let ((ri, ro), (mi, mo)) = (super::fidelity::selection_score(p, &round), super::fidelity::selection_score(p, &mirror));
+    if mo < ro && mi <= ri {
+        mirror
+    } else {
+        round
+    }
+}
+
+/// The table with the gloss lobe of the given shape.
+pub fn fit_table_with(p: &Effective, shape: GlossShape) -> MaterialTable {
     let fits: Vec<ViewFit> = std::thread::scope(|scope| {
         let half = TABLE_COLUMNS / 2;
-        let other = scope.spawn(move || (half..TABLE_COLUMNS).map(|k| fit_view(p, column_cos(k))).collect::<Vec<_>>());
-        let mut v: Vec<ViewFit> = (0..half).map(|k| fit_view(p, column_cos(k))).collect();
+        let other = scope.spawn(move || (half..TABLE_COLUMNS).map(|k| fit_view(p, column_cos(k), shape)).collect::<Vec<_>>());
+        let mut v: Vec<ViewFit> = (0..half).map(|k| fit_view(p, column_cos(k), shape)).collect();
         v.extend(other.join().unwrap_or_default());
         v
     });
@@ -245,15 +325,17 @@ pub fn fit_table(p: &Effective) -> MaterialTable {
         flake: fits.iter().map(|f| f.cols[1]).collect(),
         broad: fits.iter().map(|f| f.cols[2]).collect(),
         shade: fits.iter().map(|f| f.cols[3]).collect(),
-        alpha_gloss: fits.iter().map(|f| f.alpha_gloss).collect(),
-        alpha_flake: fits.iter().map(|f| f.alpha_flake).collect(),
+        alpha_gloss: fits.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).0).collect(),
+        alpha_flake: fits.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).0).collect(),
+        aniso_gloss: fits.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).1).collect(),
+        aniso_flake: fits.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).1).collect(),
     }
 }
 
 impl MaterialTable {
     /// The table as an RGBA float image, row-major from the bottom row (Blender's pixel order):
     /// rows [`ROW_NAMES`]: the gloss, flake, broad flake and shade colours, then the roughnesses
-    /// (√α_g, √α_f, √α_broad); alpha 1.
+    /// (√α_g, √α_f, √α_broad) and the anisotropies (gloss, flake, broad); alpha 1.
     pub fn pixels(&self) -> Vec<f32> {
         let mut v = Vec::with_capacity(TABLE_COLUMNS * TABLE_ROWS * 4);
         for row in 0..TABLE_ROWS {
@@ -263,7 +345,8 @@ impl MaterialTable {
                     1 => self.flake[k],
                     2 => self.broad[k],
                     3 => self.shade[k],
-                    _ => Rgb([self.alpha_gloss[k].sqrt(), self.alpha_flake[k].sqrt(), (self.alpha_flake[k] * BROAD).min(1.0).sqrt()]),
+                    4 => Rgb([self.alpha_gloss[k].sqrt(), self.alpha_flake[k].sqrt(), (self.alpha_flake[k] * BROAD).min(1.0).sqrt()]),
+                    _ => Rgb([self.aniso_gloss[k], self.aniso_flake[k], self.aniso_flake[k]]),
                 };
                 v.extend([c[0] as f32, c[1] as f32, c[2] as f32, 1.0]);
             }
@@ -298,6 +381,8 @@ impl MaterialTable {
             mixr(self.alpha_flake[k], self.alpha_flake[k + 1]),
             mixr(broad(self.alpha_flake[k]), broad(self.alpha_flake[k + 1])),
         );
-        g * beckmann(wi, wo, ag) + f * beckmann(wi, wo, af) + b * beckmann(wi, wo, ab) + s * (1.0 / PI)
+        let lerp = |a: f64, b: f64| a * (1.0 - t) + b * t;
+        let (ang, anf) = (lerp(self.aniso_gloss[k], self.aniso_gloss[k + 1]), lerp(self.aniso_flake[k], self.aniso_flake[k + 1]));
+        g * beckmann_aniso(wi, wo, ag, ang) + f * beckmann_aniso(wi, wo, af, anf) + b * beckmann_aniso(wi, wo, ab, anf) + s * (1.0 / PI)
     }
 }
