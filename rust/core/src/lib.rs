@@ -37,6 +37,7 @@ pub mod random;
 pub mod readings;
 pub mod real;
 pub mod rgb;
+pub mod spectral;
 pub mod synth;
 
 pub use composition::{Composition, FlakeLoading};

@@ -323,6 +323,21 @@ impl Lobes {
         }
         out
     }
+    /// Each population's lobe P(β; δ_k) without its shares (zero past the populations): the
+    /// colourless basis of the glitter term, Σ_k R_k,c P(β; δ_k) = R_eff,c P_c(β) (Eq. 13 per
+    /// population). Spectral paints weigh it with each population's spectrum (`spectral.rs`).
+    #[inline]
+    pub fn flake_each(&self, cos_beta: f64) -> [f64; MAX_LOBES] {
+        let mut out = [0.0; MAX_LOBES];
+        for (o, &(inv_d, scale, _)) in out.iter_mut().zip(&self.mixture[..self.populations]) {
+            *o = ((cos_beta - 1.0) * inv_d).exp() * scale;
+        }
+        out
+    }
+    /// The number of flake populations.
+    pub fn populations(&self) -> usize {
+        self.populations
+    }
     /// [`gloss_lobe`].
     #[inline(always)]
     pub fn gloss<T: Real>(&self, cos_theta_spec: T) -> T {

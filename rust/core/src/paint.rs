@@ -9,6 +9,7 @@ use crate::design::{attributes, Attributes};
 use crate::error::{excerpt, shorten, Error, Location, Result};
 use crate::fit::FitReport;
 use crate::model::Effective;
+use crate::spectral::{Spectra, SpectralPaint};
 use serde::{Deserialize, Serialize};
 
 pub const FORMAT: &str = "flakelab.paint/2";
@@ -59,6 +60,10 @@ pub struct Paint {
     /// The design moves that made this paint from its source, one line each, oldest first.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub design: Vec<String>,
+    /// A spectral paint's colours as reflectance spectra (README "Spectral paints"); the RGB
+    /// colours of `effective` are their projection. Absent for an RGB paint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spectra: Option<Spectra>,
 }
 
 impl Paint {
@@ -100,12 +105,21 @@ impl Paint {
             provenance,
             attributes,
             design: Vec::new(),
+            spectra: None,
         }
+    }
+
+    /// The paint of a spectral paint: its RGB projection as [`Paint::with_flakes`] makes it, and
+    /// its spectra.
+    pub fn spectral(name: &str, paint: &SpectralPaint, fit: Option<FitReport>, provenance: Provenance, choice: FlakeChoice) -> Paint {
+        Paint { spectra: Some(paint.spectra()), ..Paint::with_flakes(name, paint.rgb, fit, provenance, choice) }
     }
 
     /// The paint of a new composition made by design from `self`: the effective parameters
     /// follow (Eq. 3), the fit report is dropped (it described the measured paint, not this
-    /// one), the provenance is kept, and `moves` are appended to the design history.
+    /// one), the provenance is kept, and `moves` are appended to the design history. The design
+    /// moves RGB colours: a spectral paint's spectra no longer describe the result and are
+    /// dropped (README "Spectral paints").
     pub fn designed(&self, c: Composition, moves: impl IntoIterator<Item = String>) -> Paint {
         let mut design = self.design.clone();
         design.extend(moves);
@@ -119,6 +133,7 @@ impl Paint {
             provenance: self.provenance.clone(),
             attributes: Some(attributes(&c)),
             design,
+            spectra: None,
         }
     }
 
@@ -194,6 +209,9 @@ impl Paint {
                     "composition and effective parameters disagree (Eq. 3); the file was edited inconsistently",
                 ));
             }
+        }
+        if let Some(s) = &paint.spectra {
+            SpectralPaint::from_file(&e, s).map_err(|err| Error::parse(name, Location::File, err.to_string()))?;
         }
         // The attributes are a read-out of the composition, never an input.
         paint.attributes = paint.composition.as_ref().map(attributes);
