@@ -197,65 +197,69 @@ impl AxisNodes {
 /// mirror direction, the coloured terms (smooth over an aperture) on a 4 × 4 rule; the plane of
 /// incidence is a mirror plane of the model, so only half the aperture across it is visited.
 pub fn gloss_units(p: &Effective) -> Vec<GlossReading> {
-    GLOSS_GEOMETRIES
-        .iter()
-        .map(|&(sigma, along, across)| {
-            let s = sigma.to_radians();
-            let (wi, mirror) = specular_centred(sigma, 0.0, 0.0);
-            let e1 = [s.cos(), 0.0, s.sin()];
-            let cos_sigma = wi[2];
-            // ∫ over the aperture of BRDF cos ϑ dω, the aperture a rectangle in (α in plane,
-            // β across): wo = cos β (cos α s + sin α e1) + sin β y, dω = cos β dα dβ.
-            let (ha, hb) = ((0.5 * along).to_radians(), (0.5 * across).to_radians());
-            let wo_at = |alpha: f64, beta: f64| {
-                let (sa, ca) = alpha.sin_cos();
-                let (sb, cb) = beta.sin_cos();
-                ([cb * (ca * mirror[0] + sa * e1[0]), sb, cb * (ca * mirror[2] + sa * e1[2])], ca * cb, cb)
-            };
-            let (inv_w2, norm) = (1.0 / (p.w * p.w), 1.0 / (2.0 * std::f64::consts::PI * p.w * p.w));
-            let mut flux = 0.0;
-            // The gloss lobe: r_η(θd) exp((cos Θ − 1)/w²)/(2πw²), cos Θ = wo · mirror = cos α cos β.
-            let (na, nb) = (AxisNodes::lobe(ha, p.w, false), AxisNodes::lobe(hb, p.w, true));
-            // Four β nodes at a time (f64x4); padding nodes carry weight 0.
-            let lanes = nb.n.div_ceil(4);
-            let (mut sbv, mut cbv, mut wbv) = ([[0.0; 4]; 6], [[1.0; 4]; 6], [[0.0; 4]; 6]);
-            for (k, &(beta, wb)) in nb.iter().enumerate() {
-                let (sb, cb) = beta.sin_cos();
-                (sbv[k / 4][k % 4], cbv[k / 4][k % 4], wbv[k / 4][k % 4]) = (sb, cb, wb * cb);
+    (0..GLOSS_GEOMETRIES.len()).map(|k| gloss_unit(p, k)).collect()
+}
+
+/// [`gloss_units`] at one ISO 2813 geometry (`k` indexes [`GLOSS_GEOMETRIES`]: 0 = 20°, 1 = 60°,
+/// 2 = 85°), for a solver that needs one.
+pub fn gloss_unit(p: &Effective, k: usize) -> GlossReading {
+    let at = |&(sigma, along, across): &(f64, f64, f64)| {
+        let s = sigma.to_radians();
+        let (wi, mirror) = specular_centred(sigma, 0.0, 0.0);
+        let e1 = [s.cos(), 0.0, s.sin()];
+        let cos_sigma = wi[2];
+        // ∫ over the aperture of BRDF cos ϑ dω, the aperture a rectangle in (α in plane,
+        // β across): wo = cos β (cos α s + sin α e1) + sin β y, dω = cos β dα dβ.
+        let (ha, hb) = ((0.5 * along).to_radians(), (0.5 * across).to_radians());
+        let wo_at = |alpha: f64, beta: f64| {
+            let (sa, ca) = alpha.sin_cos();
+            let (sb, cb) = beta.sin_cos();
+            ([cb * (ca * mirror[0] + sa * e1[0]), sb, cb * (ca * mirror[2] + sa * e1[2])], ca * cb, cb)
+        };
+        let (inv_w2, norm) = (1.0 / (p.w * p.w), 1.0 / (2.0 * std::f64::consts::PI * p.w * p.w));
+        let mut flux = 0.0;
+        // The gloss lobe: r_η(θd) exp((cos Θ − 1)/w²)/(2πw²), cos Θ = wo · mirror = cos α cos β.
+        let (na, nb) = (AxisNodes::lobe(ha, p.w, false), AxisNodes::lobe(hb, p.w, true));
+        // Four β nodes at a time (f64x4); padding nodes carry weight 0.
+        let lanes = nb.n.div_ceil(4);
+        let (mut sbv, mut cbv, mut wbv) = ([[0.0; 4]; 6], [[1.0; 4]; 6], [[0.0; 4]; 6]);
+        for (k, &(beta, wb)) in nb.iter().enumerate() {
+            let (sb, cb) = beta.sin_cos();
+            (sbv[k / 4][k % 4], cbv[k / 4][k % 4], wbv[k / 4][k % 4]) = (sb, cb, wb * cb);
+        }
+        let _ = sbv; // sin β enters only through wo_y, which wi (in the x–z plane) does not see
+        let (eta, inv_eta) = (f64x4::splat(p.eta), f64x4::splat(1.0 / p.eta));
+        let (one, half, zero) = (f64x4::splat(1.0), f64x4::splat(0.5), f64x4::splat(0.0));
+        for &(alpha, wa) in na.iter() {
+            let (sa, ca) = alpha.sin_cos();
+            let (px, pz) = (ca * mirror[0] + sa * e1[0], ca * mirror[2] + sa * e1[2]);
+            let mut row = zero;
+            for l in 0..lanes {
+                let cb = f64x4::from(cbv[l]);
+                let (wo_x, wo_z) = (cb * f64x4::splat(px), cb * f64x4::splat(pz));
+                let cos_d = (half * (one + f64x4::splat(wi[0]) * wo_x + f64x4::splat(wi[2]) * wo_z)).max(zero).sqrt();
+                let r = fresnel_entering(cos_d, eta, inv_eta).0;
+                let lobe = ((f64x4::splat(ca) * cb - one) * f64x4::splat(inv_w2)).exp();
+                row += f64x4::from(wbv[l]) * r * lobe * wo_z.max(zero);
             }
-            let _ = sbv; // sin β enters only through wo_y, which wi (in the x–z plane) does not see
-            let (eta, inv_eta) = (f64x4::splat(p.eta), f64x4::splat(1.0 / p.eta));
-            let (one, half, zero) = (f64x4::splat(1.0), f64x4::splat(0.5), f64x4::splat(0.0));
-            for &(alpha, wa) in na.iter() {
-                let (sa, ca) = alpha.sin_cos();
-                let (px, pz) = (ca * mirror[0] + sa * e1[0], ca * mirror[2] + sa * e1[2]);
-                let mut row = zero;
-                for l in 0..lanes {
-                    let cb = f64x4::from(cbv[l]);
-                    let (wo_x, wo_z) = (cb * f64x4::splat(px), cb * f64x4::splat(pz));
-                    let cos_d = (half * (one + f64x4::splat(wi[0]) * wo_x + f64x4::splat(wi[2]) * wo_z)).max(zero).sqrt();
-                    let r = fresnel_entering(cos_d, eta, inv_eta).0;
-                    let lobe = ((f64x4::splat(ca) * cb - one) * f64x4::splat(inv_w2)).exp();
-                    row += f64x4::from(wbv[l]) * r * lobe * wo_z.max(zero);
+            flux += wa * row.reduce_add() * norm / cos_sigma;
+        }
+        // Shade and glitter. Gloss meters have a photopic detector: they enter by luminance.
+        let (na, nb) = (AxisNodes::smooth(ha, false), AxisNodes::smooth(hb, true));
+        for &(alpha, wa) in na.iter() {
+            for &(beta, wb) in nb.iter() {
+                let (wo, _, cb) = wo_at(alpha, beta);
+                if wo[2] > 0.0 {
+                    let t = p.terms(wi, wo);
+                    let coloured = t.glitter + t.shade;
+                    flux += wa * wb * cb * coloured.luminance() * wo[2];
                 }
-                flux += wa * row.reduce_add() * norm / cos_sigma;
             }
-            // Shade and glitter. Gloss meters have a photopic detector: they enter by luminance.
-            let (na, nb) = (AxisNodes::smooth(ha, false), AxisNodes::smooth(hb, true));
-            for &(alpha, wa) in na.iter() {
-                for &(beta, wb) in nb.iter() {
-                    let (wo, _, cb) = wo_at(alpha, beta);
-                    if wo[2] > 0.0 {
-                        let t = p.terms(wi, wo);
-                        let coloured = t.glitter + t.shade;
-                        flux += wa * wb * cb * coloured.luminance() * wo[2];
-                    }
-                }
-            }
-            let glass = fresnel(cos_sigma, BLACK_GLASS_INDEX);
-            GlossReading { incidence_deg: sigma, gloss_units: 100.0 * flux / glass }
-        })
-        .collect()
+        }
+        let glass = fresnel(cos_sigma, BLACK_GLASS_INDEX);
+        GlossReading { incidence_deg: sigma, gloss_units: 100.0 * flux / glass }
+    };
+    at(&GLOSS_GEOMETRIES[k.min(GLOSS_GEOMETRIES.len() - 1)])
 }
 
 /// Every reading of a paint.

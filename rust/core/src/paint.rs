@@ -9,6 +9,7 @@ use crate::design::{attributes, Attributes};
 use crate::error::{excerpt, shorten, Error, Location, Result};
 use crate::fit::FitReport;
 use crate::model::Effective;
+use crate::readings::fit::ReadingsFit;
 use crate::spectral::{Spectra, SpectralPaint};
 use serde::{Deserialize, Serialize};
 
@@ -64,6 +65,10 @@ pub struct Paint {
     /// colours of `effective` are their projection. Absent for an RGB paint.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spectra: Option<Spectra>,
+    /// The report of a fit from multi-angle readings (README "Fit from readings"): what the
+    /// readings determined and what was held at defaults. Absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub readings_fit: Option<ReadingsFit>,
 }
 
 impl Paint {
@@ -106,6 +111,7 @@ impl Paint {
             attributes,
             design: Vec::new(),
             spectra: None,
+            readings_fit: None,
         }
     }
 
@@ -134,6 +140,7 @@ impl Paint {
             attributes: Some(attributes(&c)),
             design,
             spectra: None,
+            readings_fit: None,
         }
     }
 

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod csv;
 pub mod cxf;
+pub mod fit;
 pub mod geometry;
 
 pub use geometry::{named_set, Geometry, NamedSet, NAMED_SETS};
@@ -215,7 +216,12 @@ pub(crate) fn check_value(v: &Value) -> std::result::Result<(), String> {
 /// A CxF3 file must hold exactly one `Object` (use [`cxf::parse`] for several).
 pub fn read_readings(path: &str) -> Result<ReadingSet> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-    let text = std::str::from_utf8(&bytes).map_err(|e| {
+    parse_readings(&bytes, path)
+}
+
+/// [`read_readings`] of bytes already read (`path` names them in errors).
+pub fn parse_readings(bytes: &[u8], path: &str) -> Result<ReadingSet> {
+    let text = std::str::from_utf8(bytes).map_err(|e| {
         Error::parse(
             path,
             Location::Byte(e.valid_up_to() as u64),

@@ -32,7 +32,7 @@ use std::f64::consts::PI;
 pub mod limits;
 pub mod measure;
 
-pub use measure::{compare, paint_readings, readings_of, Comparison, GeometryDifference, Reflector};
+pub use measure::{compare, paint_readings, readings_of, write_paint_readings, Comparison, GeometryDifference, Reflector};
 
 /// How far the RGB colours of a paint file may lie from the projection of its spectra.
 pub const PROJECTION_TOL: f64 = 1e-6;
@@ -78,6 +78,21 @@ fn gamut_rgb(s: &Spectrum, what: &str) -> Result<Rgb> {
         }
     }
     Ok(c)
+}
+
+/// The spectrum desaturated towards its flat mean just enough that its Rec.709 RGB has no
+/// negative channel: s' = (1 − t) s + t·mean(s) with the least t ∈ [0, 1] (the RGB is linear
+/// in t and a flat spectrum m has RGB (m, m, m)). Returns s' and t (0 for a spectrum in gamut).
+pub fn into_gamut(s: &Spectrum) -> (Spectrum, f64) {
+    let c = spectrum_rgb(s);
+    let m = s.0.iter().sum::<f64>() / BANDS as f64;
+    let t = (0..3).filter(|&k| c[k] < 0.0).map(|k| -c[k] / (m - c[k])).fold(0.0f64, f64::max).min(1.0);
+    if t == 0.0 {
+        return (*s, 0.0);
+    }
+    // A hair past the boundary, so that rounding leaves no channel at −1e-17.
+    let t = (t * (1.0 + 1e-9)).min(1.0);
+    (Spectrum(s.0.map(|v| (1.0 - t) * v + t * m)), t)
 }
 
 impl SpectralPaint {
@@ -323,5 +338,9 @@ mod tests {
         let p = SpectralPaint::from_parts(Spectrum([0.2; BANDS]), &[(0.01, Spectrum([0.0; BANDS]))], 1.5, 0.05).unwrap();
         assert_eq!(p.flakes.len(), 1);
         assert_eq!(p.rgb.r_eff, Rgb::ZERO);
+        let (inside, t) = into_gamut(&Spectrum(cyan));
+        let c = spectrum_rgb(&inside);
+        assert!(t > 0.0 && t < 1.0 && c.min_component() >= 0.0 && c.min_component() < 1e-9, "{t} {c:?}");
+        assert_eq!(into_gamut(&Spectrum([0.3; BANDS])), (Spectrum([0.3; BANDS]), 0.0));
     }
 }

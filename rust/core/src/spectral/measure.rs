@@ -89,6 +89,21 @@ pub fn paint_readings(paint: &Reflector, geometries: &[Geometry], name: &str) ->
     ReadingSet { name: name.to_string(), readings, gloss: Gloss { gloss20: at(0), gloss60: at(1), gloss85: at(2) } }
 }
 
+/// Writes [`paint_readings`] to `path`: CxF3 for a `.cxf` path (spectral paints only), else
+/// the readings CSV; atomic. Returns the number of readings.
+pub fn write_paint_readings(paint: &Reflector, geometries: &[Geometry], name: &str, path: &str) -> Result<usize> {
+    if path.to_ascii_lowercase().ends_with(".cxf") && matches!(paint, Reflector::Rgb(_)) {
+        return Err(Error::parse(
+            path,
+            crate::error::Location::File,
+            "CxF3 needs spectra: this is an RGB paint (no 'spectra' in its file); write a CSV instead",
+        ));
+    }
+    let set = paint_readings(paint, geometries, name);
+    crate::readings::write_readings(path, &set)?;
+    Ok(set.readings.len())
+}
+
 /// One geometry of a [`Comparison`].
 #[derive(Debug, Clone, Serialize)]
 pub struct GeometryDifference {
