@@ -84,6 +84,7 @@ bench: wheel
 	cargo bench --bench fit
 	cargo bench --bench design
 	cargo bench --bench preview
+	cargo bench --bench readings
 	$(VPY) rust/bindings/bench/fit_vs_scipy.py
 	$(VPY) rust/bindings/bench/merl_memory.py
 	$(VPY) blender_tests/bench_ui.py

@@ -182,7 +182,7 @@ fn sample_paint() -> String {
     Paint::new(synth::SAMPLE_PAINT_NAME, synth::sample_paint(), None, provenance("built-in sample paint")).to_json()
 }
 
-fn provenance(input: &str) -> flakelab_core::paint::Provenance {
+pub(crate) fn provenance(input: &str) -> flakelab_core::paint::Provenance {
     flakelab_core::paint::Provenance {
         input: input.into(),
         sha256: String::new(),
@@ -435,5 +435,12 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(readings::spectrum_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(readings::read_readings, m)?)?;
     m.add_function(wrap_pyfunction!(readings::write_readings, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::measure_at, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::write_paint_readings, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::geometry_directions, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::spectral_paint, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::brdf_spectrum, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::is_readings_file, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::fit_readings_file, m)?)?;
     Ok(())
 }

@@ -6,7 +6,9 @@
 use crate::errors::{self, guarded, to_py};
 use flakelab_core::colorimetry::{self, Illuminant, Observer, Spectrum};
 use flakelab_core::instrument::Lab;
+use flakelab_core::paint::{FlakeChoice, Paint};
 use flakelab_core::readings::{self, Geometry, Gloss, Reading, ReadingSet, Value};
+use flakelab_core::spectral;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -113,4 +115,70 @@ fn set_of(readings: &Bound<'_, PyDict>) -> PyResult<ReadingSet> {
 pub fn write_readings(py: Python<'_>, path: String, readings: &Bound<'_, PyDict>) -> PyResult<()> {
     let set = set_of(readings)?;
     guarded(py, || readings::write_readings(&path, &set))?.map_err(to_py)
+}
+
+fn reflector_of(paint_json: &str) -> PyResult<spectral::Reflector> {
+    spectral::Reflector::of_paint(&crate::paint_of(paint_json, "<paint>")?).map_err(to_py)
+}
+
+/// A paint against a readings file (CSV or CxF3): CIEDE2000 per geometry, mean and max, as JSON.
+#[pyfunction]
+pub fn measure_at(py: Python<'_>, paint_json: &str, readings_path: String) -> PyResult<String> {
+    let paint = reflector_of(paint_json)?;
+    let c = guarded(py, || readings::read_readings(&readings_path).and_then(|set| spectral::compare(&paint, &set)))?.map_err(to_py)?;
+    crate::json(&c)
+}
+
+/// Writes the paint's readings at a named geometry set (`ma-t12`, …) as CxF3 (`.cxf`, spectral
+/// paints) or CSV; returns the number of readings.
+#[pyfunction]
+pub fn write_paint_readings(py: Python<'_>, paint_json: &str, geometries: &str, out_path: String, name: &str) -> PyResult<usize> {
+    let paint = reflector_of(paint_json)?;
+    let geoms = readings::named_set(geometries).map_err(to_py)?;
+    guarded(py, || spectral::write_paint_readings(&paint, &geoms, name, &out_path))?.map_err(to_py)
+}
+
+/// The directions (wi, wo) of instrument geometries given by name (`45as15`, …).
+#[pyfunction]
+pub fn geometry_directions(names: Vec<String>) -> PyResult<Vec<([f64; 3], [f64; 3])>> {
+    names.iter().map(|n| Geometry::parse(n).map(|g| g.directions()).map_err(errors::ParameterError::new_err)).collect()
+}
+
+/// A spectral paint from its substrate spectrum and flake populations [(spread_deg, spectrum)]:
+/// the paint file's JSON (RGB colours the spectra's projection).
+#[pyfunction]
+pub fn spectral_paint(name: &str, substrate: Vec<f64>, populations: Vec<(f64, Vec<f64>)>, eta: f64, w: f64) -> PyResult<String> {
+    let sub = spectrum_of(&substrate)?;
+    let mut pops = Vec::with_capacity(populations.len());
+    for (deg, s) in &populations {
+        pops.push((deg.to_radians().powi(2), spectrum_of(s)?));
+    }
+    let p = spectral::SpectralPaint::from_parts(sub, &pops, eta, w).map_err(to_py)?;
+    let paint = Paint::spectral(name, &p, None, crate::provenance("spectra"), FlakeChoice::Auto);
+    Ok(paint.to_json())
+}
+
+/// The BRDF spectra (1/sr, 31 bands) of a spectral paint at direction pairs.
+#[pyfunction]
+pub fn brdf_spectrum(paint_json: &str, wi: Vec<[f64; 3]>, wo: Vec<[f64; 3]>) -> PyResult<Vec<Vec<f64>>> {
+    let spectral::Reflector::Spectral(p) = reflector_of(paint_json)? else {
+        return Err(errors::ParameterError::new_err("brdf_spectrum: an RGB paint (no 'spectra')"));
+    };
+    Ok(wi.iter().zip(&wo).map(|(a, b)| p.eval_spectrum(*a, *b).0.to_vec()).collect())
+}
+
+/// Whether a file is a readings file (CxF3, or a CSV with a `geometry` column or
+/// `illumination_deg,aspecular_deg`) rather than a BRDF measurement. False for an unreadable file
+/// (the fit that follows reports why).
+#[pyfunction]
+pub fn is_readings_file(path: &str) -> bool {
+    std::fs::read(path).map(|b| readings::fit::looks_like_readings(&b)).unwrap_or(false)
+}
+
+/// Fits a paint to a readings file (README "Fit from readings"); returns the paint file's JSON
+/// (its `readings_fit` is the report).
+#[pyfunction]
+#[pyo3(signature = (path, name=None))]
+pub fn fit_readings_file(py: Python<'_>, path: String, name: Option<String>) -> PyResult<String> {
+    guarded(py, || readings::fit::fit_readings_file(&path, name.as_deref()).map(|p| p.to_json()))?.map_err(to_py)
 }

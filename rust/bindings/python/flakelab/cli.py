@@ -65,9 +65,50 @@ def summary(paint, seconds=None):
     return "\n".join(lines)
 
 
+def readings_fit_summary(paint, seconds):
+    """The readings fit's report: what the readings determined, what defaults held, ΔE00, limits."""
+    r = paint["readings_fit"]
+    e = paint["effective"]
+    lines = [f"paint '{paint['name']}' from {r['readings']} {r['kind']} readings"]
+    lines.append(f"  a_eff {_rgb(e['a_eff'])}   R_eff {_rgb(e['r_eff'])}" + ("   (RGB of the fitted spectra)" if "spectra" in paint else ""))
+    for d in r["parameters"]:
+        se = f" ± {d['std_error']:.3g}" if d.get("std_error") is not None else ""
+        lines.append(f"  {d['parameter']} = {d['value']:.5g}{se}  [{d['by']}]: {d['reason']}")
+    lines.append(
+        f"  ΔE00 (D65/10°) at the fitted geometries: mean {r['mean_delta_e00']:.2f}, max {r['max_delta_e00']:.2f}; "
+        f"RMS relative residual {r['residual_rms']:.4f}"
+    )
+    for lim in r["limits"]:
+        lines.append(f"  moved inside the manufacturing limits: {lim}")
+    for w in r["warnings"]:
+        lines.append(f"  warning: {w}")
+    lines.append(f"  time {seconds * 1e3:.2f} ms")
+    return "\n".join(lines)
+
+
+def cmd_fit_readings(args):
+    """`fit READINGS.(cxf|csv)`: a paint from multi-angle readings (README "Fit from readings")."""
+    if args.output:
+        _native.check_output_path(args.output)
+    t0 = time.perf_counter()
+    text = _native.fit_readings_file(args.measurement, name=args.name)
+    seconds = time.perf_counter() - t0
+    if args.output:
+        _native.write_paint(text, args.output)
+    if args.json:
+        sys.stdout.write(text)
+    else:
+        print(readings_fit_summary(json.loads(text), seconds))
+        if args.output:
+            print(f"  wrote {args.output}")
+    return 0
+
+
 def cmd_fit(args):
     if not args.json and not args.output:
         raise FlakelabError("fit: give -o PAINT.json or --json")
+    if _native.is_readings_file(args.measurement):
+        return cmd_fit_readings(args)
     t0 = time.perf_counter()
     plot = os.path.splitext(args.output)[0] + ".polar.png" if args.output else None
     try:
@@ -127,8 +168,53 @@ def cmd_preview(args):
     return 0
 
 
+def comparison_table(c):
+    """A paint against a readings file: CIELAB of both and ΔE00 per geometry."""
+    lines = [f"CIELAB D65/10° ({c['colorimetry']}):", "   geometry          paint L*  a*      b*     file L*  a*      b*     ΔE00"]
+    for d in c["per_geometry"]:
+        p, f = d["paint"], d["file"]
+        lines.append(
+            f"   {d['geometry']:<16} {p['l']:7.2f} {p['a']:7.2f} {p['b']:7.2f}  {f['l']:7.2f} {f['a']:7.2f} {f['b']:7.2f}  {d['delta_e00']:6.2f}"
+        )
+    lines.append(f"ΔE00 mean {c['mean_delta_e00']:.2f}, max {c['max_delta_e00']:.2f}")
+    for g in c["gloss"]:
+        lines.append(f"{g['name']}: paint {g['paint']:.1f} GU, file {g['file']:.1f} GU")
+    return "\n".join(lines)
+
+
+def cmd_measure_readings(args, text):
+    """`measure --at READINGS` and `measure --geometries NAME --cxf/--csv OUT`."""
+    if args.at and (args.geometries or args.cxf or args.csv):
+        raise FlakelabError("measure: --at compares with a readings file; --geometries with --cxf/--csv writes one (not both)")
+    if args.at:
+        c = json.loads(_native.measure_at(text, args.at))
+        if args.json:
+            print(json.dumps(c, indent=2))
+        else:
+            print(f"{args.paint} at the geometries of {args.at}:")
+            print(comparison_table(c))
+        return 0
+    outs = [(k, v) for k, v in (("cxf", args.cxf), ("csv", args.csv)) if v]
+    if not args.geometries or not outs:
+        raise FlakelabError("measure: --geometries NAME needs --cxf OUT.cxf or --csv OUT.csv (and those need --geometries)")
+    for kind, path in outs:
+        if kind == "cxf" and not path.lower().endswith(".cxf"):
+            raise FlakelabError(f"{path}: --cxf writes a .cxf file")
+        if kind == "csv" and path.lower().endswith(".cxf"):
+            raise FlakelabError(f"{path}: --csv writes a CSV, not a .cxf file")
+        _native.check_output_path(path)
+    name = json.loads(text)["name"]
+    # CxF first: the core refuses it for an RGB paint, before any file is written.
+    for _, path in outs:
+        n = _native.write_paint_readings(text, args.geometries, path, name)
+        print(f"wrote {n} readings of {args.paint} at {args.geometries} (and ISO 2813 gloss) to {path}")
+    return 0
+
+
 def cmd_measure(args):
     text = _load(args.paint)
+    if args.at or args.geometries or args.cxf or args.csv:
+        return cmd_measure_readings(args, text)
     readings = json.loads(_native.measure(text))
     other = None
     if args.against:
@@ -256,7 +342,7 @@ def build_parser():
     p = argparse.ArgumentParser(prog="python -m flakelab", description="Flakelab: metallic and pearlescent paints by appearance.")
     p.add_argument("--version", action="version", version=f"flakelab {_native.__version__}")
     sub = p.add_subparsers(dest="command", required=True)
-    f = sub.add_parser("fit", help="fit a measurement (CSV or MERL .binary) and write a paint file")
+    f = sub.add_parser("fit", help="fit a measurement (CSV or MERL .binary) or multi-angle readings (CxF3 or readings CSV) and write a paint file")
     f.add_argument("measurement")
     f.add_argument("-o", "--output", help="paint file to write (JSON)")
     f.add_argument("--json", action="store_true", help="print the paint JSON on stdout instead of a summary")
@@ -279,6 +365,10 @@ def build_parser():
     m.add_argument("paint", help="paint file, or preset:NAME")
     m.add_argument("--against", help="a second paint: CIEDE2000 per angle")
     m.add_argument("--json", action="store_true", help="the readings as JSON")
+    m.add_argument("--at", metavar="READINGS", help="a readings file (CxF3 or CSV): the paint at its geometries, ΔE00 against its values")
+    m.add_argument("--geometries", metavar="NAME", help="a named geometry set (ma-t12, ma-t6, byk-mac, e2194) for --cxf/--csv")
+    m.add_argument("--cxf", metavar="OUT.cxf", help="write the paint's readings at --geometries as CxF3 (spectral paints)")
+    m.add_argument("--csv", metavar="OUT.csv", help="write the paint's readings at --geometries as a readings CSV")
     m.set_defaults(run=cmd_measure)
     g = sub.add_parser("design", help="set appearance attributes, keeping the others, within the manufacturing limits")
     g.add_argument("paint", help="paint file, or preset:NAME")
