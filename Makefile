@@ -30,7 +30,7 @@ PY313 ?= $(firstword $(wildcard $(HOME)/.pyenv/versions/3.13*/bin/python3) $(she
 $(VPY):
 	$(PY) -m venv $(VENV)
 	$(VPY) -m pip install --quiet --upgrade pip
-	$(VPY) -m pip install --quiet "maturin>=1.7,<2" pytest numpy ruff "bpy==4.5.*" openjd-cli colour-science colour-cxf
+	$(VPY) -m pip install --quiet "maturin>=1.7,<2" pytest numpy ruff "bpy==4.5.*" openjd-cli "numpy<2" colour-science colour-cxf
 
 $(VPY50):
 	$(PY) -m venv $(VENV50)
@@ -68,7 +68,7 @@ lint: $(VPY)
 
 test: lint wheel $(VPY50) $(VPY42) $(VPY53)
 	$(VPY) -m pip install --quiet openjd-cli  # the OpenJD template's tests (blender_tests/test_pipelines.py)
-	$(VPY) -m pip install --quiet colour-science colour-cxf  # the colorimetry and CxF3 tests (rust/bindings/tests/test_colorimetry.py)
+	$(VPY) -m pip install --quiet "numpy<2" colour-science colour-cxf  # bpy 4.5 needs NumPy 1; the colorimetry and CxF3 tests (rust/bindings/tests/test_colorimetry.py)
 	cargo test --workspace --exclude flakelab-bindings
 	$(MAKE) --no-print-directory fuzz-ci
 	$(VPY) -m pytest -q

@@ -103,3 +103,16 @@ pub fn material_fidelity(py: Python<'_>, paint_json: &str) -> PyResult<(f64, f64
         material::stats(f.iter().map(|x| x.2).collect())
     })
 }
+
+/// The core's out-of-plane fidelity geometries (README "The paint material"): (wi, wo) pairs.
+#[pyfunction]
+pub fn fidelity_geometries_out_of_plane() -> Vec<([f64; 3], [f64; 3])> {
+    material::fidelity_geometries_out_of_plane().into_iter().map(|(_, _, _, wi, wo)| (wi, wo)).collect()
+}
+
+/// The table material's fidelity to the model out of the plane of incidence: (median, p95, max).
+#[pyfunction]
+pub fn material_fidelity_out_of_plane(py: Python<'_>, paint_json: &str) -> PyResult<(f64, f64, f64)> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    guarded(py, || material::stats(material::fidelity_out_of_plane(&paint.effective, &material::fit_table(&paint.effective))))
+}

@@ -46,7 +46,34 @@ pub fn beckmann(wi: [f64; 3], wo: [f64; 3], alpha: f64) -> f64 {
 /// |a| ≤ 1e-4). Then D = exp(−(h_x²/α_x² + h_y²/α_y²)/h_z²)/(π α_x α_y h_z⁴) and the Smith Λ of
 /// each direction v at α² tan²θ → (α_x² v_x² + α_y² v_y²)/v_z², Cycles' rational Beckmann Λ.
 pub fn beckmann_aniso(wi: [f64; 3], wo: [f64; 3], alpha: f64, aniso: f64) -> f64 {
-    BeckmannGeom::with_anisotropy(wi, wo, aniso).eval(alpha)
+    let a = aniso.clamp(-0.99, 0.99);
+    let t = (wo[0] * wo[0] + wo[1] * wo[1]).sqrt();
+    if a.abs() <= 1e-4 || t <= 0.0 {
+        return beckmann(wi, wo, alpha);
+    }
+    let (ci, co) = (wi[2], wo[2]);
+    if ci <= 0.0 || co <= 0.0 {
+        return 0.0;
+    }
+    // Cycles' setup saturates both roughnesses.
+    let (ax, ay) = if a >= 0.0 { (alpha * (1.0 - a), alpha / (1.0 - a)) } else { (alpha / (1.0 + a), alpha * (1.0 + a)) };
+    let (ax, ay) = (ax.clamp(0.0, 1.0), ay.clamp(0.0, 1.0));
+    let (xx, xy) = (wo[0] / t, wo[1] / t);
+    let local = |v: [f64; 3]| (v[0] * xx + v[1] * xy, -v[0] * xy + v[1] * xx, v[2]);
+    let h = [wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]];
+    let hl = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+    let (hx, hy, hz) = local([h[0] / hl, h[1] / hl, h[2] / hl]);
+    let d = (-((hx / ax).powi(2) + (hy / ay).powi(2)) / (hz * hz)).exp() / (PI * ax * ay * hz.powi(4));
+    let lambda = |v: [f64; 3]| {
+        let (vx, vy, vz) = local(v);
+        let s = ((ax * vx).powi(2) + (ay * vy).powi(2)).sqrt() / vz;
+        if s <= 0.0 {
+            0.0
+        } else {
+            lambda_of(1.0 / s)
+        }
+    };
+    d / (1.0 + lambda(wi) + lambda(wo)) / (4.0 * ci * co)
 }
 
 /// The parts of [`beckmann`] that do not depend on α, for evaluating many roughnesses.
@@ -72,7 +99,8 @@ impl BeckmannGeom {
         BeckmannGeom { tan2_h: (1.0 - c2) / c2, scale: 1.0 / (PI * c2 * c2 * 4.0 * ci * co), tan_i: tan(ci), tan_o: tan(co), valid: true }
     }
     /// The parts of [`beckmann_aniso`] that do not depend on α: the isotropic geometry with each
-    /// squared tangent taken in the stretched frame (α_x = α(1 − a), α_y = α/(1 − a), so α_x α_y = α²).
+    /// squared tangent taken in the stretched frame (α_x = α(1 − a), α_y = α/(1 − a), so α_x α_y = α²),
+    /// for roughnesses Cycles does not saturate (α_x, α_y ≤ 1: the table's fit keeps them there).
     pub(super) fn with_anisotropy(wi: [f64; 3], wo: [f64; 3], aniso: f64) -> BeckmannGeom {
         let a = aniso.clamp(-0.99, 0.99);
         if a.abs() <= 1e-4 {

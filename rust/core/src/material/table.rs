@@ -166,10 +166,10 @@ struct ViewFit {
 /// `ratio` × that across it: α_x = α(1 − a), α_y = α/(1 − a) for a ≥ 0 and α_x = α/(1 + a),
 /// α_y = α(1 + a) for a < 0 (Cycles' Glossy BSDF), so α = α_x √ratio and a = 1 − 1/√ratio
 /// (ratio ≥ 1) or √ratio − 1; |a| ≤ 0.9 (Cycles clamps it at 0.99).
-/// Cycles caps α at 1 (roughness ≤ 1), so a ratio above 1/α_x² is reduced to it: the in-plane
+/// Cycles saturates α_x and α_y at 1, so a ratio above 1/α_x is reduced to it: the in-plane
 /// width is kept, the lobe is as wide across as Cycles allows.
 pub fn cycles_alpha(alpha_x: f64, ratio: f64) -> (f64, f64) {
-    let cap = (1.0 / (alpha_x * alpha_x)).max(1.0);
+    let cap = (1.0 / alpha_x).max(1.0);
     let r = ratio.min(cap).clamp(0.01, 100.0).sqrt();
     (alpha_x * r, if r >= 1.0 { 1.0 - 1.0 / r } else { r - 1.0 })
 }
