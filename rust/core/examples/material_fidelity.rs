@@ -1,8 +1,9 @@
 //! Prints, per preset, the fidelity of the fitted table material against the model at the fidelity
-//! geometries (ΔE00 of π·BRDF): median, p95, max, and the worst geometries.
+//! geometries (ΔE00 of π·BRDF): median, p95, max in the plane of incidence, median and p95 out of
+//! it, the gloss lobe's shape, and with --detail the in-plane geometries.
 //! Run: cargo run --release --example material_fidelity [-- --detail]
 
-use flakelab_core::material::{fidelity, fidelity_geometries, fit_table, stats};
+use flakelab_core::material::{fidelity, fidelity_geometries, fidelity_out_of_plane, fit_table, stats};
 use flakelab_core::presets::{preset, PRESETS};
 
 fn main() {
@@ -14,7 +15,11 @@ fn main() {
         let fit_ms = t0.elapsed().as_secs_f64() * 1e3;
         let f = fidelity(&p, &lut);
         let (m, p95, max) = stats(f.iter().map(|x| x.2).collect());
-        println!("{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2}   table fit {fit_ms:.1} ms");
+        let (mo, qo, _) = stats(fidelity_out_of_plane(&p, &lut));
+        let shape = if lut.aniso_gloss.iter().any(|&a| a != 0.0) { "mirror-centred" } else { "round" };
+        println!(
+            "{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2} | out of plane median {mo:5.2}  p95 {qo:5.2} | gloss {shape:<14} table fit {fit_ms:.1} ms"
+        );
         if detail {
             for ((s, g, de), (_, _, wi, wo)) in f.iter().zip(fidelity_geometries()) {
                 let (a, b) = (lut.eval(wi, wo), p.eval(wi, wo));

@@ -106,7 +106,9 @@ const NB: usize = 4;
 fn nnls(ata: [[f64; NB]; NB], aty: [f64; NB]) -> [f64; NB] {
     let mut best = [0.0; NB];
     let mut best_q = 0.0; // objective relative to x = 0: −2 aty·x + x·ata·x
-    for mask in 1u32..(1 << NB) {
+                          // All four active first: where that solution is feasible it is the minimiser (the problem is
+                          // convex), and the other sets need not be tried.
+    for mask in std::iter::once((1u32 << NB) - 1).chain(1u32..(1 << NB) - 1) {
         // The subproblem on the active set, as a fixed-size system: inactive rows and columns
         // become the identity with a zero right-hand side.
         let mut m = nalgebra::SMatrix::<f64, NB, NB>::identity();
@@ -125,6 +127,9 @@ fn nnls(ata: [[f64; NB]; NB], aty: [f64; NB]) -> [f64; NB] {
         }
         let x: [f64; NB] = std::array::from_fn(|i| sol[i]);
         let q = quad(&ata, &aty, &x);
+        if mask == (1 << NB) - 1 {
+            return x;
+        }
         if q < best_q {
             best_q = q;
             best = x;
@@ -189,16 +194,30 @@ pub fn gloss_ratio(cos_view: f64) -> f64 {
 /// so the two are alike across the plane of incidence.
 const GLOSS_RATIO_POWERS: [f64; 4] = [1.0, 0.5, -0.5, -1.0];
 
-/// The probes' values of one lobe: Cycles' anisotropic Beckmann at in-plane width α_x and ratio.
+/// The probes' values of one lobe: Cycles' anisotropic Beckmann at in-plane width α_x and ratio,
+/// the α-independent geometry kept per anisotropy.
 struct Lobe<'a> {
     probes: &'a [Probe],
     wo: [f64; 3],
+    geoms: std::cell::RefCell<Vec<(u64, std::rc::Rc<Vec<BeckmannGeom>>)>>,
 }
 
 impl Lobe<'_> {
     fn basis(&self, alpha_x: f64, ratio: f64, scale: f64) -> Vec<f64> {
         let (alpha, a) = cycles_alpha(alpha_x, ratio);
-        self.probes.iter().map(|q| BeckmannGeom::with_anisotropy(q.wi, self.wo, a).eval((alpha * scale).min(1.0))).collect()
+        let geoms = {
+            let mut cache = self.geoms.borrow_mut();
+            match cache.iter().find(|c| c.0 == a.to_bits()) {
+                Some(c) => c.1.clone(),
+                None => {
+                    let g =
+                        std::rc::Rc::new(self.probes.iter().map(|q| BeckmannGeom::with_anisotropy(q.wi, self.wo, a)).collect::<Vec<_>>());
+                    cache.push((a.to_bits(), g.clone()));
+                    g
+                }
+            }
+        };
+        geoms.iter().map(|g| g.eval((alpha * scale).min(1.0))).collect()
     }
 }
 
@@ -206,57 +225,56 @@ impl Lobe<'_> {
 /// roughnesses (multiplicative grids around the model's widths: gloss w/√2, flakes η√(2δ); the
 /// refracted flake lobe seen from air widens towards grazing views, up to several ×), then over
 /// their widths across the view's plane; the colours by non-negative least squares.
-fn fit_view(p: &Effective, cos_view: f64, shape: GlossShape) -> ViewFit {
+fn fit_view(p: &Effective, cos_view: f64) -> [ViewFit; 2] {
     let cv = cos_view.clamp(0.02, 1.0);
     let wo = [(1.0 - cv * cv).sqrt(), 0.0, cv];
     let probes = probes(wo, p);
     let target: Vec<Rgb> = probes.iter().map(|q| p.eval(q.wi, wo)).collect();
     // ΔE00 follows L* ∝ Y^⅓: an error dY weighs as dY / Y^⅔.
     let weights: Vec<Rgb> = probes.iter().zip(&target).map(|(q, y)| y.map(|v| q.weight * (v + FLOOR).powf(-4.0 / 3.0))).collect();
-    let lobe = Lobe { probes: &probes, wo };
+    let lobe = Lobe { probes: &probes, wo, geoms: Default::default() };
     let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
-    let rg0 = if shape == GlossShape::Round { 1.0 } else { gloss_ratio(cv) };
     let shade: Vec<f64> = vec![1.0 / PI; probes.len()];
     const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
     const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
     type Bases = (Vec<f64>, Vec<f64>);
-    let mut best = ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), cost: f64::INFINITY };
-    let consider = |gloss: (f64, f64), flake: (f64, f64), bg: &[f64], bf: &Bases, best: &mut ViewFit| {
-        let (cols, cost) = solve_colours(&weights, &target, [bg, &bf.0, &bf.1, &shade]);
-        if cost < best.cost {
-            *best = ViewFit { cols: cols.map(Rgb), gloss, flake, cost };
+    // The flake lobes' bases, shared by both gloss shapes (the search visits about 10 of 15).
+    let flakes: Vec<std::cell::OnceCell<Bases>> = SF.iter().map(|_| std::cell::OnceCell::new()).collect();
+    let flake = |j: usize| flakes[j].get_or_init(|| (lobe.basis(af0 * SF[j], 1.0, 1.0), lobe.basis(af0 * SF[j], 1.0, BROAD)));
+    let search = |shape: GlossShape| {
+        let rg0 = if shape == GlossShape::Round { 1.0 } else { gloss_ratio(cv) };
+        let mut best = ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), cost: f64::INFINITY };
+        let consider = |gloss: (f64, f64), jf: usize, bg: &[f64], best: &mut ViewFit| {
+            let bf = flake(jf);
+            let (cols, cost) = solve_colours(&weights, &target, [bg, &bf.0, &bf.1, &shade]);
+            if cost < best.cost {
+                *best = ViewFit { cols: cols.map(Rgb), gloss, flake: (af0 * SF[jf], 1.0), cost };
+            }
+        };
+        // The flake lobe's in-plane width, coarse to fine (every other multiplier, then the neighbours).
+        let bg = lobe.basis(ag0, rg0, 1.0);
+        for jf in (0..SF.len()).step_by(2) {
+            consider((ag0, rg0), jf, &bg, &mut best);
         }
-    };
-    let flake_bases = |ax: f64, r: f64| -> Bases { (lobe.basis(ax, r, 1.0), lobe.basis(ax, r, BROAD)) };
-    // The flake lobe's in-plane width, coarse to fine (every other multiplier, then the neighbours).
-    let bg = lobe.basis(ag0, rg0, 1.0);
-    let mut tried: Vec<(usize, Bases)> = Vec::new();
-    let mut try_flake = |jf: usize, best: &mut ViewFit| {
-        let bf = flake_bases(af0 * SF[jf], 1.0);
-        consider((ag0, rg0), (af0 * SF[jf], 1.0), &bg, &bf, best);
-        tried.push((jf, bf));
-    };
-    for jf in (0..SF.len()).step_by(2) {
-        try_flake(jf, &mut best);
-    }
-    let coarse = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
-    for jf in [coarse.wrapping_sub(1), coarse + 1] {
-        if jf < SF.len() {
-            try_flake(jf, &mut best);
+        let coarse = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
+        for jf in [coarse.wrapping_sub(1), coarse + 1] {
+            if jf < SF.len() {
+                consider((ag0, rg0), jf, &bg, &mut best);
+            }
         }
-    }
-    let jf = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
-    let bf = tried.into_iter().find(|t| t.0 == jf).map(|t| t.1).unwrap_or_else(|| flake_bases(af0 * SF[jf], 1.0));
-    // The gloss lobe's in-plane width, then its width across the view's plane.
-    for &m in &SG[1..] {
-        consider((ag0 * m, rg0), best.flake, &lobe.basis(ag0 * m, rg0, 1.0), &bf, &mut best);
-    }
-    let ag = best.gloss.0;
-    for &k in if shape == GlossShape::Round { &[][..] } else { &GLOSS_RATIO_POWERS[..] } {
-        let r = rg0 * cv.powf(k);
-        consider((ag, r), best.flake, &lobe.basis(ag, r, 1.0), &bf, &mut best);
-    }
-    best
+        let jf = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
+        // The gloss lobe's in-plane width, then its width across the view's plane.
+        for &m in &SG[1..] {
+            consider((ag0 * m, rg0), jf, &lobe.basis(ag0 * m, rg0, 1.0), &mut best);
+        }
+        let ag = best.gloss.0;
+        for &k in if shape == GlossShape::Round { &[][..] } else { &GLOSS_RATIO_POWERS[..] } {
+            let r = rg0 * cv.powf(k);
+            consider((ag, r), jf, &lobe.basis(ag, r, 1.0), &mut best);
+        }
+        best
+    };
+    [search(GlossShape::Round), search(GlossShape::MirrorCentred)]
 }
 
 /// The non-negative colours of the closures for fixed roughnesses, and the weighted cost.
@@ -271,12 +289,18 @@ fn solve_colours(weights: &[Rgb], target: &[Rgb], basis: [&[f64]; NB]) -> ([[f64
             let (y, w) = (target[k][c], weights[k][c]);
             let b = [basis[0][k], basis[1][k], basis[2][k], basis[3][k]];
             for i in 0..NB {
-                aty[i] += w * b[i] * y;
-                for j in 0..NB {
-                    ata[i][j] += w * b[i] * b[j];
+                let wb = w * b[i];
+                aty[i] += wb * y;
+                for j in i..NB {
+                    ata[i][j] += wb * b[j];
                 }
             }
             yy += w * y * y;
+        }
+        for i in 0..NB {
+            for j in 0..i {
+                ata[i][j] = ata[j][i];
+            }
         }
         let x = nnls(ata, aty);
         cost += yy + quad(&ata, &aty, &x);
@@ -301,8 +325,7 @@ pub enum GlossShape {
 /// it (disjoint from the fidelity measurement's; `fidelity::selection_score`): the plane of
 /// incidence, where instruments measure, is not given up for the rest of the hemisphere.
 pub fn fit_table(p: &Effective) -> MaterialTable {
-    let round = fit_table_with(p, GlossShape::Round);
-    let mirror = fit_table_with(p, GlossShape::MirrorCentred);
+    let [round, mirror] = fit_tables(p);
     let ((ri, ro), (mi, mo)) = (super::fidelity::selection_score(p, &round), super::fidelity::selection_score(p, &mirror));
     if mo < ro && mi <= ri {
         mirror
@@ -313,23 +336,36 @@ pub fn fit_table(p: &Effective) -> MaterialTable {
 
 /// The table with the gloss lobe of the given shape.
 pub fn fit_table_with(p: &Effective, shape: GlossShape) -> MaterialTable {
-    let fits: Vec<ViewFit> = std::thread::scope(|scope| {
+    let [round, mirror] = fit_tables(p);
+    if shape == GlossShape::Round {
+        round
+    } else {
+        mirror
+    }
+}
+
+/// Both tables, round and mirror-centred, from one pass over the view angles (on two threads).
+fn fit_tables(p: &Effective) -> [MaterialTable; 2] {
+    let fits: Vec<[ViewFit; 2]> = std::thread::scope(|scope| {
         let half = TABLE_COLUMNS / 2;
-        let other = scope.spawn(move || (half..TABLE_COLUMNS).map(|k| fit_view(p, column_cos(k), shape)).collect::<Vec<_>>());
-        let mut v: Vec<ViewFit> = (0..half).map(|k| fit_view(p, column_cos(k), shape)).collect();
+        let other = scope.spawn(move || (half..TABLE_COLUMNS).map(|k| fit_view(p, column_cos(k))).collect::<Vec<_>>());
+        let mut v: Vec<[ViewFit; 2]> = (0..half).map(|k| fit_view(p, column_cos(k))).collect();
         v.extend(other.join().unwrap_or_default());
         v
     });
-    MaterialTable {
-        gloss: fits.iter().map(|f| f.cols[0]).collect(),
-        flake: fits.iter().map(|f| f.cols[1]).collect(),
-        broad: fits.iter().map(|f| f.cols[2]).collect(),
-        shade: fits.iter().map(|f| f.cols[3]).collect(),
-        alpha_gloss: fits.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).0).collect(),
-        alpha_flake: fits.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).0).collect(),
-        aniso_gloss: fits.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).1).collect(),
-        aniso_flake: fits.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).1).collect(),
-    }
+    [0, 1].map(|i| {
+        let f: Vec<&ViewFit> = fits.iter().map(|pair| &pair[i]).collect();
+        MaterialTable {
+            gloss: f.iter().map(|f| f.cols[0]).collect(),
+            flake: f.iter().map(|f| f.cols[1]).collect(),
+            broad: f.iter().map(|f| f.cols[2]).collect(),
+            shade: f.iter().map(|f| f.cols[3]).collect(),
+            alpha_gloss: f.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).0).collect(),
+            alpha_flake: f.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).0).collect(),
+            aniso_gloss: f.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).1).collect(),
+            aniso_flake: f.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).1).collect(),
+        }
+    })
 }
 
 impl MaterialTable {
