@@ -1,7 +1,8 @@
 """Benchmark: render time per predefined view at 640×480 with the Flakelab
 material, and the same scene with a plain Principled BSDF (coated metallic) at the same settings;
 the ratio is the cost of our material (aim ≤ 1.3).
-Run: .venv/bin/python blender_tests/bench_render.py [SAMPLES]   (make bench runs it)"""
+Run: .venv/bin/python blender_tests/bench_render.py [SAMPLES [PRESET]]   (make bench runs it; PRESET default
+silver-metallic, whose gloss lobe is round; blue-metallic has the mirror-centred, anisotropic one)"""
 
 import os
 import sys
@@ -15,7 +16,7 @@ import addon_utils
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def main(samples):
+def main(samples, preset_name):
     prefs = bpy.context.preferences.extensions
     prefs.repos.new(name="flakelab_src", module="flakelab_src", custom_directory=os.path.join(ROOT, "addon"), source="USER")
     addon_utils.enable("bl_ext.flakelab_src.flakelab", default_set=True)
@@ -27,7 +28,7 @@ def main(samples):
     scene = bpy.context.scene
     ours = bpy.data.materials.new("Flakelab")
     built = default_scene.build(scene, ours)
-    paint_ops.set_paint_text(ours, flakelab._native.preset("silver-metallic"))
+    paint_ops.set_paint_text(ours, flakelab._native.preset(preset_name))
     plain = bpy.data.materials.new("Principled")
     if bpy.app.version < (5, 0, 0):
         plain.use_nodes = True
@@ -60,4 +61,4 @@ def main(samples):
 
 
 if __name__ == "__main__":
-    sys.exit(main(int(sys.argv[1]) if len(sys.argv) > 1 else 32))
+    sys.exit(main(int(sys.argv[1]) if len(sys.argv) > 1 else 32, sys.argv[2] if len(sys.argv) > 2 else "silver-metallic"))
