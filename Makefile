@@ -80,7 +80,7 @@ test: lint wheel $(VPY50) $(VPY42) $(VPY53)
 	done
 
 bench: wheel
-	$(VPY) -m pip install --quiet numpy scipy
+	$(VPY) -m pip install --quiet "numpy<2" scipy
 	cargo bench --bench fit
 	cargo bench --bench design
 	cargo bench --bench preview
@@ -89,6 +89,8 @@ bench: wheel
 	$(VPY) rust/bindings/bench/merl_memory.py
 	$(VPY) blender_tests/bench_ui.py
 	$(VPY) blender_tests/bench_render.py 32
+	$(VPY) blender_tests/bench_render.py 32 blue-metallic
+	$(VPY) blender_tests/bench_material_views.py
 	$(VPY) blender_tests/bench_preview.py
 
 FUZZ_SEED ?= 1
