@@ -23,6 +23,7 @@ Each job is a plain command line, so a farm manager (e.g. Flamenco) can run one 
 
 import argparse
 import json
+import math
 import os
 import re
 import sys
@@ -160,13 +161,16 @@ def render_still(scene, path):
     scene.render.filepath = path
 
 
-def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progress=None):
+def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progress=None, environment=None):
     """Renders the default scene's predefined `views` with the paint into out_dir; returns the
     image paths and seconds per view. `progress(k, n)` is called before each view; a truthy
-    return cancels."""
+    return cancels. `environment`: (name or file, strength, rotation °) for
+    `scene.set_environment`, or None for the default sky."""
     scene = bpy.context.scene
     mat = bpy.data.materials.get("Flakelab Batch Paint") or bpy.data.materials.new("Flakelab Batch Paint")
     built = default_scene.build(scene, mat)
+    if environment is not None:
+        default_scene.set_environment(scene, *environment)
     mat.flakelab.sparkle = sparkle
     paint_ops.set_paint_text(mat, paint_text)  # the table fitted once, with the sparkle set
     default_scene.configure_render(scene, size[0], size[1], samples)
@@ -184,10 +188,24 @@ def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progr
     return paths, seconds
 
 
+def _environment(args):
+    """The --environment options as `scene.set_environment` takes them, checked before any work."""
+    if args.environment != default_scene.SKY:
+        try:
+            default_scene.environment_path(args.environment)
+        except ValueError as err:
+            raise Usage(str(err)) from None
+    if not (math.isfinite(args.environment_strength) and args.environment_strength >= 0 and math.isfinite(args.environment_rotation)):
+        raise Usage(f"--environment-strength {args.environment_strength} / --environment-rotation {args.environment_rotation}: "
+                    "a strength ≥ 0 and a finite rotation in degrees are needed")
+    return (args.environment, args.environment_strength, args.environment_rotation)
+
+
 def cmd_render(args):
     size = _size(args.size)
     bpy.ops.wm.read_homefile(use_empty=True)
     views = _views(args.views, default_scene.CAMERAS)
+    environment = _environment(args)
     os.makedirs(args.output, exist_ok=True)
     names = native.names.Names()
 
@@ -195,7 +213,7 @@ def cmd_render(args):
         text = _load_paint(spec)
         name = _name(names, "render", json.loads(text)["name"], spec)
         out_dir = native.names.inside(args.output, name)
-        paths, seconds = render_views(text, out_dir, views, size, args.samples, args.sparkle)
+        paths, seconds = render_views(text, out_dir, views, size, args.samples, args.sparkle, environment=environment)
         sheet = contact_sheet(paths, native.names.inside(out_dir, "contact_sheet.png"))
         for v, s in zip(views, seconds):
             print(f"  {name} {v}: {s:.2f} s at {size[0]}×{size[1]}, {args.samples} samples")
@@ -213,9 +231,11 @@ def cmd_preview(args):
     size = _size(args.size)
     bpy.ops.wm.read_homefile(use_empty=True)
     views = _views(args.views, default_scene.CAMERAS)
+    environment = _environment(args)
     scene = bpy.context.scene
     mat = bpy.data.materials.get("Flakelab Batch Paint") or bpy.data.materials.new("Flakelab Batch Paint")
     built = default_scene.build(scene, mat)
+    default_scene.set_environment(scene, *environment)
     gdir = args.gbuffers or os.path.join(args.output, "gbuffers")
     os.makedirs(gdir, exist_ok=True)
     loaded = {}
@@ -326,6 +346,13 @@ def cmd_export(args):
     return done, failed
 
 
+def _environment_options(p):
+    names = ", ".join((default_scene.SKY,) + default_scene.BUNDLED_ENVIRONMENTS)
+    p.add_argument("--environment", default=default_scene.SKY, help=f"the light around the scene: {names} (Blender's bundled HDRIs), or an .exr/.hdr file")
+    p.add_argument("--environment-strength", type=float, default=1.0, help="the environment's strength (default 1)")
+    p.add_argument("--environment-rotation", type=float, default=0.0, help="the environment turned about the vertical, degrees")
+
+
 def build_parser():
     p = _Parser(prog="blender --background --command flakelab", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -341,6 +368,7 @@ def build_parser():
     r.add_argument("--size", default="640x480")
     r.add_argument("--samples", type=int, default=32)
     r.add_argument("--sparkle", action="store_true")
+    _environment_options(r)
     r.set_defaults(run=cmd_render)
     v = sub.add_parser("preview", help="the predefined views by the exact model, from G-buffers")
     v.add_argument("paints", nargs="+")
@@ -349,6 +377,7 @@ def build_parser():
     v.add_argument("--size", default="640x480")
     v.add_argument("--sparkle", action="store_true")
     v.add_argument("--gbuffers", help="folder of the G-buffer files (default: OUTPUT/gbuffers)")
+    _environment_options(v)
     v.set_defaults(run=cmd_preview)
     e = sub.add_parser("export", help="asset library, MaterialX, USD")
     e.add_argument("paints", nargs="+")

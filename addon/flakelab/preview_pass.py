@@ -37,6 +37,16 @@ def _lights(scene):
     return [o for o in scene.objects if o.type == "LIGHT" and not o.hide_render and o.visible_get()]
 
 
+def _environment_rotation(world):
+    """The angle (radians) about the vertical by which a Mapping node before the world's
+    Environment Texture turns it (`scene.set_environment`), 0 without one."""
+    tex = next((n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment"), None) if world and world.node_tree else None
+    vec = tex.inputs["Vector"] if tex is not None else None
+    if vec is None or not vec.is_linked or vec.links[0].from_node.bl_idname != "ShaderNodeMapping":
+        return 0.0
+    return float(vec.links[0].from_node.inputs["Rotation"].default_value[2])
+
+
 def _world_environment(world):
     """(rgb strength, image or None) of a world's Background node."""
     if world is None or world.node_tree is None:
@@ -88,6 +98,7 @@ def scene_key(scene, camera, mat, size):
     _hash_floats(h, rgb)
     if image is not None:
         h.update(f"{image.name}|{image.filepath}|{tuple(image.size)}".encode())
+        _hash_floats(h, [_environment_rotation(scene.world)])
     return h.hexdigest()[:32]
 
 
@@ -132,7 +143,16 @@ def _environment_lights(world, k):
         px = np.empty(w * h * ch, dtype=np.float32)
         image.pixels.foreach_get(px)
         px *= rgb[0]
-        return json.loads(native.core.env_lights(px, w, h, ch, k)), image.name
+        lights = json.loads(native.core.env_lights(px, w, h, ch, k))
+        # The texture is looked up at R·d for the ray direction d (the Mapping node's rotation R
+        # about z): what the image shows at direction e arrives from R⁻¹e.
+        a = _environment_rotation(world)
+        if a != 0.0:
+            c, s_ = math.cos(-a), math.sin(-a)
+            for e in lights:
+                x, y, z = e["direction"]
+                e["direction"] = [c * x - s_ * y, s_ * x + c * y, z]
+        return lights, image.name
     if max(rgb) <= 0.0:
         return [], "black"
     w, h = 256, 128

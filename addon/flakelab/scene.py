@@ -1,8 +1,13 @@
 """The default scene, built by script: a rounded, car-like body and a sphere whose curvature shows
 the flop (every angle between the surface and the light and viewer at once), on a grey floor, lit
-by a key, a fill and a rim area light under a dim sky, with the predefined cameras.
+by a key, a fill and a rim area light under a dim sky, with the predefined cameras; or under an
+environment (`set_environment`): one of Blender's bundled studio-light HDRIs by name, or the user's
+own `.exr`/`.hdr`.
 
 Geometry comes from bmesh (no operators, so it builds in `--background` and from any context)."""
+
+import math
+import os
 
 import bmesh
 import bpy
@@ -109,13 +114,75 @@ def build(scene=None, paint_material=None):
         _aim(light, target)
         col.objects.link(light)
         lights[name] = light
+    set_environment(scene, SKY)
+    return {"paint": [body, sphere], "floor": floor, "cameras": cameras, "lights": lights}
+
+
+#: The HDRIs Blender ships with its data files (CC0, `datafiles/studiolights/world`), by name.
+BUNDLED_ENVIRONMENTS = ("studio", "city", "courtyard", "forest", "interior", "night", "sunrise", "sunset")
+#: The dim uniform sky of the default scene.
+SKY = "sky"
+SKY_COLOR = (0.06, 0.07, 0.08, 1.0)
+
+
+def environment_path(environment):
+    """The image file of an environment: a bundled HDRI's by name, or the user's file; a
+    ValueError naming the problem otherwise."""
+    if environment in BUNDLED_ENVIRONMENTS:
+        folder = bpy.utils.system_resource("DATAFILES", path="studiolights/world")
+        path = os.path.join(folder or "", f"{environment}.exr")
+        if not folder or not os.path.isfile(path):
+            raise ValueError(f"environment '{environment}': this Blender ({bpy.app.version_string}) has no bundled {environment}.exr "
+                             f"(looked in {folder or 'its data files'})")
+        return path
+    if os.path.splitext(environment)[1].lower() not in {".exr", ".hdr"}:
+        raise ValueError(f"environment '{environment}': not one of {', '.join((SKY,) + BUNDLED_ENVIRONMENTS)}, "
+                         "nor an .exr or .hdr file")
+    if not os.path.isfile(environment):
+        raise ValueError(f"environment {environment}: no such file")
+    return os.path.abspath(environment)
+
+
+def set_environment(scene, environment=SKY, strength=1.0, rotation_deg=0.0):
+    """Lights `scene` by `environment` (SKY, a bundled HDRI's name, or an .exr/.hdr file) at
+    `strength`, turned by `rotation_deg` about the vertical. The image is loaded before the world
+    changes: a missing or unreadable file is a ValueError naming it, and the scene keeps its world."""
+    if not math.isfinite(strength) or strength < 0 or not math.isfinite(rotation_deg):
+        raise ValueError(f"environment strength {strength} and rotation {rotation_deg}°: a strength ≥ 0 and a finite rotation are needed")
+    image = None
+    if environment != SKY:
+        path = environment_path(environment)
+        try:
+            image = bpy.data.images.load(path, check_existing=True)
+            if image.size[0] == 0 or image.size[1] == 0:
+                raise RuntimeError("no pixels")
+        except RuntimeError as err:
+            raise ValueError(f"environment {path}: Blender cannot read it as an image ({err})") from None
     world = bpy.data.worlds.get("Flakelab Sky") or bpy.data.worlds.new("Flakelab Sky")
     if bpy.app.version < (5, 0, 0):
         world.use_nodes = True
-    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
-    bg.inputs[0].default_value = (0.06, 0.07, 0.08, 1.0)
+    nt = world.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputWorld")
+    bg = nt.nodes.new("ShaderNodeBackground")
+    bg.location, out.location = (-200, 0), (0, 0)
+    nt.links.new(bg.outputs[0], out.inputs["Surface"])
+    bg.inputs["Strength"].default_value = strength
+    if image is None:
+        bg.inputs["Color"].default_value = SKY_COLOR
+    else:
+        coord = nt.nodes.new("ShaderNodeTexCoord")
+        mapping = nt.nodes.new("ShaderNodeMapping")
+        tex = nt.nodes.new("ShaderNodeTexEnvironment")
+        coord.location, mapping.location, tex.location = (-1000, 0), (-800, 0), (-550, 0)
+        tex.image = image
+        mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(rotation_deg))
+        nt.links.new(coord.outputs["Generated"], mapping.inputs["Vector"])
+        nt.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
+        nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
+    world["flakelab_environment"] = environment
     scene.world = world
-    return {"paint": [body, sphere], "floor": floor, "cameras": cameras, "lights": lights}
+    return world
 
 
 def configure_render(scene, width, height, samples, engine="CYCLES"):

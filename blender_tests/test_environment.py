@@ -1,0 +1,121 @@
+"""Environments (README "Default scene"): Blender's bundled studio HDRIs by name or the user's own
+file, strength and rotation, in the scene, the batch command and the exact preview's pass; bad
+names and files refused with the scene untouched."""
+
+import math
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+
+def _scene_module():
+    from bl_ext.flakelab_src.flakelab import scene as default_scene
+
+    return default_scene
+
+
+def _spot_exr(path, w=64, h=32, at=(48, 20)):
+    """An equirectangular image black but for one bright 2 × 2 spot at pixel `at` (x, y from the
+    bottom row, Blender's pixel order), saved as an EXR."""
+    img = bpy.data.images.new("flakelab_spot", w, h, float_buffer=True, alpha=False)
+    px = np.zeros((h, w, 4), dtype=np.float32)
+    px[..., 3] = 1.0
+    x, y = at
+    px[y:y + 2, x:x + 2, :3] = 50.0
+    img.pixels.foreach_set(px.ravel())
+    img.filepath_raw = path
+    img.file_format = "OPEN_EXR"
+    img.save()
+    bpy.data.images.remove(img)
+    return path
+
+
+def test_a_bundled_environment_lights_the_scene_and_the_sky_comes_back():
+    sc = _scene_module()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    sc.build(scene, bpy.data.materials.new("Paint"))
+    world = sc.set_environment(scene, "studio", strength=0.7, rotation_deg=30.0)
+    tex = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
+    assert os.path.basename(tex.image.filepath) == "studio.exr" and tex.image.size[0] > 0
+    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    assert bg.inputs["Strength"].default_value == pytest.approx(0.7)
+    mapping = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeMapping")
+    assert mapping.inputs["Rotation"].default_value[2] == pytest.approx(math.radians(30.0))
+    sc.set_environment(scene, sc.SKY)
+    assert not any(n.bl_idname == "ShaderNodeTexEnvironment" for n in scene.world.node_tree.nodes)
+    bg = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    assert tuple(bg.inputs["Color"].default_value) == pytest.approx(sc.SKY_COLOR)
+
+
+@pytest.mark.parametrize("bad,words", [("sunny", "not one of sky, studio"), ("/nowhere/env.exr", "no such file"), ("notes.txt", "nor an .exr")])
+def test_a_bad_environment_is_refused_and_the_world_kept(bad, words, tmp_path):
+    sc = _scene_module()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    sc.build(scene, bpy.data.materials.new("Paint"))
+    sc.set_environment(scene, "city")
+    before = [n.bl_idname for n in scene.world.node_tree.nodes]
+    with pytest.raises(ValueError, match=words):
+        sc.set_environment(scene, bad)
+    with pytest.raises(ValueError, match="strength"):
+        sc.set_environment(scene, "studio", strength=float("nan"))
+    assert [n.bl_idname for n in scene.world.node_tree.nodes] == before
+    broken = tmp_path / "broken.exr"
+    broken.write_bytes(b"not an image")
+    with pytest.raises(ValueError, match="cannot read it"):
+        sc.set_environment(scene, str(broken))
+    assert [n.bl_idname for n in scene.world.node_tree.nodes] == before
+
+
+def test_the_preview_pass_sees_the_rotated_environment_where_cycles_shows_it(tmp_path):
+    """One bright spot in an otherwise black HDRI, turned by 90°: the brightest of the pass's
+    environment lights points where a Cycles camera sees the spot (its image centre bright), and
+    not where the unturned spot would be."""
+    sc = _scene_module()
+    from bl_ext.flakelab_src.flakelab import preview_pass
+    from mathutils import Vector
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    path = _spot_exr(str(tmp_path / "spot.exr"))
+    sc.set_environment(scene, path, strength=1.0, rotation_deg=0.0)
+    plain = max(preview_pass._environment_lights(scene.world, 16)[0], key=lambda e: max(e["irradiance"]))["direction"]
+    sc.set_environment(scene, path, strength=1.0, rotation_deg=90.0)
+    turned = max(preview_pass._environment_lights(scene.world, 16)[0], key=lambda e: max(e["irradiance"]))["direction"]
+    # Turned by −90° about z (the texture is looked up at R·d).
+    want = (plain[1], -plain[0], plain[2])
+    assert np.allclose(turned, want, atol=0.08), (plain, turned)
+    # Cycles: a narrow camera looking along each direction sees the spot only along `turned`.
+    sc.configure_render(scene, 8, 8, 1)
+    scene.cycles.use_denoising = False
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.data.lens = 200.0
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    seen = []
+    for d in (turned, plain):
+        cam.rotation_euler = Vector(d).to_track_quat("-Z", "Y").to_euler()
+        scene.render.filepath = str(tmp_path / "look.exr")
+        bpy.ops.render.render(write_still=True)
+        img = bpy.data.images.load(scene.render.filepath, check_existing=False)
+        seen.append(float(np.asarray(img.pixels[:]).reshape(8, 8, 4)[2:6, 2:6, :3].mean()))
+        bpy.data.images.remove(img)
+    assert seen[0] > 1.0 and seen[1] < 0.05, seen
+
+
+def test_the_batch_renders_under_an_environment_and_refuses_a_bad_one(tmp_path, capsys):
+    from bl_ext.flakelab_src.flakelab import batch
+
+    out = tmp_path / "views"
+    args = ["render", "preset:silver-metallic", "--views", "three_quarter", "--size", "48x36", "--samples", "4", "-o", str(out)]
+    assert batch.main(args + ["--environment", "studio", "--environment-rotation", "45"]) == 0
+    assert os.path.isfile(out / "silver-metallic" / "three_quarter.png")
+    capsys.readouterr()
+    assert batch.main(args + ["--environment", "sunny"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sunny" in err[0] and "studio" in err[0], err
+    assert batch.main(args + ["--environment", "studio", "--environment-strength", "-1"]) == 2
