@@ -40,6 +40,15 @@ pub fn lab_of_reflectance(c: Rgb) -> Lab {
 /// CIEDE2000 colour difference (CIE 142-2001; the implementation notes of Sharma, Wu, Dalal
 /// 2005), with k_L = k_C = k_H = 1.
 pub fn ciede2000(x: Lab, y: Lab) -> f64 {
+    let [l, c, h] = ciede2000_terms(x, y);
+    (l * l + c * c + h * h).sqrt()
+}
+
+/// CIEDE2000 as three terms whose squares add up to ΔE00²: ΔL'/S_L, ΔC'/S_C + ½R_T ΔH'/S_H and
+/// √(1 − R_T²/4) ΔH'/S_H (the rotation term R_T (ΔC'/S_C)(ΔH'/S_H) completed to a square;
+/// |R_T| ≤ 2, so the root is real). A least-squares fit of ΔE00 uses them as its residuals:
+/// unlike ΔE00 itself they are smooth where two colours meet.
+pub fn ciede2000_terms(x: Lab, y: Lab) -> [f64; 3] {
     use std::f64::consts::PI;
     let deg = PI / 180.0;
     let c1 = x.a.hypot(x.b);
@@ -87,7 +96,8 @@ pub fn ciede2000(x: Lab, y: Lab) -> f64 {
     let sc = 1.0 + 0.045 * cpbar;
     let sh = 1.0 + 0.015 * cpbar * t;
     let rt = -(2.0 * d_theta).sin() * rc;
-    ((dl / sl).powi(2) + (dc / sc).powi(2) + (dhh / sh).powi(2) + rt * (dc / sc) * (dhh / sh)).sqrt()
+    let (c, h) = (dc / sc, dhh / sh);
+    [dl / sl, c + 0.5 * rt * h, (1.0 - 0.25 * rt * rt).max(0.0).sqrt() * h]
 }
 
 /// Illumination angle of multi-angle spectrophotometers, degrees from the normal.

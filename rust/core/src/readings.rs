@@ -19,6 +19,7 @@ pub mod csv;
 pub mod cxf;
 pub mod fit;
 pub mod geometry;
+pub mod matching;
 
 pub use geometry::{named_set, Geometry, NamedSet, NAMED_SETS};
 

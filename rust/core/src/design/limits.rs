@@ -60,11 +60,13 @@ impl Binding {
     /// ("the base cannot be darker in blue: carbon-black mixtures reflect at least 0.5 %").
     pub fn words(&self) -> String {
         let (base, rest) = self.parameter.split_once('.').unwrap_or((self.parameter.as_str(), ""));
+        // A channel, or a spectral paint's band (`.550nm`, merged bands `.400–450nm`).
         let colour = match rest {
-            "r" => " in red",
-            "g" => " in green",
-            "b" => " in blue",
-            _ => "",
+            "r" => " in red".to_string(),
+            "g" => " in green".to_string(),
+            "b" => " in blue".to_string(),
+            band if band.ends_with("nm") => format!(" at {} nm", band.trim_end_matches("nm")),
+            _ => String::new(),
         };
         let population = base.strip_prefix("flakes[").and_then(|t| t.strip_suffix(']')).and_then(|k| k.parse::<usize>().ok());
         let upper = self.side == "upper";
@@ -242,6 +244,8 @@ mod tests {
         }
         let b = Binding { parameter: "flakes[1].delta".into(), side: "upper", limit: 0.19, needed: 0.3 };
         assert!(b.words().starts_with("flake population 2 cannot be more disordered"), "{}", b.words());
+        let band = Binding { parameter: "substrate_albedo.400–450nm".into(), side: "upper", limit: 0.95, needed: 0.97 };
+        assert_eq!(band.words(), "the base cannot be lighter at 400–450 nm: rutile white reflects at most 95 %");
         let json = serde_json::to_value(&b).unwrap();
         assert_eq!(json["words"], b.words());
         assert_eq!(json["parameter"], "flakes[1].delta");
