@@ -21,8 +21,9 @@
 //! both sides); otherwise the match is RGB (the paint by the Rec.709 route, as spectral::compare
 //! reads an RGB paint).
 //!
-//! Start: the paint given, else the fit from the readings (readings/fit.rs) where it applies
-//! (5–19 spectral or RGB readings), else the preset nearest to the target.
+//! Start: the paint given; else the match is run from the fit from the readings (readings/fit.rs,
+//! where it applies: 5–19 spectral or RGB readings) and from the preset nearest to the target,
+//! and the one with the smaller Σ ΔE00² is kept.
 
 pub mod solve;
 
@@ -114,12 +115,12 @@ fn score(p: &Paint, target: &ReadingSet) -> Result<f64> {
     Ok(c.per_geometry.iter().map(|d| d.delta_e00 * d.delta_e00).sum())
 }
 
-/// The default start (module notes): the readings fit, else the nearest preset.
-pub fn default_start(target: &ReadingSet) -> Result<(Paint, String)> {
+/// The default starts (module notes): the readings fit where it applies, and the nearest preset.
+pub fn default_starts(target: &ReadingSet) -> Result<Vec<(Paint, String)>> {
+    let mut out = Vec::new();
     let n = target.readings.len();
-    let fits = matches!(target.kind(), Some(ValueKind::Spectrum | ValueKind::Rgb))
-        && (super::fit::GEOMETRIES.0..=super::fit::GEOMETRIES.1).contains(&n);
-    if fits {
+    let (lo, hi) = super::fit::GEOMETRIES;
+    if matches!(target.kind(), Some(ValueKind::Spectrum | ValueKind::Rgb)) && (lo..=hi).contains(&n) {
         if let Ok(r) = super::fit::fit_readings(target) {
             let prov = provenance("readings fit", &[], target);
             let choice = FlakeChoice::Kind(r.flake_kind);
@@ -127,7 +128,7 @@ pub fn default_start(target: &ReadingSet) -> Result<(Paint, String)> {
                 Reflector::Spectral(s) => Paint::spectral("fit", s, None, prov, choice),
                 Reflector::Rgb(e) => Paint::with_flakes("fit", *e, None, prov, choice),
             };
-            return Ok((p, "the fit from the readings".into()));
+            out.push((p, "the fit from the readings".to_string()));
         }
     }
     let mut best: Option<(f64, Paint)> = None;
@@ -140,7 +141,8 @@ pub fn default_start(target: &ReadingSet) -> Result<(Paint, String)> {
     }
     let (s, p) = best.expect("there are presets");
     let why = format!("preset:{} (the nearest preset: Σ ΔE00² = {:.3})", p.name, s);
-    Ok((p, why))
+    out.push((p, why));
+    Ok(out)
 }
 
 fn provenance(input: &str, bytes: &[u8], target: &ReadingSet) -> Provenance {
@@ -356,7 +358,7 @@ pub fn match_readings(target: &ReadingSet, start: &Paint, start_note: &str, name
     let attributes = match (&start.attributes, &paint.attributes) {
         (Some(a), Some(b)) => crate::design::Attribute::ALL
             .iter()
-            .filter(|at| (a.get(**at) - b.get(**at)).abs() > 1e-9 * (1.0 + a.get(**at).abs()))
+            .filter(|at| (a.get(**at) - b.get(**at)).abs() > 1e-4 * (1.0 + a.get(**at).abs()))
             .map(|at| AttributeMove { attribute: at.name(), before: a.get(*at), after: b.get(*at) })
             .collect(),
         _ => Vec::new(),
@@ -426,13 +428,22 @@ pub fn match_file(path: &str, from: Option<(&Paint, &str)>, geometries: &str, na
         Error::Parse { .. } | Error::Io { .. } => e,
         other => Error::parse(path, Location::File, other.to_string()),
     };
-    let (start, note) = match from {
-        Some((p, note)) => (p.clone(), note.to_string()),
-        None => default_start(&set).map_err(in_file)?,
-    };
     let name = name
         .map(str::to_string)
         .or_else(|| Some(set.name.clone()).filter(|n| !n.is_empty()))
         .unwrap_or_else(|| std::path::Path::new(path).file_stem().and_then(|s| s.to_str()).unwrap_or("paint").to_string());
-    match_readings(&set, &start, &note, &name, provenance(path, &bytes, &set)).map_err(in_file)
+    let starts = match from {
+        Some((p, note)) => vec![(p.clone(), note.to_string())],
+        None => default_starts(&set).map_err(in_file)?,
+    };
+    // Without a start given, the better of the matches from the readings fit and from the
+    // nearest preset (the fit holds η = 1.5; a preset has its own η and flake shape).
+    let mut best: Option<MatchResult> = None;
+    for (start, note) in &starts {
+        let m = match_readings(&set, start, note, &name, provenance(path, &bytes, &set)).map_err(in_file)?;
+        if best.as_ref().is_none_or(|b| m.report.squared_delta_e00 < b.report.squared_delta_e00) {
+            best = Some(m);
+        }
+    }
+    Ok(best.expect("at least one start"))
 }
