@@ -442,5 +442,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(readings::brdf_spectrum, m)?)?;
     m.add_function(wrap_pyfunction!(readings::is_readings_file, m)?)?;
     m.add_function(wrap_pyfunction!(readings::fit_readings_file, m)?)?;
+    m.add_function(wrap_pyfunction!(readings::match_readings_file, m)?)?;
     Ok(())
 }

@@ -182,3 +182,27 @@ pub fn is_readings_file(path: &str) -> bool {
 pub fn fit_readings_file(py: Python<'_>, path: String, name: Option<String>) -> PyResult<String> {
     guarded(py, || readings::fit::fit_readings_file(&path, name.as_deref()).map(|p| p.to_json()))?.map_err(to_py)
 }
+
+/// Matches a target (README "Match a target"): a readings file (CxF3 or CSV) or a paint file
+/// (`.json`, read at the geometry set `geometries`); from the paint `start_json` (described by
+/// `start_note`) or, without one, the readings fit or the nearest preset. Returns the matched
+/// paint's JSON and the report's JSON (ΔE00 per geometry, total, binding limits in words).
+#[pyfunction]
+#[pyo3(signature = (target_path, start_json=None, start_note=None, geometries="ma-t12", name=None))]
+pub fn match_readings_file(
+    py: Python<'_>,
+    target_path: String,
+    start_json: Option<&str>,
+    start_note: Option<String>,
+    geometries: &str,
+    name: Option<String>,
+) -> PyResult<(String, String)> {
+    let note = start_note.unwrap_or_else(|| "the paint given".to_string());
+    let start = start_json.map(|t| crate::paint_of(t, &note)).transpose()?;
+    let geometries = geometries.to_string();
+    let r = guarded(py, || {
+        readings::matching::match_file(&target_path, start.as_ref().map(|p| (p, note.as_str())), &geometries, name.as_deref())
+    })?
+    .map_err(to_py)?;
+    Ok((r.paint.to_json(), crate::json(&r.report)?))
+}

@@ -1,4 +1,4 @@
-"""``python -m flakelab``: fit, eval, measure, design, presets and the built-in demo.
+"""``python -m flakelab``: fit, eval, measure, design, match, presets and the built-in demo.
 
 Exit status: 0 on success, 2 on bad input (one line naming file, line and reason), never a
 traceback for a user error, never a partial output file (the core writes through a rename).
@@ -269,6 +269,38 @@ def cmd_design(args):
     return 0
 
 
+def cmd_match(args):
+    """`match TARGET [--from PAINT|preset:NAME] -o PAINT.json` (README "Match a target")."""
+    if not args.json and not args.output:
+        raise FlakelabError("match: give -o PAINT.json or --json")
+    if args.output:
+        _native.check_output_path(args.output)
+    start = _load(args.start) if args.start else None
+    note = f"preset:{args.start[7:]}" if args.start and args.start.startswith("preset:") else (f"the paint given ({args.start})" if args.start else None)
+    t0 = time.perf_counter()
+    text, report_text = _native.match_readings_file(args.target, start, note, args.geometries, args.name)
+    seconds = time.perf_counter() - t0
+    if args.output:
+        _native.write_paint(text, args.output)
+    if args.json:
+        sys.stdout.write(text)
+        return 0
+    r = json.loads(report_text)
+    print(f"'{json.loads(text)['name']}' matched to {args.target} ({r['kind']}; from {r['start']}); {r['objective']}")
+    print("  " + "  ".join(f"{d['geometry']} {d['delta_e00']:.2f}" for d in r["per_geometry"]))
+    print(f"  ΔE00 total {r['total_delta_e00']:.3f} (start {r['start_total_delta_e00']:.2f}), mean {r['mean_delta_e00']:.3f}, max {r['max_delta_e00']:.3f}")
+    for g in r["gloss"] + ([r["flop_index"]] if r["flop_index"] else []):
+        print(f"  {g['name']}: {g['paint']:.2f} (target {g['target']:.2f})")
+    for m in r["attributes"]:
+        print(f"  {m['attribute']:<20} {_num(m['before']):>10} → {_num(m['after'])}")
+    for w in r["limits"]:
+        print(f"  limit: {w}")
+    print(f"  {r['iterations']} iterations, {seconds * 1e3:.1f} ms")
+    if args.output:
+        print(f"  wrote {args.output}")
+    return 0
+
+
 def cmd_presets(args):
     names = _native.preset_names()
     if args.name:
@@ -378,6 +410,14 @@ def build_parser():
     g.add_argument("-o", "--output", help="paint file to write")
     g.add_argument("--json", action="store_true", help="print the new paint JSON on stdout")
     g.set_defaults(run=cmd_design)
+    mt = sub.add_parser("match", help="the manufacturable paint nearest to a target's readings (CxF3, readings CSV, or a paint file)")
+    mt.add_argument("target", help="readings file (.cxf, .csv) or paint file (.json, read at --geometries)")
+    mt.add_argument("--from", dest="start", metavar="PAINT", help="start paint file or preset:NAME (default: the fit from the readings, else the nearest preset)")
+    mt.add_argument("--geometries", default="ma-t12", metavar="NAME", help="geometry set at which a paint-file target is read (default ma-t12)")
+    mt.add_argument("--name", help="paint name (default: the target's name or the file's stem)")
+    mt.add_argument("-o", "--output", help="paint file to write")
+    mt.add_argument("--json", action="store_true", help="print the paint JSON on stdout")
+    mt.set_defaults(run=cmd_match)
     pr = sub.add_parser("presets", help="list the built-in presets, or write one out")
     pr.add_argument("name", nargs="?", help="a preset to print (or write with -o)")
     pr.add_argument("-o", "--output", help="paint file to write the preset to")
