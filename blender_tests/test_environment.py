@@ -119,3 +119,21 @@ def test_the_batch_renders_under_an_environment_and_refuses_a_bad_one(tmp_path, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "sunny" in err[0] and "studio" in err[0], err
     assert batch.main(args + ["--environment", "studio", "--environment-strength", "-1"]) == 2
+
+
+def test_the_panel_s_environment_is_set_by_its_operator_and_a_bad_file_changes_nothing(tmp_path):
+    sc = _scene_module()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    sc.build(scene, bpy.data.materials.new("Paint"))
+    env = scene.flakelab_environment
+    env.environment, env.strength, env.rotation = "city", 0.5, -30.0
+    assert bpy.ops.flakelab.set_environment() == {"FINISHED"}
+    tex = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
+    assert os.path.basename(tex.image.filepath) == "city.exr"
+    assert next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeMapping").inputs["Rotation"].default_value[2] == pytest.approx(math.radians(-30.0))
+    env.environment, env.file = "FILE", str(tmp_path / "missing.hdr")
+    with pytest.raises(RuntimeError, match="no such file"):
+        bpy.ops.flakelab.set_environment()
+    tex = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
+    assert os.path.basename(tex.image.filepath) == "city.exr"

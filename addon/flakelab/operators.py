@@ -120,6 +120,8 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
         else:
             built = default_scene.build(sc, context.material)
             self.cameras = list(built["cameras"].items())
+            # The default scene comes with its sky: the environment chosen in the panel goes back on.
+            default_scene.set_environment(sc, *sc.flakelab_environment.chosen())
         default_scene.configure_render(sc, w, h, self.samples)
         # One file per camera, named from the camera's name (flakelab.names): cameras whose
         # names make the same file get NAME-2, ...; the contact sheet's name is reserved.
@@ -244,7 +246,24 @@ class FLAKELAB_OT_preview(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views, FLAKELAB_OT_preview)
+class FLAKELAB_OT_set_environment(bpy.types.Operator):
+    """Light the scene by the environment chosen in the panel (the dim sky, one of Blender's bundled
+    studio HDRIs, or your own .exr/.hdr), at its strength and rotation"""
+
+    bl_idname = "flakelab.set_environment"
+    bl_label = "Set Environment"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        try:
+            default_scene.set_environment(context.scene, *context.scene.flakelab_environment.chosen())
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+classes = (FLAKELAB_OT_set_environment, FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views, FLAKELAB_OT_preview)
 
 
 def register():

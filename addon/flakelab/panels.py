@@ -6,6 +6,19 @@ import bpy
 from . import native, paint as paint_ops, preview, properties
 
 
+def _draw_environment(layout, context):
+    env = context.scene.flakelab_environment
+    box = layout.box()
+    row = box.row(align=True)
+    row.prop(env, "environment", text="Environment")
+    if env.environment == "FILE":
+        box.prop(env, "file")
+    row = box.row(align=True)
+    row.prop(env, "strength")
+    row.prop(env, "rotation")
+    box.operator("flakelab.set_environment", icon="WORLD")
+
+
 def _rgb(v):
     return "  ".join(f"{x:.3f}" for x in v)
 
@@ -54,6 +67,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
             return
         paint = st.paint
         _draw_sliders(layout, context, state, st)
+        _draw_environment(layout, context)
         layout.operator("flakelab.render_views", icon="RENDER_STILL")
         _draw_preview(layout, context)
         e = paint["effective"]

@@ -93,15 +93,41 @@ class FlakelabPreviewSettings(bpy.types.PropertyGroup):
     )
 
 
+#: The environments the panel offers: the dim sky, Blender's bundled HDRIs (`scene.py`), a file.
+ENVIRONMENT_ITEMS = [("sky", "Dim Sky", "The default scene's dim, uniform sky")] + [
+    (n, n.title(), f"Blender's bundled {n}.exr (datafiles/studiolights/world)")
+    for n in ("studio", "city", "courtyard", "forest", "interior", "night", "sunrise", "sunset")
+] + [("FILE", "File…", "Your own .exr or .hdr environment")]
+
+
+class FlakelabEnvironmentSettings(bpy.types.PropertyGroup):
+    """The light around the scene for the predefined views (Set Environment applies it; Render
+    Predefined Views uses it)."""
+
+    environment: bpy.props.EnumProperty(name="Environment", items=ENVIRONMENT_ITEMS, default="sky")
+    file: bpy.props.StringProperty(name="File", subtype="FILE_PATH", description="An .exr or .hdr equirectangular environment")
+    strength: bpy.props.FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=5.0)
+    rotation: bpy.props.FloatProperty(name="Rotation", default=0.0, min=-360.0, max=360.0, description="About the vertical, degrees")
+
+    def chosen(self):
+        """(name or file, strength, rotation °) as `scene.set_environment` takes them."""
+        env = bpy.path.abspath(self.file) if self.environment == "FILE" else self.environment
+        return env, self.strength, self.rotation
+
+
 def register():
     bpy.utils.register_class(FlakelabPaintState)
     bpy.utils.register_class(FlakelabPreviewSettings)
+    bpy.utils.register_class(FlakelabEnvironmentSettings)
     bpy.types.Material.flakelab = bpy.props.PointerProperty(type=FlakelabPaintState)
     bpy.types.Scene.flakelab_preview = bpy.props.PointerProperty(type=FlakelabPreviewSettings)
+    bpy.types.Scene.flakelab_environment = bpy.props.PointerProperty(type=FlakelabEnvironmentSettings)
 
 
 def unregister():
+    del bpy.types.Scene.flakelab_environment
     del bpy.types.Scene.flakelab_preview
     del bpy.types.Material.flakelab
+    bpy.utils.unregister_class(FlakelabEnvironmentSettings)
     bpy.utils.unregister_class(FlakelabPreviewSettings)
     bpy.utils.unregister_class(FlakelabPaintState)
