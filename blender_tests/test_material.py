@@ -320,3 +320,33 @@ def test_export_error_against_the_model(patch_scene, name):
     effective = json.loads(paint)["effective"]
     assert p["coat_ior"] == effective["eta"] and p["coat_weight"] == 1.0 and p["base_weight"] == 1.0
     assert 0.0 <= p["base_metalness"] <= 1.0 and all(0.0 <= c <= 1.0 for c in p["base_color"])
+
+
+def test_match_readings_moves_the_paint_to_the_target_and_undo_brings_it_back(material, tmp_path):
+    """Match Readings… from the silver preset to MA-T12 readings of a designed variant of it
+    (README "Match a target"): the matched paint's readings are within ΔE00 0.5 of the target at
+    every geometry (measured by `measure_at`, not by the matcher), and undo restores the preset."""
+    obj, mat = material
+    load_preset(obj, mat, "silver-metallic")
+    start = mat.flakelab.paint_json
+    mat.flakelab.glitter_spread = 9.0
+    mat.flakelab.gloss_spread = 1.2
+    target = str(tmp_path / "target.csv")
+    _native.write_paint_readings(mat.flakelab.paint_json, "ma-t12", target, "variant")
+    load_preset(obj, mat, "silver-metallic")
+    assert mat.flakelab.paint_json == start
+    far = json.loads(_native.measure_at(start, target))
+    bpy.ops.ed.undo_push(message="before the match")
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        assert bpy.ops.flakelab.match_readings(filepath=target) == {"FINISHED"}
+    near = json.loads(_native.measure_at(mat.flakelab.paint_json, target))
+    assert near["max_delta_e00"] <= 0.5 < far["max_delta_e00"], (near["max_delta_e00"], far["max_delta_e00"])
+    bpy.ops.ed.undo_push(message="matched")
+    bpy.ops.ed.undo()
+    assert bpy.data.materials["Paint"].flakelab.paint_json == start
+    bad = tmp_path / "bad.csv"
+    bad.write_text("geometry,L,a,b\n45as15,abc,0,0\n")
+    with bpy.context.temp_override(object=obj, active_object=obj, material=bpy.data.materials["Paint"]):
+        with pytest.raises(RuntimeError, match="bad.csv"):
+            bpy.ops.flakelab.match_readings(filepath=str(bad))
+    assert bpy.data.materials["Paint"].flakelab.paint_json == start

@@ -36,6 +36,38 @@ class FLAKELAB_OT_fit_measurement(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
+class FLAKELAB_OT_match_readings(bpy.types.Operator, ImportHelper):
+    """Match the active material's paint to a target's multi-angle readings (CxF3 or CSV from a
+    spectrophotometer, or a paint file): the nearest paint inside the manufacturing limits,
+    starting from the current one"""
+
+    bl_idname = "flakelab.match_readings"
+    bl_label = "Match Readings…"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filter_glob: bpy.props.StringProperty(default="*.cxf;*.csv;*.json", options={"HIDDEN"})
+
+    @classmethod
+    def poll(cls, context):
+        return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
+
+    def execute(self, context):
+        import json
+
+        mat = context.material
+        try:
+            text, report = native.core._native.match_readings_file(self.filepath, mat.flakelab.paint_json, f"the material {mat.name}")
+        except native.core.FlakelabError as err:
+            mat.flakelab.last_error = str(err)
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        paint_ops.set_paint_text(mat, text, source=self.filepath)
+        r = json.loads(report)
+        limits = f"; limits: {'; '.join(r['limits'])}" if r["limits"] else ""
+        self.report({"INFO"}, f"Matched {os.path.basename(self.filepath)}: ΔE00 mean {r['mean_delta_e00']:.2f}, max {r['max_delta_e00']:.2f}{limits}")
+        return {"FINISHED"}
+
+
 #: The built-in presets as enum items, read from the core once (they are compiled into it).
 PRESET_ITEMS = [(n, n.replace("-", " ").title(), f"Preset {n}") for n in (native.core.preset_names() if native.core is not None else [])]
 
@@ -263,7 +295,7 @@ class FLAKELAB_OT_set_environment(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (FLAKELAB_OT_set_environment, FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views, FLAKELAB_OT_preview)
+classes = (FLAKELAB_OT_set_environment, FLAKELAB_OT_match_readings, FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views, FLAKELAB_OT_preview)
 
 
 def register():

@@ -66,6 +66,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
                 box.label(text=line)
             return
         paint = st.paint
+        layout.operator("flakelab.match_readings", icon="EYEDROPPER")
         _draw_sliders(layout, context, state, st)
         _draw_environment(layout, context)
         layout.operator("flakelab.render_views", icon="RENDER_STILL")
