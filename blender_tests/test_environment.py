@@ -137,3 +137,36 @@ def test_the_panel_s_environment_is_set_by_its_operator_and_a_bad_file_changes_n
         bpy.ops.flakelab.set_environment()
     tex = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
     assert os.path.basename(tex.image.filepath) == "city.exr"
+
+
+def test_automatic_strength_gives_the_upward_irradiance_and_the_studio_lights_follow(tmp_path):
+    """A uniform HDRI of radiance L gives an upward surface πL per unit strength (the closed form
+    of a uniform sky), so the automatic strength is AUTO_IRRADIANCE/(πL); the key, fill and rim
+    lights are off under it, on again under the sky, and on under it when asked."""
+    sc = _scene_module()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    built = sc.build(scene, bpy.data.materials.new("Paint"))
+    radiance = 0.4
+    img = bpy.data.images.new("flakelab_uniform", 64, 32, float_buffer=True, alpha=False)
+    px = np.full((32, 64, 4), radiance, dtype=np.float32)
+    px[..., 3] = 1.0
+    img.pixels.foreach_set(px.ravel())
+    img.filepath_raw = str(tmp_path / "uniform.exr")
+    img.file_format = "OPEN_EXR"
+    img.save()
+    bpy.data.images.remove(img)
+    world = sc.set_environment(scene, str(tmp_path / "uniform.exr"), strength=None)
+    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    # The radiance Blender renders with is what the loaded image holds (its save may encode it).
+    tex = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
+    held = np.asarray(tex.image.pixels[:]).reshape(-1, 4)[:, :3]
+    assert np.ptp(held) < 1e-6, "not uniform"
+    radiance = float(held[0] @ np.array([0.2126, 0.7152, 0.0722]))
+    want = sc.AUTO_IRRADIANCE / (math.pi * radiance)
+    assert bg.inputs["Strength"].default_value == pytest.approx(want, rel=0.03)
+    assert all(light.hide_render for light in built["lights"].values())
+    sc.set_environment(scene, sc.SKY)
+    assert not any(light.hide_render for light in built["lights"].values())
+    sc.set_environment(scene, "studio", strength=None, studio_lights=True)
+    assert not any(light.hide_render for light in built["lights"].values())

@@ -195,10 +195,12 @@ def _environment(args):
             default_scene.environment_path(args.environment)
         except ValueError as err:
             raise Usage(str(err)) from None
-    if not (math.isfinite(args.environment_strength) and args.environment_strength >= 0 and math.isfinite(args.environment_rotation)):
-        raise Usage(f"--environment-strength {args.environment_strength} / --environment-rotation {args.environment_rotation}: "
+    strength = args.environment_strength
+    if (strength is not None and not (math.isfinite(strength) and strength >= 0)) or not math.isfinite(args.environment_rotation):
+        raise Usage(f"--environment-strength {strength} / --environment-rotation {args.environment_rotation}: "
                     "a strength ≥ 0 and a finite rotation in degrees are needed")
-    return (args.environment, args.environment_strength, args.environment_rotation)
+    lights = {"auto": None, "on": True, "off": False}[args.studio_lights]
+    return (args.environment, strength, args.environment_rotation, lights)
 
 
 def cmd_render(args):
@@ -349,8 +351,11 @@ def cmd_export(args):
 def _environment_options(p):
     names = ", ".join((default_scene.SKY,) + default_scene.BUNDLED_ENVIRONMENTS)
     p.add_argument("--environment", default=default_scene.SKY, help=f"the light around the scene: {names} (Blender's bundled HDRIs), or an .exr/.hdr file")
-    p.add_argument("--environment-strength", type=float, default=1.0, help="the environment's strength (default 1)")
+    p.add_argument("--environment-strength", type=float, default=None,
+                   help="the environment's strength (default: automatic, 2.5 W/m² on an upward-facing surface)")
     p.add_argument("--environment-rotation", type=float, default=0.0, help="the environment turned about the vertical, degrees")
+    p.add_argument("--studio-lights", choices=("auto", "on", "off"), default="auto",
+                   help="the default scene's key, fill and rim lights (auto: on under the sky, off under an environment)")
 
 
 def build_parser():

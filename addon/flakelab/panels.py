@@ -14,8 +14,12 @@ def _draw_environment(layout, context):
     if env.environment == "FILE":
         box.prop(env, "file")
     row = box.row(align=True)
-    row.prop(env, "strength")
+    row.prop(env, "auto_strength", toggle=True)
+    sub = row.row(align=True)
+    sub.enabled = not env.auto_strength
+    sub.prop(env, "strength")
     row.prop(env, "rotation")
+    box.prop(env, "studio_lights")
     box.operator("flakelab.set_environment", icon="WORLD")
 
 

@@ -106,13 +106,22 @@ class FlakelabEnvironmentSettings(bpy.types.PropertyGroup):
 
     environment: bpy.props.EnumProperty(name="Environment", items=ENVIRONMENT_ITEMS, default="sky")
     file: bpy.props.StringProperty(name="File", subtype="FILE_PATH", description="An .exr or .hdr equirectangular environment")
+    auto_strength: bpy.props.BoolProperty(name="Auto", default=True,
+                                          description="The strength that gives an upward-facing surface 2.5 W/m² (a white card reads 0.72)")
     strength: bpy.props.FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=5.0)
     rotation: bpy.props.FloatProperty(name="Rotation", default=0.0, min=-360.0, max=360.0, description="About the vertical, degrees")
+    studio_lights: bpy.props.EnumProperty(name="Studio Lights", default="AUTO", items=[
+        ("AUTO", "Auto", "The key, fill and rim lights on under the sky, off under an environment"),
+        ("ON", "On", "The key, fill and rim lights on"),
+        ("OFF", "Off", "The key, fill and rim lights off"),
+    ])
 
     def chosen(self):
-        """(name or file, strength, rotation °) as `scene.set_environment` takes them."""
+        """(name or file, strength or None for automatic, rotation °, studio lights or None for
+        automatic) as `scene.set_environment` takes them."""
         env = bpy.path.abspath(self.file) if self.environment == "FILE" else self.environment
-        return env, self.strength, self.rotation
+        lights = {"AUTO": None, "ON": True, "OFF": False}[self.studio_lights]
+        return env, None if self.auto_strength else self.strength, self.rotation, lights
 
 
 def register():

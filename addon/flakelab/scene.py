@@ -143,11 +143,38 @@ def environment_path(environment):
     return os.path.abspath(environment)
 
 
-def set_environment(scene, environment=SKY, strength=1.0, rotation_deg=0.0):
+#: Under an environment at automatic strength, the irradiance on an upward-facing surface
+#: (W/m²): a white diffuser (albedo 0.9) facing up reads 0.72 in the Standard view, so a white
+#: pearl keeps its highlights and a black metallic its reflections.
+AUTO_IRRADIANCE = 2.5
+
+
+def upward_irradiance(image):
+    """The irradiance (Rec.709 luminance, W/m² per unit strength) an equirectangular environment
+    gives a surface facing up: ∫ L cos θ dω over the upper half, pixel by pixel (Cycles' mapping:
+    the bottom row looks straight down, the top row straight up; a pixel spans 2π/w × π/h)."""
+    import numpy as np
+
+    w, h = image.size
+    ch = image.channels
+    px = np.empty(w * h * ch, dtype=np.float32)
+    image.pixels.foreach_get(px)
+    px = px.reshape(h, w, ch).astype(np.float64)
+    lum = 0.2126 * px[..., 0] + 0.7152 * px[..., 1] + 0.0722 * px[..., 2] if ch >= 3 else px[..., 0]
+    elevation = ((np.arange(h) + 0.5) / h - 0.5) * np.pi
+    # cos θ from the zenith = sin(elevation); dω = cos(elevation) dφ d(elevation).
+    weight = np.maximum(np.sin(elevation), 0.0) * np.cos(elevation) * (2.0 * np.pi / w) * (np.pi / h)
+    return float((lum.sum(axis=1) * weight).sum())
+
+
+def set_environment(scene, environment=SKY, strength=1.0, rotation_deg=0.0, studio_lights=None):
     """Lights `scene` by `environment` (SKY, a bundled HDRI's name, or an .exr/.hdr file) at
-    `strength`, turned by `rotation_deg` about the vertical. The image is loaded before the world
-    changes: a missing or unreadable file is a ValueError naming it, and the scene keeps its world."""
-    if not math.isfinite(strength) or strength < 0 or not math.isfinite(rotation_deg):
+    `strength` (None: automatic, the upward irradiance AUTO_IRRADIANCE), turned by `rotation_deg`
+    about the vertical. The default scene's key, fill and rim lights render under the sky and are
+    off under an environment (the HDRI is the studio), unless `studio_lights` says otherwise. The
+    image is loaded before anything changes: a missing or unreadable file is a ValueError naming
+    it, and the scene keeps its world and lights."""
+    if (strength is not None and (not math.isfinite(strength) or strength < 0)) or not math.isfinite(rotation_deg):
         raise ValueError(f"environment strength {strength} and rotation {rotation_deg}°: a strength ≥ 0 and a finite rotation are needed")
     image = None
     if environment != SKY:
@@ -158,6 +185,18 @@ def set_environment(scene, environment=SKY, strength=1.0, rotation_deg=0.0):
                 raise RuntimeError("no pixels")
         except RuntimeError as err:
             raise ValueError(f"environment {path}: Blender cannot read it as an image ({err})") from None
+        if strength is None:
+            up = upward_irradiance(image)
+            if not up > 0.0:
+                raise ValueError(f"environment {path}: no light from above, so no automatic strength (give one)")
+            strength = AUTO_IRRADIANCE / up
+    elif strength is None:
+        strength = 1.0
+    lights_on = (environment == SKY) if studio_lights is None else bool(studio_lights)
+    col = bpy.data.collections.get(COLLECTION)
+    for o in (col.objects if col is not None else []):
+        if o.type == "LIGHT" and o.name.startswith("Flakelab Light "):
+            o.hide_render = not lights_on
     world = bpy.data.worlds.get("Flakelab Sky") or bpy.data.worlds.new("Flakelab Sky")
     if bpy.app.version < (5, 0, 0):
         world.use_nodes = True
@@ -181,6 +220,7 @@ def set_environment(scene, environment=SKY, strength=1.0, rotation_deg=0.0):
         nt.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
         nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
     world["flakelab_environment"] = environment
+    world["flakelab_strength"] = strength
     scene.world = world
     return world
 
