@@ -71,8 +71,14 @@ def sweep(presets):
     mat = bpy.data.materials.new("Paint")
     mesh.materials.append(mat)
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-    cam.data.type = "ORTHO"
-    cam.data.ortho_scale = 0.5
+    # EEVEE's Geometry → Incoming is wrong under an orthographic camera (the material renders
+    # black, README "The paint material"): a long lens at 10 m instead, the patch's centre seen
+    # within 0.01° of the wanted direction. FLAKELAB_EEVEE_CAMERA=ortho shows the failure.
+    if os.environ.get("FLAKELAB_EEVEE_CAMERA") == "ortho":
+        cam.data.type = "ORTHO"
+        cam.data.ortho_scale = 0.5
+    else:
+        cam.data.lens = 400.0
     scene.collection.objects.link(cam)
     scene.camera = cam
     sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
