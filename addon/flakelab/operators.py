@@ -1,12 +1,18 @@
 """Operators: import a measurement and fit it. The numbers come from the core; this file only
 moves them between files, the core and the material."""
 
+import json
 import os
 
 import bpy
 from bpy_extras.io_utils import ImportHelper
 
 from . import batch, material, native, paint as paint_ops, preview, scene as default_scene
+
+
+def _has_paint(context):
+    """The poll of the operators that need a paint on the active material."""
+    return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
 
 
 class FLAKELAB_OT_fit_measurement(bpy.types.Operator, ImportHelper):
@@ -49,11 +55,9 @@ class FLAKELAB_OT_match_readings(bpy.types.Operator, ImportHelper):
 
     @classmethod
     def poll(cls, context):
-        return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
+        return _has_paint(context)
 
     def execute(self, context):
-        import json
-
         mat = context.material
         try:
             text, report = native.core._native.match_readings_file(self.filepath, mat.flakelab.paint_json, f"the material {mat.name}")
@@ -104,7 +108,7 @@ class FLAKELAB_OT_apply_material(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
+        return _has_paint(context)
 
     def execute(self, context):
         mat = context.material
@@ -134,7 +138,7 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
+        return _has_paint(context)
 
     def _plan(self, context):
         self.out = bpy.path.abspath(self.directory)
@@ -245,7 +249,7 @@ class FLAKELAB_OT_preview(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return native.core is not None and context.material is not None and bool(context.material.flakelab.paint_json)
+        return _has_paint(context)
 
     def execute(self, context):
         settings = context.scene.flakelab_preview

@@ -150,21 +150,15 @@ AUTO_IRRADIANCE = 2.5
 
 
 def upward_irradiance(image):
-    """The irradiance (Rec.709 luminance, W/m² per unit strength) an equirectangular environment
-    gives a surface facing up: ∫ L cos θ dω over the upper half, pixel by pixel (Cycles' mapping:
-    the bottom row looks straight down, the top row straight up; a pixel spans 2π/w × π/h)."""
+    """The irradiance (luminance, W/m² per unit strength) an environment image gives a surface
+    facing up (the core's `upward_irradiance`, ∫ L cos θ dω over the upper half)."""
     import numpy as np
 
-    w, h = image.size
-    ch = image.channels
-    px = np.empty(w * h * ch, dtype=np.float32)
+    from . import native
+
+    px = np.empty(image.size[0] * image.size[1] * image.channels, dtype=np.float32)
     image.pixels.foreach_get(px)
-    px = px.reshape(h, w, ch).astype(np.float64)
-    lum = 0.2126 * px[..., 0] + 0.7152 * px[..., 1] + 0.0722 * px[..., 2] if ch >= 3 else px[..., 0]
-    elevation = ((np.arange(h) + 0.5) / h - 0.5) * np.pi
-    # cos θ from the zenith = sin(elevation); dω = cos(elevation) dφ d(elevation).
-    weight = np.maximum(np.sin(elevation), 0.0) * np.cos(elevation) * (2.0 * np.pi / w) * (np.pi / h)
-    return float((lum.sum(axis=1) * weight).sum())
+    return native.core._native.upward_irradiance(px, image.size[0], image.size[1], image.channels)
 
 
 def set_environment(scene, environment=SKY, strength=1.0, rotation_deg=0.0, studio_lights=None):

@@ -389,6 +389,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(preview::gbuffer_from_blender, m)?)?;
     m.add_function(wrap_pyfunction!(preview::gbuffer_key, m)?)?;
     m.add_function(wrap_pyfunction!(preview::env_lights, m)?)?;
+    m.add_function(wrap_pyfunction!(preview::upward_irradiance, m)?)?;
     m.add_function(wrap_pyfunction!(preview::shade_reference, m)?)?;
     m.add_function(wrap_pyfunction!(preview::standard_view_transform, m)?)?;
     m.add_class::<preview::Preview>()?;

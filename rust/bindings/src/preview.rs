@@ -45,6 +45,16 @@ pub fn env_lights(py: Python<'_>, pixels: &Bound<'_, PyAny>, width: usize, heigh
         .map_err(to_py)
 }
 
+/// The irradiance (luminance) an equirectangular environment gives an upward-facing surface
+/// (float32 buffer, bottom row first, 3 or 4 channels).
+#[pyfunction]
+pub fn upward_irradiance(py: Python<'_>, pixels: &Bound<'_, PyAny>, width: usize, height: usize, channels: usize) -> PyResult<f64> {
+    let buf = PyBuffer::<f32>::get(pixels)
+        .map_err(|e| errors::ParameterError::new_err(format!("environment pixels: {e} (expected a buffer of float32)")))?;
+    let v = buf.to_vec(py)?;
+    guarded(py, || envmap::upward_irradiance(&v, width, height, channels))?.map_err(to_py)
+}
+
 /// A predefined view loaded from its G-buffer file, ready to shade paints.
 #[pyclass(module = "flakelab._native")]
 pub struct Preview {

@@ -8,6 +8,39 @@ use crate::error::{Error, Result};
 use crate::rgb::Rgb;
 use std::f64::consts::PI;
 
+/// The image's sizes against its buffer: sizes come from the caller, and w·h·channels is
+/// checked, since a product that wraps could match.
+fn check_image(rgb: &[f32], w: usize, h: usize, channels: usize) -> Result<()> {
+    let floats = w.checked_mul(h).and_then(|n| n.checked_mul(channels));
+    if w == 0 || h == 0 || !(channels == 3 || channels == 4) || floats != Some(rgb.len()) {
+        return Err(Error::param("environment", rgb.len() as f64, format!("expected {w}×{h}×{channels} floats")));
+    }
+    Ok(())
+}
+
+/// The irradiance an equirectangular environment (bottom row first) gives a surface facing up,
+/// as luminance (Rec.709, `rgb::LUMA`): ∫ L cos θ dω over the upper half, pixel by pixel (the
+/// bottom row looks straight down, the top row straight up; dω = (2π/w)(π/h) cos el).
+pub fn upward_irradiance(rgb: &[f32], w: usize, h: usize, channels: usize) -> Result<f64> {
+    check_image(rgb, w, h, channels)?;
+    let mut total = 0.0;
+    for y in 0..h {
+        let el = PI * ((y as f64 + 0.5) / h as f64 - 0.5);
+        let weight = el.sin().max(0.0) * el.cos() * (2.0 * PI / w as f64) * (PI / h as f64);
+        if weight == 0.0 {
+            continue;
+        }
+        let row: f64 = (0..w)
+            .map(|x| {
+                let p = &rgb[(y * w + x) * channels..];
+                Rgb([p[0] as f64, p[1] as f64, p[2] as f64]).luminance()
+            })
+            .sum();
+        total += row * weight;
+    }
+    Ok(total)
+}
+
 /// One distant light of the environment.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct EnvLight {
@@ -29,11 +62,7 @@ pub fn equirect_direction(x: f64, y: f64, w: usize, h: usize) -> [f64; 3] {
 
 /// `rgb`: `w·h·channels` floats (channels 3 or 4), bottom row first.
 pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) -> Result<Vec<EnvLight>> {
-    // w·h·channels checked: sizes come from the caller, and a product that wraps could match.
-    let floats = w.checked_mul(h).and_then(|n| n.checked_mul(channels));
-    if w == 0 || h == 0 || !(channels == 3 || channels == 4) || floats != Some(rgb.len()) {
-        return Err(Error::param("environment", rgb.len() as f64, format!("expected {w}×{h}×{channels} floats")));
-    }
+    check_image(rgb, w, h, channels)?;
     if k == 0 || k > 1024 {
         return Err(Error::param("directions", k as f64, "must lie in [1, 1024]"));
     }
@@ -123,6 +152,15 @@ fn median_cut_at(lo: usize, hi: usize, total: f64, slice: impl Fn(usize) -> f64)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_uniform_sky_gives_pi_times_its_radiance_upwards() {
+        let (w, h, l) = (64, 32, 0.4f32);
+        let rgb = vec![l; w * h * 3];
+        let e = upward_irradiance(&rgb, w, h, 3).unwrap();
+        assert!((e - PI * l as f64).abs() < 2e-3 * PI, "{e}");
+        assert!(upward_irradiance(&rgb[1..], w, h, 3).is_err());
+    }
 
     #[test]
     fn sizes_whose_product_overflows_are_refused() {
