@@ -47,6 +47,41 @@ def material():
     return obj, mat
 
 
+def scene_settings(scene):
+    """Every plain setting a render depends on: the render and output settings, Cycles', colour
+    management's, the view layer's passes, the world and camera in use, and every object's
+    visibility, pass index and light group."""
+
+    def plain(obj, prefix):
+        out = {}
+        for p in obj.bl_rna.properties:
+            if p.identifier in ("rna_type",) or p.type in ("POINTER", "COLLECTION"):
+                continue
+            try:
+                v = getattr(obj, p.identifier)
+            except (AttributeError, RuntimeError):
+                continue
+            out[f"{prefix}.{p.identifier}"] = tuple(v) if hasattr(v, "__len__") and not isinstance(v, str) else v
+        return out
+
+    vl = bpy.context.view_layer
+    out = {}
+    for obj, prefix in ((scene.render, "render"), (scene.render.image_settings, "image_settings"), (scene.cycles, "cycles"),
+                        (scene.view_settings, "view_settings"), (scene.display_settings, "display_settings"), (vl, "view_layer"),
+                        (vl.cycles, "view_layer.cycles")):
+        out.update(plain(obj, prefix))
+    out["scene.camera"] = scene.camera.name if scene.camera else None
+    out["scene.world"] = scene.world.name if scene.world else None
+    out["view_layer.material_override"] = vl.material_override.name if vl.material_override else None
+    out["view_layer.lightgroups"] = tuple(g.name for g in vl.lightgroups)
+    for o in scene.objects:
+        out[f"object {o.name}"] = (o.visible_camera, o.pass_index, o.lightgroup, o.hide_render)
+    # "Render Result" is Blender's own image of any render, not something the pass leaves.
+    images = [i.name for i in bpy.data.images if i.name != "Render Result"]
+    out["datablocks"] = (len(bpy.data.objects), len(bpy.data.materials), len(bpy.data.worlds), len(images), len(bpy.data.meshes))
+    return out
+
+
 #: The one way to skip tests on purpose: the real-Blender tests, by FLAKELAB_SKIP_REAL_BLENDER=1.
 OPT_OUT = "FLAKELAB_SKIP_REAL_BLENDER=1"
 

@@ -151,6 +151,7 @@ def test_a_contact_sheet_shows_8_and_16_bit_views_alike(batch, tmp_path):
     16 bits (as a pass once left the output) is not darker in the sheet (it was: 0.41 → 0.14)."""
     paths = []
     scene = bpy.context.scene
+    scene.view_settings.view_transform = "Standard"  # save_render applies it (the views are rendered so)
     for depth in ("8", "16"):
         img = bpy.data.images.new(f"view{depth}", 4, 2, alpha=False)
         img.pixels.foreach_set([0.42, 0.26, 0.23, 1.0] * 8)

@@ -125,17 +125,17 @@ def test_the_panel_s_environment_is_set_by_its_operator_and_a_bad_file_changes_n
     sc = _scene_module()
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
-    sc.build(scene, bpy.data.materials.new("Paint"))
+    studio, _parts = sc.studio(bpy.data.materials.new("Paint"))  # the operator lights the studio
     env = scene.flakelab_environment
     env.environment, env.strength, env.rotation = "city", 0.5, -30.0
     assert bpy.ops.flakelab.set_environment() == {"FINISHED"}
-    tex = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
+    tex = next(n for n in studio.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
     assert os.path.basename(tex.image.filepath) == "city.exr"
-    assert next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeMapping").inputs["Rotation"].default_value[2] == pytest.approx(math.radians(-30.0))
+    assert next(n for n in studio.world.node_tree.nodes if n.bl_idname == "ShaderNodeMapping").inputs["Rotation"].default_value[2] == pytest.approx(math.radians(-30.0))
     env.environment, env.file = "FILE", str(tmp_path / "missing.hdr")
     with pytest.raises(RuntimeError, match="no such file"):
         bpy.ops.flakelab.set_environment()
-    tex = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
+    tex = next(n for n in studio.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
     assert os.path.basename(tex.image.filepath) == "city.exr"
 
 

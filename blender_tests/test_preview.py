@@ -14,6 +14,7 @@ import bpy
 import flakelab
 import numpy as np
 import pytest
+from conftest import scene_settings
 from flakelab import _native
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -243,41 +244,6 @@ def _shade(preview, scene, mat, cam):
     return np.array(img.pixels[:], dtype=np.float32)
 
 
-def _settings(scene):
-    """Every plain setting a render depends on: the render and output settings, Cycles', colour
-    management's, the view layer's passes, the world and camera in use, and every object's
-    visibility, pass index and light group."""
-
-    def plain(obj, prefix):
-        out = {}
-        for p in obj.bl_rna.properties:
-            if p.identifier in ("rna_type",) or p.type in ("POINTER", "COLLECTION"):
-                continue
-            try:
-                v = getattr(obj, p.identifier)
-            except (AttributeError, RuntimeError):
-                continue
-            out[f"{prefix}.{p.identifier}"] = tuple(v) if hasattr(v, "__len__") and not isinstance(v, str) else v
-        return out
-
-    vl = bpy.context.view_layer
-    out = {}
-    for obj, prefix in ((scene.render, "render"), (scene.render.image_settings, "image_settings"), (scene.cycles, "cycles"),
-                        (scene.view_settings, "view_settings"), (scene.display_settings, "display_settings"), (vl, "view_layer"),
-                        (vl.cycles, "view_layer.cycles")):
-        out.update(plain(obj, prefix))
-    out["scene.camera"] = scene.camera.name if scene.camera else None
-    out["scene.world"] = scene.world.name if scene.world else None
-    out["view_layer.material_override"] = vl.material_override.name if vl.material_override else None
-    out["view_layer.lightgroups"] = tuple(g.name for g in vl.lightgroups)
-    for o in scene.objects:
-        out[f"object {o.name}"] = (o.visible_camera, o.pass_index, o.lightgroup, o.hide_render)
-    # "Render Result" is Blender's own image of any render, not something the pass leaves.
-    images = [i.name for i in bpy.data.images if i.name != "Render Result"]
-    out["datablocks"] = (len(bpy.data.objects), len(bpy.data.materials), len(bpy.data.worlds), len(images), len(bpy.data.meshes))
-    return out
-
-
 def test_a_pass_puts_back_every_setting_it_touches(small_scene, tmp_path):
     """Every render setting before and after an exact-preview pass, compared one by one (the
     colour depth once stayed at 16 bits after a pass: EXR refused 8 while it was restored)."""
@@ -286,9 +252,9 @@ def test_a_pass_puts_back_every_setting_it_touches(small_scene, tmp_path):
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_depth = "8"
     scene.render.filepath = "//renders/shot_"
-    before = _settings(scene)
+    before = scene_settings(scene)
     preview.render_pass(scene, built["cameras"]["front"], mat, "front", (32, 24), path=str(tmp_path / "front.exr"), samples=1, backdrop_samples=1)
-    after = _settings(scene)
+    after = scene_settings(scene)
     changed = {k: (before[k], after.get(k)) for k in before if before[k] != after.get(k)}
     assert not changed and set(after) == set(before), changed
     assert scene.render.image_settings.color_depth == "8"

@@ -153,12 +153,16 @@ def contact_sheet(paths, out, columns=2):
 
 
 def render_still(scene, path):
-    """Renders the scene's camera into `path` (atomically: a cancelled or failed render leaves
-    the previous image as it was)."""
-    with native.files.atomic_path(path) as tmp:
-        scene.render.filepath = tmp
-        bpy.ops.render.render(write_still=True)
-    scene.render.filepath = path
+    """Renders `scene` (not necessarily the window's) from its camera into `path`, atomically
+    (a cancelled or failed render leaves the previous image as it was); the scene's output
+    path is put back."""
+    before = scene.render.filepath
+    try:
+        with native.files.atomic_path(path) as tmp:
+            scene.render.filepath = tmp
+            bpy.ops.render.render(write_still=True, scene=scene.name)
+    finally:
+        scene.render.filepath = before
 
 
 def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progress=None, environment=None):

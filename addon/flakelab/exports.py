@@ -49,7 +49,7 @@ def asset_preview(mat, size=64):
     finally:
         if bpy.context.window and win_scene is not None:
             bpy.context.window.scene = win_scene
-        coll = bpy.data.collections.get(default_scene.COLLECTION)
+        coll = default_scene.parts_collection(scene)
         if coll is not None:
             for o in list(coll.objects):
                 bpy.data.objects.remove(o, do_unlink=True)

@@ -122,17 +122,71 @@ class FLAKELAB_OT_apply_material(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def views_folder(directory):
+    """The folder the predefined views go to, made if missing: `directory` (// for next to the
+    .blend), or by default flakelab_views next to the .blend, in the home folder while the file
+    is unsaved. An OSError naming the full path where it cannot be made or written."""
+    if not directory:
+        directory = "//flakelab_views" if bpy.data.filepath else os.path.join(os.path.expanduser("~"), "flakelab_views")
+    elif directory.startswith("//") and not bpy.data.filepath:
+        raise OSError(f"the output folder {directory} is relative to the .blend, and this file is not saved yet: save it, or pick a folder")
+    path = os.path.abspath(bpy.path.abspath(directory))
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as err:
+        raise OSError(f"cannot make the output folder {path}: {err.strerror or err}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise OSError(f"cannot write into the output folder {path}: permission denied")
+    return path
+
+
+class FLAKELAB_OT_add_studio(bpy.types.Operator):
+    """Add the Flakelab Studio: a scene of its own with a car-like body and a sphere in this paint,
+    the predefined cameras, lights and environment, and switch to it. Your scenes, objects and
+    settings are not touched; switch back with the scene selector at the top"""
+
+    bl_idname = "flakelab.add_studio"
+    bl_label = "Add Flakelab Studio"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return _has_paint(context)
+
+    def execute(self, context):
+        settings = context.scene.flakelab_environment
+        try:
+            sc, _parts = default_scene.studio(context.material)
+            if sc != context.scene:
+                # The panel there shows what it shows here: the environment and the views' settings.
+                for group in ("flakelab_environment", "flakelab_views"):
+                    for key in getattr(context.scene, group).bl_rna.properties.keys():
+                        if key != "rna_type":
+                            setattr(getattr(sc, group), key, getattr(getattr(context.scene, group), key))
+            default_scene.set_environment(sc, *settings.chosen())
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        if context.window is not None and context.window.scene != sc:
+            context.window.scene = sc
+        self.report({"INFO"}, f"Flakelab Studio: the scene '{sc.name}' with {context.material.name} on the body and the sphere")
+        return {"FINISHED"}
+
+
 class FLAKELAB_OT_render_views(bpy.types.Operator):
-    """Render the predefined views (the default scene's cameras, or a collection's cameras in
-    this scene) with Cycles: one image per view and a contact sheet. Esc cancels between views"""
+    """Render the predefined views with Cycles from the Flakelab Studio (a scene of its own, made
+    if missing), or the cameras of a collection of yours: one image per view and a contact
+    sheet, shown in the Image Editor. Your scene's settings are left as they were. Esc cancels
+    between views"""
 
     bl_idname = "flakelab.render_views"
     bl_label = "Render Predefined Views"
 
-    directory: bpy.props.StringProperty(name="Output folder", subtype="DIR_PATH", default="//flakelab_views/")
-    collection: bpy.props.StringProperty(name="Cameras of collection", description="Empty: build the default scene and use its cameras")
-    size: bpy.props.StringProperty(name="Size", default="640x480")
-    samples: bpy.props.IntProperty(name="Samples", default=32, min=1)
+    directory: bpy.props.StringProperty(name="Output folder", subtype="DIR_PATH", default="",
+                                        description="Empty: the panel's output folder")
+    collection: bpy.props.StringProperty(name="Cameras of collection", description="Empty: the Flakelab Studio's cameras")
+    size: bpy.props.StringProperty(name="Size", default="", description="WIDTHxHEIGHT; empty: the panel's size")
+    samples: bpy.props.IntProperty(name="Samples", default=0, min=0, description="0: the panel's samples")
 
     _timer = None
 
@@ -141,10 +195,10 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
         return _has_paint(context)
 
     def _plan(self, context):
-        self.out = bpy.path.abspath(self.directory)
-        os.makedirs(self.out, exist_ok=True)
-        w, h = batch._size(self.size)
-        sc = context.scene
+        views = context.scene.flakelab_views
+        self.out = views_folder(self.directory or views.directory)
+        w, h = batch._size(self.size or views.size)
+        samples = self.samples or views.samples
         if self.collection:
             coll = bpy.data.collections.get(self.collection)
             if coll is None:
@@ -153,12 +207,16 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
             if not cams:
                 raise ValueError(f"collection '{self.collection}' has no cameras")
             self.cameras = [(c.name, c) for c in cams]
+            self.scene = context.scene
         else:
-            built = default_scene.build(sc, context.material)
-            self.cameras = list(built["cameras"].items())
-            # The default scene comes with its sky: the environment chosen in the panel goes back on.
-            default_scene.set_environment(sc, *sc.flakelab_environment.chosen())
-        default_scene.configure_render(sc, w, h, self.samples)
+            # The studio is lit by the environment chosen in the panel of the scene it is pressed in.
+            env = context.scene.flakelab_environment.chosen()
+            self.scene, found = default_scene.studio(context.material)
+            default_scene.set_environment(self.scene, *env)
+            self.cameras = list(found["cameras"].items())
+        # Every setting changed is put back when the views are done, cancelled or failed.
+        self.saved = default_scene.configure_render(self.scene, w, h, samples)
+        self.saved.remember(self.scene, "camera")
         # One file per camera, named from the camera's name (flakelab.names): cameras whose
         # names make the same file get NAME-2, ...; the contact sheet's name is reserved.
         names = native.names.Names(fallback="view")
@@ -175,25 +233,35 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
 
     def _render_one(self, context):
         _name, cam = self.cameras[self.k]
-        sc = context.scene
-        sc.camera = cam
+        self.scene.camera = cam
         path = self.files[self.k]
-        batch.render_still(sc, path)
+        try:
+            batch.render_still(self.scene, path)
+        except (RuntimeError, OSError) as err:
+            self.failed = f"view {self.k + 1} ({path}): {err}"
+            return
         self.paths.append(path)
         self.k += 1
 
     def _finish(self, context, cancelled=False):
+        self.saved.restore()
         sheet = None
         if self.paths:
             sheet = batch.contact_sheet(self.paths, native.names.inside(self.out, "contact_sheet.png"))
         context.window_manager.progress_end()
         if context.workspace is not None:
             context.workspace.status_text_set(None)
+        failed = getattr(self, "failed", None)
         msg = f"Rendered {len(self.paths)} of {len(self.cameras)} views to {self.out}" + (" (cancelled)" if cancelled else "")
         msg += f"; contact sheet {sheet}" if sheet else ""
         msg += "".join(f"; {n}" for n in self.notes)
-        self.report({"WARNING" if cancelled else "INFO"}, msg)
-        return {"CANCELLED"} if cancelled else {"FINISHED"}
+        msg += f"; stopped at {failed}" if failed else ""
+        if sheet:
+            img = bpy.data.images.load(sheet, check_existing=True)
+            img.reload()
+            preview.open_in_image_editor(context, img)
+        self.report({"ERROR" if failed else "WARNING" if cancelled else "INFO"}, msg)
+        return {"CANCELLED"} if cancelled or failed else {"FINISHED"}
 
     def _progress(self, context):
         context.window_manager.progress_update(self.k)
@@ -207,7 +275,7 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         context.window_manager.progress_begin(0, len(self.cameras))
-        while self.k < len(self.cameras):
+        while self.k < len(self.cameras) and not getattr(self, "failed", None):
             self._progress(context)
             self._render_one(context)
         return self._finish(context)
@@ -229,7 +297,7 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
             context.window_manager.event_timer_remove(self._timer)
             return self._finish(context, cancelled=True)
         if event.type == "TIMER":
-            if self.k >= len(self.cameras):
+            if self.k >= len(self.cameras) or getattr(self, "failed", None):
                 context.window_manager.event_timer_remove(self._timer)
                 return self._finish(context)
             self._progress(context)
@@ -257,7 +325,7 @@ class FLAKELAB_OT_preview(bpy.types.Operator):
         if cam is None or cam.type != "CAMERA" or cam.name not in context.scene.objects:
             cams = preview.cameras(context.scene)
             if not cams:
-                self.report({"ERROR"}, "the scene has no camera to preview; add one or build the default scene (Render Predefined Views)")
+                self.report({"ERROR"}, "the scene has no camera to preview; add one, or press Add Flakelab Studio and preview there")
                 return {"CANCELLED"}
             cam = context.scene.camera if context.scene.camera in cams else cams[0]
         wm = context.window_manager
@@ -283,23 +351,28 @@ class FLAKELAB_OT_preview(bpy.types.Operator):
 
 
 class FLAKELAB_OT_set_environment(bpy.types.Operator):
-    """Light the scene by the environment chosen in the panel (the dim sky, one of Blender's bundled
-    studio HDRIs, or your own .exr/.hdr), at its strength and rotation"""
+    """Light the Flakelab Studio by the environment chosen in the panel (the dim sky, one of
+    Blender's bundled studio HDRIs, or your own .exr/.hdr), at its strength and rotation"""
 
     bl_idname = "flakelab.set_environment"
     bl_label = "Set Environment"
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
+        # The Flakelab Studio's environment (made with the active paint where missing): the
+        # user's own world is never replaced.
         try:
-            default_scene.set_environment(context.scene, *context.scene.flakelab_environment.chosen())
+            sc = bpy.data.scenes.get(default_scene.STUDIO)
+            if sc is None or default_scene.parts(sc) is None:
+                sc, _parts = default_scene.studio(context.material)
+            default_scene.set_environment(sc, *context.scene.flakelab_environment.chosen())
         except ValueError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         return {"FINISHED"}
 
 
-classes = (FLAKELAB_OT_set_environment, FLAKELAB_OT_match_readings, FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views, FLAKELAB_OT_preview)
+classes = (FLAKELAB_OT_add_studio, FLAKELAB_OT_set_environment, FLAKELAB_OT_match_readings, FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views, FLAKELAB_OT_preview)
 
 
 def register():

@@ -23,6 +23,17 @@ def _draw_environment(layout, context):
     box.operator("flakelab.set_environment", icon="WORLD")
 
 
+def _draw_views(layout, context):
+    views = context.scene.flakelab_views
+    box = layout.box()
+    box.operator("flakelab.add_studio", icon="SCENE_DATA")
+    box.prop(views, "directory")
+    row = box.row(align=True)
+    row.prop(views, "size", text="")
+    row.prop(views, "samples")
+    box.operator("flakelab.render_views", icon="RENDER_STILL")
+
+
 def _rgb(v):
     return "  ".join(f"{x:.3f}" for x in v)
 
@@ -73,7 +84,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         layout.operator("flakelab.match_readings", icon="EYEDROPPER")
         _draw_sliders(layout, context, state, st)
         _draw_environment(layout, context)
-        layout.operator("flakelab.render_views", icon="RENDER_STILL")
+        _draw_views(layout, context)
         _draw_preview(layout, context)
         e = paint["effective"]
         col = layout.column(align=True)

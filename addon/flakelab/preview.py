@@ -191,7 +191,8 @@ def on_paint_changed(mat):
 
 
 def open_in_image_editor(context, img):
-    """Shows `img` in every open Image Editor; opens a window with one when there is none."""
+    """Shows `img` in every open Image Editor; where there is none, in a new one split off the
+    largest area of the current window (never a new window). False where nothing could show it."""
     shown = False
     wm = context.window_manager
     for win in wm.windows:
@@ -200,16 +201,22 @@ def open_in_image_editor(context, img):
                 area.spaces.active.image = img
                 area.tag_redraw()
                 shown = True
-    if shown or bpy.app.background:
+    win = context.window
+    if shown or bpy.app.background or win is None or not win.screen.areas:
         return shown
+    target = max(win.screen.areas, key=lambda a: a.width * a.height)
+    before = {a.as_pointer() for a in win.screen.areas}
     try:
-        bpy.ops.wm.window_new()
-        area = wm.windows[-1].screen.areas[0]
-        area.type = "IMAGE_EDITOR"
-        area.spaces.active.image = img
-        return True
-    except (RuntimeError, IndexError):
+        with context.temp_override(window=win, screen=win.screen, area=target):
+            bpy.ops.screen.area_split(direction="VERTICAL", factor=0.5)
+    except RuntimeError:
         return False
+    new = [a for a in win.screen.areas if a.as_pointer() not in before]
+    if not new:
+        return False
+    new[0].type = "IMAGE_EDITOR"
+    new[0].spaces.active.image = img
+    return True
 
 
 def _on_depsgraph(scene, depsgraph):

@@ -16,6 +16,7 @@ import numpy as np
 from mathutils import Vector
 
 from . import native
+from .scene import Saved
 
 FORMAT = "flakelab.gbuffer/1"
 GROUP = "flakelab_"
@@ -160,30 +161,6 @@ def _environment_lights(world, k):
     return json.loads(native.core.env_lights(buf, w, h, 3, k)), "uniform"
 
 
-class _Saved:
-    """Remembers attributes and puts them back, so a pass leaves the user's scene as it was."""
-
-    def __init__(self):
-        self.items = []
-
-    def set(self, obj, attr, value):
-        self.items.append((obj, attr, getattr(obj, attr)))
-        setattr(obj, attr, value)
-
-    def remember(self, obj, attr):
-        """Records a value that setting another attribute may change (and puts it back)."""
-        self.items.append((obj, attr, getattr(obj, attr)))
-
-    def restore(self):
-        # Last set, first restored: a value recorded before another setting changed it (the
-        # colour depth before the format, `remember`) is put back after that setting.
-        for obj, attr, value in reversed(self.items):
-            try:
-                setattr(obj, attr, value)
-            except (ReferenceError, AttributeError, TypeError):
-                pass
-
-
 def _remove_lightgroup(vl, name):
     """Removes the light group the pass added (4.3 has no `lightgroups.remove`: the operator)."""
     lg = vl.lightgroups.get(name)
@@ -219,7 +196,7 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
     if not paint_objects:
         raise ValueError(f"no visible object uses the material {mat.name!r}: nothing to preview in view {view!r}")
     vl = bpy.context.view_layer
-    saved = _Saved()
+    saved = Saved()
     tmp = tempfile.mkdtemp(prefix="flakelab_pass_")
     temp_objects, temp_data = [], []
     group_names = []

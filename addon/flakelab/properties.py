@@ -93,6 +93,24 @@ class FlakelabPreviewSettings(bpy.types.PropertyGroup):
     )
 
 
+class FlakelabViewsSettings(bpy.types.PropertyGroup):
+    """Where and how Render Predefined Views renders (the Flakelab Studio's cameras)."""
+
+    directory: bpy.props.StringProperty(
+        name="Output", subtype="DIR_PATH", default="",
+        description="The folder the views and the contact sheet go to. Empty: flakelab_views next to the .blend "
+                    "(in your home folder while the file is unsaved)",
+    )
+    size: bpy.props.EnumProperty(name="Size", default="640x480", items=[
+        ("320x240", "320 × 240", "Quick look"),
+        ("640x480", "640 × 480", "The contact sheet's size"),
+        ("1280x960", "1280 × 960", "Single flakes resolved in the close-up"),
+        ("1920x1440", "1920 × 1440", "Print"),
+    ])
+    samples: bpy.props.IntProperty(name="Samples", default=64, min=1, soft_max=1024,
+                                   description="Cycles samples per pixel (more: less noise, slower)")
+
+
 #: The environments the panel offers: the dim sky, Blender's bundled HDRIs (`scene.py`), a file.
 ENVIRONMENT_ITEMS = [("sky", "Dim Sky", "The default scene's dim, uniform sky")] + [
     (n, n.title(), f"Blender's bundled {n}.exr (datafiles/studiolights/world)")
@@ -128,15 +146,19 @@ def register():
     bpy.utils.register_class(FlakelabPaintState)
     bpy.utils.register_class(FlakelabPreviewSettings)
     bpy.utils.register_class(FlakelabEnvironmentSettings)
+    bpy.utils.register_class(FlakelabViewsSettings)
     bpy.types.Material.flakelab = bpy.props.PointerProperty(type=FlakelabPaintState)
     bpy.types.Scene.flakelab_preview = bpy.props.PointerProperty(type=FlakelabPreviewSettings)
     bpy.types.Scene.flakelab_environment = bpy.props.PointerProperty(type=FlakelabEnvironmentSettings)
+    bpy.types.Scene.flakelab_views = bpy.props.PointerProperty(type=FlakelabViewsSettings)
 
 
 def unregister():
+    del bpy.types.Scene.flakelab_views
     del bpy.types.Scene.flakelab_environment
     del bpy.types.Scene.flakelab_preview
     del bpy.types.Material.flakelab
+    bpy.utils.unregister_class(FlakelabViewsSettings)
     bpy.utils.unregister_class(FlakelabEnvironmentSettings)
     bpy.utils.unregister_class(FlakelabPreviewSettings)
     bpy.utils.unregister_class(FlakelabPaintState)

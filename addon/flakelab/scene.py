@@ -73,16 +73,20 @@ def build(scene=None, paint_material=None):
     """Builds (or rebuilds) the default scene in `scene`; the paint objects get `paint_material`.
     Returns {"paint": [objects], "cameras": {name: camera}, "lights": {...}}."""
     scene = scene or bpy.context.scene
-    old = bpy.data.collections.get(COLLECTION)
+    # Only this scene's own default scene is replaced: another scene's (a user's file with its
+    # own) is left alone, and the new collection takes a free name.
+    old = parts_collection(scene)
     if old is not None:
         for o in list(old.objects):
             bpy.data.objects.remove(o, do_unlink=True)
         bpy.data.collections.remove(old)
     col = bpy.data.collections.new(COLLECTION)
+    col[PART] = "collection"
     scene.collection.children.link(col)
     body = _mesh_object("Flakelab Body", _body, col)
     sphere = _mesh_object("Flakelab Sphere", _sphere, col)
     floor = _mesh_object("Flakelab Floor", _floor, col, smooth=False)
+    body[PART], sphere[PART], floor[PART] = "paint", "paint", "floor"
     grey = bpy.data.materials.get("Flakelab Floor") or bpy.data.materials.new("Flakelab Floor")
     grey.diffuse_color = (0.18, 0.18, 0.18, 1.0)
     if bpy.app.version < (5, 0, 0):
@@ -103,6 +107,7 @@ def build(scene=None, paint_material=None):
         cam.data.lens = lens
         _aim(cam, target)
         col.objects.link(cam)
+        cam[PART] = f"camera:{name}"
         cameras[name] = cam
     scene.camera = cameras["three_quarter"]
     lights = {}
@@ -113,9 +118,55 @@ def build(scene=None, paint_material=None):
         light.location = loc
         _aim(light, target)
         col.objects.link(light)
+        light[PART] = f"light:{name}"
         lights[name] = light
     set_environment(scene, SKY)
     return {"paint": [body, sphere], "floor": floor, "cameras": cameras, "lights": lights}
+
+
+#: The custom property that marks the default scene's parts (names may take a .001 suffix).
+PART = "flakelab_part"
+#: The scene the panel's predefined views are rendered in: the add-on's own, beside the user's.
+STUDIO = "Flakelab Studio"
+
+
+def parts_collection(scene):
+    """The default scene's collection linked in `scene`, or None."""
+    return next((c for c in scene.collection.children if c.get(PART) == "collection"), None)
+
+
+def parts(scene):
+    """The default scene's parts in `scene`, as `build` returns them; None where any is missing."""
+    col = parts_collection(scene)
+    if col is None:
+        return None
+    found = {"paint": [], "floor": None, "cameras": {}, "lights": {}}
+    for o in col.objects:
+        kind, _, name = str(o.get(PART, "")).partition(":")
+        if kind == "paint":
+            found["paint"].append(o)
+        elif kind == "floor":
+            found["floor"] = o
+        elif kind in ("camera", "light"):
+            found[kind + "s"][name] = o
+    complete = len(found["paint"]) == 2 and found["floor"] is not None
+    complete = complete and set(found["cameras"]) == set(CAMERAS) and set(found["lights"]) == set(LIGHTS)
+    return found if complete else None
+
+
+def studio(paint_material=None):
+    """The Flakelab Studio: a scene of its own (made, or remade where a part is missing) holding
+    the default scene, with `paint_material` on the body and the sphere. The user's scenes,
+    objects and settings are never touched. Returns (scene, parts)."""
+    sc = bpy.data.scenes.get(STUDIO) or bpy.data.scenes.new(STUDIO)
+    found = parts(sc)
+    if found is None:
+        found = build(sc, paint_material)
+    elif paint_material is not None:
+        for o in found["paint"]:
+            if o.data.materials[0] != paint_material:
+                o.data.materials[0] = paint_material
+    return sc, found
 
 
 #: The HDRIs Blender ships with its data files (CC0, `datafiles/studiolights/world`), by name.
@@ -187,9 +238,9 @@ def set_environment(scene, environment=SKY, strength=1.0, rotation_deg=0.0, stud
     elif strength is None:
         strength = 1.0
     lights_on = (environment == SKY) if studio_lights is None else bool(studio_lights)
-    col = bpy.data.collections.get(COLLECTION)
+    col = parts_collection(scene)
     for o in (col.objects if col is not None else []):
-        if o.type == "LIGHT" and o.name.startswith("Flakelab Light "):
+        if str(o.get(PART, "")).startswith("light:"):
             o.hide_render = not lights_on
     world = bpy.data.worlds.get("Flakelab Sky") or bpy.data.worlds.new("Flakelab Sky")
     if bpy.app.version < (5, 0, 0):
@@ -219,20 +270,56 @@ def set_environment(scene, environment=SKY, strength=1.0, rotation_deg=0.0, stud
     return world
 
 
-def configure_render(scene, width, height, samples, engine="CYCLES"):
-    """Small, deterministic Cycles settings (CPU, denoised where Blender has the denoiser)."""
-    scene.render.engine = engine
-    scene.render.resolution_x, scene.render.resolution_y = width, height
-    scene.render.resolution_percentage = 100
+class Saved:
+    """Remembers attributes and puts them back, so a pass or a render leaves the user's scene as
+    it was (also when it fails: `restore` in a `finally`)."""
+
+    def __init__(self):
+        self.items = []
+
+    def set(self, obj, attr, value):
+        self.items.append((obj, attr, getattr(obj, attr)))
+        setattr(obj, attr, value)
+
+    def remember(self, obj, attr):
+        """Records a value that setting another attribute may change (and puts it back)."""
+        self.items.append((obj, attr, getattr(obj, attr)))
+
+    def restore(self):
+        # Last set, first restored: a value recorded before another setting changed it (the
+        # colour depth before the format, `remember`) is put back after that setting.
+        for obj, attr, value in reversed(self.items):
+            try:
+                setattr(obj, attr, value)
+            except (ReferenceError, AttributeError, TypeError):
+                pass
+        self.items = []
+
+
+def configure_render(scene, width, height, samples, engine="CYCLES", saved=None):
+    """Small, deterministic Cycles settings (CPU, denoised where Blender has the denoiser). With
+    `saved` (a `Saved`), every value changed is remembered, to be put back by `saved.restore()`."""
+    saved = saved or Saved()
+    r, c = scene.render, scene.cycles
+    saved.set(r, "engine", engine)
+    saved.set(r, "resolution_x", width)
+    saved.set(r, "resolution_y", height)
+    saved.set(r, "resolution_percentage", 100)
     if engine == "CYCLES":
-        scene.cycles.device = "CPU"
-        scene.cycles.samples = samples
-        scene.cycles.seed = 0
-        scene.cycles.use_denoising = bool(getattr(bpy.app.build_options, "openimagedenoise", False))
+        saved.set(c, "device", "CPU")
+        saved.set(c, "samples", samples)
+        saved.set(c, "seed", 0)
+        saved.set(c, "use_denoising", bool(getattr(bpy.app.build_options, "openimagedenoise", False)))
         # Glossy paint on a diffuse floor makes caustics that only fireflies can show at
         # these sample counts: off, and indirect light clamped.
-        scene.cycles.caustics_reflective = False
-        scene.cycles.caustics_refractive = False
-        scene.cycles.sample_clamp_indirect = 5.0
-    scene.view_settings.view_transform = "Standard"
-    scene.render.image_settings.file_format = "PNG"
+        saved.set(c, "caustics_reflective", False)
+        saved.set(c, "caustics_refractive", False)
+        saved.set(c, "sample_clamp_indirect", 5.0)
+    saved.set(scene.view_settings, "view_transform", "Standard")
+    # The depth first: changing the format may change it.
+    saved.remember(r.image_settings, "color_depth")
+    if bpy.app.version >= (5, 0, 0):
+        saved.set(r.image_settings, "media_type", "IMAGE")
+    saved.set(r.image_settings, "file_format", "PNG")
+    saved.set(r.image_settings, "color_depth", "8")
+    return saved
