@@ -333,6 +333,7 @@ def test_slider_move_reshades_the_preview(small_scene, tmp_path, monkeypatch):
     # The operator in the UI path too.
     with bpy.context.temp_override(material=mat):
         scene.flakelab_preview.camera = cam
+        scene.flakelab_preview.percent = 100  # the size of the pass above (another size is another pass)
         assert bpy.ops.flakelab.preview() == {"FINISHED"}
     # The view list offers cameras only; a mesh put there by a script is no view (nothing
     # raises, the preview stays), and the operator falls back to the scene's camera.
@@ -344,6 +345,34 @@ def test_slider_move_reshades_the_preview(small_scene, tmp_path, monkeypatch):
     assert preview.state.status == status
     with bpy.context.temp_override(material=mat):
         assert bpy.ops.flakelab.preview() == {"FINISHED"}
+
+
+
+def test_size_and_sparkle_re_shade_the_same_image(small_scene, tmp_path, monkeypatch):
+    """Changing Size gives a pass of the new size in the same image (an Image Editor showing it
+    keeps showing it; it was replaced, and the editor went empty); ticking Sparkle re-shades it
+    with the glints (the core's shading with sparkle on), no pass rendered."""
+    preview = addon("preview")
+    scene, mat, built = small_scene
+    monkeypatch.setattr(preview, "cache_dir", lambda: str(tmp_path / "cache"))
+    cam = built["cameras"]["close_up"]
+    scene.flakelab_preview.camera = cam
+    with bpy.context.temp_override(material=mat):
+        assert bpy.ops.flakelab.preview() == {"FINISHED"}
+    img = bpy.data.images[preview.IMAGE]
+    pointer = img.as_pointer()
+    scene.flakelab_preview.percent = 25  # the update builds the new size's pass and shows it
+    img = bpy.data.images[preview.IMAGE]
+    assert img.as_pointer() == pointer and tuple(img.size) == (16, 12), preview.state.status
+    calls = []
+    monkeypatch.setattr(preview, "render_pass", lambda *a, **k: calls.append(a))
+    plain = np.array(img.pixels[:], dtype=np.float32)
+    mat.flakelab.sparkle = True
+    glints = np.array(bpy.data.images[preview.IMAGE].pixels[:], dtype=np.float32)
+    pv = _native.Preview(preview.cache_path("close_up"))
+    want = np.frombuffer(pv.shade_linear(mat.flakelab.paint_json, sparkle=True, bottom_up=True), dtype=np.float32)
+    assert not calls and np.array_equal(glints, want) and not np.array_equal(glints, plain)
+    assert bpy.data.images[preview.IMAGE].as_pointer() == pointer
 
 
 # ---- 5. batch and CLI ----------------------------------------------------------------------

@@ -44,7 +44,7 @@ def installed(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     zip_path = glob.glob(str(out / "flakelab-*.zip"))[0]
     shutil.copy(zip_path, os.path.join(CHROOT, "tmp", "flakelab.zip"))
-    for f in ("check_install.py", "screenshot.py", "screenshot_preview.py"):
+    for f in ("check_install.py", "screenshot.py", "screenshot_preview.py", "screenshot_views.py"):
         shutil.copy(os.path.join(HERE, f), os.path.join(CHROOT, "tmp", f))
     shutil.rmtree(os.path.join(CHROOT, "root", ".config", "blender"), ignore_errors=True)
     # Not --factory-startup: the enabled extension is saved in the preferences, so that
@@ -116,6 +116,38 @@ def test_exact_preview_in_blender_4_3_under_xvfb(installed):
     assert seen["slider_changed_preview"], seen
     shot = SHOT.replace("material-panel", "exact-preview")
     shutil.copy(shot_in, shot)
+
+
+def test_predefined_views_from_the_studio_in_blender_4_3_under_xvfb(installed):
+    """Render Predefined Views in the real binary's window, on the startup file: the views come
+    from the Flakelab Studio, the user's scene keeps its objects and settings, the contact sheet
+    shows in an Image Editor of the same window; the screenshot is written to
+    out/screenshots/blender-4.3-studio-views.png."""
+    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", ":79", "-screen", "0", "1600x900x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    views = os.path.join(CHROOT, "tmp", "flakelab_views_shot")
+    shutil.rmtree(views, ignore_errors=True)
+    try:
+        time.sleep(2)
+        shot_in = os.path.join(CHROOT, "tmp", "shot_views.png")
+        if os.path.exists(shot_in):
+            os.remove(shot_in)
+        r = in_chroot("blender", "--factory-startup", "--python", "/tmp/screenshot_views.py", "--", "/tmp/shot_views.png",
+                      env={"DISPLAY": ":79"}, timeout=400)
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
+    line = next((l for l in r.stdout.splitlines() if l.startswith("FLAKELAB_VIEWS ")), None)
+    assert line and os.path.exists(shot_in), f"{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    seen = json.loads(line[len("FLAKELAB_VIEWS "):])
+    print(f"\nreal Blender views: {seen}")
+    assert seen["operator"] == ["FINISHED"], seen
+    assert seen["files"] == ["close_up.png", "contact_sheet.png", "front.png", "side.png", "three_quarter.png"], seen
+    assert seen["objects_after"] == seen["objects_before"] == ["Camera", "Cube", "Light"], seen
+    assert (seen["engine_after"], seen["resolution_after"]) == (seen["engine_before"], seen["resolution_before"]), seen
+    assert seen["scenes"] == ["Flakelab Studio", "Scene"] and seen["window_scene"] == "Scene", seen
+    assert seen["windows"] == 1 and seen["image_editor"] == ["contact_sheet.png"], seen
+    shutil.copy(shot_in, SHOT.replace("material-panel", "studio-views"))
 
 
 def test_batch_command_in_blender_4_3(installed, tmp_path):

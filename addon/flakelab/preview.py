@@ -75,7 +75,7 @@ def render_pass(scene, camera, mat, view, size, path=None, samples=PASS_SAMPLES,
     file's path and the core's summary of it."""
     path = path or cache_path(view)
     key, summary = render(scene, camera, mat, view, size, path, samples, backdrop_samples, progress)
-    state.keys[path] = key
+    state.keys[(path, tuple(size))] = key
     state.loaded.pop(path, None)
     return path, summary
 
@@ -86,8 +86,9 @@ def load(scene, camera, mat, view, size, rebuild=True, progress=None):
     if state.dirty:
         state.keys.clear()
         state.dirty = False
-    key = state.keys.get(path) or scene_key(scene, camera, mat, size)
-    state.keys[path] = key
+    # The digest is remembered per view and size: a new size is a new pass.
+    key = state.keys.get((path, tuple(size))) or scene_key(scene, camera, mat, size)
+    state.keys[(path, tuple(size))] = key
     pv = state.loaded.get(path)
     if pv is not None and pv.scene_key == key:
         state.loaded[path] = state.loaded.pop(path)  # the most recently shown last
@@ -126,6 +127,9 @@ def show(mat, pv, bottom_up=True, sparkle=None):
     data = pv.shade_linear(paint.paint_json, sparkle=sp, bottom_up=bottom_up)
     t1 = time.perf_counter()
     img = bpy.data.images.get(IMAGE)
+    if img is not None and img.is_float and tuple(img.size) != (pv.width, pv.height):
+        # Resized in place, not replaced: an Image Editor showing it keeps showing it.
+        img.scale(pv.width, pv.height)
     if img is None or tuple(img.size) != (pv.width, pv.height) or not img.is_float:
         if img is not None:
             bpy.data.images.remove(img)
