@@ -29,6 +29,10 @@ class StubLayout:
 
         return call
 
+    def panel(self, idname, default_closed=False):
+        self.calls += 1
+        return self, self
+
 
 def main():
     prefs = bpy.context.preferences.extensions

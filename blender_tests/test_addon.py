@@ -140,6 +140,9 @@ class RecordingLayout:
     def operator(self, *args, **kwargs):
         return types.SimpleNamespace()
 
+    def panel(self, idname, default_closed=False):
+        return self, self  # every section unfolded: all its text recorded
+
     def prop(self, *args, **kwargs):
         pass
 
@@ -203,7 +206,10 @@ def test_the_panel_says_limits_and_fit_quality_in_words(material, measurement):
     obj, mat = material
     assert fit(obj, mat, measurement) == {"FINISHED"}
     shown = panel_texts(mat)
-    assert "Fit: excellent (RMS log error" in shown and "worst at" in shown, shown  # 1 % noise on the paper's grid
+    assert "Fit: excellent RMS log error 0.010, worst at" in shown, shown  # 1 % noise on the paper's grid: the section's title, then its first line
+    # The paint maker's terms: the binder index, the flakes' size and loading, the base coat.
+    assert "Clear binder: refractive index 1.50" in shown and "16 µm across, 9.43e+04 per mm³" in shown, shown
+    assert "feasible 15.63 – 32.16 µm" in shown and "feasible 0.2292 – 20.05°" in shown, shown
     mat.flakelab.glitter_spread = 40.0  # beyond the 25° limit of flake orientation: clamped there
     shown = panel_texts(mat)
     assert "Stopped: the flakes cannot be more disordered: 25° of spread is a poorly oriented spray" in shown, shown
@@ -256,3 +262,33 @@ def test_built_zip_installs_and_enables(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     report = json.loads(r.stdout.strip().splitlines()[-1])
     assert report == {"result": ["FINISHED"], "enabled": True, "operator": True, "native_installed_by_blender": True}, report
+
+
+def test_colours_are_picked_in_blender_s_picker_and_the_readings_are_a_flop_strip(material):
+    """The shade and glitter swatches are the HSL attributes as linear RGB (colorsys's HLS, the
+    same convention as the core's `rgb_to_hsl`); picking a colour is one design move of all three
+    attributes, one call of the core; the flop strip holds each aspecular reading's colour."""
+    import colorsys
+
+    obj, mat = material
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        assert bpy.ops.flakelab.load_preset(preset="blue-metallic") == {"FINISHED"}
+    a = json.loads(mat.flakelab.paint_json)["attributes"]
+    want = colorsys.hls_to_rgb(a["shade_hue"] / 360.0, a["shade_lightness"], a["shade_saturation"])
+    assert tuple(mat.flakelab.shade_colour) == pytest.approx(want, abs=1e-6)  # float32 storage
+    # A darker, greener shade picked: hue, saturation and lightness move together.
+    pick = (0.02, 0.05, 0.03)
+    calls = native_calls(lambda: setattr(mat.flakelab, "shade_colour", pick))
+    assert calls == ["paint_state"], calls
+    h, lum, s = colorsys.rgb_to_hls(*pick)
+    a = json.loads(mat.flakelab.paint_json)["attributes"]
+    assert (a["shade_hue"], a["shade_saturation"], a["shade_lightness"]) == pytest.approx((360.0 * h, s, lum), abs=1e-5)
+    # The glitter's lightness is its intensity; the other attributes stay.
+    spread = a["glitter_spread"]
+    mat.flakelab.glitter_colour = colorsys.hls_to_rgb(0.6, 0.12, 0.4)
+    a = json.loads(mat.flakelab.paint_json)["attributes"]
+    assert (a["glitter_hue"], a["glitter_saturation"], a["glitter_intensity"]) == pytest.approx((216.0, 0.4, 0.12), abs=1e-5)
+    assert a["glitter_spread"] == pytest.approx(spread, abs=1e-9)
+    readings = json.loads(mat.flakelab.readings_json)["multi_angle"]
+    for k, r in enumerate(readings):
+        assert tuple(getattr(mat.flakelab, f"flop_{k}")) == pytest.approx([max(v, 0.0) for v in r["reflectance"]], rel=1e-6)

@@ -6,6 +6,7 @@ table and the sparkle parameters together. This module stores the text on the ma
 .blend's state), mirrors the attributes into the sliders and hands the table to the node tree.
 Nothing here decides a number."""
 
+import colorsys
 import json
 import re
 import time
@@ -14,6 +15,13 @@ from . import material, native, preview
 
 #: Seconds of the last slider move, core and material together (the panel shows it).
 last_move_seconds = 0.0
+
+#: The panel's two colours: property → its hue, saturation and lightness attributes (the glitter's
+#: lightness is its intensity). HSL of linear RGB, as the core's attributes are.
+COLOURS = {
+    "shade_colour": ("shade_hue", "shade_saturation", "shade_lightness"),
+    "glitter_colour": ("glitter_hue", "glitter_saturation", "glitter_intensity"),
+}
 
 #: True while the add-on writes slider values itself, so that their update callbacks do nothing.
 _syncing = False
@@ -48,14 +56,21 @@ def state_of(mat):
     return st
 
 
-def sync_sliders(state, attributes):
-    """Writes the paint's attribute values into the sliders without triggering a design move."""
+def sync_sliders(state, attributes, readings=None):
+    """Writes the paint's attribute values into the sliders, its colours into the two swatches
+    and its readings into the flop strip, without triggering a design move."""
     global _syncing
     _syncing = True
     try:
         for name, value in attributes.items():
             if hasattr(state, name):
                 setattr(state, name, value)
+        for prop, (h, s, lum) in COLOURS.items():
+            if h in attributes and hasattr(state, prop):
+                setattr(state, prop, colorsys.hls_to_rgb(attributes[h] / 360.0, attributes[lum], attributes[s]))
+        for k, reading in enumerate((readings or {}).get("multi_angle", [])):
+            if hasattr(state, f"flop_{k}"):
+                setattr(state, f"flop_{k}", [max(v, 0.0) for v in reading["reflectance"]])
     finally:
         _syncing = False
 
@@ -73,7 +88,7 @@ def set_paint(mat, st, source=None):
     state.last_error = ""
     _name_after_paint(mat, st.paint.get("name", ""))
     _states[mat.name] = st
-    sync_sliders(state, st.attributes)
+    sync_sliders(state, st.attributes, st.readings)
     material.apply(mat, st)
     preview.on_paint_changed(mat)
 
@@ -99,10 +114,16 @@ def set_paint_text(mat, text, source=None):
 def move(mat, name, value):
     """A slider moved: the design move in the core (one call), then the material. A refused
     move leaves the paint as it was and says why in the panel."""
+    move_many(mat, [(name, value)])
+
+
+def move_many(mat, moves):
+    """Moves (name, value) pairs at once (a colour picked: its hue, saturation and lightness),
+    one call of the core."""
     global last_move_seconds
     t0 = time.perf_counter()
     try:
-        st = state_of(mat).moved([(name, value)])
+        st = state_of(mat).moved(moves)
     except native.core.FlakelabError as err:
         mat.flakelab.last_error = str(err)
         try:

@@ -82,46 +82,92 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
             return
         paint = st.paint
         layout.operator("flakelab.match_readings", icon="EYEDROPPER")
-        _draw_sliders(layout, context, state, st)
-        _draw_environment(layout, context)
-        _draw_views(layout, context)
-        _draw_preview(layout, context)
-        e = paint["effective"]
-        col = layout.column(align=True)
-        col.label(text=f"Paint: {paint['name']}")
-        col.label(text=f"a_eff  {_rgb(e['a_eff'])}")
-        col.label(text=f"R_eff  {_rgb(e['r_eff'])}")
-        a = st.attributes
-        spread = f"glitter spread {a['glitter_spread']:.2f}°   " if "glitter_spread" in a else ""
-        col.label(text=f"{spread}η {e['eta']:.3f}   w {e['w']:.4f}")
-        c = paint.get("composition")
-        if c:
-            box = layout.box()
-            box.label(text="Composition")
-            box.label(text=f"substrate albedo  {_rgb(c['substrate_albedo'])}")
-            box.label(text=f"flake reflectance {_rgb(c['flake_reflectance'])}")
-            box.label(text=f"{c['flake_density']:.3g} flakes/mm³, {c['flake_area']:.0f} µm², {c['thickness']:.1f} µm")
-            populations = len(c.get("flakes") or [None])
-            box.label(text=f"{c.get('flake_kind', 'translucent')} flakes, {populations} population{'s' if populations > 1 else ''}")
+        layout.label(text=f"Paint: {paint['name']}" + (f"  (from {state.source})" if state.source else ""))
+        body = _section(layout, "flakelab_appearance", "Appearance", "SHADING_RENDERED")
+        if body:
+            _draw_sliders(body, context, state, st)
+        body = _section(layout, "flakelab_readings", "Readings", "COLOR")
+        if body:
+            _draw_readings(body, state, st.readings)
         f = paint.get("fit")
         if f:
-            box = layout.box()
-            worst = max(f["per_geometry"], key=lambda g: g["log_rms"], default=None)
-            where = f", worst at {worst['incidence_deg']:g}° incidence" if worst else ""
-            box.label(text=f"Fit: {native.core.fit_judgement(f['log_rms'])} (RMS log error {f['log_rms']:.3f}{where}), {f['samples']} samples")
-            for pop in f.get("populations", []):
-                box.label(text=f"  flake population {pop['spread_deg']:.2f}° ± {pop['spread_deg_se']:.2f}°, R_eff {_rgb(pop['r_eff'])}")
-            for g in f["per_geometry"]:
-                box.label(text=f"  incidence {g['incidence_deg']:g}°: {g['log_rms']:.3f}")
-            for w in f.get("warnings", []):
-                box.label(text=w, icon="INFO")
-        r = st.readings
-        box = layout.box()
-        box.label(text=f"Readings: flop index {r['flop_index']:.2f}")
-        for a in r["multi_angle"]:
-            lab = a["lab"]
-            box.label(text=f"  {a['aspecular_deg']:>5g}°  L* {lab['l']:.1f}  a* {lab['a']:.1f}  b* {lab['b']:.1f}")
-        box.label(text="  gloss " + ", ".join(f"{g['incidence_deg']:g}°: {g['gloss_units']:.1f} GU" for g in r["gloss"]))
+            body = _section(layout, "flakelab_fit", f"Fit: {native.core.fit_judgement(f['log_rms'])}", "GRAPH", closed=True)
+            if body:
+                _draw_fit(body, f)
+        body = _section(layout, "flakelab_composition", "Composition", "EXPERIMENTAL", closed=True)
+        if body:
+            _draw_composition(body, context, paint)
+        body = _section(layout, "flakelab_views", "Studio and Views", "SCENE_DATA", closed=True)
+        if body:
+            _draw_environment(body, context)
+            _draw_views(body, context)
+        body = _section(layout, "flakelab_preview", "Exact Preview", "IMAGE_DATA")
+        if body:
+            _draw_preview(body, context)
+
+
+def _section(layout, idname, title, icon, closed=False):
+    """A section that folds (Blender's layout panels, 4.1+): its body, or None while folded."""
+    header, body = layout.panel(idname, default_closed=closed)
+    header.label(text=title, icon=icon)
+    return body
+
+
+def _pct(v):
+    return " ".join(f"{100 * x:.1f}" for x in v) + " %"
+
+
+def _draw_readings(layout, state, readings):
+    """The flop strip: a swatch per aspecular angle of the multi-angle readings, with its L*."""
+    angles = readings["multi_angle"][: properties.FLOP_SWATCHES]
+    strip = layout.row(align=True)
+    for k, _ in enumerate(angles):
+        strip.prop(state, f"flop_{k}", text="")
+    labels = layout.row(align=True)
+    for a in angles:
+        labels.label(text=f"{a['aspecular_deg']:g}°")
+    lstar = layout.row(align=True)
+    for a in angles:
+        lstar.label(text=f"L* {a['lab']['l']:.0f}")
+    layout.label(text=f"Flop index {readings['flop_index']:.1f} (0 solid colour … 15+ strong metallic flop)")
+    layout.label(text="Gloss " + ", ".join(f"{g['incidence_deg']:g}°: {g['gloss_units']:.0f} GU" for g in readings["gloss"]))
+
+
+def _draw_fit(layout, f):
+    worst = max(f["per_geometry"], key=lambda g: g["log_rms"], default=None)
+    where = f", worst at {worst['incidence_deg']:g}° incidence" if worst else ""
+    layout.label(text=f"RMS log error {f['log_rms']:.3f}{where}; {f['samples']} samples")
+    layout.label(text="(excellent < 0.10, good < 0.25, fair < 0.45, else poor)")
+    for pop in f.get("populations", []):
+        layout.label(text=f"  flakes oriented within {pop['spread_deg']:.2f}° ± {pop['spread_deg_se']:.2f}°, reflecting {_pct(pop['r_eff'])}")
+    for g in f["per_geometry"]:
+        layout.label(text=f"  incidence {g['incidence_deg']:g}°: {g['log_rms']:.3f}")
+    for w in f.get("warnings", []):
+        layout.label(text=w, icon="INFO")
+
+
+def _draw_composition(layout, context, paint):
+    """The paint maker's terms first (binder, flakes, base coat); the model's effective
+    parameters folded below them."""
+    c = paint.get("composition")
+    if c:
+        diameter = 2.0 * (c["flake_area"] / 3.141592653589793) ** 0.5
+        kind = {"opaque": "opaque (aluminium-like)", "translucent": "translucent (pearl, mica)"}.get(c.get("flake_kind"), c.get("flake_kind"))
+        populations = len(c.get("flakes") or [None])
+        layout.label(text=f"Clear binder: refractive index {c['eta']:.2f}")
+        layout.label(text=f"Flakes: {kind}, {diameter:.0f} µm across, {c['flake_density']:.3g} per mm³")
+        layout.label(text=f"  reflecting {_pct(c['flake_reflectance'])} (R G B); {populations} orientation grade{'s' if populations > 1 else ''}")
+        layout.label(text=f"Base coat (pigment): reflects {_pct(c['substrate_albedo'])} (R G B)")
+        layout.label(text=f"Film: {c['thickness']:.0f} µm flake layer")
+    else:
+        layout.label(text="No composition: this paint cannot be made inside the manufacturing limits", icon="INFO")
+    header, body = layout.panel("flakelab_effective", default_closed=True)
+    header.label(text="Model parameters")
+    if body:
+        e = paint["effective"]
+        body.label(text=f"shade albedo a_eff {_rgb(e['a_eff'])}")
+        body.label(text=f"flake reflectance R_eff {_rgb(e['r_eff'])}")
+        body.label(text=f"binder η {e['eta']:.3f}, gloss width w {e['w']:.4f} rad, flake spread δ {e['delta']:.5f} rad²")
 
 
 def _draw_sliders(layout, context, state, st):
@@ -129,12 +175,13 @@ def _draw_sliders(layout, context, state, st):
     (the last move's, from the paint's state)."""
     ranges = st.ranges
     bound = {m["attribute"]: m["binding"] for m in (st.report or {}).get("moves", []) if m.get("binding")}
-    box = layout.box()
-    row = box.row()
-    row.label(text="Appearance", icon="SHADING_RENDERED")
-    row.prop(state, "sparkle")
+    box = layout
+    box.prop(state, "sparkle")
+    swatch = {names[0]: prop for prop, names in paint_ops.COLOURS.items()}
     for a in properties.SLIDERS:
         name = a["name"]
+        if name in swatch:
+            box.prop(state, swatch[name])
         col = box.column(align=True)
         row = col.row(align=True)
         if name in bound:
@@ -143,6 +190,7 @@ def _draw_sliders(layout, context, state, st):
         r = ranges.get(name)
         if r:
             unit = properties.UNITS.get(name, "")
+            unit = unit if unit in ("", "°") else " " + unit
             col.label(text=f"feasible {r['lo']:.4g} – {r['hi']:.4g}{unit}")
         if name in bound:
             b = bound[name]
@@ -154,8 +202,8 @@ def _draw_sliders(layout, context, state, st):
 def _draw_preview(layout, context):
     """The exact preview: the view, its size, the button, its state and its image."""
     settings = context.scene.flakelab_preview
-    box = layout.box()
-    box.label(text="Exact Preview (the model itself)", icon="IMAGE_DATA")
+    box = layout
+    box.label(text="The model itself, shaded in milliseconds per slider move")
     box.prop(settings, "camera", text="View", icon="CAMERA_DATA")
     box.prop(settings, "percent")
     row = box.row(align=True)

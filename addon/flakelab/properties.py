@@ -7,6 +7,7 @@ shows. The sliders themselves — names, labels, units, ranges, tooltips — are
 table (`flakelab.attribute_table`), not typed again here.
 """
 
+import colorsys
 import math
 
 import bpy
@@ -41,6 +42,23 @@ def _sparkle_update(self, context):
     paint_ops.set_sparkle(self.id_data, self.sparkle)
 
 
+def _colour_update(names):
+    """A colour picked in Blender's picker: its HSL as the three attributes, one design move."""
+    def update(self, context):
+        if paint_ops.syncing() or native.core is None or not self.paint_json:
+            return
+        h, l, s = colorsys.rgb_to_hls(*(min(max(v, 0.0), 1.0) for v in getattr(self, names[0])))
+        paint_ops.move_many(self.id_data, [(names[1], 360.0 * h), (names[2], s), (names[3], l)])
+
+    return update
+
+
+#: Swatches of the readings' flop strip: a colour per aspecular angle of the multi-angle readings.
+FLOP_SWATCHES = 8
+#: Decimals shown per unit: a hue in tenths of a degree, a density in whole glints.
+PRECISION = {"°": 1, "/mm²": 0, "µm": 1}
+
+
 def _annotations():
     ann = {
         "paint_json": bpy.props.StringProperty(name="Paint", description="The paint file (flakelab.paint/2) of this material"),
@@ -58,8 +76,20 @@ def _annotations():
         unit = f" ({a['symbol']})" if a["symbol"] else ""
         # Hard min/max: a typed value beyond what any paint allows is clamped there, as a drag is.
         ann[a["name"]] = bpy.props.FloatProperty(
-            name=a["label"], soft_min=lo, soft_max=hi, min=a["min"], max=a["max"], step=_step(lo, hi), precision=3,
-            description=f"{a['description']}{unit}. The other attributes stay as they are", update=_slider_update(a["name"]),
+            name=a["label"] + unit, soft_min=lo, soft_max=hi, min=a["min"], max=a["max"], step=_step(lo, hi),
+            precision=PRECISION.get(a["symbol"], 3),
+            description=f"{a['description']}. The other attributes stay as they are", update=_slider_update(a["name"]),
+        )
+    for prop, names in paint_ops.COLOURS.items():
+        what = "shade (the colour away from the highlight)" if prop.startswith("shade") else "glitter (the flakes' glow; lightness is its intensity)"
+        ann[prop] = bpy.props.FloatVectorProperty(
+            name=prop.split("_")[0].title(), subtype="COLOR", size=3, min=0.0, max=1.0, update=_colour_update((prop, *names)),
+            description=f"The {what}, picked in Blender's colour picker: its hue, saturation and lightness move the three sliders below at once",
+        )
+    for k in range(FLOP_SWATCHES):
+        ann[f"flop_{k}"] = bpy.props.FloatVectorProperty(
+            name=f"Reading {k + 1}", subtype="COLOR", size=3, min=0.0, soft_max=1.0,
+            description="The paint's colour at this aspecular angle (the multi-angle reading; shown, not edited)",
         )
     return ann
 

@@ -34,6 +34,10 @@ class Layout:
     calls = 0
     alert = False
 
+    def panel(self, idname, default_closed=False):
+        Layout.calls += 1
+        return self, self
+
     def __getattr__(self, name):
         def call(*a, **k):
             Layout.calls += 1
