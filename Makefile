@@ -51,14 +51,16 @@ $(VPY53):
 venv: $(VPY)
 
 wheel: $(VPY)
-	rm -f dist/flakelab-*.whl
-	$(VENV)/bin/maturin build --release --quiet --out dist
-	$(VPY) -m pip install --quiet --force-reinstall --no-deps dist/flakelab-*.whl
-	touch $(WHEEL_STAMP)
+	@rm -f dist/flakelab-*.whl
+	@# maturin's progress lines only when the build fails; its last line ("Built wheel … to …") always
+	@out=$$($(VENV)/bin/maturin build --release --quiet --out dist 2>&1) || { echo "$$out"; exit 1; }; echo "$$out" | tail -n 1
+	@$(VPY) -m pip install --quiet --force-reinstall --no-deps dist/flakelab-*.whl
+	@touch $(WHEEL_STAMP)
 
 demo: wheel
-	$(VPY) -m flakelab demo --out out
-	$(VPY) addon/main_job.py out
+	@echo "make demo: fit the sample measurement, readings, plots (python -m flakelab demo), then in Blender the views, the exact preview and the exports (addon/main_job.py), all into out/"
+	@$(VPY) -m flakelab demo --out out
+	@$(VPY) addon/main_job.py out
 
 lint: $(VPY)
 	cargo fmt --all -- --check

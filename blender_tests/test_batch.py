@@ -53,9 +53,17 @@ def test_fit_skips_a_bad_file_and_reruns_identically(batch, measurements, tmp_pa
     assert [Path(f).read_bytes() for f in files] == first, "a re-run must give identical paint files"
 
 
-def test_render_views_and_contact_sheet(batch, tmp_path):
+def test_render_views_and_contact_sheet(batch, tmp_path, capfd, monkeypatch):
     out = tmp_path / "renders"
+    monkeypatch.delenv("FLAKELAB_VERBOSE", raising=False)
     assert batch.main(["render", "preset:blue-metallic", "--views", "front,three_quarter", "--size", "64x48", "--samples", "4", "-o", str(out)]) == 0
+    # A line per view a person can read; Cycles' own log (a line per stage and sample) only with --verbose.
+    printed = capfd.readouterr().out.splitlines()
+    assert not [line for line in printed if "Fra:" in line or "Saved:" in line], printed
+    assert [line for line in printed if line.startswith("  blue-metallic: front ")] == [
+        line for line in printed if ", three_quarter " in line and line.endswith(" at 64×48, 4 samples")] and len(printed) == 3, printed
+    assert batch.main(["--verbose", "render", "preset:blue-metallic", "--views", "front", "--size", "64x48", "--samples", "1", "-o", str(out)]) == 0
+    assert "Saved:" in capfd.readouterr().out  # the renderer's own line (Blender 4 and 5 alike)
     d = out / "blue-metallic"
     assert sorted(os.listdir(d)) == ["contact_sheet.png", "front.png", "three_quarter.png"]
     img = bpy.data.images.load(str(d / "contact_sheet.png"), check_existing=False)

@@ -160,7 +160,7 @@ def render_still(scene, path):
     try:
         with native.files.atomic_path(path) as tmp:
             scene.render.filepath = tmp
-            bpy.ops.render.render(write_still=True, scene=scene.name)
+            default_scene.render(scene)
     finally:
         scene.render.filepath = before
 
@@ -177,7 +177,7 @@ def render_views(paint_text, out_dir, views, size, samples, sparkle=False, progr
         default_scene.set_environment(scene, *environment)
     mat.flakelab.sparkle = sparkle
     paint_ops.set_paint_text(mat, paint_text)  # the table fitted once, with the sparkle set
-    default_scene.configure_render(scene, size[0], size[1], samples)
+    default_scene.configure_render(scene, size[0], size[1], samples, sparkle=sparkle)
     os.makedirs(out_dir, exist_ok=True)
     paths, seconds = [], []
     for k, view in enumerate(views):
@@ -221,8 +221,7 @@ def cmd_render(args):
         out_dir = native.names.inside(args.output, name)
         paths, seconds = render_views(text, out_dir, views, size, args.samples, args.sparkle, environment=environment)
         sheet = contact_sheet(paths, native.names.inside(out_dir, "contact_sheet.png"))
-        for v, s in zip(views, seconds):
-            print(f"  {name} {v}: {s:.2f} s at {size[0]}×{size[1]}, {args.samples} samples")
+        print(f"  {name}: " + ", ".join(f"{v} {s:.1f} s" for v, s in zip(views, seconds)) + f" at {size[0]}×{size[1]}, {args.samples} samples")
         return sheet
 
     return _each(args.paints, "render", job)
@@ -255,11 +254,10 @@ def cmd_preview(args):
             loaded[view] = native.core.Preview(path, key)
             print(f"flakelab preview: {view}: G-buffer {path} is current")
         except native.core.FlakelabError as err:
-            print(f"flakelab preview: {view}: building the G-buffer ({err})")
             t0 = time.perf_counter()
             preview.render_pass(scene, cam, mat, view, size, path)
             loaded[view] = native.core.Preview(path, key)
-            print(f"flakelab preview: {view}: pass {time.perf_counter() - t0:.1f} s")
+            print(f"flakelab preview: {view}: building the G-buffer ({err}): pass {time.perf_counter() - t0:.1f} s")
 
     names = native.names.Names()
     if not args.gbuffers:
@@ -270,14 +268,15 @@ def cmd_preview(args):
         name = _name(names, "preview", json.loads(text)["name"], spec)
         out_dir = native.names.inside(args.output, name)
         os.makedirs(out_dir, exist_ok=True)
-        paths = []
+        paths, times = [], []
         for view in views:
             pv = loaded[view]
             out = native.names.inside(out_dir, f"{view}.png")
             t0 = time.perf_counter()
             pv.write_png(text, out, sparkle=args.sparkle)
-            print(f"  {name} {view}: {1e3 * (time.perf_counter() - t0):.1f} ms at {pv.width}×{pv.height}")
+            times.append(f"{view} {1e3 * (time.perf_counter() - t0):.1f} ms")
             paths.append(out)
+        print(f"  {name}: {', '.join(times)} at {size[0]}×{size[1]}")
         return contact_sheet(paths, native.names.inside(out_dir, "contact_sheet.png"))
 
     return _each(args.paints, "preview", job)
@@ -364,6 +363,7 @@ def _environment_options(p):
 
 def build_parser():
     p = _Parser(prog="blender --background --command flakelab", description=__doc__.split("\n\n")[0])
+    p.add_argument("--verbose", action="store_true", help="print the renderer's own log too (one line per stage and sample)")
     sub = p.add_subparsers(dest="command", required=True)
     f = sub.add_parser("fit", help="one paint JSON per measurement")
     f.add_argument("measurements", nargs="+")
@@ -406,6 +406,8 @@ def main(argv):
         return 2
     try:
         args = build_parser().parse_args(list(argv))
+        if args.verbose:
+            os.environ[default_scene.VERBOSE_ENV] = "1"
         done, failed = args.run(args)
     except Usage as err:
         print(f"flakelab: usage: {err}", file=sys.stderr)

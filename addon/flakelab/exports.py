@@ -39,7 +39,7 @@ def asset_preview(mat, size=64):
         tmp = bpy.app.tempdir or tempfile.gettempdir()
         path = native.names.inside(tmp, f"flakelab_preview_{native.names.safe_name(mat.name)}.png")
         scene.render.filepath = path
-        bpy.ops.render.render(write_still=True, scene=scene.name)
+        default_scene.render(scene)
         img = bpy.data.images.load(path, check_existing=False)
         px = list(img.pixels[:])
         bpy.data.images.remove(img)

@@ -215,7 +215,7 @@ class FLAKELAB_OT_render_views(bpy.types.Operator):
             default_scene.set_environment(self.scene, *env)
             self.cameras = list(found["cameras"].items())
         # Every setting changed is put back when the views are done, cancelled or failed.
-        self.saved = default_scene.configure_render(self.scene, w, h, samples)
+        self.saved = default_scene.configure_render(self.scene, w, h, samples, sparkle=context.material.flakelab.sparkle)
         self.saved.remember(self.scene, "camera")
         # One file per camera, named from the camera's name (flakelab.names): cameras whose
         # names make the same file get NAME-2, ...; the contact sheet's name is reserved.

@@ -16,7 +16,7 @@ import numpy as np
 from mathutils import Vector
 
 from . import native
-from .scene import Saved
+from .scene import Saved, render as render_scene
 
 FORMAT = "flakelab.gbuffer/1"
 GROUP = "flakelab_"
@@ -180,6 +180,8 @@ def _exr_multilayer(saved, settings):
     saved.remember(settings, "color_depth")
     saved.remember(settings, "exr_codec")
     if bpy.app.version >= (5, 0, 0):
+        # Blender 5 resets the format when the media type changes: the format is put back after it.
+        saved.remember(settings, "file_format")
         saved.set(settings, "media_type", "MULTI_LAYER_IMAGE")
     else:
         saved.set(settings, "file_format", "OPEN_EXR_MULTILAYER")
@@ -231,7 +233,7 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
             saved.set(o, "visible_camera", False)
         if progress:
             progress(f"{view}: backdrop")
-        bpy.ops.render.render(write_still=True)
+        render_scene(scene)
         for o in paint_objects:
             o.visible_camera = True
         # 2. The pass: white Lambertian override, direct light only, one light group per light.
@@ -304,7 +306,7 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
         if progress:
             progress(f"{view}: G-buffer pass ({len(lights)} lights)")
         bpy.context.view_layer.update()
-        bpy.ops.render.render(write_still=True)
+        render_scene(scene)
         meta = {
             "format": FORMAT, "view": view, "scene_key": key, "width": size[0], "height": size[1],
             "camera": _camera_meta(camera, size), "lights": lights, "paint_index": 1, "group_prefix": GROUP,

@@ -6,8 +6,11 @@ own `.exr`/`.hdr`.
 
 Geometry comes from bmesh (no operators, so it builds in `--background` and from any context)."""
 
+import contextlib
 import math
 import os
+import sys
+import tempfile
 
 import bmesh
 import bpy
@@ -296,9 +299,11 @@ class Saved:
         self.items = []
 
 
-def configure_render(scene, width, height, samples, engine="CYCLES", saved=None):
-    """Small, deterministic Cycles settings (CPU, denoised where Blender has the denoiser). With
-    `saved` (a `Saved`), every value changed is remembered, to be put back by `saved.restore()`."""
+def configure_render(scene, width, height, samples, engine="CYCLES", saved=None, sparkle=False):
+    """Deterministic Cycles settings: CPU, adaptive sampling (Cycles' default noise threshold),
+    and Blender's denoiser where the build has it — but not over sparkle, whose single-pixel
+    glints a denoiser takes for noise and erases. With `saved` (a `Saved`), every value changed
+    is remembered, to be put back by `saved.restore()`."""
     saved = saved or Saved()
     r, c = scene.render, scene.cycles
     saved.set(r, "engine", engine)
@@ -309,7 +314,8 @@ def configure_render(scene, width, height, samples, engine="CYCLES", saved=None)
         saved.set(c, "device", "CPU")
         saved.set(c, "samples", samples)
         saved.set(c, "seed", 0)
-        saved.set(c, "use_denoising", bool(getattr(bpy.app.build_options, "openimagedenoise", False)))
+        saved.set(c, "use_adaptive_sampling", True)
+        saved.set(c, "use_denoising", bool(getattr(bpy.app.build_options, "openimagedenoise", False)) and not sparkle)
         # Glossy paint on a diffuse floor makes caustics that only fireflies can show at
         # these sample counts: off, and indirect light clamped.
         saved.set(c, "caustics_reflective", False)
@@ -319,7 +325,48 @@ def configure_render(scene, width, height, samples, engine="CYCLES", saved=None)
     # The depth first: changing the format may change it.
     saved.remember(r.image_settings, "color_depth")
     if bpy.app.version >= (5, 0, 0):
+        # Blender 5 resets the format when the media type changes: the format is put back after it.
+        saved.remember(r.image_settings, "file_format")
         saved.set(r.image_settings, "media_type", "IMAGE")
     saved.set(r.image_settings, "file_format", "PNG")
     saved.set(r.image_settings, "color_depth", "8")
     return saved
+
+
+#: Set (FLAKELAB_VERBOSE=1, or the batch's --verbose) to see the renderer's own log.
+VERBOSE_ENV = "FLAKELAB_VERBOSE"
+
+
+@contextlib.contextmanager
+def _renderer_log_hidden():
+    """Cycles writes a line per stage and sample to the process's stdout; a person reading a
+    batch wants one line per view. The log is kept aside and printed (its last lines, to stderr)
+    only where the render fails."""
+    if os.environ.get(VERBOSE_ENV) == "1":
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile() as log:
+        os.dup2(log.fileno(), 1)
+        failed = False
+        try:
+            yield
+        except BaseException:
+            failed = True
+            raise
+        finally:
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+            if failed:
+                log.seek(0)
+                tail = log.read().decode("utf-8", "replace").splitlines()[-20:]
+                print("the renderer's last lines:\n  " + "\n  ".join(tail), file=sys.stderr)
+
+
+def render(scene, write_still=True):
+    """Renders `scene` (not necessarily the window's) with Blender's renderer, its log hidden
+    unless asked for (`VERBOSE_ENV`)."""
+    with _renderer_log_hidden():
+        bpy.ops.render.render(write_still=write_still, scene=scene.name)
