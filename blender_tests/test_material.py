@@ -274,8 +274,8 @@ EXPORT_ERROR = {}
 #: above: the patch renders' sampling noise moves these figures by less than 3 %, and a wrong
 #: parameter moves them by far more (a wrong coat roughness triples silver's median).
 EXPORT_STATED = {
-    "silver-metallic": (4.8, 11.4), "blue-metallic": (6.6, 37.6), "red-metallic": (3.9, 18.9), "white-pearl": (16.0, 39.6),
-    "gold-metallic": (7.1, 21.2), "dark-grey-metallic": (6.4, 15.0), "solid-yellow": (13.6, 16.0),
+    "silver-metallic": (5.4, 10.8), "blue-metallic": (4.2, 35.5), "red-metallic": (3.9, 18.5), "white-pearl": (3.8, 25.3),
+    "gold-metallic": (8.1, 22.1), "dark-grey-metallic": (6.6, 15.1), "solid-yellow": (2.9, 9.2),
 }
 
 

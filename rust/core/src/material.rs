@@ -23,7 +23,7 @@ mod sparkle;
 mod table;
 
 pub use closure::{beckmann, beckmann_aniso};
-pub use export::{openpbr, read_table_exr, write_table_exr, OpenPbr};
+pub use export::{albedos_at_normal_view, openpbr, read_table_exr, write_table_exr, OpenPbr};
 pub use fidelity::{
     delta_e_of_brdf, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, stats, FIDELITY_GAMMA_DEG,
     FIDELITY_SIGMA_DEG, OUT_OF_PLANE_PHI_DEG, OUT_OF_PLANE_THETA_DEG,

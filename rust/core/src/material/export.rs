@@ -77,11 +77,14 @@ pub fn read_table_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>
     Ok((attrs, image.layer_data.channel_data.pixels.1))
 }
 
-/// OpenPBR surface parameters for a paint, from its material table at normal view: the coat is
-/// the binder (IOR η, the gloss lobe's roughness); the base mixes a metal (the flake lobes) and a
-/// diffuse (the shade) by metalness = the flakes' share of the reflectance's luminance, with
-/// `base_color` their sum (a Beckmann lobe of colour C reflects ≈ C, the diffuse one A). The
-/// flakes' view dependence and sparkle have no place in the standard.
+/// OpenPBR surface parameters for a paint: the coat is the binder (IOR η, the gloss lobe's
+/// roughness from the material table at normal view); the base mixes a metal (the flakes) and a
+/// diffuse (the shade) by metalness = the flakes' share of the luminance of the directional
+/// albedo at normal view, with `base_color` the sum of the two albedos — the model's own terms
+/// ([`albedos_at_normal_view`]), not the table's closures, whose broad Beckmann lobe carries
+/// part of the shade (a flake-free paint once exported 93 % metal). The metal's roughness is
+/// the table's flake lobe's. The flakes' view dependence and sparkle have no place in the
+/// standard.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct OpenPbr {
     pub base_weight: f64,
@@ -97,13 +100,14 @@ pub struct OpenPbr {
 
 pub fn openpbr(p: &Effective, lut: &MaterialTable) -> OpenPbr {
     let k = TABLE_COLUMNS - 1; // normal view
-    let flakes = lut.flake[k] + lut.broad[k];
-    let total = flakes + lut.shade[k];
+    let (flakes, shade) = albedos_at_normal_view(p);
+    let total = flakes + shade;
     let lum = Rgb::luminance;
+    let metalness = if lum(total) > 0.0 { lum(flakes) / lum(total) } else { 0.0 };
     OpenPbr {
         base_weight: 1.0,
         base_color: total.map(|v| v.min(1.0)).0,
-        base_metalness: lum(flakes) / lum(total).max(1e-9),
+        base_metalness: metalness,
         specular_weight: 0.0,
         specular_roughness: lut.alpha_flake[k].sqrt(),
         coat_weight: 1.0,
@@ -111,4 +115,30 @@ pub fn openpbr(p: &Effective, lut: &MaterialTable) -> OpenPbr {
         coat_roughness: lut.alpha_gloss[k].sqrt(),
         coat_color: [1.0; 3],
     }
+}
+
+/// The directional albedos ∫ f cos θi dω of the flake and the shade terms of the model for a
+/// viewer along the normal. The terms are then symmetric about the normal, so the integral is
+/// 2π ∫₀^{π/2} f(θi) cos θi sin θi dθi, by Gauss–Legendre with fine panels over the sharpest
+/// flake lobe (its width in θi is about 2η√δ_k) and coarser ones beyond.
+pub fn albedos_at_normal_view(p: &Effective) -> (Rgb, Rgb) {
+    use crate::fresnel::gauss_legendre_nodes;
+    use crate::model::Geometry;
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let lobes = p.lobes();
+    let sharpest = p.flakes.populations(p.delta, p.r_eff).iter().map(|(d, _)| *d).fold(p.delta, f64::min);
+    let near = (12.0 * p.eta * sharpest.sqrt()).min(FRAC_PI_2);
+    let (mut flakes, mut shade) = (Rgb::ZERO, Rgb::ZERO);
+    let mut visit = |t: f64, wt: f64| {
+        let wi = [t.sin(), 0.0, t.cos()];
+        let terms = p.terms_with(&Geometry::new(wi, [0.0, 0.0, 1.0], p.eta), &lobes);
+        let k = 2.0 * PI * wt * t.cos() * t.sin();
+        flakes = flakes + terms.glitter * k;
+        shade = shade + terms.shade * k;
+    };
+    gauss_legendre_nodes(0.0, near, 16, &mut visit);
+    if near < FRAC_PI_2 {
+        gauss_legendre_nodes(near, FRAC_PI_2, 16, &mut visit);
+    }
+    (flakes, shade)
 }

@@ -1,0 +1,93 @@
+//! The OpenPBR export's parameters against independent expectations: the directional albedos
+//! of the shade (a closed form in the Fresnel transmittance, integrated here with its own
+//! Fresnel and a midpoint rule) and of the flakes (a brute-force 2D quadrature of the model over
+//! the hemisphere), the metalness of paints without flakes or without shade, and the coat's
+//! roughness against the Gaussian–Beckmann correspondence α = w/√2 (README "Exports").
+
+use flakelab_core::material::{albedos_at_normal_view, fit_table, openpbr};
+use flakelab_core::model::Effective;
+use flakelab_core::rgb::Rgb;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Unpolarised Fresnel reflectance of a dielectric of index `eta` seen from air, written out
+/// here (not the core's `fresnel`).
+fn fresnel(cos_i: f64, eta: f64) -> f64 {
+    let sin_t2 = (1.0 - cos_i * cos_i) / (eta * eta);
+    let cos_t = (1.0 - sin_t2).sqrt();
+    let rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    let rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    0.5 * (rs * rs + rp * rp)
+}
+
+/// The shade's directional albedo per unit a_eff for a viewer along the normal: the shade term
+/// a (1 − F(θi))(1 − F(0))/π (the paper's substrate term with the README's 1/π) integrated
+/// over the hemisphere, 2 (1 − F(0)) ∫ (1 − F(θ)) cos θ sin θ dθ, midpoint rule of 200 000 steps.
+fn shade_albedo_per_a(eta: f64) -> f64 {
+    let n = 200_000;
+    let h = FRAC_PI_2 / n as f64;
+    let integral: f64 = (0..n).map(|k| (k as f64 + 0.5) * h).map(|t| (1.0 - fresnel(t.cos(), eta)) * t.cos() * t.sin() * h).sum();
+    2.0 * (1.0 - fresnel(1.0, eta)) * integral
+}
+
+#[test]
+fn a_paint_without_flakes_exports_as_a_dielectric_with_the_shade_s_albedo() {
+    for eta in [1.4, 1.5, 1.6] {
+        let a = Rgb([0.3, 0.1, 0.05]);
+        let p = Effective::new(a, Rgb::ZERO, 6f64.to_radians().powi(2), eta, 0.05).unwrap();
+        let o = openpbr(&p, &fit_table(&p));
+        assert_eq!(o.base_metalness, 0.0, "metalness of a flake-free paint (η {eta})");
+        let want = shade_albedo_per_a(eta);
+        for c in 0..3 {
+            // 1e-6: the two quadratures (Gauss–Legendre 512 nodes against a 2·10⁵-step midpoint
+            // rule) of a smooth integrand agree far better than that.
+            let got = o.base_color[c] / a[c];
+            assert!((got / want - 1.0).abs() < 1e-6, "base_color[{c}]/a_eff at η {eta}: {got} against the shade's albedo {want}");
+        }
+        assert_eq!(o.coat_ior, eta, "coat IOR is the binder's index");
+        assert_eq!((o.base_weight, o.coat_weight, o.specular_weight, o.coat_color), (1.0, 1.0, 0.0, [1.0; 3]));
+    }
+}
+
+#[test]
+fn a_paint_without_shade_exports_as_a_metal_with_the_flakes_albedo() {
+    let r = Rgb([0.2, 0.12, 0.05]);
+    for spread_deg in [1.0f64, 6.0, 15.0] {
+        let p = Effective::new(Rgb::ZERO, r, spread_deg.to_radians().powi(2), 1.5, 0.05).unwrap();
+        let o = openpbr(&p, &fit_table(&p));
+        assert_eq!(o.base_metalness, 1.0, "metalness of a shade-free paint (√δ {spread_deg}°)");
+        // Brute force: ∫ f cos θi dω over the hemisphere on a (θ, φ) midpoint grid fine enough for
+        // the sharpest lobe (2000 × 64 cells; the integrand is symmetric in φ when wo = n, so φ
+        // checks the core's symmetry argument too).
+        let (nt, np) = (2000, 64);
+        let mut want = Rgb::ZERO;
+        for i in 0..nt {
+            let t = (i as f64 + 0.5) * FRAC_PI_2 / nt as f64;
+            for j in 0..np {
+                let phi = (j as f64 + 0.5) * 2.0 * PI / np as f64;
+                let wi = [t.sin() * phi.cos(), t.sin() * phi.sin(), t.cos()];
+                let d_omega = t.sin() * (FRAC_PI_2 / nt as f64) * (2.0 * PI / np as f64);
+                want = want + p.terms(wi, [0.0, 0.0, 1.0]).glitter * (t.cos() * d_omega);
+            }
+        }
+        let (flakes, shade) = albedos_at_normal_view(&p);
+        assert_eq!(shade, Rgb::ZERO);
+        for c in 0..3 {
+            // 1e-4: the midpoint grid's error over the sharpest (1°) lobe, measured 9e-6.
+            assert!((flakes[c] / want[c] - 1.0).abs() < 1e-4, "flake albedo[{c}] at √δ {spread_deg}°: {} against {}", flakes[c], want[c]);
+            assert!((o.base_color[c] - flakes[c].min(1.0)).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn the_coat_roughness_follows_the_gloss_width() {
+    // A Gaussian lobe e^{(cos Θ − 1)/w²} about the mirror is, near normal view, Beckmann's
+    // e^{−tan²θh/α²} with Θ ≈ 2θh: α = w/√2; OpenPBR's roughness is √α.
+    for w in [0.01, 0.02, 0.05, 0.1] {
+        let p = Effective::new(Rgb([0.2, 0.2, 0.2]), Rgb([0.1, 0.1, 0.1]), 0.01, 1.5, w).unwrap();
+        let o = openpbr(&p, &fit_table(&p));
+        let want = (w / 2f64.sqrt()).sqrt();
+        // 1 %: the table's roughness is fitted over view and light directions, not read off.
+        assert!((o.coat_roughness / want - 1.0).abs() < 0.01, "coat roughness at w {w}: {} against √(w/√2) = {want}", o.coat_roughness);
+    }
+}
