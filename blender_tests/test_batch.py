@@ -103,18 +103,29 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
         import MaterialX as mx
         from pxr import Usd, UsdShade
 
+        # Each file states the export's error against the model, as the batch printed it.
+        printed = capsys.readouterr().out
+        errors = {}
         for f in sorted(mtlx.glob("*.mtlx")):
             doc = mx.createDocument()
             mx.readFromXmlFile(doc, str(f))
             ok, msg = doc.validate()
             assert ok, msg
             assert doc.getNodes()[0].getCategory() == "open_pbr_surface"
+            m = doc.getMaterialNodes()[0]
+            errors[f.stem] = tuple(float(m.getAttribute(f"flakelab_error_de00_{k}")) for k in ("median", "p95", "max"))
+            assert f"preset:{f.stem}: ΔE00 against the Flakelab model: median {errors[f.stem][0]:.2f}, p95 {errors[f.stem][1]:.2f}" in printed, printed
+        # The figures the README states for the presets (measured in 4.5; 6 %: Blender 5.3's
+        # Principled BSDF renders the pearl's median 4 % lower).
+        assert errors["white-pearl"][:2] == pytest.approx((3.82, 25.27), rel=0.06), errors
         stages = sorted(usd.glob("*.usda"))
         assert len(stages) == 2
         for f in stages:
             stage = Usd.Stage.Open(str(f))
             mats = [p for p in stage.Traverse() if p.IsA(UsdShade.Material)]
-            assert len(mats) == 1 and stage.GetRootLayer().customLayerData["flakelab:version"]
+            data = stage.GetRootLayer().customLayerData
+            assert len(mats) == 1 and data["flakelab:version"]
+            assert (data["flakelab:error_de00_median"], data["flakelab:error_de00_p95"]) == pytest.approx(errors[f.stem][:2], abs=1e-3)
     # The fitted tables carry their provenance in the EXR header, and the pixels the material uses.
     tables = sorted(exr.glob("*_table.exr"))
     assert [t.name for t in tables] == ["gold-metallic_table.exr", "white-pearl_table.exr"]

@@ -288,20 +288,11 @@ def test_export_error_against_the_model(patch_scene, name):
     scene, obj, mat, cam, sun, path = patch_scene
     from bl_ext.flakelab_src.flakelab import batch
 
+    from bl_ext.flakelab_src.flakelab import export_error
+
     paint = _native.preset(name)
     p = batch.openpbr_parameters(paint)
-    pm = bpy.data.materials.get("Export") or bpy.data.materials.new("Export")
-    if bpy.app.version < (5, 0, 0):
-        pm.use_nodes = True
-    bsdf = next(n for n in pm.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
-    ins = {s.identifier: s for s in bsdf.inputs}
-    ins["Base Color"].default_value = (*p["base_color"], 1.0)
-    ins["Metallic"].default_value = p["base_metalness"]
-    ins["Roughness"].default_value = p["specular_roughness"]
-    ins["Specular IOR Level"].default_value = 0.5 * p["specular_weight"]
-    ins["Coat Weight"].default_value = p["coat_weight"]
-    ins["Coat IOR"].default_value = p["coat_ior"]
-    ins["Coat Roughness"].default_value = p["coat_roughness"]
+    pm = export_error.principled("Export", p)
     obj.data.materials[0] = pm
     try:
         geo = geometries()
@@ -316,6 +307,13 @@ def test_export_error_against_the_model(patch_scene, name):
     assert all(math.isfinite(v) for v in de)
     stated_med, stated_p95 = EXPORT_STATED[name]
     assert med <= 1.15 * stated_med and p95 <= 1.15 * stated_p95, f"export ΔE00 median {med:.2f} / p95 {p95:.2f}, the README states {stated_med} / {stated_p95}"
+    # What the export writes into its files and prints is this measurement, made in a scene of its
+    # own (1e-4: the two scenes' float32 renders differ in the last bits, 2e-6 measured).
+    assert export_error.measure(paint, p) == pytest.approx((med, p95, mx), abs=1e-4)
+    bsdf = next(n for n in pm.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    ins = {s.identifier: s.default_value for s in bsdf.inputs if hasattr(s, "default_value")}
+    assert (ins["Metallic"], ins["Coat IOR"], ins["Coat Roughness"], ins["Specular IOR Level"]) == pytest.approx(
+        (p["base_metalness"], p["coat_ior"], p["coat_roughness"], 0.0), abs=1e-6)
     # The parameters the export takes from the paint as they are: the coat is the binder.
     effective = json.loads(paint)["effective"]
     assert p["coat_ior"] == effective["eta"] and p["coat_weight"] == 1.0 and p["base_weight"] == 1.0

@@ -32,8 +32,10 @@ import time
 import bpy
 import numpy as np
 
-from . import material, native, paint as paint_ops, preview, scene as default_scene
-from .exports import _site_python, asset_preview, bundled, material_for, openpbr_parameters, write_materialx, write_usd  # noqa: F401 (_site_python, openpbr_parameters: the tests' and the add-on's)
+from . import export_error, material, native, paint as paint_ops, preview, scene as default_scene
+from .exports import (  # noqa: F401 (_site_python: the tests')
+    _site_python, asset_preview, bundled, error_words, material_for, openpbr_parameters, write_materialx, write_usd,
+)
 
 CATALOG_ID = "0d4a6c1e-5b7f-4a58-9a43-6f1e2b9c7d10"
 CATALOG_PATH = "Flakelab/Paints"
@@ -311,12 +313,18 @@ def cmd_export(args):
                 mat.asset_data.tags.new(tag, skip_if_exists=True)
             mats.append(mat)
             outs.append(f"{args.library} (material {mat.name!r})")
+        error = None
+        if args.materialx or args.usd:
+            # What survives: measured once per paint, written into both files and printed.
+            t0 = time.perf_counter()
+            error = export_error.measure(text, openpbr_parameters(text))
+            print(f"flakelab export: {spec}: {error_words(error)}  ({time.perf_counter() - t0:.2f} s)")
         if args.materialx:
             os.makedirs(args.materialx, exist_ok=True)
-            outs.append(write_materialx(text, native.names.inside(args.materialx, stem + ".mtlx")))
+            outs.append(write_materialx(text, native.names.inside(args.materialx, stem + ".mtlx"), error))
         if args.usd:
             os.makedirs(args.usd, exist_ok=True)
-            outs.append(write_usd(text, native.names.inside(args.usd, stem + ".usda")))
+            outs.append(write_usd(text, native.names.inside(args.usd, stem + ".usda"), error))
         if args.exr:
             os.makedirs(args.exr, exist_ok=True)
             path = native.names.inside(args.exr, stem + "_table.exr")

@@ -79,7 +79,14 @@ def _missing(what, err):
                         "the other exports are not affected")
 
 
-def write_materialx(text, path):
+def error_words(error):
+    """The export's error as the files and the batch state it."""
+    med, p95, mx = error
+    return (f"ΔE00 against the Flakelab model: median {med:.2f}, p95 {p95:.2f}, max {mx:.2f} "
+            "(these OpenPBR parameters as Blender's Principled BSDF v2 in Cycles, the core's in-plane fidelity geometries)")
+
+
+def write_materialx(text, path, error=None):
     _site_python()
     try:
         import MaterialX as mx  # Blender's bundled MaterialX: on sys.path only after _site_python()
@@ -99,7 +106,11 @@ def write_materialx(text, path):
             inp.setValue(float(v))
     mat = doc.addMaterialNode(f"{name}_material", shader)
     doc.setDocString(f"Flakelab paint '{paint['name']}' (flakelab.paint/2, Flakelab {paint['provenance']['flakelab_version']})")
-    mat.setAttribute("doc", "the flake lobe's view dependence and sparkle are not representable in OpenPBR")
+    mat.setAttribute("doc", "the flake lobe's view dependence and sparkle are not representable in OpenPBR"
+                     + (f"; {error_words(error)}" if error else ""))
+    if error:
+        for key, v in zip(("median", "p95", "max"), error):
+            mat.setAttribute(f"flakelab_error_de00_{key}", f"{v:.3f}")
     ok, msg = doc.validate()
     if not ok:
         raise ValueError(f"MaterialX validation failed: {msg}")
@@ -108,7 +119,7 @@ def write_materialx(text, path):
     return path
 
 
-def write_usd(text, path):
+def write_usd(text, path, error=None):
     _site_python()
     try:
         from pxr import Sdf, Usd, UsdShade  # Blender's bundled USD: on sys.path only after _site_python()
@@ -118,11 +129,11 @@ def write_usd(text, path):
     paint = json.loads(text)
     p = openpbr_parameters(text)
     with native.files.atomic_path(path) as tmp:
-        _write_usd(Usd, Sdf, UsdShade, paint, p, tmp)
+        _write_usd(Usd, Sdf, UsdShade, paint, p, tmp, error)
     return path
 
 
-def _write_usd(Usd, Sdf, UsdShade, paint, p, path):
+def _write_usd(Usd, Sdf, UsdShade, paint, p, path, error=None):
     stage = Usd.Stage.CreateNew(path)
     name = re.sub(r"[^A-Za-z0-9_]+", "_", paint["name"]).strip("_") or "paint"  # a USD prim name: ASCII, no leading digit
     if name[0].isdigit():
@@ -138,7 +149,11 @@ def _write_usd(Usd, Sdf, UsdShade, paint, p, path):
     sh.CreateInput("clearcoatRoughness", Sdf.ValueTypeNames.Float).Set(float(p["coat_roughness"]))
     sh.CreateInput("ior", Sdf.ValueTypeNames.Float).Set(float(p["coat_ior"]))
     mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
-    stage.GetRootLayer().customLayerData = {"flakelab:paint": paint["name"], "flakelab:version": paint["provenance"]["flakelab_version"]}
+    data = {"flakelab:paint": paint["name"], "flakelab:version": paint["provenance"]["flakelab_version"]}
+    if error:
+        data.update({f"flakelab:error_de00_{k}": float(v) for k, v in zip(("median", "p95", "max"), error)})
+        data["flakelab:error"] = error_words(error) + "; UsdPreviewSurface has no coat IOR, so a renderer of it may differ further"
+    stage.GetRootLayer().customLayerData = data
     stage.GetRootLayer().Save()
 
 

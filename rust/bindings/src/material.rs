@@ -104,6 +104,13 @@ pub fn material_fidelity(py: Python<'_>, paint_json: &str) -> PyResult<(f64, f64
     })
 }
 
+/// The core's in-plane fidelity geometries (README "The paint material"): (wi, wo) pairs, the
+/// sweep the export's error is measured over.
+#[pyfunction]
+pub fn fidelity_geometries() -> Vec<([f64; 3], [f64; 3])> {
+    material::fidelity_geometries().into_iter().map(|(_, _, wi, wo)| (wi, wo)).collect()
+}
+
 /// The core's out-of-plane fidelity geometries (README "The paint material"): (wi, wo) pairs.
 #[pyfunction]
 pub fn fidelity_geometries_out_of_plane() -> Vec<([f64; 3], [f64; 3])> {
