@@ -292,3 +292,20 @@ def test_colours_are_picked_in_blender_s_picker_and_the_readings_are_a_flop_stri
     readings = json.loads(mat.flakelab.readings_json)["multi_angle"]
     for k, r in enumerate(readings):
         assert tuple(getattr(mat.flakelab, f"flop_{k}")) == pytest.approx([max(v, 0.0) for v in r["reflectance"]], rel=1e-6)
+
+
+def test_the_readings_and_the_fit_are_shown_as_plots(material, measurement):
+    """Show L* Plot and Show Fit Plot write the core's plots (plotters, png) and load them as
+    images; a preset has no measurement to plot its fit against, and says so."""
+    obj, mat = material
+    assert fit(obj, mat, measurement) == {"FINISHED"}
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        assert bpy.ops.flakelab.show_plot(which="READINGS") == {"FINISHED"}
+        assert bpy.ops.flakelab.show_plot(which="FIT") == {"FINISHED"}
+    sizes = {os.path.basename(i.filepath): tuple(i.size) for i in bpy.data.images if i.filepath}
+    stem = mat.name.replace(" ", "_")
+    assert sizes[f"{stem}_readings.png"] == (480, 300) and sizes[f"{stem}_fit.png"] == (1080, 460), sizes
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        assert bpy.ops.flakelab.load_preset(preset="gold-metallic") == {"FINISHED"}
+        with pytest.raises(RuntimeError, match="no measurement to plot the fit against: the paint came from preset:gold-metallic"):
+            bpy.ops.flakelab.show_plot(which="FIT")

@@ -3,6 +3,7 @@ moves them between files, the core and the material."""
 
 import json
 import os
+import tempfile
 
 import bpy
 from bpy_extras.io_utils import ImportHelper
@@ -350,6 +351,55 @@ class FLAKELAB_OT_preview(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def plot_source(mat):
+    """The measurement file the material's paint was fitted to, where it still exists (its fit
+    plot needs the measured samples), else None."""
+    src = mat.flakelab.source
+    return src if src and not src.startswith("preset:") and os.path.isfile(src) else None
+
+
+class FLAKELAB_OT_show_plot(bpy.types.Operator):
+    """Show a plot of the paint in the Image Editor: its multi-angle readings (L* against the
+    aspecular angle, each reading in its colour), or its fit (polar plots of the measurement
+    against the paint, one per incidence)"""
+
+    bl_idname = "flakelab.show_plot"
+    bl_label = "Show Plot"
+
+    which: bpy.props.EnumProperty(name="Plot", items=[
+        ("READINGS", "Readings", "L* against the aspecular angle, with the flop strip"),
+        ("FIT", "Fit", "The measurement against the fitted paint, in the plane of incidence"),
+    ], default="READINGS")
+
+    @classmethod
+    def poll(cls, context):
+        return _has_paint(context)
+
+    def execute(self, context):
+        mat = context.material
+        folder = os.path.join(bpy.app.tempdir or tempfile.gettempdir(), "flakelab_plots")
+        os.makedirs(folder, exist_ok=True)
+        stem = native.names.safe_name(mat.name)
+        path = native.names.inside(folder, f"{stem}_{self.which.lower()}.png")
+        try:
+            if self.which == "FIT":
+                source = plot_source(mat)
+                if source is None:
+                    raise ValueError(f"no measurement to plot the fit against: the paint came from {mat.flakelab.source or 'nowhere'}, "
+                                     "which is no longer a file")
+                native.core._native.write_polar_plot(mat.flakelab.paint_json, source, path, drop_invalid=True)
+            else:
+                native.core._native.write_flop_plot(mat.flakelab.paint_json, path)
+        except (native.core.FlakelabError, ValueError, OSError) as err:
+            self.report({"ERROR"}, f"plot: {err}")
+            return {"CANCELLED"}
+        img = bpy.data.images.load(path, check_existing=True)
+        img.reload()
+        if not preview.open_in_image_editor(context, img):
+            self.report({"INFO"}, f"plot written to {path} (open an Image Editor to see it)")
+        return {"FINISHED"}
+
+
 class FLAKELAB_OT_set_environment(bpy.types.Operator):
     """Light the Flakelab Studio by the environment chosen in the panel (the dim sky, one of
     Blender's bundled studio HDRIs, or your own .exr/.hdr), at its strength and rotation"""
@@ -372,7 +422,7 @@ class FLAKELAB_OT_set_environment(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (FLAKELAB_OT_add_studio, FLAKELAB_OT_set_environment, FLAKELAB_OT_match_readings, FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views, FLAKELAB_OT_preview)
+classes = (FLAKELAB_OT_show_plot, FLAKELAB_OT_add_studio, FLAKELAB_OT_set_environment, FLAKELAB_OT_match_readings, FLAKELAB_OT_fit_measurement, FLAKELAB_OT_load_preset, FLAKELAB_OT_apply_material, FLAKELAB_OT_render_views, FLAKELAB_OT_preview)
 
 
 def register():

@@ -3,7 +3,7 @@ paint stored on the material or from the core."""
 
 import bpy
 
-from . import native, paint as paint_ops, preview, properties
+from . import native, operators, paint as paint_ops, preview, properties
 
 
 def _draw_environment(layout, context):
@@ -93,7 +93,7 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         if f:
             body = _section(layout, "flakelab_fit", f"Fit: {native.core.fit_judgement(f['log_rms'])}", "GRAPH", closed=True)
             if body:
-                _draw_fit(body, f)
+                _draw_fit(body, f, operators.plot_source(context.material) is not None)
         body = _section(layout, "flakelab_composition", "Composition", "EXPERIMENTAL", closed=True)
         if body:
             _draw_composition(body, context, paint)
@@ -131,9 +131,10 @@ def _draw_readings(layout, state, readings):
         lstar.label(text=f"L* {a['lab']['l']:.0f}")
     layout.label(text=f"Flop index {readings['flop_index']:.1f} (0 solid colour … 15+ strong metallic flop)")
     layout.label(text="Gloss " + ", ".join(f"{g['incidence_deg']:g}°: {g['gloss_units']:.0f} GU" for g in readings["gloss"]))
+    layout.operator("flakelab.show_plot", text="Show L* Plot", icon="IMAGE").which = "READINGS"
 
 
-def _draw_fit(layout, f):
+def _draw_fit(layout, f, source_exists=False):
     worst = max(f["per_geometry"], key=lambda g: g["log_rms"], default=None)
     where = f", worst at {worst['incidence_deg']:g}° incidence" if worst else ""
     layout.label(text=f"RMS log error {f['log_rms']:.3f}{where}; {f['samples']} samples")
@@ -144,6 +145,10 @@ def _draw_fit(layout, f):
         layout.label(text=f"  incidence {g['incidence_deg']:g}°: {g['log_rms']:.3f}")
     for w in f.get("warnings", []):
         layout.label(text=w, icon="INFO")
+    row = layout.row()
+    row.enabled = source_exists
+    row.operator("flakelab.show_plot", text="Show Fit Plot" if source_exists else "Show Fit Plot (the measurement file is gone)",
+                 icon="IMAGE").which = "FIT"
 
 
 def _draw_composition(layout, context, paint):

@@ -325,6 +325,18 @@ fn write_polar_plot(py: Python<'_>, paint_json: &str, meas_path: String, out_pat
     .map_err(to_py)
 }
 
+/// The paint's multi-angle readings as a plot (L* against the aspecular angle, each reading in
+/// its colour, the flop strip and index), as PNG.
+#[pyfunction]
+fn write_flop_plot(py: Python<'_>, paint_json: &str, out_path: String) -> PyResult<()> {
+    let paint = paint_of(paint_json, "<paint>")?;
+    guarded(py, || {
+        jobs::check_output_path(&out_path)?;
+        flakelab_core::plot::write_flop_png(&flakelab_core::instrument::readings(&paint.effective), &out_path)
+    })?
+    .map_err(to_py)
+}
+
 /// The names of the built-in presets, in order.
 #[pyfunction]
 fn preset_names() -> Vec<&'static str> {
@@ -422,6 +434,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(material::write_material_exr, m)?)?;
     m.add_function(wrap_pyfunction!(material::openpbr_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(write_polar_plot, m)?)?;
+    m.add_function(wrap_pyfunction!(write_flop_plot, m)?)?;
     m.add_function(wrap_pyfunction!(material::read_material_exr, m)?)?;
     m.add_function(wrap_pyfunction!(material::beckmann, m)?)?;
     m.add_function(wrap_pyfunction!(material::delta_e_brdf, m)?)?;

@@ -145,6 +145,61 @@ fn panel(area: &Area, sigma: i64, pts: &[(i64, f64, crate::rgb::Rgb)], paint: &E
     Ok(())
 }
 
+/// The multi-angle readings as a plot: L* against the aspecular angle (a line through dots, each
+/// dot in the reading's colour), the flop strip of those colours along the top, and the flop
+/// index in the title; written to `path` (PNG, 480 × 300).
+pub fn write_flop_png(r: &crate::instrument::Readings, path: &str) -> Result<()> {
+    use crate::preview::tonemap::srgb_encode;
+    font()?;
+    let (w, h) = (480usize, 300usize);
+    let mut buf = vec![255u8; w * h * 3];
+    let colour = |a: &crate::instrument::AngleReading| {
+        let c = a.reflectance.0.map(|v| (255.0 * srgb_encode(v.clamp(0.0, 1.0))).round() as u8);
+        RGBColor(c[0], c[1], c[2])
+    };
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
+        let err = |e: String| drawing(path)(e);
+        let (x0, x1) = (-25.0f64, 120.0f64);
+        let top = r.multi_angle.iter().map(|a| a.lab.l).fold(100.0f64, f64::max).ceil();
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("L* against the aspecular angle ({}° illumination), flop index {:.1}", r.illumination_deg, r.flop_index),
+                (FONT, 14),
+            )
+            .margin(10)
+            .x_label_area_size(34)
+            .y_label_area_size(40)
+            .build_cartesian_2d(x0..x1, 0.0..top * 1.12)
+            .map_err(|e| err(e.to_string()))?;
+        chart
+            .configure_mesh()
+            .x_desc("aspecular angle (°)")
+            .y_desc("L*")
+            .label_style((FONT, 11))
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        let pts: Vec<(f64, f64)> = r.multi_angle.iter().map(|a| (a.aspecular_deg, a.lab.l)).collect();
+        chart.draw_series(LineSeries::new(pts.iter().copied(), RGBColor(90, 90, 90).stroke_width(2))).map_err(|e| err(e.to_string()))?;
+        for a in &r.multi_angle {
+            let (x, y, c) = (a.aspecular_deg, a.lab.l, colour(a));
+            chart.draw_series(std::iter::once(Circle::new((x, y), 7, c.filled()))).map_err(|e| err(e.to_string()))?;
+            chart
+                .draw_series(std::iter::once(Circle::new((x, y), 7, RGBColor(60, 60, 60).stroke_width(1))))
+                .map_err(|e| err(e.to_string()))?;
+            // The strip: a swatch per angle along the top, its angle under it.
+            let band = Rectangle::new([(x - 4.5, top * 1.04), (x + 4.5, top * 1.11)], c.filled());
+            chart.draw_series(std::iter::once(band)).map_err(|e| err(e.to_string()))?;
+        }
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    let px: Vec<[u8; 3]> = buf.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    write_png(path, w, h, &px)
+}
+
 /// An integer in Unicode superscript digits (the decades' labels: 10⁻³).
 fn superscript(n: i64) -> String {
     n.to_string()
@@ -211,6 +266,23 @@ mod tests {
         let size = std::fs::metadata(&path).unwrap().len() as usize;
         assert!(size < px.len() / 4, "PNG of {size} bytes for {} raw", px.len());
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn flop_plot_shows_each_reading_in_its_colour() {
+        let p = crate::synth::sample_paint();
+        let r = crate::instrument::readings(&p);
+        let path = std::env::temp_dir().join(format!("flakelab_flop_{}.png", std::process::id())).to_string_lossy().to_string();
+        write_flop_png(&r, &path).unwrap();
+        let (w, h, px) = decode(&path);
+        assert_eq!((w, h), (480, 300));
+        // Each reading's sRGB colour is painted (its dot and its swatch: well over 100 pixels).
+        for a in &r.multi_angle {
+            let c = a.reflectance.0.map(|v| (255.0 * crate::preview::tonemap::srgb_encode(v.clamp(0.0, 1.0))).round() as u8);
+            let n = px.chunks_exact(3).filter(|p| p[0] == c[0] && p[1] == c[1] && p[2] == c[2]).count();
+            assert!(n > 100, "the reading at {}° (sRGB {c:?}) covers {n} pixels", a.aspecular_deg);
+        }
+        std::fs::remove_file(&path).ok();
     }
 
     #[test]
