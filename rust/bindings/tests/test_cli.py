@@ -253,7 +253,7 @@ def test_fit_writes_polar_plots(sample, tmp_path):
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[-8:-4] == b"IEND"
     assert "paint.polar.png" in r.stdout
     # 3 columns × 2 rows of 256 × 150 panels (σ = 0 … 60 of the paper's grid).
-    assert int.from_bytes(data[16:20], "big") == 768 and int.from_bytes(data[20:24], "big") == 300
+    assert int.from_bytes(data[16:20], "big") == 1080 and int.from_bytes(data[20:24], "big") == 460  # 3 × 2 panels of 360 × 230
 
 
 def _tree(root):
