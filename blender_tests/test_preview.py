@@ -373,6 +373,11 @@ def test_size_and_sparkle_re_shade_the_same_image(small_scene, tmp_path, monkeyp
     want = np.frombuffer(pv.shade_linear(mat.flakelab.paint_json, sparkle=True, bottom_up=True), dtype=np.float32)
     assert not calls and np.array_equal(glints, want) and not np.array_equal(glints, plain)
     assert bpy.data.images[preview.IMAGE].as_pointer() == pointer
+    # Not "modified" (packed, losslessly): Revert and Quit do not ask to save the preview or the
+    # material's table (they did: generated images written to are dirty).
+    from bl_ext.flakelab_src.flakelab import material
+
+    assert not bpy.data.images[preview.IMAGE].is_dirty and not material.tree_image(mat).is_dirty
 
 
 # ---- 5. batch and CLI ----------------------------------------------------------------------

@@ -228,8 +228,10 @@ def table_image(mat, width, height, pixels):
     img.pixels.foreach_set(pixels)
     img.file_format = "OPEN_EXR"
     img.update()
-    # Packed into the .blend when it is saved (`pack_tables`), not on every slider move.
-    img["flakelab_dirty"] = 1
+    # Packed at once (32 × 6 floats: well under a millisecond): a packed image is not "modified",
+    # so Revert and Quit do not ask to save it, and the .blend carries the table as it is.
+    img.pack()
+    img["flakelab_dirty"] = 0
     return img
 
 

@@ -138,6 +138,9 @@ def show(mat, pv, bottom_up=True, sparkle=None):
         img.use_view_as_render = True
     img.pixels.foreach_set(np.frombuffer(data, dtype=np.float32))
     img.update()
+    # Packed (float EXR, lossless; 2–10 ms at the default size): a packed image is not
+    # "modified", so Revert and Quit do not ask to save it; a saved .blend keeps the last preview.
+    img.pack()
     if not bpy.app.background:
         img.preview_ensure()
         img.preview.reload()  # the panel's thumbnail
