@@ -25,7 +25,7 @@ VENV53 := .venv-bpy53
 VPY53 := $(VENV53)/bin/python
 PY313 ?= $(firstword $(wildcard $(HOME)/.pyenv/versions/3.13*/bin/python3) $(shell command -v python3.13 2>/dev/null))
 
-.PHONY: demo test lint bench venv wheel clean fuzz fuzz-ci
+.PHONY: demo test lint bench venv wheel clean fuzz fuzz-ci mutants
 
 $(VPY):
 	$(PY) -m venv $(VENV)
@@ -105,3 +105,12 @@ fuzz:
 
 clean:
 	rm -rf $(VENV) $(VENV50) dist out target
+
+# Mutation testing of the core (cargo-mutants; not in CI's time: a mutant costs a rebuild and a
+# test run, ~1 min on two cores). MUTANTS_FILES narrows the run, MUTANTS_SHARD samples it (k/n);
+# results in out/mutants/mutants.out (caught.txt, missed.txt). README "Tests": the scores.
+MUTANTS_FILES ?= rust/core/src/model.rs rust/core/src/fresnel.rs rust/core/src/composition.rs rust/core/src/instrument.rs rust/core/src/design rust/core/src/fit/closed_form.rs rust/core/src/material
+MUTANTS_SHARD ?= 0/1
+mutants:
+	cargo install --locked --quiet cargo-mutants
+	cargo mutants -p flakelab-core $(foreach f,$(MUTANTS_FILES),-f $(f)) --shard $(MUTANTS_SHARD) --timeout 600 -o out/mutants
