@@ -91,3 +91,16 @@ fn the_coat_roughness_follows_the_gloss_width() {
         assert!((o.coat_roughness / want - 1.0).abs() < 0.01, "coat roughness at w {w}: {} against √(w/√2) = {want}", o.coat_roughness);
     }
 }
+
+#[test]
+fn exr_header_text_keeps_latin_1_and_replaces_the_rest() {
+    // EXR text attributes are bytes: Latin-1 (up to U+00FF) is kept, anything above becomes '?'.
+    use flakelab_core::material::{read_table_exr, write_table_exr};
+    let p = Effective::new(Rgb([0.2, 0.1, 0.05]), Rgb([0.1, 0.1, 0.1]), 0.01, 1.5, 0.05).unwrap();
+    let path = std::env::temp_dir().join(format!("flakelab_exr_text_{}.exr", std::process::id())).to_string_lossy().to_string();
+    write_table_exr(&fit_table(&p), &path, &[("source", "ÿ Ā € é".to_string())]).unwrap();
+    let (attrs, _) = read_table_exr(&path).unwrap();
+    std::fs::remove_file(&path).ok();
+    let source = attrs.iter().find(|(k, _)| k == "flakelab:source").map(|(_, v)| v.clone());
+    assert_eq!(source.as_deref(), Some("ÿ ? ? é"), "{attrs:?}");
+}
