@@ -309,3 +309,15 @@ def test_the_readings_and_the_fit_are_shown_as_plots(material, measurement):
         assert bpy.ops.flakelab.load_preset(preset="gold-metallic") == {"FINISHED"}
         with pytest.raises(RuntimeError, match="no measurement to plot the fit against: the paint came from preset:gold-metallic"):
             bpy.ops.flakelab.show_plot(which="FIT")
+
+
+def test_a_refused_action_is_said_below_the_sliders(material):
+    """The "Not done" box sits under the Appearance sliders, not above them: when it comes or goes,
+    nothing under the mouse moves (it used to push the panel three rows down from the top)."""
+    obj, mat = material
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        assert bpy.ops.flakelab.load_preset(preset="blue-metallic") == {"FINISHED"}
+    mat.flakelab.last_error = "an action the core refused"
+    shown = panel_texts(mat)
+    last_slider = shown.rindex("feasible")
+    assert last_slider < shown.index("Not done; the paint was kept as it was: an action the core refused") < shown.index("Readings"), shown

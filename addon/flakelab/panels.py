@@ -62,13 +62,8 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("flakelab.fit_measurement", icon="IMPORT")
         row.operator_menu_enum("flakelab.load_preset", "preset", text="Preset", icon="PRESET")
-        if state.last_error:
-            box = layout.box()
-            box.alert = True
-            box.label(text="Not done; the paint was kept as it was:", icon="ERROR")
-            for line in _wrap(state.last_error, 60):
-                box.label(text=line)
         if not state.paint_json:
+            _draw_last_error(layout, context, state)
             layout.label(text="No paint yet: import a measurement or start from a preset.")
             return
         try:
@@ -86,6 +81,8 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         body = _section(layout, "flakelab_appearance", "Appearance", "SHADING_RENDERED")
         if body:
             _draw_sliders(body, context, state, st)
+        # Below the sliders: a message that comes and goes moves nothing under the mouse.
+        _draw_last_error(body or layout, context, state)
         body = _section(layout, "flakelab_readings", "Readings", "COLOR")
         if body:
             _draw_readings(body, state, st.readings)
@@ -104,6 +101,17 @@ class FLAKELAB_PT_paint(bpy.types.Panel):
         body = _section(layout, "flakelab_preview", "Exact Preview", "IMAGE_DATA")
         if body:
             _draw_preview(body, context)
+
+
+def _draw_last_error(layout, context, state):
+    """Why the last action was not done (the paint kept as it was), while it is the last word."""
+    if not state.last_error:
+        return
+    box = layout.box()
+    box.alert = True
+    box.label(text="Not done; the paint was kept as it was:", icon="ERROR")
+    for line in _wrap(state.last_error, _chars(context, 60)):
+        box.label(text=line)
 
 
 def _section(layout, idname, title, icon, closed=False):
