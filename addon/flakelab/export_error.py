@@ -14,6 +14,7 @@ import bpy
 from mathutils import Vector
 
 from . import native
+from .scene import render as render_scene
 
 
 def _socket(node, identifier):
@@ -48,8 +49,6 @@ def measure(text, p):
     """ΔE00 (median, p95, max) of the Principled material of `p` against the paint's model over
     the core's in-plane fidelity geometries, each rendered by Cycles (2 × 2 pixels, 1 sample: a
     delta light on a flat patch needs no more). A scene of its own, removed afterwards."""
-    from .scene import render as render_scene
-
     geo = native.core._native.fidelity_geometries()
     scene = bpy.data.scenes.new("Flakelab Export Error")
     made = []
