@@ -65,20 +65,30 @@ def test_zip_installs_enables_and_works_in_blender_4_3(installed):
     assert "ShaderNodeGroup" in seen["nodes"] and seen["panel_layout_calls"] > 30
 
 
-def test_screenshot_of_the_panel_under_xvfb(installed):
-    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", ":77", "-screen", "0", "1600x900x24", "-nolisten", "tcp"],
+def in_window(script, display, timeout, tag=None):
+    """Runs `script` (copied into the chroot's /tmp) in the real Blender with a window on an Xvfb
+    display; returns (the screenshot's path in the chroot, Blender's output, the JSON of its line
+    `tag {…}` or None)."""
+    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", display, "-screen", "0", "1600x900x24", "-nolisten", "tcp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    name = os.path.splitext(script)[0].replace("screenshot", "shot")
+    shot_in = os.path.join(CHROOT, "tmp", f"{name}.png")
     try:
         time.sleep(2)
-        shot_in = os.path.join(CHROOT, "tmp", "shot.png")
         if os.path.exists(shot_in):
             os.remove(shot_in)
-        r = in_chroot("blender", "--factory-startup", "--python", "/tmp/screenshot.py", "--", "/tmp/shot.png",
-                      env={"DISPLAY": ":77"}, timeout=240)
-        assert os.path.exists(shot_in), f"no screenshot:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+        r = in_chroot("blender", "--factory-startup", "--python", f"/tmp/{script}", "--", f"/tmp/{name}.png",
+                      env={"DISPLAY": display}, timeout=timeout)
     finally:
         xvfb.terminate()
         xvfb.wait(timeout=10)
+    line = next((l for l in r.stdout.splitlines() if tag and l.startswith(tag + " ")), None)
+    assert os.path.exists(shot_in) and (line or not tag), f"no screenshot or report:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    return shot_in, r, json.loads(line[len(tag) + 1:]) if line else None
+
+
+def test_screenshot_of_the_panel_under_xvfb(installed):
+    shot_in, _r, _ = in_window("screenshot.py", ":77", 240)
     os.makedirs(os.path.dirname(SHOT), exist_ok=True)
     shutil.copy(shot_in, SHOT)
     img = bpy.data.images.load(SHOT, check_existing=False)
@@ -96,26 +106,11 @@ def test_exact_preview_in_blender_4_3_under_xvfb(installed):
     """The panel's Exact Preview in the real binary: the pass built in Blender's own process, the
     image shown in an Image Editor, a slider move re-shading it; the screenshot is written to
     out/screenshots/blender-4.3-exact-preview.png."""
-    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", ":78", "-screen", "0", "1600x900x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        time.sleep(2)
-        shot_in = os.path.join(CHROOT, "tmp", "shot_preview.png")
-        if os.path.exists(shot_in):
-            os.remove(shot_in)
-        r = in_chroot("blender", "--factory-startup", "--python", "/tmp/screenshot_preview.py", "--", "/tmp/shot_preview.png",
-                      env={"DISPLAY": ":78"}, timeout=400)
-    finally:
-        xvfb.terminate()
-        xvfb.wait(timeout=10)
-    line = next((l for l in r.stdout.splitlines() if l.startswith("FLAKELAB_PREVIEW ")), None)
-    assert line and os.path.exists(shot_in), f"{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
-    seen = json.loads(line[len("FLAKELAB_PREVIEW "):])
+    shot_in, r, seen = in_window("screenshot_preview.py", ":78", 400, "FLAKELAB_PREVIEW")
     print(f"\nreal Blender preview: {seen}")
     assert seen.get("operator") == ["FINISHED"] and seen["image"] == [384, 288] and seen["shown"], f"{seen}\n{r.stderr[-3000:]}"
     assert seen["slider_changed_preview"], seen
-    shot = SHOT.replace("material-panel", "exact-preview")
-    shutil.copy(shot_in, shot)
+    shutil.copy(shot_in, SHOT.replace("material-panel", "exact-preview"))
 
 
 def test_predefined_views_from_the_studio_in_blender_4_3_under_xvfb(installed):
@@ -123,23 +118,8 @@ def test_predefined_views_from_the_studio_in_blender_4_3_under_xvfb(installed):
     from the Flakelab Studio, the user's scene keeps its objects and settings, the contact sheet
     shows in an Image Editor of the same window; the screenshot is written to
     out/screenshots/blender-4.3-studio-views.png."""
-    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", ":79", "-screen", "0", "1600x900x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    views = os.path.join(CHROOT, "tmp", "flakelab_views_shot")
-    shutil.rmtree(views, ignore_errors=True)
-    try:
-        time.sleep(2)
-        shot_in = os.path.join(CHROOT, "tmp", "shot_views.png")
-        if os.path.exists(shot_in):
-            os.remove(shot_in)
-        r = in_chroot("blender", "--factory-startup", "--python", "/tmp/screenshot_views.py", "--", "/tmp/shot_views.png",
-                      env={"DISPLAY": ":79"}, timeout=400)
-    finally:
-        xvfb.terminate()
-        xvfb.wait(timeout=10)
-    line = next((l for l in r.stdout.splitlines() if l.startswith("FLAKELAB_VIEWS ")), None)
-    assert line and os.path.exists(shot_in), f"{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
-    seen = json.loads(line[len("FLAKELAB_VIEWS "):])
+    shutil.rmtree(os.path.join(CHROOT, "tmp", "flakelab_views_shot"), ignore_errors=True)
+    shot_in, _r, seen = in_window("screenshot_views.py", ":79", 400, "FLAKELAB_VIEWS")
     print(f"\nreal Blender views: {seen}")
     assert seen["operator"] == ["FINISHED"], seen
     assert seen["files"] == ["close_up.png", "contact_sheet.png", "front.png", "side.png", "three_quarter.png"], seen
