@@ -73,6 +73,9 @@ def test_render_predefined_views_renders_the_studio_and_leaves_the_user_s_scene_
     parts = addon("scene").parts(studio)
     assert parts is not None and all(o.data.materials[0] == mat for o in parts["paint"])
     assert not any(o.get(addon("scene").PART) for o in scene.objects), "a studio object landed in the user's scene"
+    # Lit by Blender's bundled studio HDRI by default (the panel's default), its lights off.
+    tex = next(n for n in studio.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
+    assert os.path.basename(tex.image.filepath) == "studio.exr" and all(o.hide_render for o in parts["lights"].values())
     # The paint's users: the Cube and the studio's two objects; a second press adds none.
     assert mat.users == users + 2
     with bpy.context.temp_override(object=cube, active_object=cube, material=mat):
@@ -125,7 +128,7 @@ def test_add_studio_is_a_scene_of_its_own_and_set_environment_lights_it(tmp_path
     tex = next(n for n in studio.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
     assert os.path.basename(tex.image.filepath) == "forest.exr"
     assert scene.world == world, "Set Environment replaced the user's world"
-    scene.flakelab_environment.environment = "sky"
+    scene.flakelab_environment.environment = "studio"
     scene.flakelab_views.samples = 64
     after = _file_state(scene)
     assert {k: (before[k], after[k]) for k in before if before[k] != after[k]} == {}

@@ -152,7 +152,8 @@ class FlakelabEnvironmentSettings(bpy.types.PropertyGroup):
     """The light around the scene for the predefined views (Set Environment applies it; Render
     Predefined Views uses it)."""
 
-    environment: bpy.props.EnumProperty(name="Environment", items=ENVIRONMENT_ITEMS, default="sky")
+    # The studio look by default in Blender (the batch keeps the dim sky unless --environment says so).
+    environment: bpy.props.EnumProperty(name="Environment", items=ENVIRONMENT_ITEMS, default="studio")
     file: bpy.props.StringProperty(name="File", subtype="FILE_PATH", description="An .exr or .hdr equirectangular environment")
     auto_strength: bpy.props.BoolProperty(name="Auto", default=True,
                                           description="The strength that gives an upward-facing surface 2.5 W/m² (a white card reads 0.72)")
