@@ -49,16 +49,33 @@ fn a_paint_without_flakes_exports_as_a_dielectric_with_the_shade_s_albedo() {
 }
 
 #[test]
+fn the_shade_albedo_is_the_closed_form_beside_sharp_flakes_and_a_black_paint_is_no_metal() {
+    // The shade beside sharp flakes (1°): both terms from the same nodes.
+    let a = Rgb([0.3, 0.1, 0.05]);
+    let p = Effective::new(a, Rgb([0.2, 0.1, 0.05]), 1f64.to_radians().powi(2), 1.5, 0.05).unwrap();
+    let (_, shade) = albedos_at_normal_view(&p);
+    let want = shade_albedo_per_a(1.5);
+    for c in 0..3 {
+        assert!((shade[c] / a[c] / want - 1.0).abs() < 1e-6, "shade albedo[{c}] beside 1° flakes: {} against {want}", shade[c] / a[c]);
+    }
+    // Nothing reflects: no metal (and no 0/0).
+    let black = Effective::new(Rgb::ZERO, Rgb::ZERO, 0.01, 1.5, 0.05).unwrap();
+    let o = openpbr(&black, &fit_table(&black));
+    assert_eq!((o.base_metalness, o.base_color), (0.0, [0.0; 3]));
+}
+
+#[test]
 fn a_paint_without_shade_exports_as_a_metal_with_the_flakes_albedo() {
     let r = Rgb([0.2, 0.12, 0.05]);
-    for spread_deg in [1.0f64, 6.0, 15.0] {
+    // 0.2°: the sharpest population the default fit allows; its lobe is 0.01 rad wide in θi.
+    for spread_deg in [0.2f64, 1.0, 6.0, 15.0] {
         let p = Effective::new(Rgb::ZERO, r, spread_deg.to_radians().powi(2), 1.5, 0.05).unwrap();
         let o = openpbr(&p, &fit_table(&p));
         assert_eq!(o.base_metalness, 1.0, "metalness of a shade-free paint (√δ {spread_deg}°)");
         // Brute force: ∫ f cos θi dω over the hemisphere on a (θ, φ) midpoint grid fine enough for
-        // the sharpest lobe (2000 × 64 cells; the integrand is symmetric in φ when wo = n, so φ
-        // checks the core's symmetry argument too).
-        let (nt, np) = (2000, 64);
+        // the lobe (2000 × 64 cells, 20 000 × 8 for 0.2°; the integrand is symmetric in φ when
+        // wo = n, so φ checks the core's symmetry argument too).
+        let (nt, np) = (if spread_deg < 0.5 { 20000 } else { 2000 }, if spread_deg < 0.5 { 8 } else { 64 });
         let mut want = Rgb::ZERO;
         for i in 0..nt {
             let t = (i as f64 + 0.5) * FRAC_PI_2 / nt as f64;
@@ -72,8 +89,8 @@ fn a_paint_without_shade_exports_as_a_metal_with_the_flakes_albedo() {
         let (flakes, shade) = albedos_at_normal_view(&p);
         assert_eq!(shade, Rgb::ZERO);
         for c in 0..3 {
-            // 1e-4: the midpoint grid's error over the sharpest (1°) lobe, measured 9e-6.
-            assert!((flakes[c] / want[c] - 1.0).abs() < 1e-4, "flake albedo[{c}] at √δ {spread_deg}°: {} against {}", flakes[c], want[c]);
+            // 3e-5: the midpoint grid's own error, 9e-6 measured at 1°, 2e-6 at 0.2°.
+            assert!((flakes[c] / want[c] - 1.0).abs() < 3e-5, "flake albedo[{c}] at √δ {spread_deg}°: {} against {}", flakes[c], want[c]);
             assert!((o.base_color[c] - flakes[c].min(1.0)).abs() < 1e-12);
         }
     }

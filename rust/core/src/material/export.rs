@@ -119,26 +119,21 @@ pub fn openpbr(p: &Effective, lut: &MaterialTable) -> OpenPbr {
 
 /// The directional albedos ∫ f cos θi dω of the flake and the shade terms of the model for a
 /// viewer along the normal. The terms are then symmetric about the normal, so the integral is
-/// 2π ∫₀^{π/2} f(θi) cos θi sin θi dθi, by Gauss–Legendre with fine panels over the sharpest
-/// flake lobe (its width in θi is about 2η√δ_k) and coarser ones beyond.
+/// 2π ∫₀^{π/2} f(θi) cos θi sin θi dθi: 16 Gauss–Legendre panels of 16 nodes, which integrate
+/// the sharpest lobe the fit allows (√δ 0.18°, 0.01 rad wide in θi) to a few 1e-6 (tested
+/// against a brute-force quadrature).
 pub fn albedos_at_normal_view(p: &Effective) -> (Rgb, Rgb) {
     use crate::fresnel::gauss_legendre_nodes;
     use crate::model::Geometry;
     use std::f64::consts::{FRAC_PI_2, PI};
     let lobes = p.lobes();
-    let sharpest = p.flakes.populations(p.delta, p.r_eff).iter().map(|(d, _)| *d).fold(p.delta, f64::min);
-    let near = (12.0 * p.eta * sharpest.sqrt()).min(FRAC_PI_2);
     let (mut flakes, mut shade) = (Rgb::ZERO, Rgb::ZERO);
-    let mut visit = |t: f64, wt: f64| {
+    gauss_legendre_nodes(0.0, FRAC_PI_2, 16, |t, wt| {
         let wi = [t.sin(), 0.0, t.cos()];
         let terms = p.terms_with(&Geometry::new(wi, [0.0, 0.0, 1.0], p.eta), &lobes);
         let k = 2.0 * PI * wt * t.cos() * t.sin();
         flakes = flakes + terms.glitter * k;
         shade = shade + terms.shade * k;
-    };
-    gauss_legendre_nodes(0.0, near, 16, &mut visit);
-    if near < FRAC_PI_2 {
-        gauss_legendre_nodes(near, FRAC_PI_2, 16, &mut visit);
-    }
+    });
     (flakes, shade)
 }
