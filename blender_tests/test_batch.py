@@ -114,7 +114,8 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
             assert doc.getNodes()[0].getCategory() == "open_pbr_surface"
             m = doc.getMaterialNodes()[0]
             errors[f.stem] = tuple(float(m.getAttribute(f"flakelab_error_de00_{k}")) for k in ("median", "p95", "max"))
-            assert f"preset:{f.stem}: ΔE00 against the Flakelab model: median {errors[f.stem][0]:.2f}, p95 {errors[f.stem][1]:.2f}" in printed, printed
+            line = next(line for line in printed.splitlines() if line.startswith(f"flakelab export: preset:{f.stem} → "))
+            assert f"; the standard files' ΔE00 against the model: median {errors[f.stem][0]:.2f}, p95 {errors[f.stem][1]:.2f}, max {errors[f.stem][2]:.2f}  (" in line, line
         # The figures the README states for the presets (measured in 4.5; 6 %: Blender 5.3's
         # Principled BSDF renders the pearl's median 4 % lower).
         assert errors["white-pearl"][:2] == pytest.approx((3.82, 25.27), rel=0.06), errors

@@ -393,7 +393,7 @@ def test_batch_preview_reuses_the_passes_and_the_cli_shades_a_gbuffer(tmp_path):
     # A second run (another paint) renders no pass.
     r2 = subprocess.run(cmd[:3] + ["preset:white-pearl"] + cmd[5:], capture_output=True, text=True, timeout=600)
     assert r2.returncode == 0, r2.stderr
-    assert "building the G-buffer" not in r2.stdout and r2.stdout.count("is current") == 2
+    assert "building the G-buffer" not in r2.stdout and r2.stdout.count("are current: ") == 1
     # The CLI: the same image as the batch wrote.
     g = out / "gbuffers" / "front.exr"
     png = tmp_path / "front.png"

@@ -34,7 +34,7 @@ import numpy as np
 
 from . import export_error, material, native, paint as paint_ops, preview, scene as default_scene
 from .exports import (  # noqa: F401 (_site_python: the tests')
-    _site_python, asset_preview, bundled, error_words, material_for, openpbr_parameters, write_materialx, write_usd,
+    _site_python, asset_preview, bundled, material_for, openpbr_parameters, write_materialx, write_usd,
 )
 
 CATALOG_ID = "0d4a6c1e-5b7f-4a58-9a43-6f1e2b9c7d10"
@@ -245,7 +245,7 @@ def cmd_preview(args):
     default_scene.set_environment(scene, *environment)
     gdir = args.gbuffers or os.path.join(args.output, "gbuffers")
     os.makedirs(gdir, exist_ok=True)
-    loaded = {}
+    loaded, current = {}, []
     for view in views:
         path = native.names.inside(gdir, f"{view}.exr")
         cam = built["cameras"][view]
@@ -254,12 +254,14 @@ def cmd_preview(args):
             if not os.path.exists(path):
                 raise native.core.FlakelabError(f"{path}: no G-buffer yet")
             loaded[view] = native.core.Preview(path, key)
-            print(f"flakelab preview: {view}: G-buffer {path} is current")
+            current.append(view)
         except native.core.FlakelabError as err:
             t0 = time.perf_counter()
             preview.render_pass(scene, cam, mat, view, size, path)
             loaded[view] = native.core.Preview(path, key)
             print(f"flakelab preview: {view}: building the G-buffer ({err}): pass {time.perf_counter() - t0:.1f} s")
+    if current:
+        print(f"flakelab preview: G-buffers in {gdir} are current: {', '.join(current)}")
 
     names = native.names.Names()
     if not args.gbuffers:
@@ -315,10 +317,8 @@ def cmd_export(args):
             outs.append(f"{args.library} (material {mat.name!r})")
         error = None
         if args.materialx or args.usd:
-            # What survives: measured once per paint, written into both files and printed.
-            t0 = time.perf_counter()
+            # What survives: measured once per paint, written into both files and printed with them.
             error = export_error.measure(text, openpbr_parameters(text))
-            print(f"flakelab export: {spec}: {error_words(error)}  ({time.perf_counter() - t0:.2f} s)")
         if args.materialx:
             os.makedirs(args.materialx, exist_ok=True)
             outs.append(write_materialx(text, native.names.inside(args.materialx, stem + ".mtlx"), error))
@@ -330,7 +330,8 @@ def cmd_export(args):
             path = native.names.inside(args.exr, stem + "_table.exr")
             native.core.write_material_exr(text, path)
             outs.append(path)
-        return ", ".join(outs)
+        said = f"; the standard files' ΔE00 against the model: median {error[0]:.2f}, p95 {error[1]:.2f}, max {error[2]:.2f}" if error else ""
+        return ", ".join(outs) + said
 
     paints = args.paints
     if args.skip_invalid:
