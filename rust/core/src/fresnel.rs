@@ -108,6 +108,17 @@ mod tests {
     use super::*;
 
     #[test]
+    fn refraction_follows_snell() {
+        // 60° into η = 1.5: sin ϑ̄ = sin 60° / 1.5 = 1/√3, cos ϑ̄ = √(2/3) (Eq. 2).
+        let c = refracted_cos(0.5, 1.5);
+        assert!((c - (2.0f64 / 3.0).sqrt()).abs() < 1e-15, "{c}");
+        assert_eq!(refracted_cos(1.0, 1.5), 1.0);
+        // Grazing into η = 1: cos ϑ̄ = 0, held at the floor's square root.
+        assert_eq!(refracted_cos_at_least(0.0, 1.0, 0.01), 0.1);
+        assert!((refracted_cos_at_least(0.5, 1.5, 0.01) - c).abs() < 1e-15);
+    }
+
+    #[test]
     fn normal_incidence_matches_closed_form() {
         for eta in [1.3f64, 1.45, 1.5, 1.6, 2.0] {
             let expect = ((eta - 1.0) / (eta + 1.0)).powi(2);
