@@ -97,7 +97,7 @@ def measure(text, p):
             bpy.data.images.remove(img)
             rendered.append([v / wi[2] for v in px[:3]])  # radiance = BRDF × cos σ × 1 W/m²
         _, model = native.core._native.material_eval(text, [g[0] for g in geo], [g[1] for g in geo])
-        de = sorted(native.core._native.delta_e_brdf(rendered, model))
+        stats = native.core._native.delta_e_brdf_stats(rendered, model)
     finally:
         for coll, block in made:
             try:
@@ -110,12 +110,6 @@ def measure(text, p):
             os.rmdir(tmp)
         except OSError:
             pass
-
-    def pct(q):
-        x = q * (len(de) - 1)
-        i = int(x)
-        return de[i] if i + 1 >= len(de) else de[i] * (1 - (x - i)) + de[i + 1] * (x - i)
-
-    if not all(math.isfinite(v) for v in de):
+    if not all(math.isfinite(v) for v in stats):
         raise RuntimeError("the export's error could not be measured (a render gave a non-finite value)")
-    return pct(0.5), pct(0.95), de[-1]
+    return stats

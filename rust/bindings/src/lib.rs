@@ -441,6 +441,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(material::material_fidelity, m)?)?;
     m.add_function(wrap_pyfunction!(material::material_fidelity_out_of_plane, m)?)?;
     m.add_function(wrap_pyfunction!(material::fidelity_geometries, m)?)?;
+    m.add_function(wrap_pyfunction!(material::delta_e_brdf_stats, m)?)?;
     m.add_function(wrap_pyfunction!(material::fidelity_geometries_out_of_plane, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add_function(wrap_pyfunction!(attribute_names, m)?)?;

@@ -92,6 +92,13 @@ pub fn delta_e_brdf(a: Vec<[f64; 3]>, b: Vec<[f64; 3]>) -> Vec<f64> {
     a.iter().zip(&b).map(|(x, y)| material::delta_e_of_brdf(flakelab_core::Rgb(*x), flakelab_core::Rgb(*y))).collect()
 }
 
+/// (median, p95, max) of CIEDE2000 between BRDF values pairwise, as the fidelity figures are
+/// summarised (`material::stats`).
+#[pyfunction]
+pub fn delta_e_brdf_stats(a: Vec<[f64; 3]>, b: Vec<[f64; 3]>) -> (f64, f64, f64) {
+    material::stats(delta_e_brdf(a, b))
+}
+
 /// The table material's fidelity to the model over the core's in-plane sweep (ΔE00 of π·BRDF):
 /// (median, p95, max) — the figures the Blender test measures in Cycles, by the core's reference
 /// of Cycles' closures.
