@@ -1,6 +1,6 @@
 #!/bin/sh
 # A Debian 13 (trixie) chroot with its packaged Blender 4.3 (Python 3.13, numpy 2), Xvfb and
-# ImageMagick, for the tests in a real Blender binary (../shared/BLENDER_NOTES.md). Idempotent:
+# ImageMagick, for the tests in a real Blender binary (README "Tests in Blender"). Idempotent:
 # an existing, complete chroot is kept. Needs root and the Debian package mirror.
 # Usage: setup_chroot.sh DIR
 set -eu
