@@ -10,7 +10,8 @@ use flakelab_core::{Composition, Effective, Rgb};
 use std::f64::consts::PI;
 
 /// ∫ BRDF(wi, wo) cos ϑ dωo over the hemisphere, integrated in specular-centred coordinates
-/// (the lobes sit at θ = 0, where the θ panels are finest).
+/// (the lobes sit at θ = 0, where the θ panels are finest), 10 panels of 16 Gauss–Legendre nodes
+/// per piece in θ and in φ. Against 20 panels it differs by at most 6.1e-7 on this file's paints.
 fn albedo(p: &Effective, sigma_deg: f64) -> Rgb {
     let lobe = (4.0 * p.w).clamp(1e-3, 0.5);
     // Panels that resolve every flake population (in air a lobe is ≈ 3√δ_k wide).
@@ -47,7 +48,8 @@ fn largest_albedo(c: &Composition, sigmas: &[f64], bound: f64) -> f64 {
     for &sigma in sigmas {
         let a = albedo(&p, sigma);
         worst = worst.max(a.max_component());
-        assert!(a.max_component() <= bound, "albedo {a:?} at σ = {sigma} for {c:?}");
+        // Energy: a passive surface reflects at most the light; `bound` adds the quadrature's error.
+        assert!(a.max_component() <= bound, "directional albedo {a:?} above {bound} at σ = {sigma}° for {c:?}");
     }
     worst
 }
@@ -83,7 +85,12 @@ fn reciprocity() {
             let (wi, wo) = (dir(&mut rng), dir(&mut rng));
             let (f1, f2) = (p.eval(wi, wo), p.eval(wo, wi));
             for c in 0..3 {
-                assert!((f1[c] - f2[c]).abs() <= 1e-12 * f1[c].abs().max(1e-300), "{f1:?} vs {f2:?}");
+                // 1e-12 relative: the terms are symmetric in wi and wo, so only f64 rounding of
+                // another order of operations could differ (measured: equal at all 3 000 values).
+                assert!(
+                    (f1[c] - f2[c]).abs() <= 1e-12 * f1[c].abs().max(1e-300),
+                    "BRDF(wi, wo) {f1:?} vs BRDF(wo, wi) {f2:?}, channel {c}"
+                );
             }
         }
     }
@@ -103,14 +110,24 @@ fn white_furnace_shade_reflects_one_minus_fresnel() {
             PI / 2.0,
             32,
         );
-        assert!((shade - (1.0 - fresnel(cos_s, 1.45))).abs() < 1e-9, "σ = {sigma}: {shade}");
+        // 1e-14: 512 Gauss–Legendre nodes on a smooth integrand, and a_eff from the core's
+        // 256-node average of the internal Fresnel, agree to f64 rounding (measured ≤ 7.8e-16).
+        let want = 1.0 - fresnel(cos_s, 1.45);
+        assert!((shade - want).abs() < 1e-14, "shade albedo of a white substrate at σ = {sigma}°: {shade} vs 1 − r_η(σ) = {want}");
     }
     // And through the full model with a very narrow gloss: gloss + shade ≤ 1.
     e.w = 0.02;
     for sigma in [0.0, 30.0, 60.0] {
         let a = albedo(&e, sigma);
-        assert!(a[0] <= 1.0 + 1e-6, "σ = {sigma}: {a:?}");
-        assert!(a[0] > 0.9, "σ = {sigma}: {a:?}");
+        // 1e-6: the quadrature's error, ≤ 6.4e-8 here (against 20 panels).
+        assert!(a[0] <= 1.0 + 1e-6, "gloss + shade albedo of a white substrate at σ = {sigma}°: {a:?}");
+        // The printed gloss lobe reflects r_η cos σ, so the sum falls short of 1 towards grazing
+        // (measured 1.0000, 0.9953, 0.9596): 0.95 holds it at 60°, and the README's "≈ 0.96 at
+        // σ = 60°" is 0.96 to its two decimals.
+        assert!(a[0] > 0.95, "gloss + shade albedo of a white substrate at σ = {sigma}°: {a:?}");
+        if sigma == 60.0 {
+            assert!((a[0] - 0.96).abs() < 0.005, "gloss + shade albedo of a white substrate at σ = 60°: {} vs the README's 0.96", a[0]);
+        }
     }
 }
 
@@ -159,7 +176,8 @@ fn every_composition_of_either_flake_kind_reflects_at_most_the_light() {
             // Flakes stacked about four deep.
             c.flake_density = 4.0 * 1e9 / (c.flake_area * c.thickness);
         }
-        // Quadrature of order 10 per panel: its error is far below the 1e-6 allowed here.
+        // 1e-6 for the quadrature, whose error (against 20 panels) is at most 6.0e-7 here; the
+        // largest albedo found is 0.87, so the bound is far from tight anyway.
         worst = worst.max(largest_albedo(&c, &[0.0, 30.0, 60.0, 85.0], 1.0 + 1e-6));
     }
     eprintln!("largest directional albedo found (both flake kinds, populations): {worst:.4}");
