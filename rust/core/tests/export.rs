@@ -38,13 +38,17 @@ fn a_paint_without_flakes_exports_as_a_dielectric_with_the_shade_s_albedo() {
         assert_eq!(o.base_metalness, 0.0, "metalness of a flake-free paint (η {eta})");
         let want = shade_albedo_per_a(eta);
         for c in 0..3 {
-            // 1e-6: the two quadratures (Gauss–Legendre 512 nodes against a 2·10⁵-step midpoint
-            // rule) of a smooth integrand agree far better than that.
+            // 1e-10: the reference's midpoint rule is off by about h²/24·|∫f''|/∫f (h = 7.9e-6:
+            // 5e-12), which is what is measured (5.4e-12 at every η).
             let got = o.base_color[c] / a[c];
-            assert!((got / want - 1.0).abs() < 1e-6, "base_color[{c}]/a_eff at η {eta}: {got} against the shade's albedo {want}");
+            assert!((got / want - 1.0).abs() < 1e-10, "base_color[{c}]/a_eff at η {eta}: {got} against the shade's albedo {want}");
         }
         assert_eq!(o.coat_ior, eta, "coat IOR is the binder's index");
-        assert_eq!((o.base_weight, o.coat_weight, o.specular_weight, o.coat_color), (1.0, 1.0, 0.0, [1.0; 3]));
+        assert_eq!(
+            (o.base_weight, o.coat_weight, o.specular_weight, o.coat_color),
+            (1.0, 1.0, 0.0, [1.0; 3]),
+            "base, coat and specular weights and the coat colour (η {eta})"
+        );
     }
 }
 
@@ -56,12 +60,13 @@ fn the_shade_albedo_is_the_closed_form_beside_sharp_flakes_and_a_black_paint_is_
     let (_, shade) = albedos_at_normal_view(&p);
     let want = shade_albedo_per_a(1.5);
     for c in 0..3 {
-        assert!((shade[c] / a[c] / want - 1.0).abs() < 1e-6, "shade albedo[{c}] beside 1° flakes: {} against {want}", shade[c] / a[c]);
+        // 1e-10 as above (5.4e-12 measured): the shade term does not depend on the flakes.
+        assert!((shade[c] / a[c] / want - 1.0).abs() < 1e-10, "shade albedo[{c}] beside 1° flakes: {} against {want}", shade[c] / a[c]);
     }
     // Nothing reflects: no metal (and no 0/0).
     let black = Effective::new(Rgb::ZERO, Rgb::ZERO, 0.01, 1.5, 0.05).unwrap();
     let o = openpbr(&black, &fit_table(&black));
-    assert_eq!((o.base_metalness, o.base_color), (0.0, [0.0; 3]));
+    assert_eq!((o.base_metalness, o.base_color), (0.0, [0.0; 3]), "metalness and base colour of a black paint");
 }
 
 #[test]
@@ -87,11 +92,19 @@ fn a_paint_without_shade_exports_as_a_metal_with_the_flakes_albedo() {
             }
         }
         let (flakes, shade) = albedos_at_normal_view(&p);
-        assert_eq!(shade, Rgb::ZERO);
+        assert_eq!(shade, Rgb::ZERO, "shade albedo of a shade-free paint (√δ {spread_deg}°)");
         for c in 0..3 {
-            // 3e-5: the midpoint grid's own error, 9e-6 measured at 1°, 2e-6 at 0.2°.
+            // 3e-5: the midpoint grid's own error, measured 9.4e-6 at 1°, 2.3e-6 at 0.2°, 2.7e-7
+            // at 6° and 7e-8 at 15°.
             assert!((flakes[c] / want[c] - 1.0).abs() < 3e-5, "flake albedo[{c}] at √δ {spread_deg}°: {} against {}", flakes[c], want[c]);
-            assert!((o.base_color[c] - flakes[c].min(1.0)).abs() < 1e-12);
+            // The same number: the base colour is the flakes' albedo (no shade) capped at 1;
+            // 1e-12 leaves room for f64 rounding of a sum with a zero shade (measured: equal).
+            assert!(
+                (o.base_color[c] - flakes[c].min(1.0)).abs() < 1e-12,
+                "base_color[{c}] {} vs the flake albedo {} at √δ {spread_deg}°",
+                o.base_color[c],
+                flakes[c]
+            );
         }
     }
 }
@@ -104,7 +117,9 @@ fn the_coat_roughness_follows_the_gloss_width() {
         let p = Effective::new(Rgb([0.2, 0.2, 0.2]), Rgb([0.1, 0.1, 0.1]), 0.01, 1.5, w).unwrap();
         let o = openpbr(&p, &fit_table(&p));
         let want = (w / 2f64.sqrt()).sqrt();
-        // 1 %: the table's roughness is fitted over view and light directions, not read off.
+        // 1 %: the table's fit picks the gloss α from the multiples 0.6–2.1 of w/√2 (SG in
+        // material/table.rs), whose nearest other choice, 0.85, is 8 % off in √α; so 1 % tells
+        // that the fit chose α = w/√2 at normal view (measured: exactly, at every w).
         assert!((o.coat_roughness / want - 1.0).abs() < 0.01, "coat roughness at w {w}: {} against √(w/√2) = {want}", o.coat_roughness);
     }
 }
