@@ -14,14 +14,17 @@ fn flop_index_is_the_x_rite_formula_at_worked_values() {
     // FI = 2.69 (L*15 − L*110)^1.11 / (L*45)^0.86. L* 100, 50, 20: 2.69 · 80^1.11 / 50^0.86.
     let r = [reading(15.0, 100.0), reading(45.0, 50.0), reading(110.0, 20.0)];
     let want = 2.69 * 80f64.powf(1.11) / 50f64.powf(0.86);
+    // 1e-12: the same formula in f64 (measured: equal).
     assert!((flop_index(&r) - want).abs() < 1e-12, "flop index {} vs {want}", flop_index(&r));
-    // The same worked by hand: 80^1.11 = 129.59, 50^0.86 = 28.92 → 12.05 (a bright metallic's flop).
-    assert!((want - 12.05).abs() < 0.01, "{want}");
+    // The same worked by hand: 80^1.11 = 129.59, 50^0.86 = 28.92 → 12.05 (a bright metallic's flop);
+    // 0.005: the hand value is rounded to two decimals (12.0522).
+    assert!((want - 12.05).abs() < 0.005, "flop index of the worked values {want} vs 12.05 by hand");
     // A solid colour, flat L*: no flop; reversed (L*15 < L*110): the sign is kept.
     let flat = [reading(15.0, 60.0), reading(45.0, 60.0), reading(110.0, 60.0)];
-    assert_eq!(flop_index(&flat), 0.0);
+    assert_eq!(flop_index(&flat), 0.0, "flop index of a flat L*");
     let rev = [reading(15.0, 20.0), reading(45.0, 50.0), reading(110.0, 100.0)];
-    assert!((flop_index(&rev) + want).abs() < 1e-12);
+    // 1e-12: the same formula with the sign kept (measured: equal).
+    assert!((flop_index(&rev) + want).abs() < 1e-12, "reversed flop index {} vs −{want}", flop_index(&rev));
 }
 
 /// Unpolarised Fresnel reflectance air → binder, textbook sin/tan form.
@@ -42,12 +45,18 @@ fn aspecular_angles_follow_astm_e2194() {
     let (a, eta) = (0.4, 1.5);
     let paint = Effective::new(Rgb::splat(a), Rgb::ZERO, 0.01, eta, 0.004).unwrap();
     let readings = multi_angle(&paint);
-    assert_eq!(readings.iter().map(|r| r.aspecular_deg).collect::<Vec<_>>(), ASPECULAR_DEG.to_vec());
+    assert_eq!(readings.iter().map(|r| r.aspecular_deg).collect::<Vec<_>>(), ASPECULAR_DEG.to_vec(), "aspecular angles of the readings");
     for r in &readings {
         let viewer = (ILLUMINATION_DEG - r.aspecular_deg).abs().to_radians();
         let want = a * (1.0 - fresnel(ILLUMINATION_DEG.to_radians(), eta)) * (1.0 - fresnel(viewer, eta));
-        // The gloss lobe (w = 0.23°) is 15° or more away: e^{−(15°/0.23°)²/2} ≈ 0.
-        assert!((r.reflectance[0] - want).abs() < 1e-12, "aspecular {}°: {} vs {want}", r.aspecular_deg, r.reflectance[0]);
+        // The gloss lobe (w = 0.23°) is 15° or more away: e^{−(15°/0.23°)²/2} ≈ 0. 1e-12: the
+        // core's cosine form of Fresnel against the sin/tan form here, f64 rounding (measured ≤ 6e-17).
+        assert!(
+            (r.reflectance[0] - want).abs() < 1e-12,
+            "shade reflectance factor at aspecular {}°: {} vs {want}",
+            r.aspecular_deg,
+            r.reflectance[0]
+        );
     }
 }
 
@@ -55,5 +64,5 @@ fn aspecular_angles_follow_astm_e2194() {
 fn gloss_apertures_are_iso_2813s() {
     // ISO 2813, receptor aperture (full angles, in the plane of incidence × perpendicular to it):
     // 20°: 1.8° × 3.6°; 60°: 4.4° × 11.7°; 85°: 4.0° × 6.0°.
-    assert_eq!(GLOSS_GEOMETRIES, [(20.0, 1.8, 3.6), (60.0, 4.4, 11.7), (85.0, 4.0, 6.0)]);
+    assert_eq!(GLOSS_GEOMETRIES, [(20.0, 1.8, 3.6), (60.0, 4.4, 11.7), (85.0, 4.0, 6.0)], "gloss geometries and apertures");
 }
