@@ -74,7 +74,8 @@ fn deg2(d: f64) -> f64 {
 #[test]
 fn the_reference_and_the_core_agree() {
     // The independent reference against the core's model (1e-12 relative: both are exact
-    // formulas in f64; the textbook Fresnel differs from the core's cosine form by rounding).
+    // formulas in f64; the textbook Fresnel differs from the core's cosine form by rounding;
+    // measured 1.7e-13 over the grid).
     let pops = [(deg2(1.8), Rgb([0.1, 0.08, 0.05])), (deg2(8.0), Rgb([0.3, 0.2, 0.1]))];
     let e = Effective::with_populations(Rgb([0.05, 0.1, 0.2]), &pops, 1.52, 0.03).unwrap();
     let mut worst: f64 = 0.0;
@@ -91,7 +92,7 @@ fn the_reference_and_the_core_agree() {
         n += 1;
     }
     eprintln!("reference vs core at {n} geometries: worst relative difference {worst:.2e}");
-    assert!(worst < 1e-9, "the core's model differs from the equations by {worst:e}");
+    assert!(worst < 1e-12, "BRDF of the core vs the reference from the equations: worst relative difference {worst:e}");
 }
 
 struct Case {
@@ -131,7 +132,10 @@ fn cases() -> Vec<Case> {
 }
 
 /// Every population's spread and reflectance within 5 % (or 0.003), η within 0.01, and as many
-/// populations as the truth has (no spurious ones on one-lobe paints).
+/// populations as the truth has (no spurious ones on one-lobe paints). The tolerances are the
+/// recovery test's for δ and w (5 %) and η (0.01), widened for the reflectances from 3 % to 5 %:
+/// a population's R shares the samples with its neighbours. Measured at 1 % noise: the worst is
+/// the pearl's broad lobe (R 2.5 %, spread 1.0 %); η within 0.0004, a_eff within 0.0024.
 #[test]
 fn populations_are_recovered_from_the_noisy_grid() {
     let mut failures = Vec::new();
@@ -195,18 +199,23 @@ fn readings_follow_every_population() {
         let wo = [-v.sin(), 0.0, v.cos()];
         let want = reference_brdf(a, &pops, eta, w, wi, wo) * PI;
         for c in 0..3 {
-            // The reference and the core differ by rounding only (1.7e-13 relative over the grid).
+            // The reference and the core differ by rounding only (1.7e-13 relative over the grid,
+            // 6.4e-16 at these six angles).
             assert!(
-                (r.reflectance[c] - want[c]).abs() <= 1e-10 * want[c],
-                "aspecular {}° channel {c}: {} vs {}",
+                (r.reflectance[c] - want[c]).abs() <= 1e-12 * want[c],
+                "reflectance factor at aspecular {}° channel {c}: {} vs the reference {}",
                 r.aspecular_deg,
                 r.reflectance[c],
                 want[c]
             );
         }
     }
-    // And the mean-δ single lobe would read differently (what the test tells apart).
+    // And the mean-δ single lobe would read differently (what the test tells apart): 5 % at one
+    // angle at least, measured 117 % at aspecular 45° and 11 %–38 % at the others.
     let single = Effective::new(a, pops.iter().fold(Rgb::ZERO, |s, p| s + p.1), paint.delta, eta, w).unwrap();
     let (m, s) = (multi_angle(&paint), multi_angle(&single));
-    assert!(m.iter().zip(&s).any(|(x, y)| (x.reflectance[1] - y.reflectance[1]).abs() > 0.05 * x.reflectance[1]));
+    assert!(
+        m.iter().zip(&s).any(|(x, y)| (x.reflectance[1] - y.reflectance[1]).abs() > 0.05 * x.reflectance[1]),
+        "green reflectance factors of three populations and of their mean-δ single lobe should differ"
+    );
 }
