@@ -43,6 +43,8 @@ fn default_fit_recovers_known_paints_from_noisy_grid() {
             }
         };
         let (got, se) = (r.effective, r.report.std_errors);
+        // The README's fixed tolerances ("The fit", Measured): a_eff and R_eff 3 % or 0.003, δ and
+        // w 5 %, η 0.01.
         let mut checks = Vec::new();
         for c in 0..3 {
             checks.push((got.a_eff[c], truth.a_eff[c], se.a_eff[c], 0.03, 0.003));
@@ -76,8 +78,13 @@ fn default_fit_recovers_known_paints_from_noisy_grid() {
         worst[0], worst[1], worst[2], worst[3], worst[4]
     );
     assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
-    assert!((0.75..1.3).contains(&z_rms), "standard errors are not calibrated: RMS z = {z_rms}");
-    assert!(outside_spec <= draws as usize / 50, "{outside_spec} draws outside the fixed tolerances");
+    // 2 200 values of (fitted − true)/standard error: for a calibrated fit their RMS is 1 ± 0.015
+    // if they were independent (the 11 of one draw are not); 0.9–1.1 allows a tenth of
+    // miscalibration, measured 1.003.
+    assert!((0.9..1.1).contains(&z_rms), "RMS of (fitted − true)/standard error {z_rms}: the standard errors are not calibrated");
+    // At most 2 % of the draws outside the fixed tolerances (and those within 4 standard errors,
+    // above); measured 1 of 200, a 15° lobe over a bright substrate (README).
+    assert!(outside_spec <= draws as usize / 50, "{outside_spec} of {draws} draws outside the fixed tolerances");
 }
 
 /// The paper's closed form, η given, no gloss, no noise: R_eff within 1 % over the realistic
@@ -94,17 +101,27 @@ fn closed_form_recovers_r_eff_where_a_naive_basis_does_not() {
             s.value = t.glitter + t.shade;
         }
         let cf = closed_form::solve_adaptive(&m.samples, 1.45).unwrap();
+        // Noise-free data: what is left is the lobe-following basis's own bias. R_eff 1 % is the
+        // README's figure (measured ≤ 0.27 %, at 15°), a_eff 1 % (measured ≤ 0.22 %), δ the
+        // recovery test's 5 % (measured ≤ 1.5 %, at 15°).
         for c in 0..3 {
             let e = (cf.r_eff[c] / truth.r_eff[c] - 1.0).abs();
-            assert!(e < 0.01, "spread {spread}°: R_eff {:?} vs {:?}", cf.r_eff, truth.r_eff);
-            assert!((cf.a_eff[c] / truth.a_eff[c] - 1.0).abs() < 0.01, "spread {spread}°: a_eff {:?}", cf.a_eff);
+            assert!(e < 0.01, "closed-form R_eff at spread {spread}°: {:?} vs {:?}", cf.r_eff, truth.r_eff);
+            assert!(
+                (cf.a_eff[c] / truth.a_eff[c] - 1.0).abs() < 0.01,
+                "closed-form a_eff at spread {spread}°: {:?} vs {:?}",
+                cf.a_eff,
+                truth.a_eff
+            );
         }
-        assert!((cf.delta / truth.delta - 1.0).abs() < 0.05, "spread {spread}°: δ {} vs {}", cf.delta, truth.delta);
+        assert!((cf.delta / truth.delta - 1.0).abs() < 0.05, "closed-form δ at spread {spread}°: {} vs {}", cf.delta, truth.delta);
         let naive = closed_form::solve(&m.samples, 1.45, Basis { beta_max: 60f64.to_radians(), terms: 8, non_negative: false });
         if let Ok(n) = naive {
             naive_worst = naive_worst.max((n.r_eff[0] / truth.r_eff[0] - 1.0).abs());
         }
     }
     eprintln!("naive basis (βmax 60°, p 8): worst R_eff error {:.1} %", 100.0 * naive_worst);
-    assert!(naive_worst > 0.10, "the naive basis should fail by far more than 1 %");
+    // The naive basis misses by orders of magnitude (measured 1e4 times R_eff); 10 % is well
+    // clear of the 1 % the lobe-following basis meets.
+    assert!(naive_worst > 0.10, "worst R_eff error of the naive basis {naive_worst}: it should fail by far more than 1 %");
 }
