@@ -123,7 +123,8 @@ fn flat_patch_pixels_equal_the_brdf_times_cos_times_light_to_1e4() {
                     let want = if gb.mask[i] > 0.0 { f[c] * e0[c] as f64 * wi[2] } else { gb.backdrop[i][c] as f64 };
                     let rel = (got - want).abs() / want.abs().max(1e-30);
                     worst = worst.max(rel);
-                    assert!(rel < 1e-4, "σ {s} γ {g} channel {c}: preview {got:e}, model {want:e}");
+                    // 1e-4: the README's figure; the kernel works in f32 (2.6e-7 measured).
+                    assert!(rel < 1e-4, "flat-patch pixel at σ {s} γ {g} channel {c}: preview {got:e}, model {want:e}");
                 }
             }
         }
@@ -148,8 +149,14 @@ fn sphere_kernel_equals_the_plain_reference_for_points_and_suns() {
             for (i, r) in reference.iter().enumerate() {
                 for c in 0..3 {
                     let got = img[4 * i + c] as f64;
-                    // Relative to the value, with a floor of 1e-6 of the frame's peak (f32 storage).
-                    assert!((got - r[c]).abs() <= 1e-4 * r[c].abs() + 1e-6 * peak, "pixel {i} channel {c}: {got:e} vs {:e}", r[c]);
+                    // 1e-4 relative, the README's figure, with a floor of 1e-6 of the frame's peak
+                    // for the darkest pixels: the kernel works in f32 (measured 3.6e-7 relative,
+                    // 2e-10 of the peak below 1e-3 of it).
+                    assert!(
+                        (got - r[c]).abs() <= 1e-4 * r[c].abs() + 1e-6 * peak,
+                        "sphere pixel {i} channel {c} ({threads} threads): kernel {got:e} vs plain reference {:e}",
+                        r[c]
+                    );
                 }
             }
         }
@@ -171,15 +178,18 @@ fn a_small_area_light_shades_like_a_point_and_a_large_one_spreads_the_highlight_
     let (pt, tiny, big) = (shade(point), shade(area(1e-6)), shade(area(1.0)));
     let sum = |v: &[f32]| v.chunks(4).map(|c| c[1] as f64).sum::<f64>();
     let peak = |v: &[f32]| v.chunks(4).map(|c| c[1]).fold(0.0f32, f32::max);
+    // A 1e-6 m² light (α ≈ 1.4e-4 rad) widens the gloss lobe by α²/4 ≈ 5e-9 against w² ≈ 1.7e-4,
+    // 3e-5 of its peak: measured 3.2e-5 relative; 1e-4 allows three times that.
     for (a, b) in pt.iter().zip(&tiny) {
-        assert!((a - b).abs() <= 1e-4 * a.abs() + 1e-7);
+        assert!((a - b).abs() <= 1e-4 * a.abs() + 1e-7, "pixel of a point light {a} vs a 1e-6 m² area light {b}");
     }
-    // A 1 m² light at 4.7 m (α ≈ 7°) against w ≈ 0.2 of this paint: the peak drops, the total
-    // over the image (the highlight's energy) stays within a few per cent.
+    // A 1 m² light at about 4 m (α ≈ 7°) against w ≈ 0.013 (0.74°) of this paint: the peak drops,
+    // the total over the image (the highlight's energy) stays within a few per cent: 3 % against
+    // a measured change of 0.7 %.
     println!("area light: peak {} → {}, energy ratio {:.4}", peak(&pt), peak(&big), sum(&big) / sum(&pt));
-    assert!(peak(&big) < peak(&pt), "{} vs {}", peak(&big), peak(&pt));
+    assert!(peak(&big) < peak(&pt), "peak pixel under the area light {} vs the point light {}", peak(&big), peak(&pt));
     let (s0, s1) = (sum(&pt), sum(&big));
-    assert!((s1 / s0 - 1.0).abs() < 0.03, "energy {s0} → {s1}");
+    assert!((s1 / s0 - 1.0).abs() < 0.03, "green summed over the image: point light {s0}, area light {s1}");
 }
 
 #[test]
@@ -207,10 +217,14 @@ fn sparkle_keeps_the_mean_and_fades_with_distance() {
     gb.meta.camera.pixel_scale = 2e-3;
     let (mean_far, c_far) = contrast(&gb);
     println!("sparkle: mean ratio close {mean_close:.4} far {mean_far:.4}, contrast close {c_close:.3} far {c_far:.3}");
-    assert!((mean_close - 1.0).abs() < 0.05, "mean ratio close {mean_close}");
-    assert!((mean_far - 1.0).abs() < 0.02, "mean ratio far {mean_far}");
-    assert!(c_close > 0.05, "close contrast {c_close}");
-    assert!(c_far < c_close / 5.0, "contrast close {c_close}, far {c_far}");
+    // The mean kept to 0.5 %, the README's figure (measured 0.42 % close, 0.05 % far): the
+    // quantile is a hash of pixel and light, so the figure is the same on every run.
+    assert!((mean_close - 1.0).abs() < 0.005, "sparkle/plain mean ratio close {mean_close}");
+    assert!((mean_far - 1.0).abs() < 0.005, "sparkle/plain mean ratio far {mean_far}");
+    // Contrast as 1/√λ: 100× the flakes per pixel is 10× less contrast (measured 1.91 → 0.19,
+    // 10.0×); the test asks for half that fall, and for visible sparkle close (0.05).
+    assert!(c_close > 0.05, "sparkle contrast close {c_close}");
+    assert!(c_far < c_close / 5.0, "sparkle contrast close {c_close}, far {c_far}");
 }
 
 #[test]
