@@ -110,21 +110,23 @@ mod tests {
     #[test]
     fn refraction_follows_snell() {
         // 60° into η = 1.5: sin ϑ̄ = sin 60° / 1.5 = 1/√3, cos ϑ̄ = √(2/3) (Eq. 2).
+        // 1e-15 here and below: f64 rounding of a closed form (measured: equal).
         let c = refracted_cos(0.5, 1.5);
-        assert!((c - (2.0f64 / 3.0).sqrt()).abs() < 1e-15, "{c}");
-        assert_eq!(refracted_cos(1.0, 1.5), 1.0);
+        assert!((c - (2.0f64 / 3.0).sqrt()).abs() < 1e-15, "cos ϑ̄ at 60° into η 1.5: {c}");
+        assert_eq!(refracted_cos(1.0, 1.5), 1.0, "cos ϑ̄ at normal incidence");
         // Grazing into η = 1: cos ϑ̄ = 0, held at the floor's square root.
-        assert_eq!(refracted_cos_at_least(0.0, 1.0, 0.01), 0.1);
-        assert!((refracted_cos_at_least(0.5, 1.5, 0.01) - c).abs() < 1e-15);
+        assert_eq!(refracted_cos_at_least(0.0, 1.0, 0.01), 0.1, "floored cos ϑ̄ at grazing into η 1");
+        assert!((refracted_cos_at_least(0.5, 1.5, 0.01) - c).abs() < 1e-15, "floored cos ϑ̄ above the floor");
     }
 
     #[test]
     fn normal_incidence_matches_closed_form() {
         for eta in [1.3f64, 1.45, 1.5, 1.6, 2.0] {
             let expect = ((eta - 1.0) / (eta + 1.0)).powi(2);
-            assert!((fresnel(1.0, eta) - expect).abs() < 1e-15);
+            // f64 rounding (measured ≤ 1.4e-17).
+            assert!((fresnel(1.0, eta) - expect).abs() < 1e-15, "r_η(0) at η {eta}: {} vs {expect}", fresnel(1.0, eta));
             // The same from inside: r_{1/η}(0) is the same number.
-            assert!((fresnel(1.0, 1.0 / eta) - expect).abs() < 1e-15);
+            assert!((fresnel(1.0, 1.0 / eta) - expect).abs() < 1e-15, "r_1/η(0) at η {eta}: {} vs {expect}", fresnel(1.0, 1.0 / eta));
         }
     }
 
@@ -135,26 +137,30 @@ mod tests {
         let eta: f64 = 1.5;
         let theta_b = eta.atan();
         let rs = (1.0 - eta * eta) / (1.0 + eta * eta);
-        assert!((fresnel(theta_b.cos(), eta) - 0.5 * rs * rs).abs() < 1e-14);
+        // f64 rounding through cos(atan η) (measured: equal).
+        assert!((fresnel(theta_b.cos(), eta) - 0.5 * rs * rs).abs() < 1e-14, "r at Brewster's angle: {}", fresnel(theta_b.cos(), eta));
     }
 
     #[test]
     fn total_internal_reflection_and_grazing() {
-        assert_eq!(fresnel(0.5, 1.0 / 1.5), 1.0); // 60° inside glass is beyond ϑc = 41.8°
-        assert!((fresnel(0.0, 1.5) - 1.0).abs() < 1e-12);
+        assert_eq!(fresnel(0.5, 1.0 / 1.5), 1.0, "r at 60° inside glass"); // beyond ϑc = 41.8°
+                                                                           // At grazing both polarisations reflect all (measured: exactly 1).
+        assert!((fresnel(0.0, 1.5) - 1.0).abs() < 1e-12, "r at grazing: {}", fresnel(0.0, 1.5));
     }
 
     #[test]
     fn average_fresnel_of_binder() {
         // README "The model, and where it deviates from the paper" quotes F(1.45) ≈ 0.5645.
+        // 5e-5: the README's figure is rounded to four decimals (measured 2.7e-6 from it).
         let f = average_fresnel_internal(1.45);
-        assert!((f - 0.5645).abs() < 5e-4, "F(1.45) = {f}");
+        assert!((f - 0.5645).abs() < 5e-5, "F(1.45) = {f} vs the README's 0.5645");
         // Identity between the inside and outside averages (Stokes/étendue):
         // 1 − F_int(η) = (1 − F_ext(η)) / η².
         for eta in [1.3, 1.45, 1.55, 1.8] {
             let lhs = 1.0 - average_fresnel_internal(eta);
             let rhs = (1.0 - average_fresnel_external(eta)) / (eta * eta);
-            assert!((lhs - rhs).abs() < 1e-9, "eta {eta}: {lhs} vs {rhs}");
+            // Two 256-node quadratures of smooth integrands: measured ≤ 1.1e-16, so 1e-14.
+            assert!((lhs - rhs).abs() < 1e-14, "1 − F_int vs (1 − F_ext)/η² at η {eta}: {lhs} vs {rhs}");
         }
     }
 }

@@ -26,8 +26,9 @@ fn the_models_flake_lobes_are_normalised_eq13() {
         let split = (8.0 * narrowest.sqrt()).min(FRAC_PI_2);
         for c in 0..3 {
             let total = gauss_legendre(|b| f(b, c), 0.0, split, 64) + gauss_legendre(|b| f(b, c), split, FRAC_PI_2, 64);
-            // Gauss–Legendre of order 64 on smooth pieces: 1e-10 is quadrature error, not slack.
-            assert!((total - 1.0).abs() < 1e-10, "δ {}, channel {c}: {total}", e.delta);
+            // Composite Gauss–Legendre, 64 panels of 16 nodes on each of two smooth pieces:
+            // measured ≤ 3.4e-14 from 1, so 1e-12 is the quadrature's error with a margin of 30.
+            assert!((total - 1.0).abs() < 1e-12, "∫P(β) dω of the model's lobes at δ {}, channel {c}: {total}", e.delta);
         }
     }
 }
@@ -38,10 +39,11 @@ fn beta_is_zero_at_the_mirror_direction() {
     let wi = [s.sin(), 0.0, s.cos()];
     let wo = [-s.sin(), 0.0, s.cos()];
     let g = Geometry::new(wi, wo, 1.5);
-    assert!((g.cos_beta - 1.0).abs() < 1e-15);
-    assert!((g.cos_theta_spec - 1.0).abs() < 1e-15);
-    // At the mirror direction the gloss Fresnel factor is the printed r_η(σ).
-    assert!((g.r_gloss - fresnel(s.cos(), 1.5)).abs() < 1e-15);
+    // 1e-15: f64 rounding of a cosine of 1 (measured ≤ 1.1e-16).
+    assert!((g.cos_beta - 1.0).abs() < 1e-15, "cos β at the mirror direction: {}", g.cos_beta);
+    assert!((g.cos_theta_spec - 1.0).abs() < 1e-15, "cos Θ at the mirror direction: {}", g.cos_theta_spec);
+    // At the mirror direction the gloss Fresnel factor is the printed r_η(σ) (measured: equal).
+    assert!((g.r_gloss - fresnel(s.cos(), 1.5)).abs() < 1e-15, "gloss Fresnel at the mirror direction {} vs r_η(σ)", g.r_gloss);
 }
 
 #[test]
@@ -52,12 +54,15 @@ fn eta_derivative_matches_finite_differences() {
     let h = 1e-6;
     let (a, b) = (Geometry::new(wi, wo, 1.47 - h), Geometry::new(wi, wo, 1.47 + h));
     let fd = |x: f64, y: f64| (y - x) / (2.0 * h);
-    assert!((d.r_gloss - fd(a.r_gloss, b.r_gloss)).abs() < 1e-7);
-    assert!((d.t_eta - fd(a.t_eta, b.t_eta)).abs() < 1e-7);
-    assert!((d.f - fd(a.f, b.f)).abs() < 1e-7);
-    assert!((d.cos_beta - fd(a.cos_beta, b.cos_beta)).abs() < 1e-7);
-    // And the fused Fresnel equals the reference one.
-    assert!((a.r_gloss - fresnel((0.5 * (1.0 + wi[0] * wo[0] + wi[1] * wo[1] + wi[2] * wo[2])).sqrt(), 1.47 - h)).abs() < 1e-15);
+    // Central differences with h = 1e-6: their rounding, ε/h ≈ 2e-10, outweighs their truncation
+    // (h² ≈ 1e-12); measured ≤ 4.4e-11, so 1e-9.
+    assert!((d.r_gloss - fd(a.r_gloss, b.r_gloss)).abs() < 1e-9, "∂r_gloss/∂η {} vs {}", d.r_gloss, fd(a.r_gloss, b.r_gloss));
+    assert!((d.t_eta - fd(a.t_eta, b.t_eta)).abs() < 1e-9, "∂t_η/∂η {} vs {}", d.t_eta, fd(a.t_eta, b.t_eta));
+    assert!((d.f - fd(a.f, b.f)).abs() < 1e-9, "∂f/∂η {} vs {}", d.f, fd(a.f, b.f));
+    assert!((d.cos_beta - fd(a.cos_beta, b.cos_beta)).abs() < 1e-9, "∂cos β/∂η {} vs {}", d.cos_beta, fd(a.cos_beta, b.cos_beta));
+    // And the fused Fresnel equals the reference one (f64 rounding; measured: equal).
+    let reference = fresnel((0.5 * (1.0 + wi[0] * wo[0] + wi[1] * wo[1] + wi[2] * wo[2])).sqrt(), 1.47 - h);
+    assert!((a.r_gloss - reference).abs() < 1e-15, "fused gloss Fresnel {} vs the reference {reference}", a.r_gloss);
 }
 
 #[test]
@@ -76,10 +81,12 @@ fn batch_evaluation_equals_single_evaluation() {
     for i in 0..wi.len() {
         let one = p.eval(wi[i], wo[i]);
         for c in 0..3 {
-            assert!((out[i][c] - one[c]).abs() <= 1e-13 * one[c].abs().max(1e-300), "{i}: {:?} vs {one:?}", out[i]);
+            // Four lanes against one: the same formulas in another order of operations, f64
+            // rounding (measured ≤ 8.7e-15 relative).
+            assert!((out[i][c] - one[c]).abs() <= 1e-13 * one[c].abs().max(1e-300), "BRDF {i}, batch {:?} vs single {one:?}", out[i]);
         }
     }
-    assert_eq!(out[wi.len() - 1], Rgb::ZERO);
+    assert_eq!(out[wi.len() - 1], Rgb::ZERO, "BRDF of a view below the horizon");
 }
 
 #[test]
