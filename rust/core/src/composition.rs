@@ -381,8 +381,17 @@ mod tests {
         let (d, s, h) = c.loading();
         let back = Composition::from_effective_with(&e, FlakeKind::Translucent, d, s, h).unwrap();
         for k in 0..3 {
-            assert!((back.substrate_albedo[k] - c.substrate_albedo[k]).abs() < 1e-12);
-            assert!((back.flake_reflectance[k] - c.flake_reflectance[k]).abs() < 1e-12);
+            // Eqs. 3 and 5 inverted in closed form: f64 rounding (measured ≤ 1.1e-16).
+            assert!(
+                (back.substrate_albedo[k] - c.substrate_albedo[k]).abs() < 1e-12,
+                "substrate albedo[{k}] round trip: {}",
+                back.substrate_albedo[k]
+            );
+            assert!(
+                (back.flake_reflectance[k] - c.flake_reflectance[k]).abs() < 1e-12,
+                "flake reflectance[{k}] round trip: {}",
+                back.flake_reflectance[k]
+            );
         }
     }
 
@@ -392,9 +401,11 @@ mod tests {
         let c = Composition::new(1.45, 0.05, 0.01, Rgb::splat(1.0), Rgb::ZERO, 0.0, 201.0, 15.0).unwrap();
         let e = c.effective();
         let expect = 1.0 / (1.45f64.powi(2) * (1.0 - average_fresnel_internal(1.45)));
-        assert!((e.a_eff[0] - expect).abs() < 1e-14);
-        assert!((e.a_eff[0] - 1.09).abs() < 0.01);
-        assert_eq!(e.r_eff, Rgb::ZERO);
+        // The same closed form (measured: equal); 1.09 is the README's figure to two decimals
+        // (measured 2.1e-3 from it).
+        assert!((e.a_eff[0] - expect).abs() < 1e-14, "a_eff of a white substrate {} vs η⁻²/(1 − F(η)) = {expect}", e.a_eff[0]);
+        assert!((e.a_eff[0] - 1.09).abs() < 0.005, "a_eff of a white substrate {} vs the README's 1.09", e.a_eff[0]);
+        assert_eq!(e.r_eff, Rgb::ZERO, "R_eff without flakes");
     }
 
     #[test]
@@ -403,14 +414,23 @@ mod tests {
         let e = c.effective();
         // R_eff = r (1 − e^{−D⟨S⟩h}): the covered fraction times the flake reflectance.
         let covered = 1.0 - (-c.dsh()).exp();
+        // 1e-14 and 1e-12 below: f64 rounding of closed forms and their inverses (measured: equal).
         for k in 0..3 {
-            assert!((e.r_eff[k] - c.flake_reflectance[k] * covered).abs() < 1e-14);
+            assert!((e.r_eff[k] - c.flake_reflectance[k] * covered).abs() < 1e-14, "opaque R_eff[{k}] {} vs r·(1 − e^−D⟨S⟩h)", e.r_eff[k]);
         }
         let (d, s, h) = c.loading();
         let back = Composition::from_effective_with(&e, FlakeKind::Opaque, d, s, h).unwrap();
         for k in 0..3 {
-            assert!((back.substrate_albedo[k] - c.substrate_albedo[k]).abs() < 1e-12);
-            assert!((back.flake_reflectance[k] - c.flake_reflectance[k]).abs() < 1e-12);
+            assert!(
+                (back.substrate_albedo[k] - c.substrate_albedo[k]).abs() < 1e-12,
+                "opaque substrate albedo[{k}] round trip: {}",
+                back.substrate_albedo[k]
+            );
+            assert!(
+                (back.flake_reflectance[k] - c.flake_reflectance[k]).abs() < 1e-12,
+                "opaque flake reflectance[{k}] round trip: {}",
+                back.flake_reflectance[k]
+            );
         }
         // A bright silver metallic: R_eff 0.7 has no translucent composition, an opaque one.
         // (Under flakes covering 80 % the substrate is seen through e^{−2τh} ≈ 4 %: a_eff ≤ 0.031.)
@@ -418,10 +438,21 @@ mod tests {
         let err = Composition::from_effective(&bright, FlakeLoading::DEFAULT_SHAPE, FlakeKind::Translucent).unwrap_err();
         assert!(err.to_string().contains("opaque"), "{err}");
         let al = Composition::from_effective(&bright, FlakeLoading::DEFAULT_SHAPE, FlakeKind::Opaque).unwrap();
-        assert!((al.flake_reflectance.max_component() - 0.9).abs() < 1e-12);
+        assert!(
+            (al.flake_reflectance.max_component() - 0.9).abs() < 1e-12,
+            "brightest flake reflectance {:?} vs aluminium's 0.9",
+            al.flake_reflectance
+        );
         let again = al.effective();
         for k in 0..3 {
-            assert!((again.r_eff[k] - bright.r_eff[k]).abs() < 1e-12 && (again.a_eff[k] - bright.a_eff[k]).abs() < 1e-12);
+            assert!(
+                (again.r_eff[k] - bright.r_eff[k]).abs() < 1e-12 && (again.a_eff[k] - bright.a_eff[k]).abs() < 1e-12,
+                "R_eff[{k}], a_eff[{k}] of the opaque composition {}, {} vs {}, {}",
+                again.r_eff[k],
+                again.a_eff[k],
+                bright.r_eff[k],
+                bright.a_eff[k]
+            );
         }
     }
 
@@ -430,13 +461,18 @@ mod tests {
         // Ideal mirror flakes (r = 1): what the covered part reflects plus what reaches the
         // substrate through the holes is all the light, R_eff + e^{−τh} = 1.
         for dsh in [0.0, 0.1, 1.0, 4.0] {
+            // f64 rounding of the same exponentials (measured: equal).
             let l = layer(FlakeKind::Opaque, 1.0, dsh);
-            assert!((l.r_eff + (-dsh).exp() - 1.0).abs() < 1e-15);
-            assert!((l.t2 - (-2.0 * dsh).exp()).abs() < 1e-15);
+            assert!(
+                (l.r_eff + (-dsh).exp() - 1.0).abs() < 1e-15,
+                "R_eff + e^−τh of mirror flakes at D⟨S⟩h {dsh}: {}",
+                l.r_eff + (-dsh).exp()
+            );
+            assert!((l.t2 - (-2.0 * dsh).exp()).abs() < 1e-15, "T at D⟨S⟩h {dsh}: {}", l.t2);
         }
         // The translucent layer is the printed Eq. 3.
         let l = layer(FlakeKind::Translucent, 0.8, 0.5);
-        assert!((l.r_eff - (1.0 - (-2.0f64 * 0.4).exp()) / 2.0).abs() < 1e-15);
+        assert!((l.r_eff - (1.0 - (-2.0f64 * 0.4).exp()) / 2.0).abs() < 1e-15, "translucent R_eff {} vs Eq. 3", l.r_eff);
     }
 
     #[test]

@@ -270,13 +270,18 @@ mod tests {
             (deg2(15.0), Rgb([0.05, 0.05, 0.2])),
         ])
         .unwrap();
-        assert_eq!(shape.len(), 3);
-        assert!((total[1] - 0.45).abs() < 1e-15);
+        assert_eq!(shape.len(), 3, "populations of the mixture");
+        // f64 rounding of 0.1 + 0.3 + 0.05 (measured: equal).
+        assert!((total[1] - 0.45).abs() < 1e-15, "green total {}", total[1]);
         // Sorted sharpest first.
-        assert!(shape.lobes()[0].scale < shape.lobes()[1].scale && shape.lobes()[1].scale < shape.lobes()[2].scale);
+        assert!(
+            shape.lobes()[0].scale < shape.lobes()[1].scale && shape.lobes()[1].scale < shape.lobes()[2].scale,
+            "lobes not sharpest first"
+        );
         for c in 0..3 {
+            // 64 panels of 16 Gauss–Legendre nodes on each of two smooth pieces: measured 1.1e-15.
             let z = hemisphere_integral(|cb| distribution(&shape, delta, cb)[c], deg2(1.5));
-            assert!((z - 1.0).abs() < 1e-9, "channel {c}: {z}");
+            assert!((z - 1.0).abs() < 1e-12, "∫P(β) dω of the mixture, channel {c}: {z}");
         }
         // And the shape passes the file check (normalised scale and shares).
         FlakeShape::new(shape.lobes(), "test").unwrap();
@@ -286,8 +291,9 @@ mod tests {
     fn a_single_lobe_is_normalised_over_the_spreads_of_real_paints() {
         for spread_deg in [0.5_f64, 1.0, 3.0, 8.0, 15.0, 40.0] {
             let delta = spread_deg.to_radians().powi(2);
+            // The quadrature above: measured ≤ 3.4e-14 (at 40°), so 1e-12.
             let z = hemisphere_integral(|cb| lobe(cb, delta), delta);
-            assert!((z - 1.0).abs() < 1e-10, "spread {spread_deg}: {z}");
+            assert!((z - 1.0).abs() < 1e-12, "∫P(β) dω of one lobe at spread {spread_deg}°: {z}");
         }
     }
 
@@ -324,10 +330,11 @@ mod tests {
         let deg2 = |d: f64| d.to_radians().powi(2);
         let (shape, _, _) = FlakeShape::from_populations(&[(deg2(2.0), Rgb([0.3, 0.2, 0.1])), (deg2(9.0), Rgb([0.1, 0.2, 0.3]))]).unwrap();
         let moved = shape.with_sharpest_share(0.6);
-        assert!((moved.sharpest_share() - 0.6).abs() < 1e-12);
+        // 1e-12 here and below: f64 rounding of a rescaling (measured: equal).
+        assert!((moved.sharpest_share() - 0.6).abs() < 1e-12, "sharpest share after the move: {}", moved.sharpest_share());
         FlakeShape::new(moved.lobes(), "moved").unwrap();
         // The spreads keep their ratio (only the shares and the common scale change).
         let ratio = |s: &FlakeShape| s.lobes()[1].scale / s.lobes()[0].scale;
-        assert!((ratio(&moved) - ratio(&shape)).abs() < 1e-12);
+        assert!((ratio(&moved) - ratio(&shape)).abs() < 1e-12, "ratio of the spreads {} → {}", ratio(&shape), ratio(&moved));
     }
 }
