@@ -239,10 +239,15 @@ mod tests {
         for ((o, i), want) in ALL.iter().zip(published) {
             let w = white_xyz(*o, *i);
             for c in 0..3 {
-                assert!((w[c] - want[c]).abs() < 0.02, "{o:?} {i:?}: {w:?} vs {want:?}");
+                // Measured ≤ 0.012.
+                assert!((w[c] - want[c]).abs() < 0.02, "white point XYZ of {o:?} {i:?}: {w:?} vs {want:?}");
             }
+            // The white against its own white point: f64 rounding (measured: exact).
             let lab = spectrum_lab(&Spectrum::WHITE, *o, *i);
-            assert!((lab.l - 100.0).abs() < 1e-12 && lab.a.abs() < 1e-12 && lab.b.abs() < 1e-12, "{lab:?}");
+            assert!(
+                (lab.l - 100.0).abs() < 1e-12 && lab.a.abs() < 1e-12 && lab.b.abs() < 1e-12,
+                "CIELAB of the white, {o:?} {i:?}: {lab:?}"
+            );
         }
     }
 
@@ -250,26 +255,35 @@ mod tests {
     fn a_flat_grey_is_neutral_with_the_lightness_of_its_luminance() {
         for (o, i) in ALL {
             let lab = spectrum_lab(&Spectrum([0.18; BANDS]), o, i);
-            // L* of Y/Yn = 0.18 by CIE 15: 116 · 0.18^(1/3) − 16.
-            assert!((lab.l - (116.0 * 0.18f64.cbrt() - 16.0)).abs() < 1e-9, "{lab:?}");
-            assert!(lab.a.abs() < 1e-9 && lab.b.abs() < 1e-9, "{lab:?}");
+            // L* of Y/Yn = 0.18 by CIE 15: 116 · 0.18^(1/3) − 16. f64 rounding of sums of 31
+            // weighted bands: measured ≤ 1.4e-14 in L*, 5.6e-14 in a*, b*.
+            assert!((lab.l - (116.0 * 0.18f64.cbrt() - 16.0)).abs() < 1e-12, "L* of a flat grey of 0.18, {o:?} {i:?}: {lab:?}");
+            assert!(lab.a.abs() < 1e-12 && lab.b.abs() < 1e-12, "a*, b* of a flat grey, {o:?} {i:?}: {lab:?}");
         }
     }
 
     #[test]
     fn white_is_rgb_one_and_a_red_spectrum_is_red() {
+        // Divided by the white's own RGB: f64 rounding (measured: exact).
         let w = spectrum_rgb(&Spectrum::WHITE);
-        assert!(w.0.iter().all(|c| (c - 1.0).abs() < 1e-15), "{w:?}");
+        assert!(w.0.iter().all(|c| (c - 1.0).abs() < 1e-15), "RGB of the white {w:?}");
         let g = spectrum_rgb(&Spectrum([0.25; BANDS]));
-        assert!(g.0.iter().all(|c| (c - 0.25).abs() < 1e-15), "{g:?}");
+        assert!(g.0.iter().all(|c| (c - 0.25).abs() < 1e-15), "RGB of a flat 0.25 {g:?}");
         let mut red = [0.05; BANDS];
         red[20..].iter_mut().for_each(|v| *v = 0.8); // ≥ 600 nm
         let r = spectrum_rgb(&Spectrum(red));
-        assert!(r[0] > 0.5 && r[1] < 0.2 && r[2] < 0.1, "{r:?}");
+        assert!(r[0] > 0.5 && r[1] < 0.2 && r[2] < 0.1, "RGB of a red spectrum {r:?}");
         // Through rgb_to_xyz, the RGB gives back the spectrum's XYZ (up to the white balance).
         let xyz = spectrum_xyz(&Spectrum(red), Observer::Cie1931TwoDegree, Illuminant::D65);
         let back = rgb_to_xyz(r);
-        assert!((back[1] * 100.0 - xyz[1]).abs() < 0.01 * xyz[1], "{back:?} vs {xyz:?}");
+        // 1e-3: the white balance divides by the white's RGB, and the Rec.709 matrix's white
+        // (four decimals) differs from E308's by up to 1.6e-4 per channel (Z); measured 3.7e-6.
+        assert!(
+            (back[1] * 100.0 - xyz[1]).abs() < 1e-3 * xyz[1],
+            "Y of a red spectrum through its RGB {} vs its own {}",
+            back[1] * 100.0,
+            xyz[1]
+        );
     }
 
     #[test]
@@ -278,7 +292,8 @@ mod tests {
         for (o, i) in ALL {
             let w = weights(o, i);
             let y: f64 = w.iter().map(|r| r[1]).sum();
-            assert!((y - 100.0).abs() < 1e-9, "{o:?} {i:?}: ΣWy = {y}");
+            // f64 rounding of a sum of 31 weights (measured ≤ 7.1e-14).
+            assert!((y - 100.0).abs() < 1e-12, "{o:?} {i:?}: ΣWy = {y}");
         }
     }
 

@@ -380,7 +380,14 @@ mod tests {
             )
             .unwrap();
             for (fast, slow) in gloss_units(&p).iter().zip(gloss_units_reference(&p)) {
-                assert!((fast.gloss_units - slow).abs() < 0.02 + 1e-3 * slow, "{p:?}: {} vs {slow}", fast.gloss_units);
+                // 0.02 GU + 0.1 %, the README's figure: a tenth of a gloss meter's last digit;
+                // measured ≤ 0.0085 GU, at most 7 % of the allowance.
+                assert!(
+                    (fast.gloss_units - slow).abs() < 0.02 + 1e-3 * slow,
+                    "gloss units at {}°, split quadrature {} vs brute force {slow} for {p:?}",
+                    fast.incidence_deg,
+                    fast.gloss_units
+                );
             }
         }
     }
@@ -389,17 +396,20 @@ mod tests {
     fn ciede2000_matches_the_published_test_pairs() {
         for (k, r) in SHARMA.iter().enumerate() {
             let (x, y) = (Lab { l: r[0], a: r[1], b: r[2] }, Lab { l: r[3], a: r[4], b: r[5] });
-            assert!((ciede2000(x, y) - r[6]).abs() < 5e-5, "pair {}: {} vs {}", k + 1, ciede2000(x, y), r[6]);
-            assert!((ciede2000(y, x) - r[6]).abs() < 5e-5, "pair {} reversed", k + 1);
+            // 5e-5: the published ΔE00 are rounded to four decimals (measured ≤ 4.95e-5).
+            assert!((ciede2000(x, y) - r[6]).abs() < 5e-5, "ΔE00 of pair {}: {} vs {}", k + 1, ciede2000(x, y), r[6]);
+            assert!((ciede2000(y, x) - r[6]).abs() < 5e-5, "ΔE00 of pair {} reversed: {} vs {}", k + 1, ciede2000(y, x), r[6]);
         }
     }
 
     #[test]
     fn white_and_grey_are_neutral() {
+        // f64 rounding (measured: exact); 49.496 is L* of Y = 0.18 to three decimals (measured
+        // 1.1e-4 from it).
         let w = lab_of_reflectance(Rgb::splat(1.0));
-        assert!((w.l - 100.0).abs() < 1e-9 && w.a.abs() < 1e-9 && w.b.abs() < 1e-9);
+        assert!((w.l - 100.0).abs() < 1e-9 && w.a.abs() < 1e-9 && w.b.abs() < 1e-9, "CIELAB of the white {w:?}");
         let g = lab_of_reflectance(Rgb::splat(0.18));
-        assert!((g.l - 49.496).abs() < 1e-3 && g.a.abs() < 1e-9, "{g:?}");
+        assert!((g.l - 49.496).abs() < 5e-4 && g.a.abs() < 1e-9, "CIELAB of a grey of 0.18 {g:?} vs L* 49.496");
     }
 
     #[test]
@@ -410,8 +420,11 @@ mod tests {
         for (r, want) in gu.iter().zip([82.0, 89.1, 99.0]) {
             let closed =
                 100.0 * fresnel(r.incidence_deg.to_radians().cos(), 1.5) / fresnel(r.incidence_deg.to_radians().cos(), BLACK_GLASS_INDEX);
-            assert!((r.gloss_units - closed).abs() < 0.05, "{r:?} vs {closed}");
-            assert!((r.gloss_units - want).abs() < 0.1, "{r:?} vs {want}");
+            // w = 1e-3 is not quite a mirror, and the quadrature's tolerance is 0.02 GU (above):
+            // measured ≤ 0.0045 GU from the Fresnel ratio. The README's figures have one decimal:
+            // 0.05 (measured ≤ 0.044, at 20°).
+            assert!((r.gloss_units - closed).abs() < 0.02, "gloss units of a smooth binder {r:?} vs the Fresnel ratio {closed}");
+            assert!((r.gloss_units - want).abs() < 0.05, "gloss units of a smooth binder {r:?} vs the README's {want}");
         }
     }
 
@@ -420,12 +433,15 @@ mod tests {
         let clear = Effective::new(Rgb::splat(0.1), Rgb::ZERO, 0.01, 1.5, 0.01).unwrap();
         let hazy = Effective { w: 0.05, ..clear };
         for (c, h) in gloss_units(&clear).iter().zip(gloss_units(&hazy)) {
-            assert!(h.gloss_units < c.gloss_units, "{h:?} vs {c:?}");
+            assert!(h.gloss_units < c.gloss_units, "gloss units hazy {h:?} vs clear {c:?}");
         }
         let solid = readings(&clear).flop_index;
         let metallic = Effective { r_eff: Rgb::splat(0.2), a_eff: Rgb::splat(0.02), ..clear };
         let fi = readings(&metallic).flop_index;
+        // Without flakes L* changes from 15° to 110° only through the Fresnel factors and the
+        // gloss lobe's tail: measured FI 0.19.
         assert!(solid.abs() < 0.5, "a paint without flakes has FI ≈ 0, got {solid}");
+        // A bright metallic's flop (measured 18.1), far from a solid's 0.
         assert!(fi > 5.0, "a bright metallic flops, got {fi}");
     }
 }
