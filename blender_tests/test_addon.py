@@ -239,9 +239,54 @@ def test_the_sparkle_parameters_are_no_editable_numbers(material):
         bpy.ops.flakelab.load_preset(preset="silver-metallic")
     grp = next(n for n in mat.node_tree.nodes if n.type == "GROUP")
     hidden = {i.name for i in grp.node_tree.interface.items_tree if getattr(i, "in_out", "") == "INPUT" and i.hide_value}
-    assert hidden == {"Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint"}, hidden
-    mat.flakelab.sparkle = True  # still driven from the paint state
-    assert grp.inputs["Sparkle"].default_value == 1.0 and grp.inputs["Cell Scale"].default_value > 1000.0
+    assert hidden == {"Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint", "View"}, hidden
+    mat.flakelab.sparkle = True  # still driven from the paint state, in both engines' closures
+    for grp in (n for n in mat.node_tree.nodes if n.type == "GROUP"):
+        assert grp.inputs["Sparkle"].default_value == 1.0 and grp.inputs["Cell Scale"].default_value > 1000.0, grp.name
+
+
+def test_each_engine_reads_the_table_with_its_own_view_direction(material):
+    """Cycles' output reads Geometry → Incoming; EEVEE's the camera's view vector in world space
+    (EEVEE's Incoming is wrong under an orthographic camera: the paint rendered black there)."""
+    obj, mat = material
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        bpy.ops.flakelab.load_preset(preset="blue-metallic")
+    nt = mat.node_tree
+    outs = {n.target: n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+    assert set(outs) == {"CYCLES", "EEVEE"}, outs
+    assert outs["CYCLES"].is_active_output
+
+    def upstream(sock):
+        return sock.links[0].from_node
+
+    for target, source in (("CYCLES", "ShaderNodeNewGeometry"), ("EEVEE", "ShaderNodeCameraData")):
+        grp = upstream(outs[target].inputs["Surface"])
+        assert grp.type == "GROUP", (target, grp.bl_idname)
+        node = upstream(grp.inputs["View"])
+        while node.bl_idname == "ShaderNodeVectorMath" or node.bl_idname == "ShaderNodeVectorTransform":
+            node = upstream(node.inputs[0])
+        assert node.bl_idname == source, (target, node.bl_idname)
+        # The table's column: cos ϑ from the same view direction as the closures.
+        reads = [n for n in nt.nodes if n.bl_idname == "ShaderNodeVectorMath" and n.operation == "DOT_PRODUCT"
+                 and n.inputs[1].links and n.inputs[1].links[0].from_socket == grp.inputs["View"].links[0].from_socket]
+        assert len(reads) == 1, (target, len(reads))
+
+
+def test_an_older_single_output_tree_is_rebuilt(material):
+    """A material saved by a Flakelab whose tree had one output (no EEVEE branch) is rebuilt on
+    the next paint change instead of leaving the group's View input unconnected."""
+    obj, mat = material
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        bpy.ops.flakelab.load_preset(preset="silver-metallic")
+    nt = mat.node_tree
+    eevee = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.target == "EEVEE")
+    grp = eevee.inputs["Surface"].links[0].from_node
+    nt.nodes.remove(eevee)
+    nt.nodes.remove(grp)
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        bpy.ops.flakelab.load_preset(preset="gold-metallic")
+    assert sorted(n.target for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial") == ["CYCLES", "EEVEE"]
+    assert all(n.inputs["View"].is_linked for n in mat.node_tree.nodes if n.type == "GROUP")
 
 
 def test_built_zip_installs_and_enables(tmp_path):

@@ -44,7 +44,7 @@ def installed(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     zip_path = glob.glob(str(out / "flakelab-*.zip"))[0]
     shutil.copy(zip_path, os.path.join(CHROOT, "tmp", "flakelab.zip"))
-    for f in ("check_install.py", "screenshot.py", "screenshot_preview.py", "screenshot_views.py"):
+    for f in ("check_install.py", "screenshot.py", "screenshot_preview.py", "screenshot_views.py", "eevee_ortho.py"):
         shutil.copy(os.path.join(HERE, f), os.path.join(CHROOT, "tmp", f))
     shutil.rmtree(os.path.join(CHROOT, "root", ".config", "blender"), ignore_errors=True)
     # Not --factory-startup: the enabled extension is saved in the preferences, so that
@@ -128,6 +128,25 @@ def test_predefined_views_from_the_studio_in_blender_4_3_under_xvfb(installed):
     assert seen["scenes"] == ["Flakelab Studio", "Scene"] and seen["window_scene"] == "Scene", seen
     assert seen["windows"] == 1 and seen["image_editor"] == ["contact_sheet.png"], seen
     shutil.copy(shot_in, SHOT.replace("material-panel", "studio-views"))
+
+
+def test_eevee_renders_the_paint_under_an_orthographic_camera(installed):
+    """EEVEE's Geometry → Incoming is wrong under an orthographic camera (the paint rendered black:
+    the table was read at its grazing column). The material's EEVEE output reads the view from the
+    camera, so an orthographic view renders what a perspective one from the same direction does;
+    the sphere's render is written to out/screenshots/blender-4.3-eevee-ortho.png."""
+    shot_in, r, seen = in_window("eevee_ortho.py", ":80", 400, "EEVEE_ORTHO")
+    print(f"\nreal Blender EEVEE, orthographic vs perspective: {seen}")
+    ortho, persp, model = seen["ortho"], seen["persp"], seen["model"]
+    for c in range(3):
+        # Not black: EEVEE is a preview of the model (README "The paint material": ΔE00 median
+        # 2–5), and the model's value here is 0.02–0.03; 0.3× the model is far above the 0 of
+        # the failure.
+        assert ortho[c] > 0.3 * model[c], f"EEVEE orthographic channel {c}: {ortho[c]} against the model's {model[c]}"
+        # The centre pixel looks along the same direction in both cameras; what differs is only
+        # how EEVEE derives the view (measured: identical in float32; 1e-4 leaves float32 rounding).
+        assert abs(ortho[c] - persp[c]) <= 1e-4 * persp[c], f"EEVEE channel {c}: orthographic {ortho[c]} vs perspective {persp[c]}"
+    shutil.copy(shot_in, SHOT.replace("material-panel", "eevee-ortho"))
 
 
 def test_batch_command_in_blender_4_3(installed, tmp_path):

@@ -44,7 +44,9 @@ SPARKLE_INPUTS = ("Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint")
 #: last row; the core's `material/table.rs`).
 ANISOTROPY_INPUTS = ("Gloss Anisotropy", "Flake Anisotropy", "Broad Anisotropy")
 #: Bumped when the group's nodes or sockets change: an older group in a .blend is rebuilt.
-GROUP_VERSION = 6
+GROUP_VERSION = 7
+#: The group's input for the direction towards the viewer (world space, unit length).
+VIEW_INPUT = "View"
 
 
 def _group():
@@ -62,11 +64,12 @@ def _group():
         ("Flake Color", "NodeSocketColor"), ("Flake Roughness", "NodeSocketFloat"),
         ("Broad Color", "NodeSocketColor"), ("Broad Roughness", "NodeSocketFloat"),
         ("Shade Color", "NodeSocketColor"),
-    ] + [(n, "NodeSocketFloat") for n in ANISOTROPY_INPUTS + SPARKLE_INPUTS]:
+    ] + [(n, "NodeSocketFloat") for n in ANISOTROPY_INPUTS + SPARKLE_INPUTS] + [(VIEW_INPUT, "NodeSocketVector")]:
         sock = g.interface.new_socket(name, in_out="INPUT", socket_type=kind)
         # The sparkle's parameters are the paint's (written from the core, the Sparkle checkbox
-        # switches them): no editable number in the material's Surface panel.
-        sock.hide_value = name in SPARKLE_INPUTS
+        # switches them) and the view direction is the tree's: no editable number in the
+        # material's Surface panel.
+        sock.hide_value = name in SPARKLE_INPUTS or name == VIEW_INPUT
     g.interface.new_socket("BSDF", in_out="OUTPUT", socket_type="NodeSocketShader")
     gin = g.nodes.new("NodeGroupInput")
     gout = g.nodes.new("NodeGroupOutput")
@@ -85,7 +88,7 @@ def _group():
             # Stretched across the plane of the view: the tangent is the view direction (Cycles
             # projects it onto the surface).
             g.links.new(aniso, _sock(b.inputs, "Anisotropy"))
-            g.links.new(_sock(geo.outputs, "Incoming"), _sock(b.inputs, "Tangent"))
+            g.links.new(inp[VIEW_INPUT], _sock(b.inputs, "Tangent"))
         return b.outputs[0]
 
     def mix_rgb(op, a, b, loc):
@@ -160,7 +163,7 @@ def _group():
     glint_w = m("DIVIDE", on, m("MAXIMUM", inp["Coverage"], 1e-6, loc=(-800, -550)), loc=(-650, -450))
     # A tilted flake seen from the view V: its radiance is that of a facet whose projected area
     # on the paint is the flake's, so it is foreshortened by (V·n_t)/((V·N)(N·n_t)).
-    inc = _sock(geo.outputs, "Incoming")
+    inc = inp[VIEW_INPUT]
     fore = m("DIVIDE", vmath("DOT_PRODUCT", inc, tilted, loc=(1050, -850)),
              m("MAXIMUM", m("MULTIPLY", vmath("DOT_PRODUCT", inc, nrm, loc=(1050, -950)), vmath("DOT_PRODUCT", nrm, tilted, loc=(1050, -1050)), loc=(1200, -1000)), 1e-4, loc=(1300, -1000)),
              loc=(1400, -900))
@@ -243,46 +246,70 @@ def pack_tables():
             img["flakelab_dirty"] = 0
 
 
-def build(mat, width, height, pixels):
-    """(Re)builds the material's node tree around the lookup image."""
-    img = table_image(mat, width, height, pixels)
-    # Blender 5.0 gives every material a node tree and deprecates use_nodes; 4.5 needs it set.
-    if bpy.app.version < (5, 0, 0) and not mat.use_nodes:
-        mat.use_nodes = True
-    nt = mat.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    out.location = (900, 0)
-    grp = nt.nodes.new("ShaderNodeGroup")
-    grp.node_tree = _group()
-    grp.location = (650, 0)
-    nt.links.new(grp.outputs[0], _sock(out.inputs, "Surface"))
+def _view_cycles(nt, loc):
+    """Cycles: Geometry → Incoming, the direction back along the ray that hit the point (camera
+    rays and reflected ones alike)."""
     geo = nt.nodes.new("ShaderNodeNewGeometry")
-    geo.location = (-900, 0)
+    geo.location = loc
+    return _sock(geo.outputs, "Incoming")
+
+
+def _view_eevee(nt, loc):
+    """EEVEE: the camera's view vector in world space, reversed. EEVEE's Incoming is wrong under
+    an orthographic camera (the table is read at the grazing column and the paint renders
+    black; README "The paint material"), its camera view vector is right under both kinds."""
+    cam = nt.nodes.new("ShaderNodeCameraData")
+    cam.location = loc
+    to_world = nt.nodes.new("ShaderNodeVectorTransform")
+    to_world.vector_type = "VECTOR"
+    to_world.convert_from = "CAMERA"
+    to_world.convert_to = "WORLD"
+    to_world.location = (loc[0] + 180, loc[1])
+    nt.links.new(_sock(cam.outputs, "View Vector"), to_world.inputs[0])
+    back = nt.nodes.new("ShaderNodeVectorMath")
+    back.operation = "SCALE"
+    back.location = (loc[0] + 360, loc[1])
+    nt.links.new(to_world.outputs[0], _sock(back.inputs, "Vector"))
+    _sock(back.inputs, "Scale").default_value = -1.0
+    unit = nt.nodes.new("ShaderNodeVectorMath")
+    unit.operation = "NORMALIZE"
+    unit.location = (loc[0] + 540, loc[1])
+    nt.links.new(_sock(back.outputs, "Vector"), _sock(unit.inputs, "Vector"))
+    return _sock(unit.outputs, "Vector")
+
+
+def _closures(nt, img, view, y):
+    """The table read at the view angle cos ϑ = |N·V| and the closures' group fed from it, for
+    the view direction `view`; returns the group node."""
+    geo = nt.nodes.new("ShaderNodeNewGeometry")
+    geo.location = (-900, y + 200)
     dot = nt.nodes.new("ShaderNodeVectorMath")
     dot.operation = "DOT_PRODUCT"
-    dot.location = (-700, 0)
+    dot.location = (-700, y)
     nt.links.new(_sock(geo.outputs, "Normal"), _sock(dot.inputs, "Vector"))
-    nt.links.new(_sock(geo.outputs, "Incoming"), _sock(dot.inputs, "Vector_001"))
-    cos_v = _math(nt, "ABSOLUTE", _sock(dot.outputs, "Value"), loc=(-520, 0))
+    nt.links.new(view, _sock(dot.inputs, "Vector_001"))
+    cos_v = _math(nt, "ABSOLUTE", _sock(dot.outputs, "Value"), loc=(-520, y))
     ax = axes()
     # Texel centres: u = u_scale·cos ϑ + u_offset (the core's table axes).
-    u = _math(nt, "MULTIPLY_ADD", cos_v, ax["u_scale"], ax["u_offset"], loc=(-350, 0))
+    u = _math(nt, "MULTIPLY_ADD", cos_v, ax["u_scale"], ax["u_offset"], loc=(-350, y))
     reads = {}
     for row, name in enumerate(ax["rows"]):
         xyz = nt.nodes.new("ShaderNodeCombineXYZ")
-        xyz.location = (-150, 400 - 200 * row)
+        xyz.location = (-150, y + 400 - 200 * row)
         nt.links.new(u, _sock(xyz.inputs, "X"))
         _sock(xyz.inputs, "Y").default_value = ax["row_v"][row]
         tex = nt.nodes.new("ShaderNodeTexImage")
         tex.image = img
         tex.interpolation = "Linear"
         tex.extension = "EXTEND"
-        tex.location = (50, 400 - 200 * row)
+        tex.location = (50, y + 400 - 200 * row)
         nt.links.new(xyz.outputs[0], _sock(tex.inputs, "Vector"))
         reads[name] = _sock(tex.outputs, "Color")
+    grp = nt.nodes.new("ShaderNodeGroup")
+    grp.node_tree = _group()
+    grp.location = (650, y)
     sep = nt.nodes.new("ShaderNodeSeparateColor")
-    sep.location = (350, -500)
+    sep.location = (350, y - 500)
     nt.links.new(reads["roughness"], sep.inputs[0])
     gi = grp.inputs
     nt.links.new(reads["gloss"], gi[0])
@@ -293,40 +320,65 @@ def build(mat, width, height, pixels):
     nt.links.new(sep.outputs[2], gi[5])
     nt.links.new(reads["shade"], gi[6])
     sep_a = nt.nodes.new("ShaderNodeSeparateColor")
-    sep_a.location = (350, -700)
+    sep_a.location = (350, y - 700)
     nt.links.new(reads["anisotropy"], sep_a.inputs[0])
     for k, name in enumerate(ANISOTROPY_INPUTS):
         nt.links.new(sep_a.outputs[k], gi[name])
+    nt.links.new(view, gi[VIEW_INPUT])
+    return grp
+
+
+def build(mat, width, height, pixels):
+    """(Re)builds the material's node tree around the lookup image: the same closures twice, one
+    per engine's Material Output (Cycles, EEVEE), each with that engine's view direction."""
+    img = table_image(mat, width, height, pixels)
+    # Blender 5.0 gives every material a node tree and deprecates use_nodes; 4.5 needs it set.
+    if bpy.app.version < (5, 0, 0) and not mat.use_nodes:
+        mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    for k, (target, view) in enumerate((("CYCLES", _view_cycles), ("EEVEE", _view_eevee))):
+        y = -1600 * k
+        out = nt.nodes.new("ShaderNodeOutputMaterial")
+        out.target = target
+        out.location = (900, y)
+        grp = _closures(nt, img, view(nt, (-1700, y)), y)
+        nt.links.new(grp.outputs[0], _sock(out.inputs, "Surface"))
+        if target == "CYCLES":
+            out.is_active_output = True
     mat["flakelab_material"] = 1
     return img
 
 
-def _group_node(mat):
+def _group_nodes(mat):
+    """The material's closure group nodes (one per engine)."""
     if mat.node_tree is None:
-        return None
-    return next((n for n in mat.node_tree.nodes if n.type == "GROUP" and n.node_tree and n.node_tree.name.startswith(GROUP)), None)
+        return []
+    return [n for n in mat.node_tree.nodes if n.type == "GROUP" and n.node_tree and n.node_tree.name.startswith(GROUP)]
+
+
+def _group_node(mat):
+    """The first closure group node, or None when the tree is not a Flakelab one."""
+    nodes = _group_nodes(mat)
+    return nodes[0] if nodes else None
 
 
 def set_sparkle(mat, sparkle, on):
     """Writes the sparkle parameters (from the core) into the group node's inputs."""
-    grp = _group_node(mat)
-    if grp is None:
-        return
     values = {"Sparkle": 1.0 if on else 0.0, "Cell Scale": sparkle["cells_per_m"], "Flake Radius": sparkle["radius_cells"],
               "Coverage": sparkle["coverage"], "Glint": sparkle["glint"]}
-    for sock in grp.inputs:
-        if sock.name in values:
-            sock.default_value = values[sock.name]
+    for grp in _group_nodes(mat):
+        for sock in grp.inputs:
+            if sock.name in values:
+                sock.default_value = values[sock.name]
 
 
 def set_sparkle_on(mat, on):
     """Switches the glints on or off; a paint without flakes to sparkle stays off."""
-    grp = _group_node(mat)
-    if grp is None:
-        return
-    for sock in grp.inputs:
-        if sock.name == "Sparkle":
-            sock.default_value = 1.0 if on and mat.get("flakelab_sparkle_ok") == 1 else 0.0
+    for grp in _group_nodes(mat):
+        for sock in grp.inputs:
+            if sock.name == "Sparkle":
+                sock.default_value = 1.0 if on and mat.get("flakelab_sparkle_ok") == 1 else 0.0
 
 
 #: Glint parameters that draw nothing (a paint without a composition has no flakes to sparkle).
@@ -340,7 +392,11 @@ def apply(mat, st, sparkle=None):
     table = st.table
     width, height = table["width"], table["height"]
     pixels = np.frombuffer(table["pixels"], dtype="<f4")
-    img = tree_image(mat) if mat.get("flakelab_material") == 1 and _group_node(mat) is not None else None
+    groups = _group_nodes(mat)
+    # A tree of this version: both engines' closures, the group of this version (a .blend of an
+    # older Flakelab is rebuilt).
+    current = len(groups) == 2 and all(g.node_tree.get("flakelab_version") == GROUP_VERSION for g in groups)
+    img = tree_image(mat) if mat.get("flakelab_material") == 1 and current else None
     if img is not None and tuple(img.size) == (width, height):
         table_image(mat, width, height, pixels)
     else:

@@ -71,14 +71,14 @@ def sweep(presets):
     mat = bpy.data.materials.new("Paint")
     mesh.materials.append(mat)
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-    # EEVEE's Geometry → Incoming is wrong under an orthographic camera (the material renders
-    # black, README "The paint material"): a long lens at 10 m instead, the patch's centre seen
-    # within 0.01° of the wanted direction. FLAKELAB_EEVEE_CAMERA=ortho shows the failure.
-    if os.environ.get("FLAKELAB_EEVEE_CAMERA") == "ortho":
+    # Orthographic, as the Cycles sweep: the material's EEVEE output reads the view from the camera
+    # (EEVEE's Geometry → Incoming is wrong under an orthographic camera). FLAKELAB_EEVEE_CAMERA=persp
+    # looks through a 400 mm lens at 10 m instead (the patch's centre within 0.01° of the direction).
+    if os.environ.get("FLAKELAB_EEVEE_CAMERA") == "persp":
+        cam.data.lens = 400.0
+    else:
         cam.data.type = "ORTHO"
         cam.data.ortho_scale = 0.5
-    else:
-        cam.data.lens = 400.0
     scene.collection.objects.link(cam)
     scene.camera = cam
     sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
