@@ -210,9 +210,16 @@ def test_the_panel_says_limits_and_fit_quality_in_words(material, measurement):
     # The paint maker's terms: the binder index, the flakes' size and loading, the base coat.
     assert "Clear binder: refractive index 1.50" in shown and "16 µm across, 9.43e+04 per mm³" in shown, shown
     assert "feasible 15.63 – 32.16 µm" in shown and "feasible 0.2292 – 20.05°" in shown, shown
+    before = panel_texts(mat).split(" ")
     mat.flakelab.glitter_spread = 40.0  # beyond the 25° limit of flake orientation: clamped there
     shown = panel_texts(mat)
-    assert "Stopped: the flakes cannot be more disordered: 25° of spread is a poorly oriented spray" in shown, shown
+    after = shown.split(" ")
+    # Every slider keeps its lines: the last range line is the same number of words down.
+    last = lambda words: max(i for i, w in enumerate(words) if w == "feasible")  # noqa: E731
+    assert last(before) == last(after), (before, after)
+    assert "Glitter Spread stopped: the flakes cannot be more disordered: 25° of spread is a poorly oriented spray" in shown, shown
+    # The reason sits below every slider (each slider keeps its one line), so no row moves.
+    assert shown.index("stopped: the flakes") > shown.rindex("feasible"), shown
     assert "delta" not in shown.split("Readings")[0], shown
 
 

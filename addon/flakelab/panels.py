@@ -191,6 +191,7 @@ def _draw_sliders(layout, context, state, st):
     box = layout
     box.prop(state, "sparkle")
     swatch = {names[0]: prop for prop, names in paint_ops.COLOURS.items()}
+    stopped = []
     for a in properties.SLIDERS:
         name = a["name"]
         if name in swatch:
@@ -204,12 +205,18 @@ def _draw_sliders(layout, context, state, st):
         if r:
             unit = properties.UNITS.get(name, "")
             unit = unit if unit in ("", "°") else " " + unit
-            col.label(text=f"feasible {r['lo']:.4g} – {r['hi']:.4g}{unit}")
+            # One line under every slider, stopped or not (the reason goes below the sliders), so
+            # that a stop that comes or goes moves no row under the mouse.
+            col.label(text=f"feasible {r['lo']:.4g} – {r['hi']:.4g}{unit}", icon="ERROR" if name in bound else "NONE")
         if name in bound:
             b = bound[name]
-            words = b.get("words") or f"the {b['side']} limit of {b['parameter']} ({b['limit']:g})"
-            for k, line in enumerate(_wrap(f"Stopped: {words}", _chars(context, 60))):
-                col.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
+            stopped.append((a.get("label") or name.replace("_", " ").title(), b.get("words") or f"the {b['side']} limit of {b['parameter']} ({b['limit']:g})"))
+    if stopped:
+        box = layout.box()
+        box.alert = True
+        for label, words in stopped:
+            for k, line in enumerate(_wrap(f"{label} stopped: {words}", _chars(context, 60))):
+                box.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
 
 
 def _draw_preview(layout, context):
