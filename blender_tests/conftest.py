@@ -47,6 +47,26 @@ def material():
     return obj, mat
 
 
+def tree_nodes(mat):
+    """Every node of a material's tree, the contents of its node groups included (depth first)."""
+    out, stack, seen = [], [mat.node_tree], set()
+    while stack:
+        nt = stack.pop()
+        if nt is None or nt.as_pointer() in seen:
+            continue
+        seen.add(nt.as_pointer())
+        for n in nt.nodes:
+            out.append(n)
+            if n.type == "GROUP" and n.node_tree is not None:
+                stack.append(n.node_tree)
+    return out
+
+
+def closure_groups(mat):
+    """The group nodes of the paint's closures (one per engine) anywhere in a material's tree."""
+    return [n for n in tree_nodes(mat) if n.type == "GROUP" and n.node_tree is not None and n.node_tree.name.startswith("Flakelab Paint Closures")]
+
+
 def scene_settings(scene):
     """Every plain setting a render depends on: the render and output settings, Cycles', colour
     management's, the view layer's passes, the world and camera in use, and every object's

@@ -9,7 +9,7 @@ import types
 import bpy
 import flakelab
 import pytest
-from conftest import disable, enable
+from conftest import closure_groups, disable, enable, tree_nodes
 
 REF = dict(name="ref", a_eff=(0.30, 0.08, 0.05), r_eff=(0.20, 0.12, 0.05), spread_deg=6.0, eta=1.5, w=0.05)
 
@@ -119,8 +119,7 @@ def test_a_slider_move_calls_the_native_module_once(material):
     assert min(hue, 360.0 - hue) == pytest.approx(0.0, abs=0.5), hue  # 360° is 0°
     # The sparkle checkbox switches the node tree only: no call at all.
     assert native_calls(lambda: setattr(mat.flakelab, "sparkle", True)) == []
-    grp = next(n for n in mat.node_tree.nodes if n.type == "GROUP")
-    assert grp.inputs["Sparkle"].default_value == 1.0
+    assert [g.inputs["Sparkle"].default_value for g in closure_groups(mat)] == [1.0, 1.0]
 
 
 class RecordingLayout:
@@ -160,7 +159,7 @@ def panel_texts(mat):
 
 def tree_of(mat):
     img = next(i for i in bpy.data.images if i.name == "Flakelab LUT " + mat.name)
-    return [n.bl_idname for n in mat.node_tree.nodes], list(img.pixels[:])
+    return [n.bl_idname for n in tree_nodes(mat)], list(img.pixels[:])
 
 
 @pytest.mark.parametrize(
@@ -233,22 +232,22 @@ def test_the_material_takes_the_paints_name_and_survives_a_rename(material):
     assert mat.name == "Paint" and default.name == "Flakelab red-metallic"
     # The user renames it; a slider move still reaches the image its tree reads.
     default.name = "Hood paint"
-    img = next(n.image for n in default.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage")
+    img = next(n.image for n in tree_nodes(default) if n.bl_idname == "ShaderNodeTexImage")
     before = list(img.pixels[:])
     default.flakelab.glitter_spread = 9.0
     assert img.name == "Flakelab LUT Hood paint" and list(img.pixels[:]) != before
-    assert next(n.image for n in default.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage") == img
+    assert next(n.image for n in tree_nodes(default) if n.bl_idname == "ShaderNodeTexImage") == img
 
 
 def test_the_sparkle_parameters_are_no_editable_numbers(material):
     obj, mat = material
     with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
         bpy.ops.flakelab.load_preset(preset="silver-metallic")
-    grp = next(n for n in mat.node_tree.nodes if n.type == "GROUP")
+    grp = closure_groups(mat)[0]
     hidden = {i.name for i in grp.node_tree.interface.items_tree if getattr(i, "in_out", "") == "INPUT" and i.hide_value}
     assert hidden == {"Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint", "View"}, hidden
     mat.flakelab.sparkle = True  # still driven from the paint state, in both engines' closures
-    for grp in (n for n in mat.node_tree.nodes if n.type == "GROUP"):
+    for grp in closure_groups(mat):
         assert grp.inputs["Sparkle"].default_value == 1.0 and grp.inputs["Cell Scale"].default_value > 1000.0, grp.name
 
 
@@ -258,8 +257,7 @@ def test_each_engine_reads_the_table_with_its_own_view_direction(material):
     obj, mat = material
     with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
         bpy.ops.flakelab.load_preset(preset="blue-metallic")
-    nt = mat.node_tree
-    outs = {n.target: n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+    outs = {n.target: n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
     assert set(outs) == {"CYCLES", "EEVEE"}, outs
     assert outs["CYCLES"].is_active_output
 
@@ -267,33 +265,67 @@ def test_each_engine_reads_the_table_with_its_own_view_direction(material):
         return sock.links[0].from_node
 
     for target, source in (("CYCLES", "ShaderNodeNewGeometry"), ("EEVEE", "ShaderNodeCameraData")):
-        grp = upstream(outs[target].inputs["Surface"])
-        assert grp.type == "GROUP", (target, grp.bl_idname)
+        link = outs[target].inputs["Surface"].links[0]
+        inner = link.from_node.node_tree
+        k = list(link.from_node.outputs).index(link.from_socket)
+        grp = upstream(next(n for n in inner.nodes if n.bl_idname == "NodeGroupOutput").inputs[k])
+        assert grp.type == "GROUP" and grp.node_tree.name == "Flakelab Paint Closures", (target, grp.bl_idname)
         node = upstream(grp.inputs["View"])
-        while node.bl_idname == "ShaderNodeVectorMath" or node.bl_idname == "ShaderNodeVectorTransform":
+        while node.bl_idname in ("ShaderNodeVectorMath", "ShaderNodeVectorTransform"):
             node = upstream(node.inputs[0])
         assert node.bl_idname == source, (target, node.bl_idname)
         # The table's column: cos ϑ from the same view direction as the closures.
-        reads = [n for n in nt.nodes if n.bl_idname == "ShaderNodeVectorMath" and n.operation == "DOT_PRODUCT"
+        reads = [n for n in inner.nodes if n.bl_idname == "ShaderNodeVectorMath" and n.operation == "DOT_PRODUCT"
                  and n.inputs[1].links and n.inputs[1].links[0].from_socket == grp.inputs["View"].links[0].from_socket]
         assert len(reads) == 1, (target, len(reads))
 
 
+def test_the_surface_panel_shows_one_node_and_copies_keep_their_own_table(material):
+    """The material's own tree is one group node of no inputs and the two outputs, so Blender's
+    Surface panel shows one line, not the closures' sockets. A copy of the material (Blender shares
+    node groups and images between copies) gets its own group and table on its first change, and
+    the original keeps its look."""
+    obj, mat = material
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        bpy.ops.flakelab.load_preset(preset="blue-metallic")
+    nodes = sorted(n.bl_idname for n in mat.node_tree.nodes)
+    assert nodes == ["ShaderNodeGroup", "ShaderNodeOutputMaterial", "ShaderNodeOutputMaterial"], nodes
+    paint_group = next(n for n in mat.node_tree.nodes if n.type == "GROUP")
+    assert len(paint_group.inputs) == 0 and paint_group.node_tree.name == "Flakelab Paint · " + mat.name
+    from bl_ext.flakelab_src.flakelab import material as material_mod
+
+    img = material_mod.tree_image(mat)
+    before = list(img.pixels[:])
+    copy = mat.copy()
+    obj.data.materials.append(copy)
+    with bpy.context.temp_override(object=obj, active_object=obj, material=copy):
+        assert bpy.ops.flakelab.load_preset(preset="gold-metallic") == {"FINISHED"}
+    assert material_mod.tree_image(copy) != img and material_mod.tree_image(mat) == img
+    assert list(img.pixels[:]) == before, "the original's table changed with its copy's paint"
+    assert next(n for n in copy.node_tree.nodes if n.type == "GROUP").node_tree != paint_group.node_tree
+    # The original, changed after the copy, keeps the copy's look too.
+    copy_pixels = list(material_mod.tree_image(copy).pixels[:])
+    mat.flakelab.glitter_spread = 9.0
+    assert list(material_mod.tree_image(copy).pixels[:]) == copy_pixels
+    assert list(material_mod.tree_image(mat).pixels[:]) != before
+
+
 def test_an_older_single_output_tree_is_rebuilt(material):
-    """A material saved by a Flakelab whose tree had one output (no EEVEE branch) is rebuilt on
-    the next paint change instead of leaving the group's View input unconnected."""
+    """A material saved by a Flakelab whose tree held the closures itself, with one output (no
+    EEVEE branch), is rebuilt on the next paint change into the paint group with both outputs."""
     obj, mat = material
     with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
         bpy.ops.flakelab.load_preset(preset="silver-metallic")
     nt = mat.node_tree
-    eevee = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.target == "EEVEE")
-    grp = eevee.inputs["Surface"].links[0].from_node
-    nt.nodes.remove(eevee)
-    nt.nodes.remove(grp)
+    nt.nodes.remove(next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.target == "EEVEE"))
+    paint_group = next(n for n in nt.nodes if n.type == "GROUP")
+    closures = nt.nodes.new("ShaderNodeGroup")  # the older layout: the closures in the material's tree
+    closures.node_tree = bpy.data.node_groups["Flakelab Paint Closures"]
+    nt.nodes.remove(paint_group)
     with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
         bpy.ops.flakelab.load_preset(preset="gold-metallic")
     assert sorted(n.target for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial") == ["CYCLES", "EEVEE"]
-    assert all(n.inputs["View"].is_linked for n in mat.node_tree.nodes if n.type == "GROUP")
+    assert len(closure_groups(mat)) == 2 and all(n.inputs["View"].is_linked for n in closure_groups(mat))
 
 
 def test_built_zip_installs_and_enables(tmp_path):

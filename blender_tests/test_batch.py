@@ -10,6 +10,7 @@ from pathlib import Path
 import bpy
 import flakelab
 import pytest
+from conftest import closure_groups, tree_nodes
 
 REF = dict(name="ref", a_eff=(0.30, 0.08, 0.05), r_eff=(0.20, 0.12, 0.05), spread_deg=6.0, eta=1.5, w=0.05)
 
@@ -95,9 +96,9 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
         assert m.asset_data is not None and m.asset_data.catalog_id == batch.CATALOG_ID
         assert m.preview is not None and max(m.preview.image_pixels_float[:]) > 0.05, "a rendered preview"
         assert json.loads(m.flakelab.paint_json)["name"] in m.name
-        tex = next(n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage")
+        tex = next(n for n in tree_nodes(m) if n.bl_idname == "ShaderNodeTexImage")
         assert tex.image is not None and tex.image.packed_file is not None
-        assert any(n.type == "GROUP" and n.node_tree is not None for n in m.node_tree.nodes)
+        assert len(closure_groups(m)) == 2
     if formats:  # the bundled MaterialX and USD read back what the export wrote
         batch._site_python()
         import MaterialX as mx

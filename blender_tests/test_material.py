@@ -8,6 +8,7 @@ import math
 import bpy
 import flakelab
 import pytest
+from conftest import closure_groups, tree_nodes
 from flakelab import _native
 
 PRESETS = flakelab.preset_names()
@@ -25,12 +26,12 @@ def attributes(mat):
 def test_preset_builds_the_material(material):
     obj, mat = material
     assert load_preset(obj, mat, "blue-metallic") == {"FINISHED"}
-    types = {n.bl_idname for n in mat.node_tree.nodes}
+    types = {n.bl_idname for n in tree_nodes(mat)}
     assert {"ShaderNodeGroup", "ShaderNodeTexImage", "ShaderNodeNewGeometry", "ShaderNodeOutputMaterial"} <= types
-    group = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeGroup").node_tree
+    group = closure_groups(mat)[0].node_tree
     glossy = [n for n in group.nodes if n.type == "BSDF_GLOSSY"]
     assert len(glossy) == 4 and all(n.distribution == "BECKMANN" for n in glossy)  # gloss, flake, broad, glint
-    img = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
+    img = next(n for n in tree_nodes(mat) if n.bl_idname == "ShaderNodeTexImage").image
     w, h, px = _native.material_table(mat.flakelab.paint_json)
     assert tuple(img.size) == (w, h) and img.colorspace_settings.name == "Non-Color"
     assert list(img.pixels[:8]) == pytest.approx(px[:8], rel=1e-6)
@@ -52,7 +53,7 @@ def test_every_slider_moves_only_its_attribute(material, name):
         if k != name:
             assert after[k] == pytest.approx(v, rel=1e-6, abs=1e-9), f"moving {name} changed {k}"
     # The material followed: its table is the new paint's.
-    img = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
+    img = next(n for n in tree_nodes(mat) if n.bl_idname == "ShaderNodeTexImage").image
     _, _, px = _native.material_table(mat.flakelab.paint_json)
     assert list(img.pixels[:64]) == pytest.approx(px[:64], rel=1e-5, abs=1e-7)
 
@@ -96,7 +97,7 @@ def test_several_paint_materials_save_and_reload(material, tmp_path):
     for name, text in texts.items():
         m = bpy.data.materials[name]
         assert m.flakelab.paint_json == text
-        img = next(n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage").image
+        img = next(n for n in tree_nodes(m) if n.bl_idname == "ShaderNodeTexImage").image
         assert img.packed_file is not None, "the table travels inside the .blend"
         _, _, px = _native.material_table(text)
         assert list(img.pixels[:32]) == pytest.approx(px[:32], rel=1e-5, abs=1e-7)

@@ -47,6 +47,8 @@ ANISOTROPY_INPUTS = ("Gloss Anisotropy", "Flake Anisotropy", "Broad Anisotropy")
 GROUP_VERSION = 7
 #: The group's input for the direction towards the viewer (world space, unit length).
 VIEW_INPUT = "View"
+#: Each material's own group of its whole tree, the one node its Surface panel shows.
+PAINT_PREFIX = "Flakelab Paint · "
 
 
 def _group():
@@ -208,19 +210,42 @@ def _math(nt, op, a=None, b=None, c=None, loc=(0, 0)):
     return n.outputs[0]
 
 
-def tree_image(mat):
-    """The lookup image the material's tree reads (whatever the material is called now)."""
+def _paint_group_node(mat):
+    """The material's one node the Surface panel shows: the group of its paint's whole tree."""
     if mat.node_tree is None:
         return None
-    return next((n.image for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image is not None
-                 and n.image.name.startswith(IMAGE_PREFIX)), None)
+    return next((n for n in mat.node_tree.nodes if n.type == "GROUP" and n.node_tree is not None and n.node_tree.get("flakelab_paint") == 1), None)
 
 
-def table_image(mat, width, height, pixels):
+def _paint_tree(mat):
+    node = _paint_group_node(mat)
+    return node.node_tree if node is not None else None
+
+
+def tree_image(mat):
+    """The lookup image the material's tree reads (whatever the material is called now), inside
+    its paint group or, in a tree of an older Flakelab, among its own nodes."""
+    for nt in (_paint_tree(mat), mat.node_tree):
+        if nt is None:
+            continue
+        img = next((n.image for n in nt.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image is not None
+                    and n.image.name.startswith(IMAGE_PREFIX)), None)
+        if img is not None:
+            return img
+    return None
+
+
+def table_image(mat, width, height, pixels, reuse=True):
     """The material's lookup image (float, non-colour, packed into the .blend), updated in place;
-    the one its tree reads, renamed after the material when the material was renamed."""
+    the one its tree reads, renamed after the material when the material was renamed. `reuse`
+    False: the tree's image belongs to another material too (a copy), so this one gets its own."""
     name = IMAGE_PREFIX + mat.name
-    img = tree_image(mat) or bpy.data.images.get(name)
+    shared = None if reuse else tree_image(mat)
+    img = tree_image(mat) if reuse else None
+    if img is None:
+        img = bpy.data.images.get(name)
+        if img is not None and img == shared:
+            img = None  # a new one: Blender suffixes the name the copy's original holds
     if img is not None and img.name != name and name not in bpy.data.images:
         img.name = name
     if img is None or tuple(img.size) != (width, height):
@@ -329,21 +354,43 @@ def _closures(nt, img, view, y):
 
 
 def build(mat, width, height, pixels):
-    """(Re)builds the material's node tree around the lookup image: the same closures twice, one
-    per engine's Material Output (Cycles, EEVEE), each with that engine's view direction."""
-    img = table_image(mat, width, height, pixels)
+    """(Re)builds the material's node tree around the lookup image: one group node of the
+    material's own ("Flakelab Paint · <material>", no inputs, so that the Surface panel shows one
+    line), which holds the closures twice, one per engine's Material Output (Cycles, EEVEE), each
+    with that engine's view direction. A group shared with a copy of the material (Blender copies
+    share node groups and images) is left to the copy: this material gets its own, and its own
+    image."""
+    inner = _paint_tree(mat)
+    shared = inner is not None and inner.users > 1
+    img = table_image(mat, width, height, pixels, reuse=not shared)
     # Blender 5.0 gives every material a node tree and deprecates use_nodes; 4.5 needs it set.
     if bpy.app.version < (5, 0, 0) and not mat.use_nodes:
         mat.use_nodes = True
     nt = mat.node_tree
     nt.nodes.clear()
+    name = PAINT_PREFIX + mat.name
+    if inner is None or shared:
+        inner = bpy.data.node_groups.new(name, "ShaderNodeTree")
+        inner["flakelab_paint"] = 1
+    elif inner.name != name:
+        inner.name = name
+    inner.nodes.clear()
+    inner.interface.clear()
+    gout = inner.nodes.new("NodeGroupOutput")
+    gout.location = (1200, 0)
+    node = nt.nodes.new("ShaderNodeGroup")
+    node.location = (0, 0)
     for k, (target, view) in enumerate((("CYCLES", _view_cycles), ("EEVEE", _view_eevee))):
+        inner.interface.new_socket(target.title() if target == "CYCLES" else target, in_out="OUTPUT", socket_type="NodeSocketShader")
         y = -1600 * k
+        grp = _closures(inner, img, view(inner, (-1700, y)), y)
+        inner.links.new(grp.outputs[0], gout.inputs[k])
+    node.node_tree = inner
+    for k, target in enumerate(("CYCLES", "EEVEE")):
         out = nt.nodes.new("ShaderNodeOutputMaterial")
         out.target = target
-        out.location = (900, y)
-        grp = _closures(nt, img, view(nt, (-1700, y)), y)
-        nt.links.new(grp.outputs[0], _sock(out.inputs, "Surface"))
+        out.location = (300, -200 * k)
+        nt.links.new(node.outputs[k], _sock(out.inputs, "Surface"))
         if target == "CYCLES":
             out.is_active_output = True
     mat["flakelab_material"] = 1
@@ -351,10 +398,11 @@ def build(mat, width, height, pixels):
 
 
 def _group_nodes(mat):
-    """The material's closure group nodes (one per engine)."""
-    if mat.node_tree is None:
+    """The material's closure group nodes (one per engine), inside its paint group."""
+    inner = _paint_tree(mat)
+    if inner is None:
         return []
-    return [n for n in mat.node_tree.nodes if n.type == "GROUP" and n.node_tree and n.node_tree.name.startswith(GROUP)]
+    return [n for n in inner.nodes if n.type == "GROUP" and n.node_tree and n.node_tree.name.startswith(GROUP)]
 
 
 def _group_node(mat):
@@ -393,9 +441,12 @@ def apply(mat, st, sparkle=None):
     width, height = table["width"], table["height"]
     pixels = np.frombuffer(table["pixels"], dtype="<f4")
     groups = _group_nodes(mat)
-    # A tree of this version: both engines' closures, the group of this version (a .blend of an
-    # older Flakelab is rebuilt).
-    current = len(groups) == 2 and all(g.node_tree.get("flakelab_version") == GROUP_VERSION for g in groups)
+    inner = _paint_tree(mat)
+    # A tree of this version: the material's own paint group (not one it shares with a copy),
+    # both engines' closures, the closures' group of this version (a .blend of an older Flakelab
+    # is rebuilt).
+    current = (inner is not None and inner.users == 1 and len(groups) == 2
+               and all(g.node_tree.get("flakelab_version") == GROUP_VERSION for g in groups))
     img = tree_image(mat) if mat.get("flakelab_material") == 1 and current else None
     if img is not None and tuple(img.size) == (width, height):
         table_image(mat, width, height, pixels)
