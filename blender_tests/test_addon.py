@@ -36,6 +36,28 @@ def test_register_unregister_twice():
         assert hasattr(bpy.types, "FLAKELAB_PT_paint") and hasattr(bpy.types, "FLAKELAB_OT_fit_measurement")
 
 
+def test_the_panel_opens_inside_the_engines_surface_panel(material):
+    """Blender orders an add-on's panel below its own (Volume, Displacement, Settings), whatever
+    its bl_order; inside the Surface panel of the scene's engine it sits right under the
+    material's one node. Exactly one of the three classes polls true for each engine."""
+    from bl_ext.flakelab_src.flakelab import panels
+
+    obj, mat = material
+    assert hasattr(bpy.types, "FLAKELAB_PT_paint_in_cycles") and hasattr(bpy.types, "FLAKELAB_PT_paint_in_eevee")
+    cycles, eevee = (next(c for c in panels.classes if c.__name__ == f"FLAKELAB_PT_paint_in_{e}") for e in ("cycles", "eevee"))
+    assert (cycles.surface_parent, eevee.surface_parent) == ("CYCLES_MATERIAL_PT_surface", "EEVEE_MATERIAL_PT_surface")
+    alone = panels.FLAKELAB_PT_paint
+    for engine, shown in (("CYCLES", cycles), (bpy.types.EEVEE_MATERIAL_PT_surface.COMPAT_ENGINES, eevee), ("BLENDER_WORKBENCH", alone)):
+        engine = engine if isinstance(engine, str) else sorted(engine)[-1]
+        ctx = types.SimpleNamespace(material=mat, engine=engine)
+        polls = {c.__name__: bool(c.poll(ctx)) for c in (alone, cycles, eevee)}
+        assert polls == {c.__name__: c is shown for c in (alone, cycles, eevee)}, (engine, polls)
+    disable()
+    assert not hasattr(bpy.types, "FLAKELAB_PT_paint_in_cycles") and not hasattr(bpy.types, "FLAKELAB_PT_paint_in_eevee")
+    enable()
+    assert hasattr(bpy.types, "FLAKELAB_PT_paint_in_cycles")
+
+
 def test_import_and_fit(material, measurement):
     obj, mat = material
     assert fit(obj, mat, measurement) == {"FINISHED"}

@@ -38,16 +38,26 @@ def _rgb(v):
     return "  ".join(f"{x:.3f}" for x in v)
 
 
+#: Blender's material Surface panels (Cycles, EEVEE): the Flakelab panel opens inside the one of
+#: the scene's engine, right under the material's one node, instead of below Volume, Displacement
+#: and Settings (a panel of its own cannot be ordered above Blender's).
+SURFACE_PARENTS = ("CYCLES_MATERIAL_PT_surface", "EEVEE_MATERIAL_PT_surface")
+
+
 class FLAKELAB_PT_paint(bpy.types.Panel):
+    """The panel on its own, for an engine without one of the Surface panels above."""
+
     bl_idname = "FLAKELAB_PT_paint"
     bl_label = "Flakelab Paint"
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     bl_context = "material"
+    #: The engines whose Surface panel holds the panel (set at registration).
+    nested_engines = frozenset()
 
     @classmethod
     def poll(cls, context):
-        return context.material is not None
+        return context.material is not None and getattr(context, "engine", "") not in FLAKELAB_PT_paint.nested_engines
 
     def draw(self, context):
         layout = self.layout
@@ -259,10 +269,25 @@ def _wrap(text, width):
     return out + ([line] if line else [])
 
 
-classes = (FLAKELAB_PT_paint,)
+def _nested(parent):
+    """The panel inside Blender's Surface panel `parent`, shown for that panel's engines."""
+    engines = frozenset(getattr(getattr(bpy.types, parent), "COMPAT_ENGINES", ()))
+
+    def poll(cls, context):
+        return context.material is not None and getattr(context, "engine", "") in cls.engines
+
+    name = f"FLAKELAB_PT_paint_in_{parent.split('_')[0].lower()}"
+    return type(name, (FLAKELAB_PT_paint,), {"bl_idname": name, "bl_parent_id": parent, "surface_parent": parent, "engines": engines,
+                                          "poll": classmethod(poll)})
+
+
+classes = [FLAKELAB_PT_paint]
 
 
 def register():
+    nested = [_nested(p) for p in SURFACE_PARENTS if hasattr(bpy.types, p)]
+    FLAKELAB_PT_paint.nested_engines = frozenset().union(*(c.engines for c in nested))
+    classes[1:] = nested
     for c in classes:
         bpy.utils.register_class(c)
 
@@ -270,3 +295,5 @@ def register():
 def unregister():
     for c in reversed(classes):
         bpy.utils.unregister_class(c)
+    del classes[1:]
+    FLAKELAB_PT_paint.nested_engines = frozenset()
