@@ -481,4 +481,15 @@ mod tests {
         let err = Composition::from_effective(&e, FlakeLoading::DEFAULT_SHAPE, FlakeKind::Translucent).unwrap_err();
         assert!(err.to_string().contains("a_eff.r"), "{err}");
     }
+
+    #[test]
+    fn flake_kinds_read_back_by_the_names_the_files_write() {
+        for kind in [FlakeKind::Translucent, FlakeKind::Opaque] {
+            let file = serde_json::to_string(&kind).unwrap();
+            assert_eq!(file, format!("\"{}\"", kind.name()), "the paint file's name of {kind:?}");
+            assert_eq!(FlakeKind::from_name(kind.name()).unwrap(), kind, "--flake-kind {}", kind.name());
+        }
+        let err = FlakeKind::from_name("metallic").unwrap_err().to_string();
+        assert!(err.contains("flake_kind") && err.contains("'metallic'"), "{err}");
+    }
 }
