@@ -68,12 +68,13 @@ bpy.app.timers.register(material_tab, first_interval=2.0)
 
 
 def scroll_to_panel():
-    """Scrolls the big Properties editor down to the Flakelab panel (below Surface, Settings)."""
+    """Scrolls the big Properties editor down the Flakelab panel (inside Surface, at the top) to
+    its sliders and the stopped move's message."""
     win = bpy.context.window_manager.windows[0]
     big = max((a for a in win.screen.areas if a.type == "PROPERTIES"), key=lambda a: a.width * a.height)
     region = next(r for r in big.regions if r.type == "WINDOW")
     with bpy.context.temp_override(window=win, screen=win.screen, area=big, region=region):
-        for _ in range(31):
+        for _ in range(6):
             bpy.ops.view2d.scroll_down(deltay=100)
     win.cursor_warp(win.width - 5, 3)  # off the controls: no tooltip in the picture
     big.tag_redraw()
