@@ -44,7 +44,7 @@ def installed(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     zip_path = glob.glob(str(out / "flakelab-*.zip"))[0]
     shutil.copy(zip_path, os.path.join(CHROOT, "tmp", "flakelab.zip"))
-    for f in ("check_install.py", "screenshot.py", "screenshot_preview.py", "screenshot_views.py", "eevee_ortho.py"):
+    for f in ("check_install.py", "screenshot.py", "screenshot_preview.py", "screenshot_views.py", "eevee_ortho.py", "eevee_sweep.py"):
         shutil.copy(os.path.join(HERE, f), os.path.join(CHROOT, "tmp", f))
     shutil.rmtree(os.path.join(CHROOT, "root", ".config", "blender"), ignore_errors=True)
     # Not --factory-startup: the enabled extension is saved in the preferences, so that

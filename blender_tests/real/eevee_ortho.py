@@ -16,11 +16,10 @@ import traceback
 import addon_utils
 import bmesh
 import bpy
-from mathutils import Vector
 
-
-def look_at(obj, target):
-    obj.rotation_euler = (Vector(target) - obj.location).normalized().to_track_quat("-Z", "Y").to_euler()
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import eevee_sweep  # beside this script, in the chroot's /tmp too
+from eevee_sweep import look_at
 
 
 def render_pixel(scene, path):
@@ -40,34 +39,9 @@ def main(shot, preset):
     from bl_ext.user_default.flakelab import material
 
     native = flakelab._native
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    engines = {e.identifier for e in bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items}
-    scene.render.engine = "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in engines else "BLENDER_EEVEE"
-    scene.eevee.taa_render_samples = 1
-    scene.render.resolution_x = scene.render.resolution_y = 5
-    scene.view_settings.view_transform = "Standard"
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    world = bpy.data.worlds.new("black")
-    world.use_nodes = True
-    next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground").inputs[0].default_value = (0, 0, 0, 1)
-    scene.world = world
-    mesh = bpy.data.meshes.new("patch")
-    mesh.from_pydata([(-50, -50, 0), (50, -50, 0), (50, 50, 0), (-50, 50, 0)], [], [(0, 1, 2, 3)])
-    patch = bpy.data.objects.new("patch", mesh)
-    scene.collection.objects.link(patch)
-    mat = bpy.data.materials.new("Paint")
-    mesh.materials.append(mat)
+    scene, mat, cam, sun, patch = eevee_sweep.patch_scene(resolution=5)
     paint = native.preset(preset)
     material.apply(mat, flakelab.PaintState.of_text(paint))
-    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
-    sun.data.energy = 1.0
-    sun.data.angle = 0.0
-    scene.collection.objects.link(sun)
     s, v = math.radians(30.0), math.radians(-10.0)
     wi, wo = (-math.sin(s), 0.0, math.cos(s)), (math.sin(v), 0.0, math.cos(v))
     sun.location = wi

@@ -50,13 +50,15 @@ def percentile(v, p):
     return v[i] if i + 1 >= len(v) else v[i] * (1 - (x - i)) + v[i + 1] * (x - i)
 
 
-def sweep(presets):
+def patch_scene(resolution=4):
+    """An empty file holding a 100 m patch with the material "Paint", a camera and a sun of angle 0
+    and strength 1, a black world, EEVEE at one sample writing float EXR: (scene, mat, cam, sun, patch)."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     engines = {e.identifier for e in bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items}
     scene.render.engine = "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in engines else "BLENDER_EEVEE"
     scene.eevee.taa_render_samples = 1
-    scene.render.resolution_x = scene.render.resolution_y = 4
+    scene.render.resolution_x = scene.render.resolution_y = resolution
     scene.view_settings.view_transform = "Standard"
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
@@ -71,6 +73,17 @@ def sweep(presets):
     mat = bpy.data.materials.new("Paint")
     mesh.materials.append(mat)
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy = 1.0
+    sun.data.angle = 0.0
+    scene.collection.objects.link(sun)
+    return scene, mat, cam, sun, obj
+
+
+def sweep(presets):
+    scene, mat, cam, sun, _ = patch_scene()
     # Orthographic, as the Cycles sweep: the material's EEVEE output reads the view from the camera
     # (EEVEE's Geometry → Incoming is wrong under an orthographic camera). FLAKELAB_EEVEE_CAMERA=persp
     # looks through a 400 mm lens at 10 m instead (the patch's centre within 0.01° of the direction).
@@ -79,12 +92,6 @@ def sweep(presets):
     else:
         cam.data.type = "ORTHO"
         cam.data.ortho_scale = 0.5
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
-    sun.data.energy = 1.0
-    sun.data.angle = 0.0
-    scene.collection.objects.link(sun)
     path = os.path.join(tempfile.mkdtemp(prefix="flakelab_eevee_"), "r.exr")
     sets = {"in plane": in_plane(), "out of plane": [tuple(map(tuple, g)) for g in native.fidelity_geometries_out_of_plane()]}
     for name in presets:
@@ -124,5 +131,7 @@ def main():
     bpy.ops.wm.quit_blender()
 
 
-# In a window, run after the UI is up (a render needs the window's GL context).
-bpy.app.timers.register(main, first_interval=1.0)
+# In a window, run after the UI is up (a render needs the window's GL context); not when another
+# script imports the scene from here.
+if __name__ == "__main__":
+    bpy.app.timers.register(main, first_interval=1.0)
