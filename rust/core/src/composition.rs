@@ -187,15 +187,6 @@ impl Composition {
         self.flake_density * self.flake_area * self.thickness / UM3_PER_MM3
     }
 
-    /// Optical thickness τh = D⟨S⟩h(1 − t) per channel (Eq. 3): D⟨S⟩hr for translucent flakes,
-    /// D⟨S⟩h for opaque ones.
-    pub fn tau_h(&self) -> Rgb {
-        match self.flake_kind {
-            FlakeKind::Translucent => self.flake_reflectance * self.dsh(),
-            FlakeKind::Opaque => Rgb::splat(self.dsh()),
-        }
-    }
-
     /// Flakes per mm² seen along the normal and not covered by a flake above (Poisson placement):
     /// (1 − e^{−D⟨S⟩h}) / ⟨S⟩ — the `sparkle_density` attribute and the sparkle's glints.
     pub fn visible_flakes_per_mm2(&self) -> f64 {

@@ -182,3 +182,23 @@ fn every_composition_of_either_flake_kind_reflects_at_most_the_light() {
     }
     eprintln!("largest directional albedo found (both flake kinds, populations): {worst:.4}");
 }
+
+#[test]
+fn a_fitted_paint_gets_the_readmes_default_flakes() {
+    // README "The model": the composition is a family; a fit chooses 16 µm flakes (⟨S⟩ = 201 µm²)
+    // in a 15 µm layer with a peak flake reflectance of 0.9, and D follows (Eq. 3).
+    use flakelab_core::composition::FlakeLoading;
+    let e = Effective::new(Rgb([0.05, 0.08, 0.1]), Rgb([0.1, 0.12, 0.15]), 0.01, 1.5, 0.03).unwrap();
+    let c = Composition::from_effective(&e, FlakeLoading::DEFAULT_SHAPE, FlakeKind::Translucent).unwrap();
+    let disc = PI * 8.0 * 8.0; // a 16 µm disc
+                               // Exact constants: 1e-12 is f64 rounding.
+    assert!((c.flake_area - disc).abs() < 1e-12 * disc, "flake area {} µm² vs a 16 µm disc's {disc}", c.flake_area);
+    assert!((c.thickness - 15.0).abs() < 1e-12, "flake layer thickness {} µm", c.thickness);
+    let peak = (0..3).map(|k| c.flake_reflectance[k]).fold(0.0, f64::max);
+    assert!((peak - 0.9).abs() < 1e-12, "peak flake reflectance {peak}");
+    // D⟨S⟩h r reproduces R_eff (Eqs. 3, 5 inverted and applied again: f64 rounding of a closed form).
+    let back = c.effective();
+    for k in 0..3 {
+        assert!((back.r_eff[k] - e.r_eff[k]).abs() < 1e-12, "R_eff channel {k}: {} vs {}", back.r_eff[k], e.r_eff[k]);
+    }
+}
