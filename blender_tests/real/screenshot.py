@@ -11,6 +11,9 @@ import bpy
 
 OUT = sys.argv[sys.argv.index("--") + 1]
 bpy.context.preferences.view.show_splash = False
+# The whole panel in one picture (it opens at the top, inside Surface, and is taller than the
+# window at scale 1): Blender's own UI scale, not a resized image.
+bpy.context.preferences.view.ui_scale = 0.62
 addon_utils.enable("bl_ext.user_default.flakelab", default_set=True, handle_error=None)
 from bl_ext.user_default.flakelab import paint as paint_ops  # noqa: E402
 from bl_ext.user_default.flakelab import scene as default_scene  # noqa: E402
