@@ -240,11 +240,11 @@ def table_image(mat, width, height, pixels, reuse=True):
     the one its tree reads, renamed after the material when the material was renamed. `reuse`
     False: the tree's image belongs to another material too (a copy), so this one gets its own."""
     name = IMAGE_PREFIX + mat.name
-    shared = None if reuse else tree_image(mat)
-    img = tree_image(mat) if reuse else None
+    in_tree = tree_image(mat)
+    img = in_tree if reuse else None
     if img is None:
         img = bpy.data.images.get(name)
-        if img is not None and img == shared:
+        if not reuse and img == in_tree:
             img = None  # a new one: Blender suffixes the name the copy's original holds
     if img is not None and img.name != name and name not in bpy.data.images:
         img.name = name
@@ -301,6 +301,10 @@ def _view_eevee(nt, loc):
     unit.location = (loc[0] + 540, loc[1])
     nt.links.new(_sock(back.outputs, "Vector"), _sock(unit.inputs, "Vector"))
     return _sock(unit.outputs, "Vector")
+
+
+#: Each engine's Material Output target, the paint group's output socket for it, and its view direction.
+ENGINES = (("CYCLES", "Cycles", _view_cycles), ("EEVEE", "EEVEE", _view_eevee))
 
 
 def _closures(nt, img, view, y):
@@ -378,21 +382,19 @@ def build(mat, width, height, pixels):
     inner.interface.clear()
     gout = inner.nodes.new("NodeGroupOutput")
     gout.location = (1200, 0)
-    node = nt.nodes.new("ShaderNodeGroup")
-    node.location = (0, 0)
-    for k, (target, view) in enumerate((("CYCLES", _view_cycles), ("EEVEE", _view_eevee))):
-        inner.interface.new_socket(target.title() if target == "CYCLES" else target, in_out="OUTPUT", socket_type="NodeSocketShader")
+    for k, (_, label, view) in enumerate(ENGINES):
+        inner.interface.new_socket(label, in_out="OUTPUT", socket_type="NodeSocketShader")
         y = -1600 * k
         grp = _closures(inner, img, view(inner, (-1700, y)), y)
         inner.links.new(grp.outputs[0], gout.inputs[k])
+    node = nt.nodes.new("ShaderNodeGroup")
     node.node_tree = inner
-    for k, target in enumerate(("CYCLES", "EEVEE")):
+    for k, (target, _, _) in enumerate(ENGINES):
         out = nt.nodes.new("ShaderNodeOutputMaterial")
         out.target = target
         out.location = (300, -200 * k)
         nt.links.new(node.outputs[k], _sock(out.inputs, "Surface"))
-        if target == "CYCLES":
-            out.is_active_output = True
+        out.is_active_output = k == 0
     mat["flakelab_material"] = 1
     return img
 
@@ -403,12 +405,6 @@ def _group_nodes(mat):
     if inner is None:
         return []
     return [n for n in inner.nodes if n.type == "GROUP" and n.node_tree and n.node_tree.name.startswith(GROUP)]
-
-
-def _group_node(mat):
-    """The first closure group node, or None when the tree is not a Flakelab one."""
-    nodes = _group_nodes(mat)
-    return nodes[0] if nodes else None
 
 
 def set_sparkle(mat, sparkle, on):
@@ -440,8 +436,8 @@ def apply(mat, st, sparkle=None):
     table = st.table
     width, height = table["width"], table["height"]
     pixels = np.frombuffer(table["pixels"], dtype="<f4")
-    groups = _group_nodes(mat)
     inner = _paint_tree(mat)
+    groups = _group_nodes(mat)
     # A tree of this version: the material's own paint group (not one it shares with a copy),
     # both engines' closures, the closures' group of this version (a .blend of an older Flakelab
     # is rebuilt).

@@ -220,7 +220,7 @@ def _draw_sliders(layout, context, state, st):
             col.label(text=f"feasible {r['lo']:.4g} – {r['hi']:.4g}{unit}", icon="ERROR" if name in bound else "NONE")
         if name in bound:
             b = bound[name]
-            stopped.append((a.get("label") or name.replace("_", " ").title(), b.get("words") or f"the {b['side']} limit of {b['parameter']} ({b['limit']:g})"))
+            stopped.append((a["label"], b.get("words") or f"the {b['side']} limit of {b['parameter']} ({b['limit']:g})"))
     if stopped:
         box = layout.box()
         box.alert = True

@@ -370,19 +370,16 @@ mod tests {
         let c = sample();
         let e = c.effective();
         let (d, s, h) = c.loading();
-        let back = Composition::from_effective_with(&e, FlakeKind::Translucent, d, s, h).unwrap();
+        assert_same_recipe(&Composition::from_effective_with(&e, FlakeKind::Translucent, d, s, h).unwrap(), &c);
+    }
+
+    /// The substrate albedo and flake reflectance a round trip gives back, per channel. Eqs. 3 and
+    /// 5 inverted in closed form: f64 rounding (measured ≤ 1.1e-16).
+    fn assert_same_recipe(back: &Composition, c: &Composition) {
         for k in 0..3 {
-            // Eqs. 3 and 5 inverted in closed form: f64 rounding (measured ≤ 1.1e-16).
-            assert!(
-                (back.substrate_albedo[k] - c.substrate_albedo[k]).abs() < 1e-12,
-                "substrate albedo[{k}] round trip: {}",
-                back.substrate_albedo[k]
-            );
-            assert!(
-                (back.flake_reflectance[k] - c.flake_reflectance[k]).abs() < 1e-12,
-                "flake reflectance[{k}] round trip: {}",
-                back.flake_reflectance[k]
-            );
+            let (a, r) = (back.substrate_albedo[k], back.flake_reflectance[k]);
+            assert!((a - c.substrate_albedo[k]).abs() < 1e-12, "{:?} substrate albedo[{k}] round trip: {a}", c.flake_kind);
+            assert!((r - c.flake_reflectance[k]).abs() < 1e-12, "{:?} flake reflectance[{k}] round trip: {r}", c.flake_kind);
         }
     }
 
@@ -410,19 +407,7 @@ mod tests {
             assert!((e.r_eff[k] - c.flake_reflectance[k] * covered).abs() < 1e-14, "opaque R_eff[{k}] {} vs r·(1 − e^−D⟨S⟩h)", e.r_eff[k]);
         }
         let (d, s, h) = c.loading();
-        let back = Composition::from_effective_with(&e, FlakeKind::Opaque, d, s, h).unwrap();
-        for k in 0..3 {
-            assert!(
-                (back.substrate_albedo[k] - c.substrate_albedo[k]).abs() < 1e-12,
-                "opaque substrate albedo[{k}] round trip: {}",
-                back.substrate_albedo[k]
-            );
-            assert!(
-                (back.flake_reflectance[k] - c.flake_reflectance[k]).abs() < 1e-12,
-                "opaque flake reflectance[{k}] round trip: {}",
-                back.flake_reflectance[k]
-            );
-        }
+        assert_same_recipe(&Composition::from_effective_with(&e, FlakeKind::Opaque, d, s, h).unwrap(), &c);
         // A bright silver metallic: R_eff 0.7 has no translucent composition, an opaque one.
         // (Under flakes covering 80 % the substrate is seen through e^{−2τh} ≈ 4 %: a_eff ≤ 0.031.)
         let bright = Effective::new(Rgb::splat(0.02), Rgb([0.68, 0.7, 0.72]), 0.01, 1.5, 0.02).unwrap();
