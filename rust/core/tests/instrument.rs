@@ -2,7 +2,10 @@
 //! flop index formula at worked values, ASTM E2194's aspecular convention through the readings of
 //! a paint whose colour depends on the viewing angle alone, and ISO 2813's receptor apertures.
 
-use flakelab_core::instrument::{flop_index, multi_angle, AngleReading, Lab, ASPECULAR_DEG, GLOSS_GEOMETRIES, ILLUMINATION_DEG};
+use flakelab_core::fresnel::gauss_legendre;
+use flakelab_core::instrument::{
+    flop_index, gloss_units, multi_angle, AngleReading, Lab, ASPECULAR_DEG, GLOSS_GEOMETRIES, ILLUMINATION_DEG,
+};
 use flakelab_core::{Effective, Rgb};
 
 fn reading(aspecular_deg: f64, l: f64) -> AngleReading {
@@ -65,4 +68,37 @@ fn gloss_apertures_are_iso_2813s() {
     // ISO 2813, receptor aperture (full angles, in the plane of incidence × perpendicular to it):
     // 20°: 1.8° × 3.6°; 60°: 4.4° × 11.7°; 85°: 4.0° × 6.0°.
     assert_eq!(GLOSS_GEOMETRIES, [(20.0, 1.8, 3.6), (60.0, 4.4, 11.7), (85.0, 4.0, 6.0)], "gloss geometries and apertures");
+}
+
+/// erf(x) = 2/√π ∫₀ˣ e^{−t²} dt.
+fn erf(x: f64) -> f64 {
+    2.0 / std::f64::consts::PI.sqrt() * gauss_legendre(|t: f64| (-t * t).exp(), 0.0, x, 8)
+}
+
+#[test]
+fn gloss_units_integrate_iso_2813s_apertures() {
+    // A binder whose gloss lobe (w = 1.5°) is about as wide as the receptor apertures, over a
+    // black substrate: near the mirror exp((cos α cos β − 1)/w²) is a Gaussian of standard
+    // deviation w in each of the aperture's angles, so a receptor of full widths A × B in the
+    // plane and across it catches the share erf(A/(2√2 w)) erf(B/(2√2 w)) of the lobe's
+    // r_η(σ) per unit irradiance, and the meter reads 100 r_η(σ)/r_glass(σ) times that, with
+    // ISO 2813's black glass of n = 1.567.
+    let (eta, w) = (1.5, 1.5f64.to_radians());
+    let paint = Effective::new(Rgb::ZERO, Rgb::ZERO, 0.01, eta, w).unwrap();
+    let iso: [(f64, f64, f64); 3] = [(20.0, 1.8, 3.6), (60.0, 4.4, 11.7), (85.0, 4.0, 6.0)];
+    for (got, (sigma, along, across)) in gloss_units(&paint).iter().zip(iso) {
+        let share = erf(along.to_radians() / (2.0 * 2f64.sqrt() * w)) * erf(across.to_radians() / (2.0 * 2f64.sqrt() * w));
+        let s = sigma.to_radians();
+        let want = 100.0 * fresnel(s, eta) / fresnel(s, 1.567) * share;
+        // The closed form drops second-order terms: r_η(θd) and cos ϑ/cos σ vary across the
+        // aperture in the plane of incidence. 2e-3 at 20° and 60° (measured 2.8e-4, 1.2e-3);
+        // 2 % at 85°, where r_η is steep near grazing (measured 1.3 %). A 20°/60° aperture swap
+        // changes the share by 2.5×, a full width taken for a half width by 30 % or more.
+        let tol = if sigma > 80.0 { 0.02 } else { 2e-3 };
+        assert!(
+            (got.gloss_units / want - 1.0).abs() < tol,
+            "gloss units at {sigma}° of a lobe as wide as the aperture: {} vs {want} from ISO 2813's {along}° × {across}°",
+            got.gloss_units
+        );
+    }
 }

@@ -13,6 +13,11 @@ use std::f64::consts::PI;
 /// (the lobes sit at θ = 0, where the θ panels are finest), 10 panels of 16 Gauss–Legendre nodes
 /// per piece in θ and in φ. Against 20 panels it differs by at most 6.1e-7 on this file's paints.
 fn albedo(p: &Effective, sigma_deg: f64) -> Rgb {
+    albedo_of(p, sigma_deg, |wi, wo| p.eval(wi, wo))
+}
+
+/// [`albedo`] of any part `f` of the paint's BRDF (a term of the model, say).
+fn albedo_of(p: &Effective, sigma_deg: f64, f: impl Fn([f64; 3], [f64; 3]) -> Rgb) -> Rgb {
     let lobe = (4.0 * p.w).clamp(1e-3, 0.5);
     // Panels that resolve every flake population (in air a lobe is ≈ 3√δ_k wide).
     let mut breaks = vec![0.0, lobe];
@@ -30,7 +35,7 @@ fn albedo(p: &Effective, sigma_deg: f64) -> Rgb {
                 if wo[2] <= 0.0 {
                     0.0
                 } else {
-                    p.eval(wi, wo)[c] * wo[2]
+                    f(wi, wo)[c] * wo[2]
                 }
             };
             gauss_legendre(per_phi, 0.0, 2.0 * PI, 10) * theta.sin()
@@ -103,17 +108,22 @@ fn white_furnace_shade_reflects_one_minus_fresnel() {
     let mut e = c.effective();
     for sigma in [0.0f64, 30.0, 60.0, 80.0] {
         let cos_s = sigma.to_radians().cos();
-        // Shade only: integrate t_η a_eff/π cos ϑ analytically over ϑ by quadrature.
+        // The model's own shade term (`Effective::terms`), integrated over the hemisphere.
+        // Normal-centred: the shade is smooth over the hemisphere up to its horizon.
+        let wi = [sigma.to_radians().sin(), 0.0, cos_s];
         let shade = gauss_legendre(
-            |t: f64| (1.0 - fresnel(cos_s, 1.45)) * (1.0 - fresnel(t.cos(), 1.45)) * e.a_eff[0] / PI * t.cos() * t.sin() * 2.0 * PI,
+            |th: f64| {
+                let per_phi = |ph: f64| e.terms(wi, [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]).shade[0];
+                gauss_legendre(per_phi, 0.0, 2.0 * PI, 2) * th.cos() * th.sin()
+            },
             0.0,
             PI / 2.0,
-            32,
+            4,
         );
-        // 1e-14: 512 Gauss–Legendre nodes on a smooth integrand, and a_eff from the core's
-        // 256-node average of the internal Fresnel, agree to f64 rounding (measured ≤ 7.8e-16).
+        // 1e-12: the integrand is smooth, so the quadrature is exact to rounding, and a_eff comes
+        // from the core's 256-node average of the internal Fresnel (measured ≤ 4.4e-16).
         let want = 1.0 - fresnel(cos_s, 1.45);
-        assert!((shade - want).abs() < 1e-14, "shade albedo of a white substrate at σ = {sigma}°: {shade} vs 1 − r_η(σ) = {want}");
+        assert!((shade - want).abs() < 1e-12, "shade albedo of a white substrate at σ = {sigma}°: {shade} vs 1 − r_η(σ) = {want}");
     }
     // And through the full model with a very narrow gloss: gloss + shade ≤ 1.
     e.w = 0.02;
@@ -201,4 +211,83 @@ fn a_fitted_paint_gets_the_readmes_default_flakes() {
     for k in 0..3 {
         assert!((back.r_eff[k] - e.r_eff[k]).abs() < 1e-12, "R_eff channel {k}: {} vs {}", back.r_eff[k], e.r_eff[k]);
     }
+}
+
+/// ∫ g(cos β) dω over the hemisphere of β (or the sphere, `upto` = π), on panels that resolve a
+/// lobe of angular width `width` near β = 0.
+fn over_hemisphere(g: impl Fn(f64) -> f64, width: f64, upto: f64) -> f64 {
+    let f = |b: f64| 2.0 * PI * g(b.cos()) * b.sin();
+    let split = (10.0 * width).min(0.5 * upto);
+    gauss_legendre(f, 0.0, split, 16) + gauss_legendre(f, split, upto, 16)
+}
+
+/// The lobes as the model evaluates them (`Effective::lobes`, the constants precomputed once per
+/// paint and used by `eval`, `eval_batch`, the fit and the preview) are normalised: every channel
+/// of the flake mixture and the fit's single lobe over the hemisphere of β (Eq. 13), the gloss
+/// lobe over the sphere to 1 − e^{−2/w²} (Eq. 1's first term).
+#[test]
+fn the_lobes_the_model_uses_are_normalised() {
+    let deg2 = |d: f64| d.to_radians().powi(2);
+    let mut paints: Vec<Effective> =
+        flakelab_core::presets::PRESETS.iter().map(|(n, _)| flakelab_core::presets::preset(n).unwrap().effective).collect();
+    paints.push(
+        Effective::with_populations(
+            Rgb::splat(0.1),
+            &[(deg2(0.5), Rgb([0.1, 0.0, 0.2])), (deg2(4.0), Rgb([0.2, 0.3, 0.0])), (deg2(25.0), Rgb([0.05, 0.1, 0.3]))],
+            1.5,
+            0.004,
+        )
+        .unwrap(),
+    );
+    let mut worst: f64 = 0.0;
+    for p in &paints {
+        let lobes = p.lobes();
+        let narrowest = p.populations().iter().fold(p.delta, |m, (d, _)| m.min(*d)).sqrt();
+        for c in 0..3 {
+            if p.r_eff[c] == 0.0 {
+                continue; // a channel without flakes has no shares to normalise
+            }
+            let z = over_hemisphere(|cb| lobes.flake_rgb(cb)[c], narrowest, PI / 2.0);
+            worst = worst.max((z - 1.0).abs());
+            // 1e-6, the bar for a normalisation; 16 panels of Gauss–Legendre nodes on each of two
+            // smooth pieces (measured ≤ 2.4e-13 over the presets and a 0.5°–25° mixture).
+            assert!((z - 1.0).abs() < 1e-6, "∫P_c(β) dω of the model's flake lobes, channel {c}, for {p:?}: {z}");
+        }
+        let z = over_hemisphere(|cb| lobes.flake(cb), p.delta.sqrt(), PI / 2.0);
+        assert!((z - 1.0).abs() < 1e-6, "∫P(β; δ) dω of the model's single lobe for {p:?}: {z}");
+        let z = over_hemisphere(|ct| lobes.gloss(ct), p.w, PI);
+        let want = 1.0 - (-2.0 / (p.w * p.w)).exp();
+        worst = worst.max((z - want).abs());
+        assert!((z - want).abs() < 1e-6, "∫ gloss lobe dω over the sphere for {p:?}: {z} vs 1 − e^(−2/w²) = {want}");
+    }
+    eprintln!("lobe normalisation: worst error {worst:.2e}");
+}
+
+/// Closed forms of the two sharp terms as their lobes narrow (the model's own terms, integrated):
+/// the glitter reflects R_eff t_η(σ)² (Eq. 6: its 1/(4η² cos σ̄ cos ϑ̄) is the Jacobian of the
+/// refraction and of the half vector, so the lobe carries R_eff once, through the coat in and
+/// out), and the gloss reflects r_η(σ) cos σ (the lobe as printed, README "The model").
+/// Planted defects this catches: a doubled flake lobe, Eq. 6 without its 1/η², a gloss lobe
+/// normalised to another width.
+#[test]
+fn narrow_glitter_and_gloss_reflect_their_closed_forms() {
+    let (eta, r) = (1.5, 0.4);
+    let t = |s: f64| 1.0 - fresnel(s.to_radians().cos(), eta);
+    let glitter = Effective::new(Rgb::ZERO, Rgb::splat(r), 0.2f64.to_radians().powi(2), eta, 0.004).unwrap();
+    let mut worst: (f64, f64) = (0.0, 0.0);
+    for sigma in [0.0f64, 30.0, 60.0] {
+        let got = albedo_of(&glitter, sigma, |wi, wo| glitter.terms(wi, wo).glitter)[0];
+        let want = r * t(sigma).powi(2);
+        worst.0 = worst.0.max((got / want - 1.0).abs());
+        // 1e-3 relative: the lobe of 0.2° (the fit's sharpest) still spreads over a few degrees where t_η and the
+        // cosines vary (an O(δ) error; measured ≤ 3.4e-4).
+        assert!((got / want - 1.0).abs() < 1e-3, "glitter albedo at σ = {sigma}°: {got} vs R_eff t_η(σ)² = {want}");
+        let gloss = Effective { r_eff: Rgb::ZERO, w: 0.003, ..glitter };
+        let got = albedo_of(&gloss, sigma, |wi, wo| Rgb::splat(gloss.terms(wi, wo).gloss))[0];
+        let want = fresnel(sigma.to_radians().cos(), eta) * sigma.to_radians().cos();
+        worst.1 = worst.1.max((got / want - 1.0).abs());
+        // 1e-4 relative: the lobe's O(w²) spread over r_η and cos ϑ (measured ≤ 1.8e-5).
+        assert!((got / want - 1.0).abs() < 1e-4, "gloss albedo at σ = {sigma}°: {got} vs r_η(σ) cos σ = {want}");
+    }
+    eprintln!("narrow lobes: glitter worst relative error {:.2e}, gloss {:.2e}", worst.0, worst.1);
 }

@@ -1,7 +1,7 @@
 //! Flake populations: synthetic paints of one, two and three flake populations on the paper's
 //! 980-direction grid (Sect. 8.1) with 1 % noise, fitted back by the default fit. The truth is
-//! sampled from a reference written here from the paper's equations and the README's deviations,
-//! not from the core's `Effective::eval` that the fit uses.
+//! sampled from a reference written from the paper's equations and the README's deviations,
+//! not from the core's `Effective::eval` that the fit uses (`common`, shared with `reference.rs`).
 
 use flakelab_core::fit::{fit, FitOptions};
 use flakelab_core::geometry::specular_centred;
@@ -10,45 +10,8 @@ use flakelab_core::synth::{paper_grid, SplitMix64};
 use flakelab_core::{Effective, Rgb};
 use std::f64::consts::PI;
 
-/// Unpolarised Fresnel reflectance air → binder in the textbook sin/tan form (Eq. 2's angles).
-fn fresnel_textbook(theta: f64, eta: f64) -> f64 {
-    if theta < 1e-9 {
-        return ((eta - 1.0) / (eta + 1.0)).powi(2);
-    }
-    let t = (theta.sin() / eta).asin();
-    0.5 * ((theta - t).sin().powi(2) / (theta + t).sin().powi(2) + (theta - t).tan().powi(2) / (theta + t).tan().powi(2))
-}
-
-/// The README's model, from the equations: gloss with r_η at θd, glitter with t_η/(4η² cos σ̄ cos ϑ̄)
-/// and a mixture of normalised exponential lobes, shade t_η a_eff/π.
-fn reference_brdf(a: Rgb, pops: &[(f64, Rgb)], eta: f64, w: f64, wi: [f64; 3], wo: [f64; 3]) -> Rgb {
-    let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
-    let mirror = [-wi[0], -wi[1], wi[2]];
-    let h = {
-        let s = [wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]];
-        let n = dot(s, s).sqrt();
-        [s[0] / n, s[1] / n, s[2] / n]
-    };
-    let theta_d = dot(wi, h).clamp(-1.0, 1.0).acos();
-    let gloss = fresnel_textbook(theta_d, eta) * ((dot(wo, mirror) - 1.0) / (w * w)).exp() / (2.0 * PI * w * w);
-    let (sigma, theta) = (wi[2].acos(), wo[2].acos());
-    let t_eta = (1.0 - fresnel_textbook(sigma, eta)) * (1.0 - fresnel_textbook(theta, eta));
-    // Refracted directions (Snell: tangential part / η), their half vector's polar angle β.
-    let refract = |v: [f64; 3]| {
-        let (x, y) = (v[0] / eta, v[1] / eta);
-        [x, y, (1.0 - x * x - y * y).sqrt()]
-    };
-    let (ri, ro) = (refract(wi), refract(wo));
-    let hb = [ri[0] + ro[0], ri[1] + ro[1], ri[2] + ro[2]];
-    let cos_beta = hb[2] / dot(hb, hb).sqrt();
-    let f = t_eta / (4.0 * eta * eta * ri[2] * ro[2]);
-    let mut out = Rgb::splat(gloss) + a * (t_eta / PI);
-    for &(d, r) in pops {
-        let p = ((cos_beta - 1.0) / d).exp() / (2.0 * PI * d * (1.0 - (-1.0 / d).exp()));
-        out = out + r * (f * p);
-    }
-    out
-}
+mod common;
+use common::reference_brdf;
 
 fn measure(a: Rgb, pops: &[(f64, Rgb)], eta: f64, w: f64, noise: f64, seed: u64) -> Vec<Sample> {
     let mut rng = SplitMix64(seed);
@@ -69,30 +32,6 @@ fn measure(a: Rgb, pops: &[(f64, Rgb)], eta: f64, w: f64, noise: f64, seed: u64)
 
 fn deg2(d: f64) -> f64 {
     d.to_radians().powi(2)
-}
-
-#[test]
-fn the_reference_and_the_core_agree() {
-    // The independent reference against the core's model (1e-12 relative: both are exact
-    // formulas in f64; the textbook Fresnel differs from the core's cosine form by rounding;
-    // measured 1.7e-13 over the grid).
-    let pops = [(deg2(1.8), Rgb([0.1, 0.08, 0.05])), (deg2(8.0), Rgb([0.3, 0.2, 0.1]))];
-    let e = Effective::with_populations(Rgb([0.05, 0.1, 0.2]), &pops, 1.52, 0.03).unwrap();
-    let mut worst: f64 = 0.0;
-    let mut n = 0;
-    for g in paper_grid() {
-        let (wi, wo) = specular_centred(g[0], g[1], g[2]);
-        if wi[2] <= 1e-6 || wo[2] <= 1e-6 {
-            continue;
-        }
-        let (a, b) = (reference_brdf(e.a_eff, &pops, e.eta, e.w, wi, wo), e.eval(wi, wo));
-        for c in 0..3 {
-            worst = worst.max((a[c] - b[c]).abs() / a[c].abs().max(1e-12));
-        }
-        n += 1;
-    }
-    eprintln!("reference vs core at {n} geometries: worst relative difference {worst:.2e}");
-    assert!(worst < 1e-12, "BRDF of the core vs the reference from the equations: worst relative difference {worst:e}");
 }
 
 struct Case {

@@ -4,24 +4,12 @@
 use flakelab_core::material::fidelity_geometries;
 use flakelab_core::model::Effective;
 use flakelab_core::presets::preset;
-use flakelab_core::preview::gbuffer::{Camera, GBuffer, Light, Meta, FORMAT};
+use flakelab_core::preview::gbuffer::{Camera, GBuffer, Light};
 use flakelab_core::preview::{shade_reference, FrameOptions, Preview};
 use flakelab_core::Rgb;
 
-fn meta(w: usize, h: usize, camera: Camera, lights: Vec<Light>) -> Meta {
-    Meta {
-        format: FORMAT.into(),
-        view: "test".into(),
-        scene_key: "k1".into(),
-        width: w,
-        height: h,
-        camera,
-        lights,
-        paint_index: 1,
-        group_prefix: String::new(),
-        made_by: "test".into(),
-    }
-}
+mod common;
+use common::meta;
 
 fn unit(v: [f64; 3]) -> [f64; 3] {
     let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
