@@ -292,3 +292,37 @@ fn sparkle_density_and_size_leave_the_brdf_alone() {
     assert!(d1.composition().flake_area > d0.composition().flake_area, "flake area should grow");
     assert!((e0.r_eff[0] / e1.r_eff[0] - 1.0).abs() < 1e-9, "R_eff.r {} → {}", e0.r_eff[0], e1.r_eff[0]);
 }
+
+/// Every attribute's unit is the README's (section "Appearance attributes", the table), and a
+/// value is in that unit: a paint of w = 2°, √δ = 8° and 16 µm discs reads 2, 8 and 16.
+#[test]
+fn attributes_carry_the_readmes_units() {
+    let table = [
+        ("shade_hue", "deg", "°"),
+        ("shade_saturation", "", ""),
+        ("shade_lightness", "", ""),
+        ("gloss_spread", "deg", "°"),
+        ("glitter_hue", "deg", "°"),
+        ("glitter_saturation", "", ""),
+        ("glitter_intensity", "", ""),
+        ("glitter_spread", "deg", "°"),
+        ("sparkle_density", "1/mm²", "/mm²"),
+        ("sparkle_size", "µm", "µm"),
+        ("glitter_sharpness", "", ""),
+    ];
+    assert_eq!(Attribute::ALL.map(|a| (a.name(), a.unit(), a.symbol())), table, "attribute names, units and symbols");
+    let area = std::f64::consts::PI * 64.0; // a 16 µm disc, µm²
+    let c = Composition::new(1.5, 2f64.to_radians(), 8f64.to_radians().powi(2), Rgb::splat(0.3), Rgb::splat(0.5), 1e5, area, 15.0).unwrap();
+    let v = attributes(&c);
+    // f64 rounding of degrees ↔ radians and of √(area/π) (measured ≤ 2e-15).
+    for (a, want) in [(Attribute::GlossSpread, 2.0), (Attribute::GlitterSpread, 8.0), (Attribute::SparkleSize, 16.0)] {
+        assert!((v.get(a) - want).abs() < 1e-12, "{} of the paint: {} vs {want} {}", a.name(), v.get(a), a.unit());
+    }
+    // Poisson coverage: D⟨S⟩h = 1e5 mm⁻³ · 201 µm² · 15 µm = 0.302 layers, so
+    // (1 − e^{−0.302})/⟨S⟩ visible flakes per mm² (1e6 µm² a mm²).
+    let cover = 1e5 * area * 15.0 * 1e-9;
+    let want = (1.0 - (-cover).exp()) / (area * 1e-6);
+    // f64 rounding (measured: equal to 1e-12 relative).
+    let got = v.get(Attribute::SparkleDensity);
+    assert!((got / want - 1.0).abs() < 1e-12, "sparkle_density {got} vs (1 − e^(−D⟨S⟩h))/⟨S⟩ = {want} per mm²");
+}
