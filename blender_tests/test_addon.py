@@ -148,10 +148,17 @@ class RecordingLayout:
     """Stands in for the panel's layout and records every text the panel would show."""
 
     def __init__(self):
-        self.texts, self.alert = [], False
+        self.texts, self.alert, self.bars = [], False, []
 
     def label(self, text="", icon="NONE"):
         self.texts.append(text)
+
+    def progress(self, text="", factor=0.0, type="BAR"):
+        self.texts.append(text)
+        self.bars.append((text, factor))
+
+    def split(self, factor=0.0, align=False):
+        return self
 
     def box(self):
         return self
@@ -170,13 +177,17 @@ class RecordingLayout:
     operator_menu_enum = prop_search = template_icon = prop
 
 
-def panel_texts(mat):
+def panel_layout(mat):
     from bl_ext.flakelab_src.flakelab import panels
 
     layout = RecordingLayout()
     ctx = types.SimpleNamespace(material=mat, scene=bpy.context.scene, region=None, preferences=None)
     panels.FLAKELAB_PT_paint.draw(types.SimpleNamespace(layout=layout), ctx)
-    return " ".join(layout.texts)
+    return layout
+
+
+def panel_texts(mat):
+    return " ".join(panel_layout(mat).texts)
 
 
 def tree_of(mat):
@@ -398,6 +409,23 @@ def test_colours_are_picked_in_blender_s_picker_and_the_readings_are_a_flop_stri
     readings = json.loads(mat.flakelab.readings_json)["multi_angle"]
     for k, r in enumerate(readings):
         assert tuple(getattr(mat.flakelab, f"flop_{k}")) == pytest.approx([max(v, 0.0) for v in r["reflectance"]], rel=1e-6)
+
+
+@pytest.mark.parametrize("preset, scale", [("silver-metallic", 160.0), ("solid-yellow", 100.0)])
+def test_the_readings_plot_l_star_against_the_angle_in_the_panel(material, preset, scale):
+    """The Readings section's small plot: a bar per aspecular angle whose length is that reading's
+    L* over one axis (0 – 100, or up in steps of 20 where a metallic's L* passes 100: the silver's
+    157 at −15°), labelled with the L*."""
+    obj, mat = material
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        assert bpy.ops.flakelab.load_preset(preset=preset) == {"FINISHED"}
+    readings = json.loads(mat.flakelab.readings_json)["multi_angle"]
+    layout = panel_layout(mat)
+    assert f"L* against the aspecular angle (bars 0 – {scale:.0f})" in layout.texts
+    # One bar per reading, in the readings' order, at L*/scale (the text rounds L* to a unit).
+    assert [t for t, _ in layout.bars] == [f"L* {r['lab']['l']:.0f}" for r in readings]
+    assert [f for _, f in layout.bars] == pytest.approx([r["lab"]["l"] / scale for r in readings], abs=1e-12)
+    assert max(f for _, f in layout.bars) <= 1.0
 
 
 def test_the_readings_and_the_fit_are_shown_as_plots(material, measurement):

@@ -1,6 +1,8 @@
 """The Flakelab panel in Material Properties. Drawing only: every number shown comes from the
 paint stored on the material or from the core."""
 
+import math
+
 import bpy
 
 from . import native, operators, paint as paint_ops, preview, properties
@@ -144,12 +146,30 @@ def _draw_readings(layout, state, readings):
     labels = layout.row(align=True)
     for a in angles:
         labels.label(text=f"{a['aspecular_deg']:g}°")
-    lstar = layout.row(align=True)
-    for a in angles:
-        lstar.label(text=f"L* {a['lab']['l']:.0f}")
+    _draw_lstar_plot(layout, angles)
     layout.label(text=f"Flop index {readings['flop_index']:.1f} (0 solid colour … 15+ strong metallic flop)")
     layout.label(text="Gloss " + ", ".join(f"{g['incidence_deg']:g}°: {g['gloss_units']:.0f} GU" for g in readings["gloss"]))
     layout.operator("flakelab.show_plot", text="Show L* Plot", icon="IMAGE").which = "READINGS"
+
+
+def lstar_scale(angles):
+    """The L* axis of the panel's plot: 0 to 100, or further in steps of 20 for a metallic whose
+    near-specular L* passes 100 (its reflectance factor above 1)."""
+    top = max((a["lab"]["l"] for a in angles), default=0.0)
+    return 100.0 if top <= 100.0 else 20.0 * math.ceil(top / 20.0)
+
+
+def _draw_lstar_plot(layout, angles):
+    """The small L*-against-angle plot: a bar per aspecular angle, its length L* on one axis."""
+    top = lstar_scale(angles)
+    layout.label(text=f"L* against the aspecular angle (bars 0 – {top:.0f})")
+    plot = layout.column(align=True)
+    for a in angles:
+        row = plot.row(align=True)
+        split = row.split(factor=0.18, align=True)
+        split.label(text=f"{a['aspecular_deg']:g}°")
+        lstar = a["lab"]["l"]
+        split.progress(factor=max(0.0, min(1.0, lstar / top)), type="BAR", text=f"L* {lstar:.0f}")
 
 
 def _draw_fit(layout, f, source_exists=False):
