@@ -326,3 +326,43 @@ fn attributes_carry_the_readmes_units() {
     let got = v.get(Attribute::SparkleDensity);
     assert!((got / want - 1.0).abs() < 1e-12, "sparkle_density {got} vs (1 − e^(−D⟨S⟩h))/⟨S⟩ = {want} per mm²");
 }
+
+/// The ranges the panel's sliders get from the core: each attribute's hard range (any paint; a
+/// typed value beyond it is clamped there) against the README's units and definitions, the
+/// default slider span inside it, and a tooltip of its own that names what it moves.
+#[test]
+fn slider_ranges_and_tooltips_are_the_attributes_own() {
+    use Attribute::*;
+    // A glint of the smallest flake size (0.1 µm across) is the densest the sparkle can be:
+    // 1e6 µm² a mm² over π (0.05 µm)².
+    let densest = 1e6 / (std::f64::consts::PI * 0.05f64.powi(2));
+    let want = [
+        (ShadeHue, (0.0, 360.0), "hue"),
+        (ShadeSaturation, (0.0, 1.0), "colourful"),
+        (ShadeLightness, (0.0, 1.0), "light"),
+        (GlossSpread, (1e-3, 89.0), "highlight"),
+        (GlitterHue, (0.0, 360.0), "hue"),
+        (GlitterSaturation, (0.0, 1.0), "colourful"),
+        (GlitterIntensity, (0.0, 1.0), "bright"),
+        (GlitterSpread, (1e-3, 89.0), "orientation"),
+        (SparkleDensity, (0.0, densest), "glints per mm²"),
+        (SparkleSize, (0.1, 1000.0), "flake size"),
+        (GlitterSharpness, (0.0, 1.0), "flattest"),
+    ];
+    let mut seen = std::collections::HashSet::new();
+    for (a, (lo, hi), word) in want {
+        let (glo, ghi) = a.any_domain();
+        // f64 rounding of the density's quotient (measured: equal to 1e-16 relative).
+        assert!(
+            (glo - lo).abs() <= 1e-12 * lo.abs() && (ghi - hi).abs() <= 1e-12 * hi.abs(),
+            "{}: hard range {glo}–{ghi} vs {lo}–{hi}",
+            a.name()
+        );
+        let (slo, shi) = a.slider_range();
+        assert!(glo <= slo && slo < shi && shi <= ghi, "{}: slider span {slo}–{shi} outside its hard range {glo}–{ghi}", a.name());
+        let tip = a.description();
+        assert!(tip.to_lowercase().contains(word), "{}: tooltip {tip:?} does not say what it moves ({word:?})", a.name());
+        assert!(tip != a.label() && tip.split_whitespace().count() >= 8, "{}: tooltip {tip:?} repeats the name", a.name());
+        assert!(seen.insert(tip), "{}: tooltip {tip:?} shared with another attribute", a.name());
+    }
+}
