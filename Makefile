@@ -107,10 +107,11 @@ clean:
 	rm -rf $(VENV) $(VENV50) dist out target
 
 # Mutation testing of the core (cargo-mutants; not in CI's time: a mutant costs a rebuild and a
-# test run, ~1 min on two cores). MUTANTS_FILES narrows the run, MUTANTS_SHARD samples it (k/n);
+# test run, ~1 min on two cores). MUTANTS_FILES narrows the run, MUTANTS_SHARD samples it (k/n:
+# every n-th mutant, spread over the files);
 # results in out/mutants/mutants.out (caught.txt, missed.txt). README "Tests": the scores.
 MUTANTS_FILES ?= rust/core/src/model.rs rust/core/src/fresnel.rs rust/core/src/composition.rs rust/core/src/instrument.rs rust/core/src/design rust/core/src/fit/closed_form.rs rust/core/src/material
 MUTANTS_SHARD ?= 0/1
 mutants:
 	cargo install --locked --quiet cargo-mutants
-	cargo mutants -p flakelab-core $(foreach f,$(MUTANTS_FILES),-f $(f)) --shard $(MUTANTS_SHARD) --timeout 600 -o out/mutants
+	cargo mutants -p flakelab-core $(foreach f,$(MUTANTS_FILES),-f $(f)) --shard $(MUTANTS_SHARD) --sharding round-robin --timeout 600 -o out/mutants
