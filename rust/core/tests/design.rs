@@ -366,3 +366,41 @@ fn slider_ranges_and_tooltips_are_the_attributes_own() {
         assert!(seen.insert(tip), "{}: tooltip {tip:?} shared with another attribute", a.name());
     }
 }
+
+/// Projecting a paint of several flake populations onto the limits clamps each population's
+/// own spread into the limit of δ (1°–25°) and leaves the others and every share alone; two
+/// populations clamped to the same end merge into one with their shares summed.
+#[test]
+fn projection_clamps_each_flake_population_on_its_own() {
+    let deg2 = |d: f64| d.to_radians().powi(2);
+    let (dlo, _) = limit("delta");
+    let spreads = |c: &Composition| c.flakes.lobes().iter().map(|l| c.delta * l.scale).collect::<Vec<_>>();
+    let shares = |c: &Composition| c.flakes.lobes().iter().map(|l| l.share).collect::<Vec<_>>();
+    let paint = |pops: &[(f64, Rgb)]| {
+        let mut c = Composition::new(1.5, 0.02, 0.01, Rgb::splat(0.2), Rgb::splat(0.5), 1e5, 200.0, 15.0).unwrap();
+        let (flakes, delta, _) = FlakeShape::from_populations(pops).unwrap();
+        (c.flakes, c.delta) = (flakes, delta);
+        c
+    };
+    // 0.5° (below the 1° limit) and 8° (inside).
+    let c = paint(&[(deg2(0.5), Rgb([0.10, 0.12, 0.14])), (deg2(8.0), Rgb([0.30, 0.25, 0.20]))]);
+    let (p, _) = project(&c);
+    let (got, want) = (spreads(&p), [dlo, deg2(8.0)]);
+    assert_eq!(got.len(), 2, "populations after the projection: {got:?}");
+    for (g, w) in got.iter().zip(want) {
+        // The renormalised scales times the new mean δ: f64 rounding (measured ≤ 4e-16 relative).
+        assert!((g / w - 1.0).abs() < 1e-12, "population spread after the projection {g} vs {w} (spreads {got:?})");
+    }
+    for (a, b) in shares(&p).iter().zip(shares(&c)) {
+        assert!((0..3).all(|k| (a[k] - b[k]).abs() < 1e-12), "shares changed by the projection: {a:?} vs {b:?}");
+    }
+    assert!(violations(&p).is_empty(), "the projected paint still violates {:?}", violations(&p));
+    // 0.3° and 0.6°: both clamped to 1°, one population with all the flakes.
+    let c = paint(&[(deg2(0.3), Rgb([0.1, 0.1, 0.1])), (deg2(0.6), Rgb([0.2, 0.3, 0.1]))]);
+    let (p, _) = project(&c);
+    let got = spreads(&p);
+    assert!(got.len() == 1 && (got[0] / dlo - 1.0).abs() < 1e-12, "two populations under the limit → one at {dlo}: {got:?}");
+    let s = shares(&p)[0];
+    // One population holds every flake: its shares are 1 in each channel (f64 rounding).
+    assert!((0..3).all(|k| (s[k] - 1.0).abs() < 1e-12), "merged population's shares {s:?}");
+}
