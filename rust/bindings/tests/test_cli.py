@@ -5,6 +5,7 @@ and the reason, no traceback, and no output file.
 """
 
 import csv
+import hashlib
 import json
 import math
 import os
@@ -33,9 +34,31 @@ def sample(tmp_path_factory):
     return path
 
 
+def assert_fit_tolerances(e):
+    """The README's fixed tolerances for a fit of REF at 1 % noise on the paper's grid ("The fit"):
+    a_eff and R_eff 3 % or 0.003, δ and w 5 %, η 0.01 — the claim, kept as stated (measured at
+    seeds 7 and 2004: a_eff/R_eff 1.6e-4 absolute, δ 2.6e-4 and w 1.6e-4 relative, η 2.4e-4)."""
+    for k in ("a_eff", "r_eff"):
+        for c in range(3):
+            assert abs(e[k][c] - REF[k][c]) <= max(0.03 * REF[k][c], 0.003), (k, c, e[k][c])
+    assert e["delta"] == pytest.approx(math.radians(REF["spread_deg"]) ** 2, rel=0.05)
+    assert e["w"] == pytest.approx(REF["w"], rel=0.05) and e["eta"] == pytest.approx(REF["eta"], abs=0.01)
+
+
+def directions(sigma_deg, theta_deg, phi_deg):
+    """The paper's grid angles (degrees) as unit vectors wi, wo (the CSV's convention)."""
+    s, t, p = (math.radians(x) for x in (sigma_deg, theta_deg, phi_deg))
+    wi = (math.sin(s), 0.0, math.cos(s))
+    wo = (-math.cos(t) * math.sin(s) + math.sin(t) * math.cos(p) * math.cos(s), math.sin(t) * math.sin(p),
+          math.cos(t) * math.cos(s) + math.sin(t) * math.cos(p) * math.sin(s))
+    return wi, wo
+
+
 def test_fresnel_closed_forms_through_the_binding():
+    # 1e-15: float64 rounding of ((1.5 − 1)/(1.5 + 1))² (measured 7e-18).
     assert flakelab.fresnel(1.0, 1.5) == pytest.approx(0.04, abs=1e-15)
-    assert flakelab.average_fresnel(1.45) == pytest.approx(0.5645, abs=5e-4)
+    # 5e-5: the README's F(1.45) ≈ 0.5645 has four decimals (measured 2.7e-6; was 5e-4).
+    assert flakelab.average_fresnel(1.45) == pytest.approx(0.5645, abs=5e-5)
 
 
 def test_fit_then_eval_round_trip(sample, tmp_path):
@@ -47,10 +70,10 @@ def test_fit_then_eval_round_trip(sample, tmp_path):
     assert "(excellent; worst at " in r.stdout, r.stdout
     paint = json.loads(out.read_text())
     assert paint["format"] == "flakelab.paint/2"
-    assert paint["provenance"]["sha256"] and paint["provenance"]["input"] == str(sample)
+    assert paint["provenance"]["sha256"] == hashlib.sha256(sample.read_bytes()).hexdigest() and paint["provenance"]["input"] == str(sample)
     e = paint["effective"]
-    assert e["eta"] == pytest.approx(1.5, abs=0.01)
-    assert math.degrees(math.sqrt(e["delta"])) == pytest.approx(6.0, rel=0.05)
+    # The README's fixed tolerances for a fit at 1 % noise (was: η and √δ only, √δ to 5 %).
+    assert_fit_tolerances(e)
     model = tmp_path / "model.csv"
     r = run("eval", str(out), "--at", str(sample), "-o", str(model))
     assert r.returncode == 0, r.stderr
@@ -63,9 +86,12 @@ def test_fit_then_eval_round_trip(sample, tmp_path):
         assert [float(x) for x in a[:3]] == [float(x) for x in b[:3]]
         ratios += [math.log(float(x) / float(y)) for x, y in zip(a[3:], b[3:])]
     rms = math.sqrt(sum(x * x for x in ratios) / len(ratios))
-    # The report adds a floor ε = 1e-6 × max to both sides of the log; here that is a 1e-4 effect.
-    assert rms == pytest.approx(paint["fit"]["log_rms"], rel=1e-3)
-    assert 0.008 < rms < 0.012
+    # 3e-4: the report adds a floor ε = 1e-6 × max to both sides of the log, a 1e-4 effect here
+    # (measured 1.3e-4; was 1e-3).
+    assert rms == pytest.approx(paint["fit"]["log_rms"], rel=3e-4)
+    # The 1 % noise's own RMS, ±5 % (its sampling spread over 2 199 values is 1.5 %; measured
+    # 0.00993; was 0.008–0.012).
+    assert 0.0095 < rms < 0.0105
 
 
 def test_json_on_stdout_and_determinism(sample, tmp_path):
@@ -136,10 +162,13 @@ def test_merl_table_fits_back(tmp_path):
     kind, n, _, _ = flakelab.inspect_measurement(merl)
     assert kind == "half-difference" and n > 10_000
     e = flakelab.fit(merl)["effective"]
+    # 1e-11: a noise-free float64 table of the model itself, fitted back to the solver's
+    # convergence (measured 3.5e-13 worst; was 1e-3).
     for c in range(3):
-        assert e["a_eff"][c] == pytest.approx(REF["a_eff"][c], rel=1e-3)
-        assert e["r_eff"][c] == pytest.approx(REF["r_eff"][c], rel=1e-3)
-    assert e["eta"] == pytest.approx(1.5, abs=1e-3) and e["w"] == pytest.approx(0.05, rel=1e-3)
+        assert e["a_eff"][c] == pytest.approx(REF["a_eff"][c], rel=1e-11)
+        assert e["r_eff"][c] == pytest.approx(REF["r_eff"][c], rel=1e-11)
+    assert e["eta"] == pytest.approx(1.5, rel=1e-11) and e["w"] == pytest.approx(0.05, rel=1e-11)
+    assert e["delta"] == pytest.approx(math.radians(6.0) ** 2, rel=1e-11)
 
 
 def test_output_in_missing_folder(sample, tmp_path):
@@ -191,8 +220,19 @@ def test_drop_invalid_reports_count(tmp_path):
 def test_demo_runs(tmp_path):
     r = run("demo", "--out", str(tmp_path / "out"))
     assert r.returncode == 0, r.stderr
-    assert os.path.exists(tmp_path / "out" / "sample_paint.json")
     assert "recovered vs reference" in r.stdout
+    # The demo's built-in reference is REF; its fit of 1 % noise meets the README's tolerances.
+    paint = flakelab.read_paint(tmp_path / "out" / "sample_paint.json")
+    assert paint["name"] == "sample-red-metallic" and paint["fit"]["samples"] == 733
+    assert_fit_tolerances(paint["effective"])
+    # The model file holds the fitted paint at the measured geometries (every 50th checked).
+    model = [l.split(",") for l in (tmp_path / "out" / "sample_model.csv").read_text().splitlines() if l[:1].isdigit()]
+    meas = [l.split(",") for l in (tmp_path / "out" / "sample_measurement.csv").read_text().splitlines() if l[:1].isdigit()]
+    assert len(model) == len(meas) == 733 and [m[:3] for m in model] == [m[:3] for m in meas]
+    wi, wo = zip(*(directions(*(float(x) for x in m[:3])) for m in model[::50]))
+    want = flakelab.brdf(paint, list(wi), list(wo))
+    for m, f in zip(model[::50], want):
+        assert [float(x) for x in m[3:]] == pytest.approx(f, rel=1e-12), m  # 1e-12: the CSV's round-trip digits (measured 8.9e-15)
 
 
 def test_measure_readings_and_delta_e(sample, tmp_path):
@@ -207,10 +247,14 @@ def test_measure_readings_and_delta_e(sample, tmp_path):
     assert all(d["delta_e00"] == 0.0 for d in readings["delta_e00"])
     # A metallic flops: lighter near the specular direction than far from it.
     ls = {a["aspecular_deg"]: a["lab"]["l"] for a in readings["multi_angle"]}
-    assert ls[15] > ls[45] > ls[110] and readings["flop_index"] > 3
-    # The fit of a 1 % noise measurement is within a small fraction of a JND of the reference.
+    assert ls[15] > ls[45] > ls[110]
+    # X-Rite's flop index of those L*: 2.69 (L*15 − L*110)^1.11 / L*45^0.86 (measured 7.12).
+    want = 2.69 * (ls[15] - ls[110]) ** 1.11 / ls[45] ** 0.86
+    assert readings["flop_index"] == pytest.approx(want, rel=1e-12) and readings["flop_index"] > 3  # 1e-12: float64 (measured: equal)
+    # The fit of a 1 % noise measurement is within a small fraction of a JND of the reference:
+    # 0.05 (measured 0.023; was 0.2).
     ref = flakelab.paint_from_effective(**REF)
-    assert max(d for _, d in flakelab.delta_e(json.loads(out.read_text()), ref)) < 0.2
+    assert max(d for _, d in flakelab.delta_e(json.loads(out.read_text()), ref)) < 0.05
 
 
 def test_measure_bad_paint(tmp_path):
@@ -227,15 +271,16 @@ def test_fit_samples_in_memory_equals_the_file_fit(sample):
     rows = [l.split(",") for l in sample.read_text().splitlines() if l and l[0].isdigit()]
     wi, wo, vals = [], [], []
     for s, t, p, *v in rows:
-        s, t, p = (math.radians(float(x)) for x in (s, t, p))
-        wi.append((math.sin(s), 0.0, math.cos(s)))
-        wo.append((-math.cos(t) * math.sin(s) + math.sin(t) * math.cos(p) * math.cos(s), math.sin(t) * math.sin(p),
-                   math.cos(t) * math.cos(s) + math.sin(t) * math.cos(p) * math.sin(s)))
+        i, o = directions(float(s), float(t), float(p))
+        wi.append(i)
+        wo.append(o)
         vals.append(tuple(float(x) for x in v))
     mem = flakelab.fit_samples(wi, wo, vals)
     ref = flakelab.fit(sample)
+    # 1e-12: the directions computed here by Python's trigonometry, the core's from the angles,
+    # may differ in the last bit (measured: equal).
     for k in ("eta", "w", "delta"):
-        assert mem["effective"][k] == pytest.approx(ref["effective"][k], rel=1e-9)
+        assert mem["effective"][k] == pytest.approx(ref["effective"][k], rel=1e-12)
     with pytest.raises(flakelab.ParameterError, match="rows"):
         flakelab.fit_samples(wi, wo[:-1], vals)
     bad = list(vals)

@@ -49,22 +49,31 @@ def test_lab_of_spectra_matches_colour_science_for_every_observer_and_illuminant
                 xyz_c, lab_c = colour_lab(s, observer, illuminant)
                 xyz = _native.spectrum_xyz(s, observer, illuminant)
                 lab = _native.spectrum_lab(s, observer, illuminant)
+                # 1e-9: the README's "XYZ to 1e-9 relative" (measured 1.0e-15).
                 assert np.allclose(xyz, xyz_c, rtol=1e-9, atol=1e-9), (observer, illuminant, xyz, xyz_c)
                 de = float(colour.delta_E(np.array(lab), lab_c, method="CIE 2000"))
                 worst = max(worst, de)
-                assert de <= 0.01, (observer, illuminant, lab, lab_c, de)
+                # 1e-12: the README's "to ΔE00 < 1e-12" (measured 1.5e-13; was 0.01).
+                assert de < 1e-12, (observer, illuminant, lab, lab_c, de)
     print(f"max ΔE00 vs colour-science over {len(spectra)} spectra × 6 observer/illuminant pairs: {worst:.2e}")
 
 
 def test_rgb_of_a_spectrum_goes_through_d65_2deg_xyz():
     assert _native.spectrum_rgb([1.0] * 31) == (1.0, 1.0, 1.0)
-    s = smooth_spectrum(random.Random(3))
-    rgb = np.array(_native.spectrum_rgb(s))
-    xyz, _ = colour_lab(s, "2", "D65")
+    # The Rec.709 matrix from its primaries and white point (colour; the white's scale cancels
+    # in the division by the white's RGB), not sRGB's 4-decimal one (1.4e-4 from the core's).
     xyz_w, _ = colour_lab([1.0] * 31, "2", "D65")
-    m = colour.models.RGB_COLOURSPACE_sRGB.matrix_XYZ_to_RGB
-    want = (m @ xyz) / (m @ xyz_w)
-    assert np.allclose(rgb, want, rtol=2e-4), (rgb, want)
+    bt709 = colour.models.RGB_COLOURSPACE_BT709
+    m = np.linalg.inv(colour.normalised_primary_matrix(bt709.primaries, bt709.whitepoint))
+    rng = random.Random(3)
+    for _ in range(10):
+        s = smooth_spectrum(rng)
+        rgb = np.array(_native.spectrum_rgb(s))
+        xyz, _ = colour_lab(s, "2", "D65")
+        want = (m @ xyz) / (m @ xyz_w)
+        # 5e-6: the core's RGB → XYZ matrix has 7 digits (measured 4.7e-7 over these 10; was
+        # 2e-4 against sRGB's rounded matrix).
+        assert np.allclose(rgb, want, rtol=5e-6, atol=0), (rgb, want)
 
 
 def _panel(rng):

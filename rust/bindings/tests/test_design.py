@@ -25,9 +25,11 @@ def test_design_cli_moves_one_attribute_and_keeps_the_others(tmp_path):
     assert "glitter_spread" in r.stdout and "→ 6" in r.stdout and "feasible now" in r.stdout
     new = json.loads(out.read_text())
     old = flakelab.preset("silver-metallic")
-    assert new["attributes"]["glitter_spread"] == pytest.approx(6.0, rel=1e-12)
+    assert new["attributes"]["glitter_spread"] == pytest.approx(6.0, rel=1e-12)  # 1e-12: float64 (measured 1.5e-16)
     for k, v in old["attributes"].items():
         if k != "glitter_spread":
+            # 1e-9: the README's "keeps every other one (tested to 1e-6)", here tighter (measured
+            # 2.6e-16 relative, 4.6e-13 absolute on the hue's 360).
             assert new["attributes"][k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
     assert new["design"] and new["fit"] is None  # the history is kept, the old fit report is not
 
@@ -39,9 +41,12 @@ def test_design_cli_reports_the_binding_limit(tmp_path):
     assert "stopped by the upper limit of flake_reflectance" in r.stdout, r.stdout
     new = json.loads(out.read_text())
     a = new["attributes"]
+    # 1e-9: the attributes solved back from the paint (measured 4.4e-16).
     assert (a["shade_hue"], a["shade_saturation"], a["shade_lightness"]) == pytest.approx((210, 0.5, 0.2), rel=1e-9)
+    # Stopped below the asked 0.95 (measured 0.5607), where a flake reflectance reaches its limit.
     assert a["glitter_intensity"] < 0.95
     limit = {l["parameter"]: l for l in flakelab.limits()}
+    # 1e-9: the stop is solved to the limit (measured 2.0e-12).
     assert max(new["composition"]["flake_reflectance"]) == pytest.approx(limit["flake_reflectance"]["hi"], rel=1e-9)
 
 

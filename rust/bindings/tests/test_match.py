@@ -35,14 +35,15 @@ def variant(tmp_path):
 def test_match_meets_a_variant_of_the_start_at_every_geometry(tmp_path):
     path, readings = variant(tmp_path)
     before = json.loads(cli("measure", "preset:silver-metallic", "--at", str(readings), "--json").stdout)
-    assert before["max_delta_e00"] > 5.0
+    assert before["max_delta_e00"] > 5.0  # far from the start (measured 28.9)
     for target in (path, readings):
         out = tmp_path / f"matched-{target.suffix[1:]}.json"
         r = cli("match", str(target), "--from", "preset:silver-metallic", "-o", str(out))
         assert r.returncode == 0, r.stderr
         assert "ΔE00 total" in r.stdout and "45as15" in r.stdout and f"wrote {out}" in r.stdout, r.stdout
         after = json.loads(cli("measure", str(out), "--at", str(readings), "--json").stdout)
-        assert after["max_delta_e00"] <= 0.5, after
+        # 1e-3: the README measures max ΔE00 0.0001 for this match (measured here 1.6e-4; was 0.5).
+        assert after["max_delta_e00"] <= 1e-3, after
         paint = json.loads(out.read_text())
         assert paint["design"][0].startswith("matched to"), paint["design"]
         assert paint["provenance"]["input"] == str(target)
@@ -57,7 +58,8 @@ def test_without_from_the_better_of_the_readings_fit_and_the_nearest_preset(tmp_
     assert any(" from the fit from the readings" in d or " from preset:" in d for d in paint["design"]), paint["design"]
     # The fit holds η = 1.5 where the variant has the preset's 1.40; a preset of its family meets it.
     after = json.loads(cli("measure", str(out), "--at", str(readings), "--json").stdout)
-    assert after["max_delta_e00"] <= 0.5, (after, paint["design"])
+    # 1e-3: as from the start (measured 1.6e-4; was 0.5).
+    assert after["max_delta_e00"] <= 1e-3, (after, paint["design"])
 
 
 def test_a_target_outside_the_limits_names_the_limit(tmp_path):

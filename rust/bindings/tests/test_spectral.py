@@ -63,7 +63,7 @@ def test_measure_at_equals_colour_science_of_the_same_brdf_spectra(tmp_path):
     assert r.returncode == 0, r.stderr
     c = json.loads(r.stdout)
     names = [d["geometry"] for d in c["per_geometry"]]
-    assert len(names) == 12 and c["max_delta_e00"] < 1e-9  # against its own readings
+    assert len(names) == 12 and c["max_delta_e00"] < 1e-9  # against its own readings: float64 round trip (measured 0)
     # The BRDF spectra, band by band, from grey RGB paints of the same shape.
     dirs = _native.geometry_directions(names)
     wi, wo = [d[0] for d in dirs], [d[1] for d in dirs]
@@ -77,7 +77,8 @@ def test_measure_at_equals_colour_science_of_the_same_brdf_spectra(tmp_path):
         got = np.array([d["paint"]["l"], d["paint"]["a"], d["paint"]["b"]])
         de = float(colour.delta_E(got, want, method="CIE 2000"))
         worst = max(worst, de)
-        assert de <= 0.01, (d["geometry"], got, want, de)
+        # 1e-12: as the colorimetry's "ΔE00 < 1e-12" against colour (measured 1.1e-13; was 0.01).
+        assert de < 1e-12, (d["geometry"], got, want, de)
     print(f"measure --at vs colour-science over ma-t12: max ΔE00 {worst:.2e}")
     # The human table names every geometry and the summary line.
     t = cli("measure", str(paint), "--at", str(cxf))
@@ -121,12 +122,14 @@ def test_fit_from_readings_recovers_the_paint_and_reports_what_it_held(tmp_path)
     rep = fitted["readings_fit"]
     by = {d["parameter"]: d for d in rep["parameters"]}
     assert by["eta"]["by"] == "default" and by["w"]["by"] == "gloss readings" and by["glitter_spread_deg"]["by"] == "readings"
-    # Noise-free readings of a paint the fit can hold: its shape and spectra come back.
-    assert abs(by["glitter_spread_deg"]["value"] - SPREAD) < 0.01 and abs(fitted["effective"]["w"] - W) < 1e-3
-    assert max(abs(a - b) for a, b in zip(fitted["spectra"]["substrate"], SUBSTRATE)) < 1e-4
-    assert rep["max_delta_e00"] < 0.01 and rep["limits"] == []
-    # The fitted paint against the readings, through measure --at.
+    # Noise-free readings of a paint the fit can hold: its shape and spectra come back, to the
+    # solver's convergence (measured: spread 2.0e-9°, w 3.9e-11, substrate 3.3e-11, ΔE00 6.1e-9;
+    # were 0.01°, 1e-3, 1e-4, 0.01).
+    assert abs(by["glitter_spread_deg"]["value"] - SPREAD) < 1e-7 and abs(fitted["effective"]["w"] - W) < 1e-9
+    assert max(abs(a - b) for a, b in zip(fitted["spectra"]["substrate"], SUBSTRATE)) < 1e-9
+    assert rep["max_delta_e00"] < 1e-7 and rep["limits"] == []
+    # The fitted paint against the readings, through measure --at (measured 6.1e-9; was 0.01).
     m = json.loads(cli("measure", str(out), "--at", str(readings), "--json").stdout)
-    assert m["max_delta_e00"] < 0.01
+    assert m["max_delta_e00"] < 1e-7
     # The BRDF fit of a measurement still runs (test_cli covers it); a paint file is not readings.
     assert not _native.is_readings_file(str(tmp_path / "missing.csv"))

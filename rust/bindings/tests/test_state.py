@@ -37,10 +37,10 @@ def test_a_move_is_the_design_move(silver):
     text, report = _native.design(silver.text, ["glitter_spread=6.0"])
     assert moved.text == text
     assert moved.report == json.loads(report)
-    assert moved.attributes["glitter_spread"] == pytest.approx(6.0, abs=1e-9)
+    assert moved.attributes["glitter_spread"] == pytest.approx(6.0, abs=1e-9)  # 1e-9: float64 solve (measured 0)
     assert moved.readings == json.loads(_native.measure(text))
     # The state moved from is unchanged (a move makes a new state).
-    assert silver.attributes["glitter_spread"] != pytest.approx(6.0, abs=1e-3)
+    assert silver.attributes["glitter_spread"] != pytest.approx(6.0, abs=1e-3)  # silver's own spread is 3.48° (2.52 away)
 
 
 @pytest.mark.parametrize(
@@ -64,7 +64,8 @@ def test_a_fit_state_is_the_fitted_paint(tmp_path):
     flakelab.write_paper_grid(paint, meas, noise=0.0)
     st = flakelab.PaintState.of_fit(meas)
     assert st.text == _native.fit_file(str(meas))
-    assert st.paint["effective"]["eta"] == pytest.approx(1.5, abs=0.01)
+    # 1e-9: a noise-free grid fits back to the solver's convergence (measured 1.6e-14; was 0.01).
+    assert st.paint["effective"]["eta"] == pytest.approx(1.5, abs=1e-9)
     assert st.report is not None and set(st.ranges) == {n for n, _ in flakelab.attribute_names()}
 
 
@@ -76,7 +77,11 @@ def test_a_paint_without_composition_has_a_state_that_says_why():
     st = flakelab.PaintState.of_text(json.dumps(paint))
     assert st.report is None and "no composition" in st.design_error
     assert st.sparkle is None and "no composition" in st.sparkle_error
-    assert st.ranges == {} and st.readings["flop_index"] > 0
+    assert st.ranges == {}
+    # The readings are still made: X-Rite's flop index of its own L* (measured 4.87; was > 0).
+    ls = {a["aspecular_deg"]: a["lab"]["l"] for a in st.readings["multi_angle"]}
+    assert st.readings["flop_index"] == pytest.approx(2.69 * (ls[15] - ls[110]) ** 1.11 / ls[45] ** 0.86, rel=1e-12)  # float64
+    assert st.readings == flakelab.measure(paint)
 
 
 def test_the_attribute_table_is_the_attribute_list():
@@ -95,7 +100,8 @@ def test_the_table_axes_read_texel_centres():
     ax = flakelab.table_axes()
     w, h = ax["width"], ax["height"]
     assert ax["rows"] == ["gloss", "flake", "broad", "shade", "roughness", "anisotropy"] and h == 6
-    # cos ϑ = 0 reads the first texel's centre, cos ϑ = 1 the last one's.
+    # cos ϑ = 0 reads the first texel's centre, cos ϑ = 1 the last one's (1e-15: float64 of
+    # (k + 0.5)/n, measured equal).
     assert ax["u_offset"] == pytest.approx(0.5 / w, abs=1e-15)
     assert ax["u_scale"] + ax["u_offset"] == pytest.approx(1 - 0.5 / w, abs=1e-15)
     assert ax["column_cos"][0] == 0.0 and ax["column_cos"][-1] == 1.0 and len(ax["column_cos"]) == w
