@@ -87,6 +87,7 @@ def test_flat_patch_preview_equals_brdf_times_cos_times_light(tmp_path, sigma, g
     f = np.array(flakelab.brdf(flakelab.paint_from_text(text), [wi], [wo])[0])
     want = f * 2.5 * wi[2]
     rel = np.abs(img[:, :, :3] / want - 1)
+    # 1e-4: the README's "to 1e-4 relative" (measured 1.5e-6 worst, at σ 60° γ −15°).
     assert rel.max() < 1e-4, f"σ {sigma} γ {gamma}: preview {img[0, 0, :3]}, model {want}"
     assert np.all(img[:, :, 3] == 1)
 
@@ -189,6 +190,8 @@ def test_default_scene_preview_against_a_cycles_render(tmp_path, paint):
     _write_png(os.path.join(OUT, f"preview_vs_cycles_{paint}_{BV}.png"), sheet, display=True)
     # Bounds: the preview differs from Cycles by about the material's own approximation error
     # (the material's fidelity bound, median 1.6): it adds at most 0.6 ΔE00 to it in the median.
+    # Measured in 4.5 (blue / pearl / silver): medians 0.82 / 1.53 / 1.38, the material's own
+    # 0.77 / 1.55 / 1.14 (so +0.05 / −0.02 / +0.24), p95 4.8 / 5.4 / 8.5.
     assert stats["cycles_vs_preview"][0] < 2.0, stats
     assert stats["cycles_vs_preview"][0] < stats["material"][0] + 0.6, stats
     assert stats["cycles_vs_preview"][1] < 12.0, stats
@@ -221,7 +224,9 @@ def test_standard_view_transform_matches_blender(tmp_path):
     ours = np.frombuffer(_native.standard_view_transform(np.ascontiguousarray(px[:, :3]).ravel()), dtype=np.uint8).reshape(-1, 3).astype(int)
     diff = np.abs(got - ours)
     print(f"\nStandard view transform: {int((diff > 0).sum())} of {diff.size} codes differ, max {diff.max()}")
-    assert diff.max() <= 1 and (diff > 0).mean() < 0.01
+    # The README: "against Blender's own save of 12 288 values, 6 codes differ by 1" (measured 6;
+    # was: under 1 % of the codes, i.e. 122).
+    assert diff.max() <= 1 and int((diff > 0).sum()) <= 6
 
 
 # ---- 4. the cache: missing, damaged, stale --------------------------------------------------
@@ -260,7 +265,7 @@ def test_a_pass_puts_back_every_setting_it_touches(small_scene, tmp_path):
     assert scene.render.image_settings.color_depth == "8"
 
 
-def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatch):
+def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatch, capsys):
     preview = addon("preview")
     scene, mat, built = small_scene
     monkeypatch.setattr(preview, "cache_dir", lambda: str(tmp_path / "cache"))
@@ -268,10 +273,14 @@ def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatc
     path = preview.cache_path("front")
     settings_before = (scene.render.engine, scene.cycles.samples, scene.world.name, len(bpy.context.view_layer.lightgroups),
                        bpy.context.view_layer.material_override, bpy.context.view_layer.use_pass_position)
-    # Missing: built, with the reason.
+    # Missing: built, with the reason. The status says it while the pass renders (printed then);
+    # once shown, the status is the view's summary.
+    capsys.readouterr()
     first = _shade(preview, scene, mat, cam)
-    assert "no G-buffer yet" in preview.state.status or os.path.exists(path)
-    assert os.path.exists(path)
+    assert preview.state.rebuild_reason == f"{path}: no G-buffer yet", preview.state.rebuild_reason
+    assert f"Flakelab preview: rebuilding the pass: {path}: no G-buffer yet\n" in capsys.readouterr().out
+    assert preview.state.status.startswith("front: 64×48, "), preview.state.status
+    assert os.path.exists(path) and _native.Preview(path).width == 64
     assert settings_before == (scene.render.engine, scene.cycles.samples, scene.world.name, len(bpy.context.view_layer.lightgroups),
                                bpy.context.view_layer.material_override, bpy.context.view_layer.use_pass_position), "the pass left the scene changed"
     assert not any(o.name.startswith("Flakelab Env") for o in bpy.data.objects)
@@ -288,7 +297,9 @@ def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatc
     monkeypatch.setattr(preview, "render_pass", _recording(preview.render_pass, messages))
     again = _shade(preview, scene, mat, cam)
     assert messages and "not a readable EXR" in preview.state.rebuild_reason, preview.state.rebuild_reason
-    assert np.allclose(again, first, atol=0.02)  # a new pass (same seed): the same image within render noise
+    # A new pass (same seed): the same image within render noise (1e-4; measured: identical;
+    # was 0.02).
+    assert np.allclose(again, first, atol=1e-4, rtol=0)
     # Not an EXR at all.
     Path(path).write_bytes(b"not an image")
     preview.state.loaded.clear()
@@ -301,7 +312,7 @@ def test_cache_faults_are_detected_and_rebuilt(small_scene, tmp_path, monkeypatc
     preview.state.dirty = True
     moved = _shade(preview, scene, mat, cam)
     assert "stale" in preview.state.rebuild_reason, preview.state.rebuild_reason
-    assert np.abs(moved - first).max() > 0.05, "the preview did not follow the moved light"
+    assert np.abs(moved - first).max() > 0.05, "the preview did not follow the moved light"  # measured 1.75
     assert len(messages) == 3
 
 
@@ -326,7 +337,7 @@ def test_slider_move_reshades_the_preview(small_scene, tmp_path, monkeypatch):
     img = bpy.data.images[preview.IMAGE]
     after = np.array(img.pixels[:], dtype=np.float32)
     assert not calls, "a slider move rendered a pass"
-    assert np.abs(after - before).max() > 0.01
+    assert np.abs(after - before).max() > 0.01  # it changed (measured 0.041); its value is checked next
     pv = _native.Preview(preview.cache_path("three_quarter"))
     want = np.frombuffer(pv.shade_linear(mat.flakelab.paint_json, bottom_up=True), dtype=np.float32)
     assert np.array_equal(after, want)
@@ -382,13 +393,27 @@ def test_size_and_sparkle_re_shade_the_same_image(small_scene, tmp_path, monkeyp
 
 # ---- 5. batch and CLI ----------------------------------------------------------------------
 
+def _png_codes(path):
+    """An 8-bit PNG's RGB codes, top row first."""
+    img = bpy.data.images.load(str(path), check_existing=False)
+    w, h = img.size
+    px = np.array(img.pixels[:], dtype=np.float64).reshape(h, w, 4)[::-1, :, :3]
+    bpy.data.images.remove(img)
+    return np.round(px * 255).astype(int)
+
+
 def test_batch_preview_reuses_the_passes_and_the_cli_shades_a_gbuffer(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, os.path.join(ROOT, "addon", "run_batch.py"), "preview", "preset:blue-metallic", "preset:gold-metallic",
            "-o", str(out), "--views", "front,close_up", "--size", "48x36"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr + r.stdout
-    assert (out / "blue-metallic" / "contact_sheet.png").exists() and (out / "gold-metallic" / "front.png").exists()
+    # The contact sheet: the views side by side, in the order asked, each the view's own pixels.
+    for paint in ("blue-metallic", "gold-metallic"):
+        sheet, front, close_up = (_png_codes(out / paint / f"{v}.png") for v in ("contact_sheet", "front", "close_up"))
+        assert sheet.shape == (36, 96, 3) and front.shape == close_up.shape == (36, 48, 3), sheet.shape
+        assert np.array_equal(sheet[:, :48], front) and np.array_equal(sheet[:, 48:], close_up), paint
+        assert not np.array_equal(front, close_up)
     assert r.stdout.count("building the G-buffer") == 2
     # A second run (another paint) renders no pass.
     r2 = subprocess.run(cmd[:3] + ["preset:white-pearl"] + cmd[5:], capture_output=True, text=True, timeout=600)
