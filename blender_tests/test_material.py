@@ -271,9 +271,13 @@ def test_sparkle_averages_to_the_flake_lobe(patch_scene, name):
 
 
 EXPORT_ERROR = {}
-#: The export's error per preset as the README states it (ΔE00 median, p95). The test allows 15 %
-#: above: the patch renders' sampling noise moves these figures by less than 3 %, and a wrong
-#: parameter moves them by far more (a wrong coat roughness triples silver's median).
+#: The export's error per preset as the README states it (ΔE00 median, p95, measured in 4.5), and
+#: how far below / above it a version may measure: 6 % (4.5 and 5.0 measure within 0.6 %, the
+#: figures' one decimal; 5.3's Principled BSDF moves the pearl's median 3.9 % down and yellow's
+#: 4.8 % up); 4.2's renders yellow's median 19 % and p95 7 % lower, so there 25 % below. A wrong
+#: parameter moves them by far more (a wrong coat roughness triples silver's median). Was: 15 %
+#: above only.
+EXPORT_TOL = (0.25 if bpy.app.version < (4, 3, 0) else 0.06, 0.06)
 EXPORT_STATED = {
     "silver-metallic": (5.4, 10.8), "blue-metallic": (4.2, 35.5), "red-metallic": (3.9, 18.5), "white-pearl": (3.8, 25.3),
     "gold-metallic": (8.1, 22.1), "dark-grey-metallic": (6.6, 15.1), "solid-yellow": (2.9, 9.2),
@@ -284,19 +288,20 @@ EXPORT_STATED = {
 def test_export_error_against_the_model(patch_scene, name):
     """The error of the MaterialX/USD export (OpenPBR parameters; rendered as the
     equivalent Principled BSDF v2, which OpenPBR was modelled on) against the model, measured as
-    the material's fidelity is. Printed; asserted to be measured and worse than the material's own
-    (the export cannot follow the view dependence)."""
+    the material's fidelity is. Printed; asserted to be the README's figures and worse than the
+    material's own, rendered here on the same geometries (the export cannot follow the view
+    dependence)."""
     scene, obj, mat, cam, sun, path = patch_scene
     from bl_ext.flakelab_src.flakelab import batch
 
-    from bl_ext.flakelab_src.flakelab import export_error
+    from bl_ext.flakelab_src.flakelab import export_error, material
 
     paint = _native.preset(name)
     p = batch.openpbr_parameters(paint)
     pm = export_error.principled("Export", p)
     obj.data.materials[0] = pm
+    geo = geometries()
     try:
-        geo = geometries()
         cycles = [render_reflectance(scene, cam, sun, path, wi, wo) for _, _, wi, wo in geo]
     finally:
         obj.data.materials[0] = mat
@@ -304,12 +309,22 @@ def test_export_error_against_the_model(patch_scene, name):
     de = _native.delta_e_brdf(cycles, model)
     med, p95, mx = percentile(de, 0.5), percentile(de, 0.95), max(de)
     EXPORT_ERROR[name] = (med, p95, mx)
-    print(f"\n{name} export (OpenPBR as Principled v2): ΔE00 vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}")
+    # The Flakelab material itself on the same geometries (not FIDELITY: this test runs alone too).
+    material.apply(mat, flakelab.PaintState.of_text(paint))
+    own = [render_reflectance(scene, cam, sun, path, wi, wo) for _, _, wi, wo in geo]
+    own_med = percentile(_native.delta_e_brdf(own, model), 0.5)
+    print(f"\n{name} export (OpenPBR as Principled v2): ΔE00 vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}; "
+          f"the material's own median {own_med:.2f} ({med / own_med:.1f}×)")
     assert all(math.isfinite(v) for v in de)
     stated_med, stated_p95 = EXPORT_STATED[name]
-    assert med <= 1.15 * stated_med and p95 <= 1.15 * stated_p95, f"export ΔE00 median {med:.2f} / p95 {p95:.2f}, the README states {stated_med} / {stated_p95}"
+    below, above = EXPORT_TOL
+    assert (1 - below) * stated_med <= med <= (1 + above) * stated_med and (1 - below) * stated_p95 <= p95 <= (1 + above) * stated_p95, (
+        f"export ΔE00 median {med:.2f} / p95 {p95:.2f}, the README states {stated_med} / {stated_p95}")
+    # Worse than the material's own: by 1.9× (solid yellow) to 8.4× (dark grey) measured in 4.5
+    # (the README says "two to five times"); 1.5×: 4.2 renders yellow's export at 1.56×.
+    assert med >= 1.5 * own_med, (med, own_med)
     # What the export writes into its files and prints is this measurement, made in a scene of its
-    # own (1e-4: the two scenes' float32 renders differ in the last bits, 2e-6 measured).
+    # own (1e-4: the two scenes' float32 renders differ in the last bits, 1.2e-5 measured).
     assert export_error.measure(paint, p) == pytest.approx((med, p95, mx), abs=1e-4)
     bsdf = next(n for n in pm.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
     ins = {s.identifier: s.default_value for s in bsdf.inputs if hasattr(s, "default_value")}
