@@ -94,7 +94,8 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
         dst.materials = list(src.materials)
     for m in dst.materials:
         assert m.asset_data is not None and m.asset_data.catalog_id == batch.CATALOG_ID
-        assert m.preview is not None and max(m.preview.image_pixels_float[:]) > 0.05, "a rendered preview"
+        # A rendered preview of the asset size (64 px), not Blender's blank one (measured max 1.0).
+        assert tuple(m.preview.image_size) == (64, 64) and max(m.preview.image_pixels_float[:]) > 0.05, "a rendered preview"
         assert json.loads(m.flakelab.paint_json)["name"] in m.name
         tex = next(n for n in tree_nodes(m) if n.bl_idname == "ShaderNodeTexImage")
         assert tex.image is not None and tex.image.packed_file is not None
@@ -118,16 +119,41 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
             line = next(line for line in printed.splitlines() if line.startswith(f"flakelab export: preset:{f.stem} → "))
             assert f"; the standard files' ΔE00 against the model: median {errors[f.stem][0]:.2f}, p95 {errors[f.stem][1]:.2f}, max {errors[f.stem][2]:.2f}  (" in line, line
         # The figures the README states for the presets (measured in 4.5; 6 %: Blender 5.3's
-        # Principled BSDF renders the pearl's median 4 % lower).
+        # Principled BSDF renders the pearl's median 4 % lower; measured here 0.1 % in 4.5, 3.9 %
+        # in 5.3, 3.7 % in 4.2).
         assert errors["white-pearl"][:2] == pytest.approx((3.82, 25.27), rel=0.06), errors
+        assert errors["gold-metallic"][:2] == pytest.approx((8.1, 22.1), rel=0.06), errors  # measured 0.4 % in 4.5, 1.9 % in 4.2
+        # Every parameter the file writes, as the core's export parameters give it: MaterialX
+        # writes 6 significant digits (5e-6 relative; measured 2.7e-6).
+        for stem in ("gold-metallic", "white-pearl"):
+            text = flakelab._native.preset(stem)
+            want = flakelab.openpbr_parameters(text)
+            written = materialx_inputs(mtlx / f"{stem}.mtlx")
+            assert set(written) == set(want), (sorted(written), sorted(want))
+            for key, v in want.items():
+                assert written[key] == pytest.approx(v if isinstance(v, list) else [v], rel=5e-6, abs=1e-12), (stem, key)
+            # The parameters a coat of the paint's binder fixes: IOR η, weight 1 and white.
+            assert want["coat_ior"] == json.loads(text)["effective"]["eta"] and want["coat_weight"] == 1.0 and want["coat_color"] == [1.0, 1.0, 1.0]
         stages = sorted(usd.glob("*.usda"))
         assert len(stages) == 2
         for f in stages:
             stage = Usd.Stage.Open(str(f))
             mats = [p for p in stage.Traverse() if p.IsA(UsdShade.Material)]
             data = stage.GetRootLayer().customLayerData
-            assert len(mats) == 1 and data["flakelab:version"]
-            assert (data["flakelab:error_de00_median"], data["flakelab:error_de00_p95"]) == pytest.approx(errors[f.stem][:2], abs=1e-3)
+            assert len(mats) == 1 and data["flakelab:version"] == flakelab.__version__ and data["flakelab:paint"] == f.stem
+            # 5e-4: the MaterialX attribute's 3 decimals; the USD's are doubles (measured 3.4e-4; was 1e-3).
+            assert (data["flakelab:error_de00_median"], data["flakelab:error_de00_p95"]) == pytest.approx(errors[f.stem][:2], abs=5.01e-4)
+            # UsdPreviewSurface's inputs, mapped from the same parameters (float32: 1e-7 relative;
+            # measured 5.6e-8).
+            want = flakelab.openpbr_parameters(flakelab._native.preset(f.stem))
+            shader = UsdShade.Shader(next(p for p in stage.Traverse() if p.GetName() == "PreviewSurface"))
+            got = {i.GetBaseName(): i.Get() for i in shader.GetInputs()}
+            assert set(got) == {"diffuseColor", "metallic", "roughness", "clearcoat", "clearcoatRoughness", "ior"}, sorted(got)
+            expect = {"diffuseColor": want["base_color"], "metallic": want["base_metalness"], "roughness": want["specular_roughness"],
+                      "clearcoat": 1.0, "clearcoatRoughness": want["coat_roughness"], "ior": want["coat_ior"]}
+            for key, v in expect.items():
+                g = list(got[key]) if isinstance(v, list) else got[key]
+                assert g == pytest.approx(v, rel=1e-7), (f.stem, key, g, v)
     # The fitted tables carry their provenance in the EXR header, and the pixels the material uses.
     tables = sorted(exr.glob("*_table.exr"))
     assert [t.name for t in tables] == ["gold-metallic_table.exr", "white-pearl_table.exr"]
@@ -137,7 +163,7 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
     assert attrs["flakelab:format"] == "flakelab.material_table/1" and attrs["flakelab:paint"] == "gold-metallic"
     assert attrs["flakelab:flakelab_version"] == flakelab.__version__ and len(attrs["flakelab:paint_sha256"]) == 64
     assert "MERL" in attrs["flakelab:source"]
-    assert px == pytest.approx(flakelab._native.material_table(paint)[2], rel=1e-7)
+    assert px == pytest.approx(flakelab._native.material_table(paint)[2], rel=1e-7)  # float32 both (measured: equal)
     # OpenImageIO (Blender's, where it bundles one for Python) reads the same header.
     if not batch.bundled("OpenImageIO"):
         return
@@ -145,6 +171,15 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
 
     spec = oiio.ImageInput.open(str(tables[0])).spec()
     assert spec.getattribute("flakelab:paint") == "gold-metallic"
+
+
+def materialx_inputs(path):
+    """The open_pbr_surface node's inputs of a .mtlx file, read as XML (not by MaterialX): name →
+    the list of numbers its value holds."""
+    import xml.etree.ElementTree as ET
+
+    (node,) = ET.parse(path).getroot().iter("open_pbr_surface")
+    return {i.get("name"): [float(x) for x in i.get("value").split(",")] for i in node.iter("input")}
 
 
 def test_render_views_operator_with_a_collection_of_cameras(material, tmp_path):
@@ -186,5 +221,6 @@ def test_a_contact_sheet_shows_8_and_16_bit_views_alike(batch, tmp_path):
     px = list(sheet.pixels[:])
     bpy.data.images.remove(sheet)
     left, right = px[0:3], px[16:19]  # the first pixel of each view (bottom row)
-    # 8-bit quantisation and the sRGB round trip: within 2/255.
-    assert left == pytest.approx([0.42, 0.26, 0.23], abs=0.02) and right == pytest.approx(left, abs=2 / 255), (left, right)
+    # 8-bit quantisation and the sRGB round trip: within 2/255 (measured 1.4e-3; the first was
+    # 0.02, now 2/255 too).
+    assert left == pytest.approx([0.42, 0.26, 0.23], abs=2 / 255) and right == pytest.approx(left, abs=2 / 255), (left, right)
