@@ -17,6 +17,7 @@ import sys
 import time
 
 import bpy
+import flakelab
 import pytest
 
 from conftest import ROOT
@@ -62,7 +63,41 @@ def test_zip_installs_enables_and_works_in_blender_4_3(installed):
     seen = json.loads(line[len("FLAKELAB_OK "):])
     print(f"\nreal Blender: {seen}")
     assert seen["blender"].startswith("4.3") and seen["python"].startswith("3.13") and seen["numpy"].startswith("2.")
-    assert "ShaderNodeGroup" in seen["nodes"] and seen["panel_layout_calls"] > 30
+    assert "ShaderNodeGroup" in seen["nodes"]
+    # The panel drew, in 4.3, the texts it draws here (4.5, the add-on from the source tree) for
+    # the same steps, and they hold the paint's figures as the core computes them.
+    labels = seen["labels"]
+    assert labels == host_panel_labels(), labels
+    paint = flakelab.preset("gold-metallic")
+    moved, report = flakelab.design(paint, ["glitter_spread=9"])
+    spread = report["ranges"]["glitter_spread"]
+    assert labels[0] == "Paint: gold-metallic  (from preset:gold-metallic)", labels
+    assert f"Clear binder: refractive index {paint['effective']['eta']:.2f}" in labels, labels
+    assert f"Flop index {flakelab.measure(moved)['flop_index']:.1f} (0 solid colour … 15+ strong metallic flop)" in labels, labels
+    assert f"feasible {spread['lo']:.4g} – {spread['hi']:.4g}°" in labels, labels
+
+
+def host_panel_labels():
+    """What check_install.py does (gold preset, glitter spread 9°, the panel drawn), in this
+    process's Blender: the texts the panel draws."""
+    import types
+
+    from bl_ext.flakelab_src.flakelab import panels
+    from test_addon import RecordingLayout
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    mesh = bpy.data.meshes.new("panel")
+    obj = bpy.data.objects.new("panel", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    mat = bpy.data.materials.new("Paint")
+    mesh.materials.append(mat)
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        assert bpy.ops.flakelab.load_preset(preset="gold-metallic") == {"FINISHED"}
+    mat.flakelab.glitter_spread = 9.0
+    layout = RecordingLayout()
+    ctx = types.SimpleNamespace(material=mat, scene=bpy.context.scene, region=None, preferences=None)
+    panels.FLAKELAB_PT_paint.draw(types.SimpleNamespace(layout=layout), ctx)
+    return layout.texts
 
 
 def in_window(script, display, timeout, tag=None):
@@ -151,8 +186,6 @@ def test_eevee_renders_the_paint_under_an_orthographic_camera(installed):
 
 def test_batch_command_in_blender_4_3(installed, tmp_path):
     """`blender --background --command flakelab fit ...` for real: a bad file among good ones."""
-    import flakelab
-
     tmp = os.path.join(CHROOT, "tmp", "flakelab_batch")
     shutil.rmtree(tmp, ignore_errors=True)
     os.makedirs(tmp)
@@ -173,8 +206,6 @@ def test_flamenco_job_type_tasks_in_blender_4_3(installed, tmp_path):
     """The Flamenco job type's tasks (compiled by node against the stand-in of Flamenco's API,
     as in test_pipelines.py) run on the real binary, a worker's `{blender}`: two good paints and
     a bad one; the bad one fails its own task only."""
-    import flakelab
-
     node = shutil.which("node")
     assert node, "node (a JavaScript engine) is needed to compile the Flamenco job type"
     tmp = os.path.join(CHROOT, "tmp", "flakelab_farm")
@@ -207,4 +238,12 @@ def test_flamenco_job_type_tasks_in_blender_4_3(installed, tmp_path):
     for name in ("gold-metallic", "white-pearl"):
         assert sorted(os.listdir(os.path.join(tmp, "out", "views", name))) == ["contact_sheet.png", "front.png"]
     assert sorted(os.listdir(os.path.join(tmp, "out", "tables"))) == ["gold-metallic_table.exr", "white-pearl_table.exr"]
-    assert os.path.exists(os.path.join(tmp, "out", "library", "flakelab_paints.blend"))
+    # The library 4.3 wrote holds the two good paints as assets, each the paint file's paint.
+    lib = os.path.join(tmp, "out", "library", "flakelab_paints.blend")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    with bpy.data.libraries.load(lib, assets_only=True) as (src, dst):
+        assert sorted(src.materials) == ["Flakelab gold-metallic", "Flakelab white-pearl"], src.materials
+        dst.materials = list(src.materials)
+    for m in dst.materials:
+        name = m.name[len("Flakelab "):]
+        assert m.asset_data is not None and json.loads(m.flakelab.paint_json) == flakelab.preset(name), name

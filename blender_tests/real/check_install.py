@@ -1,10 +1,12 @@
 """Run inside a real Blender binary after `blender --command extension install-file --enable`:
 the add-on enables, loads the native wheel (on that Blender's Python and numpy), builds a paint
-material from a preset, moves a slider, and its panel's draw code runs. Prints FLAKELAB_OK and a
-JSON line of what it saw; exits 1 on any failure (--python-exit-code 1)."""
+material from a preset, moves a slider, and its panel's draw code runs (the texts it draws
+recorded). Prints FLAKELAB_OK and a JSON line of what it saw; exits 1 on any failure
+(--python-exit-code 1)."""
 
 import json
 import sys
+import types
 
 import addon_utils
 import bpy
@@ -26,24 +28,39 @@ with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
 before = json.loads(mat.flakelab.paint_json)["attributes"]
 mat.flakelab.glitter_spread = 9.0
 after = json.loads(mat.flakelab.paint_json)["attributes"]
+# 1e-9: 9.0 is exact in the float32 slider; 1e-6: the hue kept to float32 (as in test_material).
 assert abs(after["glitter_spread"] - 9.0) < 1e-9 and abs(after["shade_hue"] - before["shade_hue"]) < 1e-6
-types = sorted({n.bl_idname for n in mat.node_tree.nodes})
+node_types = sorted({n.bl_idname for n in mat.node_tree.nodes})
 
 
 class Layout:
-    calls = 0
-    alert = False
+    """Stands in for the panel's layout: records every text the panel shows, and has only the
+    calls a panel makes (any other is an AttributeError, so the script fails)."""
+
+    texts = []
+    alert = enabled = False
+
+    def label(self, text="", icon="NONE"):
+        Layout.texts.append(text)
+
+    def box(self):
+        return self
+
+    def row(self, align=False):
+        return self
+
+    column = row
+
+    def operator(self, *args, **kwargs):
+        return types.SimpleNamespace()
 
     def panel(self, idname, default_closed=False):
-        Layout.calls += 1
-        return self, self
+        return self, self  # every section unfolded: all its text recorded
 
-    def __getattr__(self, name):
-        def call(*a, **k):
-            Layout.calls += 1
-            return self
+    def prop(self, *args, **kwargs):
+        pass
 
-        return call
+    operator_menu_enum = prop_search = template_icon = prop
 
 
 class Holder:
@@ -53,10 +70,11 @@ class Holder:
 class Ctx:
     material = mat
     scene = bpy.context.scene
+    region = preferences = None
 
 
 panels.FLAKELAB_PT_paint.draw(Holder(), Ctx)
 print("FLAKELAB_OK " + json.dumps({
     "blender": bpy.app.version_string, "python": sys.version.split()[0], "numpy": numpy.__version__,
-    "flakelab": flakelab.__version__, "nodes": types, "panel_layout_calls": Layout.calls,
+    "flakelab": flakelab.__version__, "nodes": node_types, "labels": Layout.texts,
 }))
