@@ -63,6 +63,7 @@ def test_import_and_fit(material, measurement):
     assert fit(obj, mat, measurement) == {"FINISHED"}
     paint = json.loads(mat.flakelab.paint_json)
     assert paint["format"] == "flakelab.paint/2"
+    # 0.01: the README's η tolerance for a fit at 1 % noise ("The fit"; measured 1.4e-4).
     assert paint["effective"]["eta"] == pytest.approx(1.5, abs=0.01)
     assert mat.flakelab.source == measurement and mat.flakelab.last_error == ""
 
@@ -126,10 +127,10 @@ def test_a_slider_move_calls_the_native_module_once(material):
     calls = native_calls(lambda: setattr(mat.flakelab, "glitter_spread", 6.0))
     assert calls == ["paint_state"], calls
     paint = json.loads(mat.flakelab.paint_json)
-    assert paint["attributes"]["glitter_spread"] == pytest.approx(6.0, abs=1e-6)
+    assert paint["attributes"]["glitter_spread"] == pytest.approx(6.0, abs=1e-12)  # 6.0 is exact in float32 (measured 8.9e-16; was 1e-6)
     # What the one call returned reached the material, the readings and the ranges.
     w, h, pixels = flakelab._native.material_table(mat.flakelab.paint_json)
-    assert list(img.pixels[:]) == pytest.approx(pixels, abs=0) and list(img.pixels[:]) != before
+    assert list(img.pixels[:]) == pytest.approx(pixels, abs=0) and list(img.pixels[:]) != before  # float32 both: equal
     assert json.loads(mat.flakelab.readings_json) == flakelab.measure(paint)
     assert json.loads(mat.flakelab.design_json)["ranges"]["glitter_spread"]["lo"] <= 6.0
     # A typed value beyond what any paint allows is clamped by the slider itself, as a drag is
@@ -138,7 +139,7 @@ def test_a_slider_move_calls_the_native_module_once(material):
     assert calls == ["paint_state"], calls
     assert mat.flakelab.last_error == "" and mat.flakelab.shade_hue <= 360.0
     hue = json.loads(mat.flakelab.paint_json)["attributes"]["shade_hue"]
-    assert min(hue, 360.0 - hue) == pytest.approx(0.0, abs=0.5), hue  # 360° is 0°
+    assert min(hue, 360.0 - hue) == pytest.approx(0.0, abs=1e-9), hue  # 360° is 0° (measured 1.5e-14; was 0.5)
     # The sparkle checkbox switches the node tree only: no call at all.
     assert native_calls(lambda: setattr(mat.flakelab, "sparkle", True)) == []
     assert [g.inputs["Sparkle"].default_value for g in closure_groups(mat)] == [1.0, 1.0]
@@ -220,7 +221,7 @@ def test_a_stored_paint_outside_the_limits_loads_projected(material):
     st = paint_ops.state_of(mat)
     assert [b["parameter"] for b in st.report["projected"]] == ["delta"], st.report["projected"]
     delta_hi = next(lim["hi"] for lim in flakelab.limits() if lim["parameter"] == "delta")
-    assert st.ranges["glitter_spread"]["hi"] == pytest.approx(math.degrees(math.sqrt(delta_hi)), rel=1e-9)
+    assert st.ranges["glitter_spread"]["hi"] == pytest.approx(math.degrees(math.sqrt(delta_hi)), rel=1e-9)  # float64 solve (measured 2.9e-12)
 
 
 def test_the_panel_says_limits_and_fit_quality_in_words(material, measurement):
@@ -381,22 +382,24 @@ def test_colours_are_picked_in_blender_s_picker_and_the_readings_are_a_flop_stri
         assert bpy.ops.flakelab.load_preset(preset="blue-metallic") == {"FINISHED"}
     a = json.loads(mat.flakelab.paint_json)["attributes"]
     want = colorsys.hls_to_rgb(a["shade_hue"] / 360.0, a["shade_lightness"], a["shade_saturation"])
-    assert tuple(mat.flakelab.shade_colour) == pytest.approx(want, abs=1e-6)  # float32 storage
+    assert tuple(mat.flakelab.shade_colour) == pytest.approx(want, abs=1e-6)  # float32 storage (measured 3.2e-10)
     # A darker, greener shade picked: hue, saturation and lightness move together.
     pick = (0.02, 0.05, 0.03)
     calls = native_calls(lambda: setattr(mat.flakelab, "shade_colour", pick))
     assert calls == ["paint_state"], calls
     h, lum, s = colorsys.rgb_to_hls(*pick)
     a = json.loads(mat.flakelab.paint_json)["attributes"]
+    # 1e-5: the picked colour is stored in float32 before the HSL (measured 1.2e-6 on the hue's 360).
     assert (a["shade_hue"], a["shade_saturation"], a["shade_lightness"]) == pytest.approx((360.0 * h, s, lum), abs=1e-5)
     # The glitter's lightness is its intensity; the other attributes stay.
     spread = a["glitter_spread"]
     mat.flakelab.glitter_colour = colorsys.hls_to_rgb(0.6, 0.12, 0.4)
     a = json.loads(mat.flakelab.paint_json)["attributes"]
-    assert (a["glitter_hue"], a["glitter_saturation"], a["glitter_intensity"]) == pytest.approx((216.0, 0.4, 0.12), abs=1e-5)
-    assert a["glitter_spread"] == pytest.approx(spread, abs=1e-9)
+    assert (a["glitter_hue"], a["glitter_saturation"], a["glitter_intensity"]) == pytest.approx((216.0, 0.4, 0.12), abs=1e-5)  # as above (measured 9.3e-7)
+    assert a["glitter_spread"] == pytest.approx(spread, abs=1e-9)  # kept (measured: equal)
     readings = json.loads(mat.flakelab.readings_json)["multi_angle"]
     for k, r in enumerate(readings):
+        # 1e-6: float32 swatches (measured 4.4e-8).
         assert tuple(getattr(mat.flakelab, f"flop_{k}")) == pytest.approx([max(v, 0.0) for v in r["reflectance"]], rel=1e-6)
 
 

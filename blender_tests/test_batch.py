@@ -120,9 +120,9 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
             assert f"; the standard files' ΔE00 against the model: median {errors[f.stem][0]:.2f}, p95 {errors[f.stem][1]:.2f}, max {errors[f.stem][2]:.2f}  (" in line, line
         # The figures the README states for the presets (measured in 4.5; 6 %: Blender 5.3's
         # Principled BSDF renders the pearl's median 4 % lower; measured here 0.1 % in 4.5, 3.9 %
-        # in 5.3, 3.7 % in 4.2).
+        # in 5.3).
         assert errors["white-pearl"][:2] == pytest.approx((3.82, 25.27), rel=0.06), errors
-        assert errors["gold-metallic"][:2] == pytest.approx((8.1, 22.1), rel=0.06), errors  # measured 0.4 % in 4.5, 1.9 % in 4.2
+        assert errors["gold-metallic"][:2] == pytest.approx((8.1, 22.1), rel=0.06), errors  # measured 0.1 % in 4.5, 0.5 % in 5.3
         # Every parameter the file writes, as the core's export parameters give it: MaterialX
         # writes 6 significant digits (5e-6 relative; measured 2.7e-6).
         for stem in ("gold-metallic", "white-pearl"):

@@ -39,9 +39,9 @@ def test_a_bundled_environment_lights_the_scene_and_the_sky_comes_back():
     sc.build(scene, bpy.data.materials.new("Paint"))
     world = sc.set_environment(scene, "studio", strength=0.7, rotation_deg=30.0)
     tex = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
-    assert os.path.basename(tex.image.filepath) == "studio.exr" and tex.image.size[0] > 0
+    assert os.path.basename(tex.image.filepath) == "studio.exr" and tex.image.size[0] == 2 * tex.image.size[1] > 0  # equirectangular
     bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
-    assert bg.inputs["Strength"].default_value == pytest.approx(0.7)
+    assert bg.inputs["Strength"].default_value == pytest.approx(0.7)  # approx's 1e-6: float32 sockets here and below (measured 2.8e-8)
     mapping = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeMapping")
     assert mapping.inputs["Rotation"].default_value[2] == pytest.approx(math.radians(30.0))
     sc.set_environment(scene, sc.SKY)
@@ -87,7 +87,7 @@ def test_the_preview_pass_sees_the_rotated_environment_where_cycles_shows_it(tmp
     turned = max(preview_pass._environment_lights(scene.world, 16)[0], key=lambda e: max(e["irradiance"]))["direction"]
     # Turned by −90° about z (the texture is looked up at R·d).
     want = (plain[1], -plain[0], plain[2])
-    assert np.allclose(turned, want, atol=0.08), (plain, turned)
+    assert np.allclose(turned, want, atol=1e-6), (plain, turned)  # float32 directions (measured 4e-8; was 0.08)
     # Cycles: a narrow camera looking along each direction sees the spot only along `turned`.
     sc.configure_render(scene, 8, 8, 1)
     scene.cycles.use_denoising = False
@@ -104,7 +104,7 @@ def test_the_preview_pass_sees_the_rotated_environment_where_cycles_shows_it(tmp
         img = bpy.data.images.load(scene.render.filepath, check_existing=False)
         seen.append(float(np.asarray(img.pixels[:]).reshape(8, 8, 4)[2:6, 2:6, :3].mean()))
         bpy.data.images.remove(img)
-    assert seen[0] > 1.0 and seen[1] < 0.05, seen
+    assert seen[0] > 1.0 and seen[1] < 0.05, seen  # the spot's pixels are 50 (measured 4.1 and 0)
 
 
 def test_the_batch_renders_under_an_environment_and_refuses_a_bad_one(tmp_path, capsys):
@@ -161,10 +161,11 @@ def test_automatic_strength_gives_the_upward_irradiance_and_the_studio_lights_fo
     # The radiance Blender renders with is what the loaded image holds (its save may encode it).
     tex = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
     held = np.asarray(tex.image.pixels[:]).reshape(-1, 4)[:, :3]
-    assert np.ptp(held) < 1e-6, "not uniform"
+    assert np.ptp(held) < 1e-6, "not uniform"  # measured 0
     radiance = float(held[0] @ np.array([0.2126, 0.7152, 0.0722]))
     want = sc.AUTO_IRRADIANCE / (math.pi * radiance)
-    assert bg.inputs["Strength"].default_value == pytest.approx(want, rel=0.03)
+    # 0.5 %: the core's quadrature of π·L over the image's 16 upper rows (measured 0.16 %; was 3 %).
+    assert bg.inputs["Strength"].default_value == pytest.approx(want, rel=0.005)
     assert all(light.hide_render for light in built["lights"].values())
     sc.set_environment(scene, sc.SKY)
     assert not any(light.hide_render for light in built["lights"].values())

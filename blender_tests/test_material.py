@@ -34,8 +34,9 @@ def test_preset_builds_the_material(material):
     img = next(n for n in tree_nodes(mat) if n.bl_idname == "ShaderNodeTexImage").image
     w, h, px = _native.material_table(mat.flakelab.paint_json)
     assert tuple(img.size) == (w, h) and img.colorspace_settings.name == "Non-Color"
-    assert list(img.pixels[:8]) == pytest.approx(px[:8], rel=1e-6)
+    assert list(img.pixels[:8]) == pytest.approx(px[:8], rel=1e-6)  # float32 both (measured: equal)
     for name, value in attributes(mat).items():
+        # 1e-6: the sliders are float32 (measured 5.4e-8 relative).
         assert getattr(mat.flakelab, name) == pytest.approx(value, rel=1e-6, abs=1e-6), name
 
 
@@ -48,14 +49,15 @@ def test_every_slider_moves_only_its_attribute(material, name):
     target = before[name] + 0.3 * (r["hi"] - before[name]) if r["hi"] > before[name] else before[name] + 0.3 * (r["lo"] - before[name])
     setattr(mat.flakelab, name, target)
     after = attributes(mat)
-    assert after[name] == pytest.approx(target, rel=1e-6)
+    assert after[name] == pytest.approx(target, rel=1e-6)  # the float32 slider's value (measured 4.7e-8)
     for k, v in before.items():
         if k != name:
+            # 1e-6: the README's "keeps every other one (tested to 1e-6)" (measured 1.3e-15).
             assert after[k] == pytest.approx(v, rel=1e-6, abs=1e-9), f"moving {name} changed {k}"
     # The material followed: its table is the new paint's.
     img = next(n for n in tree_nodes(mat) if n.bl_idname == "ShaderNodeTexImage").image
     _, _, px = _native.material_table(mat.flakelab.paint_json)
-    assert list(img.pixels[:64]) == pytest.approx(px[:64], rel=1e-5, abs=1e-7)
+    assert list(img.pixels[:64]) == pytest.approx(px[:64], rel=1e-6, abs=0)  # float32 both (measured: equal; was 1e-5)
 
 
 def test_a_slider_past_a_limit_stops_there_and_says_which(material):
@@ -65,6 +67,7 @@ def test_a_slider_past_a_limit_stops_there_and_says_which(material):
     design = json.loads(mat.flakelab.design_json)
     move = design["moves"][0]
     assert move["binding"]["parameter"].startswith("flake_reflectance")
+    # 1e-6: the float32 slider (measured 1.3e-8); 1e-9: the range is the stop (measured: equal).
     assert mat.flakelab.glitter_intensity == pytest.approx(move["after"], rel=1e-6) and move["after"] < 0.99
     assert design["ranges"]["glitter_intensity"]["hi"] == pytest.approx(move["after"], rel=1e-9)
 
@@ -76,11 +79,11 @@ def test_undo_restores_the_previous_paint(material):
     bpy.ops.ed.undo_push(message="before the move")
     mat.flakelab.glitter_spread = 12.0
     bpy.ops.ed.undo_push(message="glitter spread")
-    assert json.loads(bpy.data.materials["Paint"].flakelab.paint_json)["attributes"]["glitter_spread"] == pytest.approx(12.0)
+    assert json.loads(bpy.data.materials["Paint"].flakelab.paint_json)["attributes"]["glitter_spread"] == pytest.approx(12.0, rel=1e-12)  # exact in float32 (measured 1.5e-16)
     bpy.ops.ed.undo()
     restored = bpy.data.materials["Paint"]
     assert restored.flakelab.paint_json == before
-    assert restored.flakelab.glitter_spread == pytest.approx(json.loads(before)["attributes"]["glitter_spread"], rel=1e-6)
+    assert restored.flakelab.glitter_spread == pytest.approx(json.loads(before)["attributes"]["glitter_spread"], rel=1e-6)  # float32 (measured 8.2e-9)
 
 
 def test_several_paint_materials_save_and_reload(material, tmp_path):
@@ -100,7 +103,7 @@ def test_several_paint_materials_save_and_reload(material, tmp_path):
         img = next(n for n in tree_nodes(m) if n.bl_idname == "ShaderNodeTexImage").image
         assert img.packed_file is not None, "the table travels inside the .blend"
         _, _, px = _native.material_table(text)
-        assert list(img.pixels[:32]) == pytest.approx(px[:32], rel=1e-5, abs=1e-7)
+        assert list(img.pixels[:32]) == pytest.approx(px[:32], rel=1e-6, abs=0)  # float32 both (measured: equal; was 1e-5)
 
 
 # ---- fidelity: the Cycles material against the model ------------------------------------------
@@ -215,8 +218,11 @@ def test_cycles_material_matches_the_model(patch_scene, name):
     for where, (med, p95, mx, ref_max) in rows.items():
         print(f"\n{name} {where}: ΔE00 Cycles vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}; "
               f"Cycles vs the core's reference of it: max {ref_max:.4f}")
+        # 0.05: Cycles' float32 against the core's f64 reference of the same BSDF (measured 0.026,
+        # solid yellow out of plane; ≤ 0.0031 for the others).
         assert ref_max < 0.05, f"{where}: Cycles does not compute what the reference implementation says"
     med, p95, _, _ = rows["in plane"]
+    # The README's fidelity bound (measured in 4.5: medians 0.78–1.50, p95 3.3–7.8).
     assert med <= 1.6 and p95 <= 11.0, rows
     med, p95, _, _ = rows["out of plane"]
     assert med <= OUT_OF_PLANE_BOUND[name][0] and p95 <= OUT_OF_PLANE_BOUND[name][1], rows
@@ -267,7 +273,7 @@ def test_sparkle_averages_to_the_flake_lobe(patch_scene, name):
     de = _native.delta_e_brdf(cycles, model)
     med, p95, mx = percentile(de, 0.5), percentile(de, 0.95), max(de)
     print(f"\n{name} with sparkle: ΔE00 patch average vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}")
-    assert med <= 1.6 and p95 <= 11.0, (med, p95, mx)
+    assert med <= 1.6 and p95 <= 11.0, (med, p95, mx)  # the same bound (measured in 4.5: medians 0.90–1.49, p95 3.3–9.1)
 
 
 EXPORT_ERROR = {}
@@ -329,7 +335,7 @@ def test_export_error_against_the_model(patch_scene, name):
     bsdf = next(n for n in pm.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
     ins = {s.identifier: s.default_value for s in bsdf.inputs if hasattr(s, "default_value")}
     assert (ins["Metallic"], ins["Coat IOR"], ins["Coat Roughness"], ins["Specular IOR Level"]) == pytest.approx(
-        (p["base_metalness"], p["coat_ior"], p["coat_roughness"], 0.0), abs=1e-6)
+        (p["base_metalness"], p["coat_ior"], p["coat_roughness"], 0.0), abs=1e-6)  # float32 sockets (measured 2.4e-8)
     # The parameters the export takes from the paint as they are: the coat is the binder.
     effective = json.loads(paint)["effective"]
     assert p["coat_ior"] == effective["eta"] and p["coat_weight"] == 1.0 and p["base_weight"] == 1.0
@@ -338,7 +344,7 @@ def test_export_error_against_the_model(patch_scene, name):
 
 def test_match_readings_moves_the_paint_to_the_target_and_undo_brings_it_back(material, tmp_path):
     """Match Readings… from the silver preset to MA-T12 readings of a designed variant of it
-    (README "Match a target"): the matched paint's readings are within ΔE00 0.5 of the target at
+    (README "Match a target"): the matched paint's readings are within ΔE00 1e-3 of the target at
     every geometry (measured by `measure_at`, not by the matcher), and undo restores the preset."""
     obj, mat = material
     load_preset(obj, mat, "silver-metallic")
@@ -354,7 +360,9 @@ def test_match_readings_moves_the_paint_to_the_target_and_undo_brings_it_back(ma
     with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
         assert bpy.ops.flakelab.match_readings(filepath=target) == {"FINISHED"}
     near = json.loads(_native.measure_at(mat.flakelab.paint_json, target))
-    assert near["max_delta_e00"] <= 0.5 < far["max_delta_e00"], (near["max_delta_e00"], far["max_delta_e00"])
+    # 1e-3: the README measures max ΔE00 0.0001 for a match to a designed variant (measured here
+    # 9.7e-6; was 0.5); the start is far from it (measured 28.2).
+    assert near["max_delta_e00"] <= 1e-3 and far["max_delta_e00"] > 5.0, (near["max_delta_e00"], far["max_delta_e00"])
     bpy.ops.ed.undo_push(message="matched")
     bpy.ops.ed.undo()
     assert bpy.data.materials["Paint"].flakelab.paint_json == start
