@@ -99,6 +99,8 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
         assert json.loads(m.flakelab.paint_json)["name"] in m.name
         tex = next(n for n in tree_nodes(m) if n.bl_idname == "ShaderNodeTexImage")
         assert tex.image is not None and tex.image.packed_file is not None
+        # The packed table is the paint's own (float32 both: measured equal).
+        assert list(tex.image.pixels[:]) == pytest.approx(flakelab._native.material_table(m.flakelab.paint_json)[2], rel=1e-7)
         assert len(closure_groups(m)) == 2
     if formats:  # the bundled MaterialX and USD read back what the export wrote
         batch._site_python()
