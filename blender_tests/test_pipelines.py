@@ -72,7 +72,9 @@ def files(root):
 class Pixels:
     """A rendered image, equal to another of the same size whose pixels differ by Cycles'
     sampling noise only: two renders of one scene in two processes are not bit-identical (2
-    samples here), so equal means a mean absolute difference ≤ 0.03 and means within 0.01."""
+    samples here), so equal means a mean absolute difference ≤ 0.03 and means within 0.01 (kept:
+    on a 2-core machine the 12 compared renders came out bit-identical, measured 0, so the noise
+    the bound is for was not measured)."""
 
     def __init__(self, path):
         img = bpy.data.images.load(path, check_existing=False)
