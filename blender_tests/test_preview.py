@@ -119,6 +119,8 @@ def _write_png(path, rgb_linear_or_display, display=False):
 
 
 COMPARISON = {}
+#: The README's preview-vs-Cycles figures (ΔE00 median, p95; "Exact preview").
+PREVIEW_STATED = {"blue-metallic": (0.81, 10.9), "white-pearl": (1.53, 5.4), "silver-metallic": (1.36, 8.5)}
 
 
 @pytest.mark.parametrize("paint", ["blue-metallic", "white-pearl", "silver-metallic"])
@@ -189,12 +191,14 @@ def test_default_scene_preview_against_a_cycles_render(tmp_path, paint):
     sheet = np.concatenate([disp(cycles), disp(fast), heat], axis=1)
     _write_png(os.path.join(OUT, f"preview_vs_cycles_{paint}_{BV}.png"), sheet, display=True)
     # Bounds: the preview differs from Cycles by about the material's own approximation error
-    # (the material's fidelity bound, median 1.6): it adds at most 0.6 ΔE00 to it in the median.
-    # Measured in 4.5 (blue / pearl / silver): medians 0.82 / 1.53 / 1.38, the material's own
-    # 0.77 / 1.55 / 1.14 (so +0.05 / −0.02 / +0.24), p95 4.8 / 5.4 / 8.5.
-    assert stats["cycles_vs_preview"][0] < 2.0, stats
+    # (the material's fidelity bound, median 1.6): it adds at most 0.6 ΔE00 to it in the median
+    # (measured, blue / pearl / silver: +0.05 / −0.02 / +0.24). And the README's table: median
+    # within 0.1 of it, p95 within 5 % (measured in 4.2, 4.5, 5.0 and 5.3: medians at most 0.04
+    # above, p95 at most 0.4 % above; blue's p95 is 4.8 against the README's 10.9). Was: median
+    # < 2.0, p95 < 12.
+    stated_med, stated_p95 = PREVIEW_STATED[paint]
     assert stats["cycles_vs_preview"][0] < stats["material"][0] + 0.6, stats
-    assert stats["cycles_vs_preview"][1] < 12.0, stats
+    assert stats["cycles_vs_preview"][0] <= stated_med + 0.1 and stats["cycles_vs_preview"][1] <= 1.05 * stated_p95, (stats, PREVIEW_STATED[paint])
 
 
 # ---- 3. Blender's Standard view transform ---------------------------------------------------

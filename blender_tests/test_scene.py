@@ -28,8 +28,9 @@ def test_default_scene_has_its_parts(scene):
     built, mat = scene
     assert set(built["cameras"]) == {"front", "side", "three_quarter", "close_up"}
     assert len(built["lights"]) == 3 and bpy.context.scene.camera == built["cameras"]["three_quarter"]
-    for o in built["paint"]:
-        assert o.data.materials[0] == mat and len(o.data.polygons) > 500
+    assert all(o.data.materials[0] == mat for o in built["paint"])
+    # The body: a cube with 10 cuts per edge (6 faces of 11 × 11); the sphere: 64 × 32 segments.
+    assert sorted(len(o.data.polygons) for o in built["paint"]) == [6 * 11 * 11, 64 * 32]
 
 
 @pytest.mark.parametrize("name", SHOWN)
