@@ -270,8 +270,11 @@ def test_the_sparkle_parameters_are_no_editable_numbers(material):
     hidden = {i.name for i in grp.node_tree.interface.items_tree if getattr(i, "in_out", "") == "INPUT" and i.hide_value}
     assert hidden == {"Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint", "View"}, hidden
     mat.flakelab.sparkle = True  # still driven from the paint state, in both engines' closures
+    # The core's sparkle parameters of this paint, in float32 sockets (1e-6; was: Cell Scale > 1000).
+    want = json.loads(flakelab._native.material_sparkle(mat.flakelab.paint_json))
     for grp in closure_groups(mat):
-        assert grp.inputs["Sparkle"].default_value == 1.0 and grp.inputs["Cell Scale"].default_value > 1000.0, grp.name
+        got = [grp.inputs[k].default_value for k in ("Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint")]
+        assert got == pytest.approx([1.0, want["cells_per_m"], want["radius_cells"], want["coverage"], want["glint"]], rel=1e-6), grp.name
 
 
 def test_each_engine_reads_the_table_with_its_own_view_direction(material):

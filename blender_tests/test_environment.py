@@ -131,7 +131,7 @@ def test_the_panel_s_environment_is_set_by_its_operator_and_a_bad_file_changes_n
     assert bpy.ops.flakelab.set_environment() == {"FINISHED"}
     tex = next(n for n in studio.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
     assert os.path.basename(tex.image.filepath) == "city.exr"
-    assert next(n for n in studio.world.node_tree.nodes if n.bl_idname == "ShaderNodeMapping").inputs["Rotation"].default_value[2] == pytest.approx(math.radians(-30.0))
+    assert next(n for n in studio.world.node_tree.nodes if n.bl_idname == "ShaderNodeMapping").inputs["Rotation"].default_value[2] == pytest.approx(math.radians(-30.0))  # float32 socket (measured 2.8e-8)
     env.environment, env.file = "FILE", str(tmp_path / "missing.hdr")
     with pytest.raises(RuntimeError, match="no such file"):
         bpy.ops.flakelab.set_environment()

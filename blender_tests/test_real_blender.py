@@ -134,6 +134,7 @@ def test_screenshot_of_the_panel_under_xvfb(installed):
     mean = sum(lum) / len(lum)
     std = (sum((v - mean) ** 2 for v in lum) / len(lum)) ** 0.5
     print(f"\nscreenshot {SHOT}: {w}×{h}, mean {mean:.3f}, std {std:.3f}")
+    # A sanity bound (the window is not blank); its value is not measured here (needs the chroot).
     assert (w, h) == (1600, 900) and std > 0.05, "the screenshot is blank or uniform"
 
 

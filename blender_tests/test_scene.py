@@ -50,5 +50,7 @@ def test_default_scene_renders_each_preset(scene, name):
     mean = sum(lum) / len(lum)
     var = sum((v - mean) ** 2 for v in lum) / len(lum)
     print(f"\n{path}: mean {mean:.3f}, std {var ** 0.5:.3f}")
-    assert 0.02 < mean < 0.95, "blank or blown-out image"
-    assert var ** 0.5 > 0.03, "a uniform image"
+    # A sanity bound, not a value (measured mean 0.33–0.37, std 0.15–0.17 in 4.5; was 0.02–0.95
+    # and > 0.03).
+    assert 0.2 < mean < 0.6, "blank or blown-out image"
+    assert var ** 0.5 > 0.1, "a uniform image"
