@@ -45,7 +45,8 @@ def installed(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     zip_path = glob.glob(str(out / "flakelab-*.zip"))[0]
     shutil.copy(zip_path, os.path.join(CHROOT, "tmp", "flakelab.zip"))
-    for f in ("check_install.py", "screenshot.py", "screenshot_preview.py", "screenshot_views.py", "eevee_ortho.py", "eevee_sweep.py"):
+    for f in ("check_install.py", "screenshot.py", "screenshot_pick.py", "screenshot_preview.py", "screenshot_views.py", "eevee_ortho.py",
+              "eevee_sweep.py"):
         shutil.copy(os.path.join(HERE, f), os.path.join(CHROOT, "tmp", f))
     shutil.rmtree(os.path.join(CHROOT, "root", ".config", "blender"), ignore_errors=True)
     # Not --factory-startup: the enabled extension is saved in the preferences, so that
@@ -100,11 +101,11 @@ def host_panel_labels():
     return layout.texts
 
 
-def in_window(script, display, timeout, tag=None):
+def in_window(script, display, timeout, tag=None, screen="1600x900", blender_args=()):
     """Runs `script` (copied into the chroot's /tmp) in the real Blender with a window on an Xvfb
-    display; returns (the screenshot's path in the chroot, Blender's output, the JSON of its line
-    `tag {…}` or None)."""
-    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", display, "-screen", "0", "1600x900x24", "-nolisten", "tcp"],
+    display of `screen` pixels; returns (the screenshot's path in the chroot, Blender's output,
+    the JSON of its line `tag {…}` or None)."""
+    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", display, "-screen", "0", f"{screen}x24", "-nolisten", "tcp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     name = os.path.splitext(script)[0].replace("screenshot", "shot")
     shot_in = os.path.join(CHROOT, "tmp", f"{name}.png")
@@ -112,7 +113,7 @@ def in_window(script, display, timeout, tag=None):
         time.sleep(2)
         if os.path.exists(shot_in):
             os.remove(shot_in)
-        r = in_chroot("blender", "--factory-startup", "--python", f"/tmp/{script}", "--", f"/tmp/{name}.png",
+        r = in_chroot("blender", "--factory-startup", *blender_args, "--python", f"/tmp/{script}", "--", f"/tmp/{name}.png",
                       env={"DISPLAY": display}, timeout=timeout)
     finally:
         xvfb.terminate()
@@ -123,7 +124,8 @@ def in_window(script, display, timeout, tag=None):
 
 
 def test_screenshot_of_the_panel_under_xvfb(installed):
-    shot_in, _r, _ = in_window("screenshot.py", ":77", 240)
+    # 1200 px high: the whole panel, the Readings' L* plot included, at Blender's UI scale 0.62.
+    shot_in, _r, _ = in_window("screenshot.py", ":77", 240, screen="1600x1200")
     os.makedirs(os.path.dirname(SHOT), exist_ok=True)
     shutil.copy(shot_in, SHOT)
     img = bpy.data.images.load(SHOT, check_existing=False)
@@ -135,7 +137,28 @@ def test_screenshot_of_the_panel_under_xvfb(installed):
     std = (sum((v - mean) ** 2 for v in lum) / len(lum)) ** 0.5
     print(f"\nscreenshot {SHOT}: {w}×{h}, mean {mean:.3f}, std {std:.3f}")
     # A sanity bound (the window is not blank); its value is not measured here (needs the chroot).
-    assert (w, h) == (1600, 900) and std > 0.05, "the screenshot is blank or uniform"
+    assert (w, h) == (1600, 1200) and std > 0.05, "the screenshot is blank or uniform"
+
+
+def test_a_colour_picked_in_blender_s_picker_under_xvfb(installed):
+    """Simulated clicks (Blender's --enable-event-simulate) open the colour picker on the shade
+    swatch and pick a colour in its wheel: one design move of the shade's hue, saturation and
+    lightness, the glitter kept, the swatch the new HSL; photographed with the picker open."""
+    import colorsys
+
+    shot_in, _r, seen = in_window("screenshot_pick.py", ":79", 240, tag="FLAKELAB_PICK", screen="1600x1200",
+                                  blender_args=("--enable-event-simulate",))
+    shutil.copy(shot_in, SHOT.replace("material-panel", "colour-pick"))
+    before, after = seen["before"], seen["after"]
+    print(f"\ncolour pick: {before} → {after}")
+    # The click in the wheel, right of its centre, turns the hue and saturates the shade
+    # (measured 206.3° → 252.3°, saturation 0.133 → 0.771): a move, not a click that missed.
+    assert abs(after["hue"] - before["hue"]) > 10.0 and after["saturation"] > before["saturation"] + 0.2, (before, after)
+    # The glitter stays (decoupled to the core's 1e-6, measured equal here).
+    assert after["glitter_intensity"] == pytest.approx(before["glitter_intensity"], abs=1e-9)
+    # The swatch is the attributes' HSL as linear RGB (float32 storage: 1e-5).
+    h, lum, sat = colorsys.rgb_to_hls(*after["colour"])
+    assert (360.0 * h, sat, lum) == pytest.approx((after["hue"], after["saturation"], after["lightness"]), abs=1e-4)
 
 
 def test_exact_preview_in_blender_4_3_under_xvfb(installed):

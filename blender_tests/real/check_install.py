@@ -51,6 +51,12 @@ class Layout:
 
     column = row
 
+    def split(self, factor=0.0, align=False):
+        return self
+
+    def progress(self, text="", factor=0.0, type="BAR"):
+        Layout.texts.append(text)
+
     def operator(self, *args, **kwargs):
         return types.SimpleNamespace()
 
