@@ -91,7 +91,7 @@ fn default_fit_recovers_known_paints_from_noisy_grid() {
 /// spreads, where a naive fixed basis (βmax = 60°, p = 8) is far off (README "The fit", the trap of the closed form).
 #[test]
 fn closed_form_recovers_r_eff_where_a_naive_basis_does_not() {
-    let mut naive_worst: f64 = 0.0;
+    let (mut naive_worst, mut worst_p): (f64, f64) = (0.0, 0.0);
     for (k, spread) in [3.0f64, 5.0, 8.0, 11.0, 15.0].into_iter().enumerate() {
         let truth = Effective::new(Rgb([0.3, 0.08, 0.05]), Rgb([0.20, 0.12, 0.05]), spread.to_radians().powi(2), 1.45, 0.05).unwrap();
         let mut m = paper_grid_measurement(&truth, 0.0, k as u64);
@@ -115,13 +115,46 @@ fn closed_form_recovers_r_eff_where_a_naive_basis_does_not() {
             );
         }
         assert!((cf.delta / truth.delta - 1.0).abs() < 0.05, "closed-form δ at spread {spread}°: {} vs {}", cf.delta, truth.delta);
+        // The fitted P(β) itself (Eq. 7 after Eq. 13): normalised over the hemisphere, and near
+        // the true lobe exp((cos β − 1)/δ)/(2πδ(1 − e^{−1/δ})) at 0, 1 and 2 spreads.
+        let z = flakelab_core::fresnel::gauss_legendre(
+            |b: f64| 2.0 * std::f64::consts::PI * cf.p_of_beta(b) * b.sin(),
+            0.0,
+            cf.basis.beta_max,
+            16,
+        );
+        // 1e-9: the closed form normalises with its own 64-node integrals (measured ≤ 1e-12).
+        assert!((z - 1.0).abs() < 1e-9, "∫P(β) dω of the closed form's P at spread {spread}°: {z}");
+        let d = truth.delta;
+        let lobe = |b: f64| ((b.cos() - 1.0) / d).exp() / (2.0 * std::f64::consts::PI * d * (1.0 - (-1.0 / d).exp()));
+        for m in [0.0, 1.0, 2.0] {
+            let b = m * d.sqrt();
+            let (got, want) = (cf.p_of_beta(b), lobe(b));
+            worst_p = worst_p.max((got / want - 1.0).abs());
+            // 1 %: the polynomial basis's bias on an exponential lobe (measured ≤ 2.7e-3).
+            assert!((got / want - 1.0).abs() < 0.01, "closed-form P({m} spreads) at spread {spread}°: {got} vs the true lobe {want}");
+        }
         let naive = closed_form::solve(&m.samples, 1.45, Basis { beta_max: 60f64.to_radians(), terms: 8, non_negative: false });
         if let Ok(n) = naive {
             naive_worst = naive_worst.max((n.r_eff[0] / truth.r_eff[0] - 1.0).abs());
         }
     }
     eprintln!("naive basis (βmax 60°, p 8): worst R_eff error {:.1} %", 100.0 * naive_worst);
+    eprintln!("closed-form P(β) at 0–2 spreads: worst relative error {worst_p:.2e}");
     // The naive basis misses by orders of magnitude (measured 1e4 times R_eff); 10 % is well
     // clear of the 1 % the lobe-following basis meets.
     assert!(naive_worst > 0.10, "worst R_eff error of the naive basis {naive_worst}: it should fail by far more than 1 %");
+}
+
+/// Problems 1 and 2 need p + 2 samples for p basis terms (p coefficients, a_eff and the colour
+/// direction): with p + 2 they solve, with p + 1 the error names P(β) and the counts.
+#[test]
+fn closed_form_needs_two_samples_more_than_basis_terms() {
+    let truth = Effective::new(Rgb([0.3, 0.08, 0.05]), Rgb([0.20, 0.12, 0.05]), 8f64.to_radians().powi(2), 1.45, 0.05).unwrap();
+    let m = paper_grid_measurement(&truth, 0.0, 3);
+    let basis = Basis { beta_max: std::f64::consts::FRAC_PI_2, terms: 4, non_negative: true };
+    let few: Vec<_> = m.samples.iter().step_by(37).take(6).cloned().collect();
+    assert!(closed_form::solve(&few, 1.45, basis).is_ok(), "6 samples for 4 basis terms should solve");
+    let err = closed_form::solve(&few[..5], 1.45, basis).unwrap_err().to_string();
+    assert!(err.contains("P(beta)") && err.contains("5 samples for 4 basis terms"), "error with 5 samples for 4 terms: {err}");
 }
