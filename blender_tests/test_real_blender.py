@@ -146,7 +146,7 @@ def test_a_colour_picked_in_blender_s_picker_under_xvfb(installed):
     lightness, the glitter kept, the swatch the new HSL; photographed with the picker open."""
     import colorsys
 
-    shot_in, _r, seen = in_window("screenshot_pick.py", ":79", 240, tag="FLAKELAB_PICK", screen="1600x1200",
+    shot_in, _r, seen = in_window("screenshot_pick.py", ":81", 240, tag="FLAKELAB_PICK", screen="1600x1200",
                                   blender_args=("--enable-event-simulate",))
     shutil.copy(shot_in, SHOT.replace("material-panel", "colour-pick"))
     before, after = seen["before"], seen["after"]
