@@ -45,8 +45,7 @@ def installed(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     zip_path = glob.glob(str(out / "flakelab-*.zip"))[0]
     shutil.copy(zip_path, os.path.join(CHROOT, "tmp", "flakelab.zip"))
-    for f in ("check_install.py", "screenshot.py", "screenshot_pick.py", "screenshot_preview.py", "screenshot_views.py", "eevee_ortho.py",
-              "eevee_sweep.py"):
+    for f in ("check_install.py", "screenshot.py", "screenshot_preview.py", "screenshot_views.py", "eevee_ortho.py", "eevee_sweep.py"):
         shutil.copy(os.path.join(HERE, f), os.path.join(CHROOT, "tmp", f))
     shutil.rmtree(os.path.join(CHROOT, "root", ".config", "blender"), ignore_errors=True)
     # Not --factory-startup: the enabled extension is saved in the preferences, so that
@@ -101,19 +100,19 @@ def host_panel_labels():
     return layout.texts
 
 
-def in_window(script, display, timeout, tag=None, screen="1600x900", blender_args=()):
+def in_window(script, display, timeout, tag=None, screen="1600x900", blender_args=(), script_args=(), name=None):
     """Runs `script` (copied into the chroot's /tmp) in the real Blender with a window on an Xvfb
-    display of `screen` pixels; returns (the screenshot's path in the chroot, Blender's output,
-    the JSON of its line `tag {…}` or None)."""
+    display of `screen` pixels, the screenshot's path and `script_args` after `--`; returns (the
+    screenshot's path in the chroot, Blender's output, the JSON of its line `tag {…}` or None)."""
     xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", display, "-screen", "0", f"{screen}x24", "-nolisten", "tcp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    name = os.path.splitext(script)[0].replace("screenshot", "shot")
+    name = name or os.path.splitext(script)[0].replace("screenshot", "shot")
     shot_in = os.path.join(CHROOT, "tmp", f"{name}.png")
     try:
         time.sleep(2)
         if os.path.exists(shot_in):
             os.remove(shot_in)
-        r = in_chroot("blender", "--factory-startup", *blender_args, "--python", f"/tmp/{script}", "--", f"/tmp/{name}.png",
+        r = in_chroot("blender", "--factory-startup", *blender_args, "--python", f"/tmp/{script}", "--", f"/tmp/{name}.png", *script_args,
                       env={"DISPLAY": display}, timeout=timeout)
     finally:
         xvfb.terminate()
@@ -146,8 +145,8 @@ def test_a_colour_picked_in_blender_s_picker_under_xvfb(installed):
     lightness, the glitter kept, the swatch the new HSL; photographed with the picker open."""
     import colorsys
 
-    shot_in, _r, seen = in_window("screenshot_pick.py", ":81", 240, tag="FLAKELAB_PICK", screen="1600x1200",
-                                  blender_args=("--enable-event-simulate",))
+    shot_in, _r, seen = in_window("screenshot.py", ":81", 240, tag="FLAKELAB_PICK", screen="1600x1200",
+                                  blender_args=("--enable-event-simulate",), script_args=("pick",), name="shot_pick")
     shutil.copy(shot_in, SHOT.replace("material-panel", "colour-pick"))
     before, after = seen["before"], seen["after"]
     print(f"\ncolour pick: {before} → {after}")

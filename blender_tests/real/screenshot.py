@@ -1,15 +1,21 @@
-"""Run in a real Blender with a window (Xvfb): the default scene with a paint material from a
-preset, the Properties editor on the Material tab filling the window with the Flakelab panel
-open; after Blender has drawn, ImageMagick's `import` grabs the screen to the path given after
-`--`, and Blender quits. (Blender's own screenshot operator gives black images under Xvfb.)"""
+"""Run in a real Blender with a window (Xvfb, 1600 × 1200): the default scene with a paint material
+from the silver preset, the Properties editor on the Material tab filling the window with the
+Flakelab panel open; after Blender has drawn, ImageMagick's `import` grabs the screen to the path
+given after `--`, and Blender quits. (Blender's own screenshot operator gives black images under
+Xvfb.) `-- OUT` shows a glitter move stopped at its limit; `-- OUT pick` (Blender started with
+--enable-event-simulate) opens the colour picker by a simulated click on the shade swatch, picks
+a colour in its wheel, photographs the picker open and prints `FLAKELAB_PICK {json}`: the shade's
+attributes and colour before and after the pick."""
 
+import json
 import subprocess
 import sys
 
 import addon_utils
 import bpy
 
-OUT = sys.argv[sys.argv.index("--") + 1]
+ARGS = sys.argv[sys.argv.index("--") + 1:]
+OUT, PICK = ARGS[0], ARGS[1:] == ["pick"]
 bpy.context.preferences.view.show_splash = False
 # The whole panel in one picture (it opens at the top, inside Surface, and is taller than the
 # window at scale 1): Blender's own UI scale, not a resized image.
@@ -22,7 +28,8 @@ import flakelab  # noqa: E402
 mat = bpy.data.materials.new("Silver Paint")
 built = default_scene.build(bpy.context.scene, mat)
 paint_ops.set_paint_text(mat, flakelab._native.preset("silver-metallic"), source="preset:silver-metallic")
-mat.flakelab.glitter_intensity = 0.99  # a move that stops at a limit, so the panel shows one
+if not PICK:
+    mat.flakelab.glitter_intensity = 0.99  # a move that stops at a limit, so the panel shows one
 body = built["paint"][0]
 for o in bpy.context.view_layer.objects:
     o.select_set(False)
@@ -55,13 +62,43 @@ def material_tab():
     return None if done else 0.5
 
 
+def shade(m):
+    a = json.loads(m.flakelab.paint_json)["attributes"]
+    return {"hue": a["shade_hue"], "saturation": a["shade_saturation"], "lightness": a["shade_lightness"],
+            "glitter_intensity": a["glitter_intensity"], "colour": list(m.flakelab.shade_colour)}
+
+
+# Window pixels (origin bottom left) of the shade swatch at Blender's UI scale 0.62 on the
+# factory layout, and of a point in the picker's wheel right of its centre, where the popup opens.
+SWATCH = (400, 1200 - 336)
+WHEEL = (86 + 30, 1200 - 178)
+
+
+def click(win, at):
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=at[0], y=at[1])
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=at[0], y=at[1])
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=at[0], y=at[1])
+
+
 def shoot():
     state["frames"] += 1
+    win = bpy.context.window_manager.windows[0]
     if state["frames"] < 4 or (not state.get("tabs") and state["frames"] < 12):
-        for a in bpy.context.window_manager.windows[0].screen.areas:
+        for a in win.screen.areas:
             a.tag_redraw()
         return 2.0
+    if PICK and "before" not in state:
+        state["before"] = shade(mat)
+        click(win, SWATCH)
+        return 2.0
+    if PICK and "after" not in state:
+        click(win, WHEEL)
+        state["after"] = shade(mat)
+        return 2.0
     subprocess.run(["import", "-window", "root", OUT], check=False)
+    if PICK:
+        state["after"] = shade(mat)
+        print("FLAKELAB_PICK " + json.dumps({"before": state["before"], "after": state["after"]}), flush=True)
     bpy.ops.wm.quit_blender()
     return None
 
@@ -79,7 +116,8 @@ def scroll_to_panel():
     with bpy.context.temp_override(window=win, screen=win.screen, area=big, region=region):
         for _ in range(6):
             bpy.ops.view2d.scroll_down(deltay=100)
-    win.cursor_warp(win.width - 5, 3)  # off the controls: no tooltip in the picture
+    if not PICK:
+        win.cursor_warp(win.width - 5, 3)  # off the controls: no tooltip in the picture
     big.tag_redraw()
     return None
 
