@@ -91,7 +91,7 @@ fn default_fit_recovers_known_paints_from_noisy_grid() {
 /// spreads, where a naive fixed basis (βmax = 60°, p = 8) is far off (README "The fit", the trap of the closed form).
 #[test]
 fn closed_form_recovers_r_eff_where_a_naive_basis_does_not() {
-    let (mut naive_worst, mut worst_p): (f64, f64) = (0.0, 0.0);
+    let (mut naive_worst, mut worst_p, mut worst_spread, mut worst_residual): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
     for (k, spread) in [3.0f64, 5.0, 8.0, 11.0, 15.0].into_iter().enumerate() {
         let truth = Effective::new(Rgb([0.3, 0.08, 0.05]), Rgb([0.20, 0.12, 0.05]), spread.to_radians().powi(2), 1.45, 0.05).unwrap();
         let mut m = paper_grid_measurement(&truth, 0.0, k as u64);
@@ -115,6 +115,20 @@ fn closed_form_recovers_r_eff_where_a_naive_basis_does_not() {
             );
         }
         assert!((cf.delta / truth.delta - 1.0).abs() < 0.05, "closed-form δ at spread {spread}°: {} vs {}", cf.delta, truth.delta);
+        // The spread search that sets βmax finds the truth's √δ: its Gaussian P(β) is the
+        // model's lobe, so only the golden section's tolerance is left (measured ≤ 3.6e-7).
+        let est = closed_form::estimate_spread(&m.samples, 1.45);
+        worst_spread = worst_spread.max((est / truth.delta.sqrt() - 1.0).abs());
+        assert!((est / truth.delta.sqrt() - 1.0).abs() < 1e-5, "estimated spread {}° vs {spread}°", est.to_degrees());
+        // Eq. 8's Δ² at the solution: what the basis's bias leaves of the data's energy
+        // (measured ≤ 1.4e-8 of it).
+        let energy: f64 = m.samples.iter().map(|s| s.value.0.iter().map(|v| v * v).sum::<f64>()).sum();
+        worst_residual = worst_residual.max(cf.residual / energy);
+        assert!(
+            cf.residual >= 0.0 && cf.residual < 1e-6 * energy,
+            "closed-form Δ² {} vs Σ BRDF² {energy} at spread {spread}°",
+            cf.residual
+        );
         // The fitted P(β) itself (Eq. 7 after Eq. 13): normalised over the hemisphere, and near
         // the true lobe exp((cos β − 1)/δ)/(2πδ(1 − e^{−1/δ})) at 0, 1 and 2 spreads.
         let z = flakelab_core::fresnel::gauss_legendre(
@@ -141,6 +155,7 @@ fn closed_form_recovers_r_eff_where_a_naive_basis_does_not() {
     }
     eprintln!("naive basis (βmax 60°, p 8): worst R_eff error {:.1} %", 100.0 * naive_worst);
     eprintln!("closed-form P(β) at 0–2 spreads: worst relative error {worst_p:.2e}");
+    eprintln!("spread search: worst relative error {worst_spread:.2e}; Δ²/Σ BRDF² worst {worst_residual:.2e}");
     // The naive basis misses by orders of magnitude (measured 1e4 times R_eff); 10 % is well
     // clear of the 1 % the lobe-following basis meets.
     assert!(naive_worst > 0.10, "worst R_eff error of the naive basis {naive_worst}: it should fail by far more than 1 %");
