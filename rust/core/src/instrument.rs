@@ -232,12 +232,12 @@ pub fn gloss_unit(p: &Effective, k: usize) -> GlossReading {
         let (na, nb) = (AxisNodes::lobe(ha, p.w, false), AxisNodes::lobe(hb, p.w, true));
         // Four β nodes at a time (f64x4); padding nodes carry weight 0.
         let lanes = nb.n.div_ceil(4);
-        let (mut sbv, mut cbv, mut wbv) = ([[0.0; 4]; 6], [[1.0; 4]; 6], [[0.0; 4]; 6]);
+        // Only cos β: sin β enters through wo_y alone, which wi (in the x–z plane) does not see.
+        let (mut cbv, mut wbv) = ([[1.0; 4]; 6], [[0.0; 4]; 6]);
         for (k, &(beta, wb)) in nb.iter().enumerate() {
-            let (sb, cb) = beta.sin_cos();
-            (sbv[k / 4][k % 4], cbv[k / 4][k % 4], wbv[k / 4][k % 4]) = (sb, cb, wb * cb);
+            let cb = beta.cos();
+            (cbv[k / 4][k % 4], wbv[k / 4][k % 4]) = (cb, wb * cb);
         }
-        let _ = sbv; // sin β enters only through wo_y, which wi (in the x–z plane) does not see
         let (eta, inv_eta) = (f64x4::splat(p.eta), f64x4::splat(1.0 / p.eta));
         let (one, half, zero) = (f64x4::splat(1.0), f64x4::splat(0.5), f64x4::splat(0.0));
         for &(alpha, wa) in na.iter() {
