@@ -1,0 +1,103 @@
+//! The material's pieces against closed forms: Cycles' Beckmann shadowing against the exact
+//! Beckmann Λ, and the fidelity geometries against their definitions (README "The Blender
+//! material").
+
+use flakelab_core::fresnel::gauss_legendre;
+use flakelab_core::material::{beckmann, fidelity_geometries, fidelity_geometries_out_of_plane};
+use std::f64::consts::PI;
+
+fn erf(x: f64) -> f64 {
+    2.0 / PI.sqrt() * gauss_legendre(|t: f64| (-t * t).exp(), 0.0, x, 8)
+}
+
+/// Smith's Λ of the Beckmann distribution, exactly: (erf(a) − 1)/2 + e^{−a²}/(2a√π).
+fn lambda_exact(a: f64) -> f64 {
+    0.5 * (erf(a) - 1.0) + (-a * a).exp() / (2.0 * a * PI.sqrt())
+}
+
+#[test]
+fn beckmann_shadowing_follows_the_exact_smith_lambda() {
+    // G₂ = f · 4 cos σ cos ϑ / D recovered from the BSDF, against 1/(1 + Λ(wi) + Λ(wo)) with the
+    // exact Λ at a = 1/(α tan θ). The rational fit Cycles uses (and the reference copies) is
+    // within 1 % of it in G₂ (measured 2.9e-3); without shadowing (Λ = 0) G₂ would be
+    // 1, 5 % and more off at these grazing angles.
+    let mut worst: f64 = 0.0;
+    for (alpha, ti, to) in [(0.3f64, 80f64, 75f64), (0.5, 70.0, 60.0), (0.2, 85.0, 80.0), (0.4, 60.0, 82.0)] {
+        let (ti, to) = (ti.to_radians(), to.to_radians());
+        let wi = [-ti.sin(), 0.0, ti.cos()];
+        let wo = [to.sin() * 0.6, to.sin() * 0.8, to.cos()];
+        let h = [wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]];
+        let ch = h[2] / (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+        let tan2 = (1.0 - ch * ch) / (ch * ch);
+        let d = (-tan2 / (alpha * alpha)).exp() / (PI * alpha * alpha * ch.powi(4));
+        let g2 = beckmann(wi, wo, alpha) * 4.0 * wi[2] * wo[2] / d;
+        let lam = |t: f64| {
+            let a = 1.0 / (alpha * t.tan());
+            if a > 10.0 {
+                0.0
+            } else {
+                lambda_exact(a)
+            }
+        };
+        let want = 1.0 / (1.0 + lam(ti) + lam(to));
+        worst = worst.max((g2 / want - 1.0).abs());
+        assert!(
+            (g2 / want - 1.0).abs() < 0.01,
+            "Beckmann G₂ at α {alpha}, θ {:.0}°/{:.0}°: {g2} vs exact Smith {want}",
+            ti.to_degrees(),
+            to.to_degrees()
+        );
+        assert!(1.0 / want - 1.0 > 0.05, "the test's geometry must be shadowed: exact 1 + Λ + Λ = {}", 1.0 / want);
+    }
+    eprintln!("Beckmann G₂ vs exact Smith: worst relative difference {worst:.2e}");
+}
+
+fn angle(u: [f64; 3], v: [f64; 3]) -> f64 {
+    (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+#[test]
+fn fidelity_geometries_are_their_definitions() {
+    // In plane: σ 0–75° in 15° steps × aspecular γ −15°, 15°, 25°, 45°, 75°, 110°, the viewer
+    // at signed polar σ − γ, kept where |σ − γ| < 90°: 33 geometries. The light at polar σ, the
+    // viewer |γ| from the mirror direction, both in the x–z plane.
+    let g = fidelity_geometries();
+    let want: Vec<(f64, f64)> = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0]
+        .iter()
+        .flat_map(|&s| [-15.0, 15.0, 25.0, 45.0, 75.0, 110.0].iter().map(move |&y| (s, y)))
+        .filter(|(s, y): &(f64, f64)| (s - y).abs() < 90.0)
+        .collect();
+    assert_eq!(g.iter().map(|x| (x.0, x.1)).collect::<Vec<_>>(), want, "in-plane fidelity geometries (σ, γ)");
+    assert_eq!(g.len(), 33, "in-plane fidelity geometries");
+    for (s, y, wi, wo) in &g {
+        let mirror = [-wi[0], -wi[1], wi[2]];
+        // f64 rounding of sin/cos and acos (measured ≤ 2e-6° near the normal, where acos is steep).
+        assert!((angle(*wi, [0.0, 0.0, 1.0]) - s).abs() < 1e-5 && wi[1] == 0.0, "σ {s}: light {wi:?}");
+        assert!((angle(*wo, mirror) - y.abs()).abs() < 1e-5 && wo[1] == 0.0, "σ {s}, γ {y}: viewer {wo:?} vs mirror {mirror:?}");
+        assert!((angle(*wo, [0.0, 0.0, 1.0]) - (s - y).abs()).abs() < 1e-5, "σ {s}, γ {y}: viewer's polar angle");
+    }
+    // Out of plane: σ 15–75° × Θ 3°, 8°, 15°, 25°, 40° from the mirror × rotations 45°, 90°, 135°
+    // about it, kept where the view is over 5° above the horizon, then the four instrument
+    // geometries (illumination, aspecular, azimuth).
+    let o = fidelity_geometries_out_of_plane();
+    let mut want = Vec::new();
+    for s in [15.0f64, 30.0, 45.0, 60.0, 75.0] {
+        for t in [3.0f64, 8.0, 15.0, 25.0, 40.0] {
+            for ph in [45.0f64, 90.0, 135.0] {
+                // The viewer Θ from the mirror, turned by φ about it: its height above the surface.
+                let z = t.to_radians().cos() * s.to_radians().cos() + t.to_radians().sin() * ph.to_radians().cos() * s.to_radians().sin();
+                if z > 5f64.to_radians().sin() {
+                    want.push((s, t, ph));
+                }
+            }
+        }
+    }
+    want.extend([(45.0, 25.0, 90.0), (45.0, 60.0, 125.3), (15.0, 38.3, 43.0), (15.0, 46.9, 104.5)]);
+    assert_eq!(o.iter().map(|x| (x.0, x.1, x.2)).collect::<Vec<_>>(), want, "out-of-plane fidelity geometries (σ, Θ, φ)");
+    for (s, t, ph, wi, wo) in &o[..o.len() - 4] {
+        let mirror = [-wi[0], -wi[1], wi[2]];
+        assert!((angle(*wi, [0.0, 0.0, 1.0]) - s).abs() < 1e-5, "σ {s}: light {wi:?}");
+        assert!((angle(*wo, mirror) - t).abs() < 1e-5, "σ {s}, Θ {t}, φ {ph}: viewer {wo:?} vs mirror {mirror:?}");
+        assert!(wo[1] != 0.0, "σ {s}, Θ {t}, φ {ph}: the viewer is out of the plane of incidence");
+    }
+}
