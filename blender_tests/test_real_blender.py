@@ -82,7 +82,7 @@ def host_panel_labels():
     process's Blender: the texts the panel draws."""
     import types
 
-    from bl_ext.flakelab_src.flakelab import panels
+    from bl_ext.flakelab_src.flakelab import panels, preview
     from test_addon import RecordingLayout
 
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -96,7 +96,12 @@ def host_panel_labels():
     mat.flakelab.glitter_spread = 9.0
     layout = RecordingLayout()
     ctx = types.SimpleNamespace(material=mat, scene=bpy.context.scene, region=None, preferences=None)
-    panels.FLAKELAB_PT_paint.draw(types.SimpleNamespace(layout=layout), ctx)
+    # A fresh Blender has no preview yet: the preview tests before this one leave their status.
+    shown, preview.state = preview.state, preview.PreviewState()
+    try:
+        panels.FLAKELAB_PT_paint.draw(types.SimpleNamespace(layout=layout), ctx)
+    finally:
+        preview.state = shown
     return layout.texts
 
 

@@ -122,5 +122,6 @@ def scroll_to_panel():
     return None
 
 
-bpy.app.timers.register(scroll_to_panel, first_interval=3.0)
+if not PICK:  # the clicks aim at fixed pixels: nothing may scroll under them
+    bpy.app.timers.register(scroll_to_panel, first_interval=3.0)
 bpy.app.timers.register(shoot, first_interval=5.0)
