@@ -2,11 +2,13 @@
 //! flop index formula at worked values, ASTM E2194's aspecular convention through the readings of
 //! a paint whose colour depends on the viewing angle alone, and ISO 2813's receptor apertures.
 
-use flakelab_core::fresnel::gauss_legendre;
 use flakelab_core::instrument::{
     flop_index, gloss_units, multi_angle, AngleReading, Lab, ASPECULAR_DEG, GLOSS_GEOMETRIES, ILLUMINATION_DEG,
 };
 use flakelab_core::{Effective, Rgb};
+
+mod common;
+use common::{erf, fresnel_textbook as fresnel};
 
 fn reading(aspecular_deg: f64, l: f64) -> AngleReading {
     AngleReading { aspecular_deg, reflectance: Rgb::ZERO, lab: Lab { l, a: 0.0, b: 0.0 } }
@@ -28,15 +30,6 @@ fn flop_index_is_the_x_rite_formula_at_worked_values() {
     let rev = [reading(15.0, 20.0), reading(45.0, 50.0), reading(110.0, 100.0)];
     // 1e-12: the same formula with the sign kept (measured: equal).
     assert!((flop_index(&rev) + want).abs() < 1e-12, "reversed flop index {} vs −{want}", flop_index(&rev));
-}
-
-/// Unpolarised Fresnel reflectance air → binder, textbook sin/tan form.
-fn fresnel(theta: f64, eta: f64) -> f64 {
-    if theta < 1e-9 {
-        return ((eta - 1.0) / (eta + 1.0)).powi(2);
-    }
-    let t = (theta.sin() / eta).asin();
-    0.5 * ((theta - t).sin().powi(2) / (theta + t).sin().powi(2) + (theta - t).tan().powi(2) / (theta + t).tan().powi(2))
 }
 
 #[test]
@@ -68,11 +61,6 @@ fn gloss_apertures_are_iso_2813s() {
     // ISO 2813, receptor aperture (full angles, in the plane of incidence × perpendicular to it):
     // 20°: 1.8° × 3.6°; 60°: 4.4° × 11.7°; 85°: 4.0° × 6.0°.
     assert_eq!(GLOSS_GEOMETRIES, [(20.0, 1.8, 3.6), (60.0, 4.4, 11.7), (85.0, 4.0, 6.0)], "gloss geometries and apertures");
-}
-
-/// erf(x) = 2/√π ∫₀ˣ e^{−t²} dt.
-fn erf(x: f64) -> f64 {
-    2.0 / std::f64::consts::PI.sqrt() * gauss_legendre(|t: f64| (-t * t).exp(), 0.0, x, 8)
 }
 
 #[test]

@@ -2,13 +2,11 @@
 //! Beckmann Λ, and the fidelity geometries against their definitions (README "The Blender
 //! material").
 
-use flakelab_core::fresnel::gauss_legendre;
 use flakelab_core::material::{beckmann, fidelity_geometries, fidelity_geometries_out_of_plane};
 use std::f64::consts::PI;
 
-fn erf(x: f64) -> f64 {
-    2.0 / PI.sqrt() * gauss_legendre(|t: f64| (-t * t).exp(), 0.0, x, 8)
-}
+mod common;
+use common::erf;
 
 /// Smith's Λ of the Beckmann distribution, exactly: (erf(a) − 1)/2 + e^{−a²}/(2a√π).
 fn lambda_exact(a: f64) -> f64 {

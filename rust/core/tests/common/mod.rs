@@ -6,6 +6,7 @@
 // Each test binary that includes this module uses a part of it.
 #![allow(dead_code)]
 
+use flakelab_core::fresnel::gauss_legendre;
 use flakelab_core::preview::gbuffer::{Camera, Light, Meta, FORMAT};
 use flakelab_core::Rgb;
 use std::f64::consts::PI;
@@ -54,6 +55,11 @@ pub fn reference_brdf(a: Rgb, pops: &[(f64, Rgb)], eta: f64, w: f64, wi: [f64; 3
         out = out + r * (f * p);
     }
     out
+}
+
+/// erf(x) = 2/√π ∫₀ˣ e^{−t²} dt (8 Gauss–Legendre panels: exact to f64 rounding for |x| ≤ 3).
+pub fn erf(x: f64) -> f64 {
+    2.0 / PI.sqrt() * gauss_legendre(|t: f64| (-t * t).exp(), 0.0, x, 8)
 }
 
 /// The metadata of a test G-buffer of `w` × `h` pixels.
