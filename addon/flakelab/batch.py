@@ -34,7 +34,7 @@ import numpy as np
 
 from . import export_error, material, native, paint as paint_ops, preview, scene as default_scene
 from .exports import (  # noqa: F401 (_site_python: the tests')
-    _site_python, asset_preview, bundled, material_for, openpbr_parameters, write_materialx, write_usd,
+    _site_python, asset_preview, bundled, material_for, standard_parameters, write_materialx, write_usd,
 )
 
 CATALOG_ID = "0d4a6c1e-5b7f-4a58-9a43-6f1e2b9c7d10"
@@ -315,22 +315,26 @@ def cmd_export(args):
                 mat.asset_data.tags.new(tag, skip_if_exists=True)
             mats.append(mat)
             outs.append(f"{args.library} (material {mat.name!r})")
-        error = None
+        said = ""
         if args.materialx or args.usd:
-            # What survives: measured once per paint, written into both files and printed with them.
-            error = export_error.measure(text, openpbr_parameters(text))
+            # The parameters fitted once per paint; what survives of each standard measured,
+            # written into its file and printed with it.
+            params = standard_parameters(text)
         if args.materialx:
             os.makedirs(args.materialx, exist_ok=True)
-            outs.append(write_materialx(text, native.names.inside(args.materialx, stem + ".mtlx"), error))
+            error = export_error.measure(text, params["openpbr"])
+            outs.append(write_materialx(text, native.names.inside(args.materialx, stem + ".mtlx"), error, params["openpbr"]))
+            said += f"; the MaterialX file's ΔE00 against the model: median {error[0]:.2f}, p95 {error[1]:.2f}, max {error[2]:.2f}"
         if args.usd:
             os.makedirs(args.usd, exist_ok=True)
-            outs.append(write_usd(text, native.names.inside(args.usd, stem + ".usda"), error))
+            error = export_error.measure(text, params["usd_preview_surface"])
+            outs.append(write_usd(text, native.names.inside(args.usd, stem + ".usda"), error, params["usd_preview_surface"]))
+            said += f"; the USD file's ΔE00 against the model: median {error[0]:.2f}, p95 {error[1]:.2f}, max {error[2]:.2f}"
         if args.exr:
             os.makedirs(args.exr, exist_ok=True)
             path = native.names.inside(args.exr, stem + "_table.exr")
             native.core.write_material_exr(text, path)
             outs.append(path)
-        said = f"; the standard files' ΔE00 against the model: median {error[0]:.2f}, p95 {error[1]:.2f}, max {error[2]:.2f}" if error else ""
         return ", ".join(outs) + said
 
     paints = args.paints

@@ -1,4 +1,4 @@
-"""What survives an export: the standard-shader parameters (the core's `openpbr_parameters`) as a
+"""What survives an export: the standard-shader parameters (the core's `standard_parameters`) as a
 plain Principled BSDF material — the node tree for users who want one, and the Principled BSDF v2
 that OpenPBR was modelled on — and the error of that material against the model, rendered by
 Cycles at the core's in-plane fidelity geometries as the paint material's fidelity is measured
@@ -22,9 +22,10 @@ def _socket(node, identifier):
 
 
 def principled(name, p):
-    """A material named `name` whose Principled BSDF carries the OpenPBR parameters `p`: the
-    base colour and metalness, the metal's roughness, no base specular (OpenPBR's
-    specular_weight 0), the coat (weight, IOR, roughness)."""
+    """A material named `name` whose Principled BSDF carries the OpenPBR parameters `p` (the
+    core's `standard_parameters`): the base colour and metalness, the base's roughness, IOR,
+    specular weight (Specular IOR Level = half of it) and colour (the metal's edge tint), the coat
+    (weight, IOR, roughness, colour); Multiscatter GGX, the node's default, which the fit assumes."""
     mat = bpy.data.materials.new(name)
     if bpy.app.version < (5, 0, 0):
         mat.use_nodes = True
@@ -33,9 +34,13 @@ def principled(name, p):
     _socket(bsdf, "Metallic").default_value = p["base_metalness"]
     _socket(bsdf, "Roughness").default_value = p["specular_roughness"]
     _socket(bsdf, "Specular IOR Level").default_value = 0.5 * p["specular_weight"]
+    _socket(bsdf, "IOR").default_value = p["specular_ior"]
+    _socket(bsdf, "Specular Tint").default_value = (*p["specular_color"], 1.0)
     _socket(bsdf, "Coat Weight").default_value = p["coat_weight"]
     _socket(bsdf, "Coat IOR").default_value = p["coat_ior"]
     _socket(bsdf, "Coat Roughness").default_value = p["coat_roughness"]
+    _socket(bsdf, "Coat Tint").default_value = (*p["coat_color"], 1.0)
+    bsdf.distribution = "MULTI_GGX"
     mat["flakelab_export"] = "OpenPBR parameters as Principled BSDF v2"
     return mat
 

@@ -57,9 +57,15 @@ def asset_preview(mat, size=64):
         bpy.data.scenes.remove(scene)
 
 
+def standard_parameters(text):
+    """The standard exports' parameters of a paint, fitted in the core (`material::openpbr`,
+    `material::usd_preview`): {"openpbr": {...}, "usd_preview_surface": {...}} in OpenPBR's names."""
+    return {k: v["parameters"] for k, v in native.core.standard_parameters(text).items()}
+
+
 def openpbr_parameters(text):
-    """OpenPBR surface parameters for a paint, decided in the core (`material::openpbr`)."""
-    return native.core.openpbr_parameters(text)
+    """The fitted OpenPBR surface parameters of a paint."""
+    return standard_parameters(text)["openpbr"]
 
 
 def _site_python():
@@ -79,14 +85,14 @@ def _missing(what, err):
                         "the other exports are not affected")
 
 
-def error_words(error):
+def error_words(error, what="these OpenPBR parameters"):
     """The export's error as the files and the batch state it."""
     med, p95, mx = error
     return (f"ΔE00 against the Flakelab model: median {med:.2f}, p95 {p95:.2f}, max {mx:.2f} "
-            "(these OpenPBR parameters as Blender's Principled BSDF v2 in Cycles, the core's in-plane fidelity geometries)")
+            f"({what} as Blender's Principled BSDF v2 in Cycles, the core's in-plane fidelity geometries)")
 
 
-def write_materialx(text, path, error=None):
+def write_materialx(text, path, error=None, p=None):
     _site_python()
     try:
         import MaterialX as mx  # Blender's bundled MaterialX: on sys.path only after _site_python()
@@ -94,7 +100,7 @@ def write_materialx(text, path, error=None):
         raise _missing("MaterialX", err) from None
 
     paint = json.loads(text)
-    p = openpbr_parameters(text)
+    p = p or openpbr_parameters(text)
     doc = mx.createDocument()
     name = mx.createValidName(paint["name"])
     shader = doc.addNode("open_pbr_surface", f"{name}_surface", "surfaceshader")
@@ -106,7 +112,7 @@ def write_materialx(text, path, error=None):
             inp.setValue(float(v))
     mat = doc.addMaterialNode(f"{name}_material", shader)
     doc.setDocString(f"Flakelab paint '{paint['name']}' (flakelab.paint/2, Flakelab {paint['provenance']['flakelab_version']})")
-    mat.setAttribute("doc", "the flake lobe's view dependence and sparkle are not representable in OpenPBR"
+    mat.setAttribute("doc", "fitted to the Flakelab model over the hemisphere; the flake lobe's view dependence and sparkle are not representable in OpenPBR"
                      + (f"; {error_words(error)}" if error else ""))
     if error:
         for key, v in zip(("median", "p95", "max"), error):
@@ -119,7 +125,7 @@ def write_materialx(text, path, error=None):
     return path
 
 
-def write_usd(text, path, error=None):
+def write_usd(text, path, error=None, p=None):
     _site_python()
     try:
         from pxr import Sdf, Usd, UsdShade  # Blender's bundled USD: on sys.path only after _site_python()
@@ -127,7 +133,7 @@ def write_usd(text, path, error=None):
         raise _missing("USD", err) from None
 
     paint = json.loads(text)
-    p = openpbr_parameters(text)
+    p = p or standard_parameters(text)["usd_preview_surface"]
     with native.files.atomic_path(path) as tmp:
         _write_usd(Usd, Sdf, UsdShade, paint, p, tmp, error)
     return path
@@ -141,20 +147,24 @@ def _write_usd(Usd, Sdf, UsdShade, paint, p, path, error=None):
     mat = UsdShade.Material.Define(stage, f"/Materials/{name}")
     sh = UsdShade.Shader.Define(stage, f"/Materials/{name}/PreviewSurface")
     sh.CreateIdAttr("UsdPreviewSurface")
-    col = [p["base_color"][c] for c in range(3)]
-    sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(tuple(col))
-    sh.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(float(p["base_metalness"]))
-    sh.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(float(p["specular_roughness"]))
-    sh.CreateInput("clearcoat", Sdf.ValueTypeNames.Float).Set(1.0)
-    sh.CreateInput("clearcoatRoughness", Sdf.ValueTypeNames.Float).Set(float(p["coat_roughness"]))
-    sh.CreateInput("ior", Sdf.ValueTypeNames.Float).Set(float(p["coat_ior"]))
+    for key, value in usd_inputs(p).items():
+        kind = Sdf.ValueTypeNames.Color3f if isinstance(value, list) else Sdf.ValueTypeNames.Float
+        sh.CreateInput(key, kind).Set(tuple(value) if isinstance(value, list) else float(value))
     mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
     data = {"flakelab:paint": paint["name"], "flakelab:version": paint["provenance"]["flakelab_version"]}
     if error:
         data.update({f"flakelab:error_de00_{k}": float(v) for k, v in zip(("median", "p95", "max"), error)})
-        data["flakelab:error"] = error_words(error) + "; UsdPreviewSurface has no coat IOR, so a renderer of it may differ further"
+        data["flakelab:error"] = error_words(error, "these UsdPreviewSurface inputs, imported by Blender,")
     stage.GetRootLayer().customLayerData = data
     stage.GetRootLayer().Save()
+
+
+def usd_inputs(p):
+    """UsdPreviewSurface's inputs of the USD fit's parameters (OpenPBR names, as the Principled
+    BSDF Blender's USD import makes: README "Exports"): its clear coat has IOR 1.5, `ior` is the
+    base's."""
+    return {"diffuseColor": list(p["base_color"]), "metallic": p["base_metalness"], "roughness": p["specular_roughness"],
+            "clearcoat": p["coat_weight"], "clearcoatRoughness": p["coat_roughness"], "ior": p["specular_ior"]}
 
 
 def bundled(module):

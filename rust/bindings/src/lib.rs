@@ -432,7 +432,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(material::material_eval, m)?)?;
     m.add_function(wrap_pyfunction!(material::material_sparkle, m)?)?;
     m.add_function(wrap_pyfunction!(material::write_material_exr, m)?)?;
-    m.add_function(wrap_pyfunction!(material::openpbr_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(material::standard_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(material::principled_eval, m)?)?;
     m.add_function(wrap_pyfunction!(write_polar_plot, m)?)?;
     m.add_function(wrap_pyfunction!(write_flop_plot, m)?)?;
     m.add_function(wrap_pyfunction!(material::read_material_exr, m)?)?;

@@ -72,12 +72,45 @@ pub fn read_material_exr(py: Python<'_>, path: String) -> PyResult<(Vec<(String,
     guarded(py, || material::read_table_exr(&path))?.map_err(to_py)
 }
 
-/// OpenPBR surface parameters of a paint (JSON), for the MaterialX and USD exports.
+/// The standard-material exports' parameters of a paint, fitted to the model (JSON):
+/// `{"openpbr": {…}, "usd_preview_surface": {…}}`, each in OpenPBR's names — the second as the
+/// Principled BSDF Blender's USD import makes of a UsdPreviewSurface (README "Exports") — with
+/// the fit's ΔE00 median and p95 at its own geometries. The two fits run side by side.
 #[pyfunction]
-pub fn openpbr_parameters(py: Python<'_>, paint_json: &str) -> PyResult<String> {
+pub fn standard_parameters(py: Python<'_>, paint_json: &str) -> PyResult<String> {
     let paint = paint_of(paint_json, "<paint>")?;
-    let p = guarded(py, || material::openpbr(&paint.effective, &material::fit_table(&paint.effective)))?;
-    json(&p)
+    let (openpbr, usd) = guarded(py, || {
+        let lut = material::fit_table(&paint.effective);
+        std::thread::scope(|s| {
+            let usd = s.spawn(|| material::usd_preview(&paint.effective, &lut));
+            (material::openpbr(&paint.effective, &lut), usd.join().expect("the USD fit"))
+        })
+    })?;
+    let entry =
+        |f: &material::StandardFit| serde_json::json!({"parameters": f.parameters, "fit_median": f.fit_median, "fit_p95": f.fit_p95});
+    json(&serde_json::json!({"openpbr": entry(&openpbr), "usd_preview_surface": entry(&usd)}))
+}
+
+/// Cycles' Principled BSDF (the core's reference, `material::principled_eval`) of OpenPBR
+/// parameters (JSON, as `standard_parameters` gives them) at pairs of directions; `blender` the
+/// Blender version (major, minor) whose coat layering to follow, `multiscatter` the base's
+/// distribution.
+#[pyfunction]
+#[pyo3(signature = (parameters_json, wi, wo, blender, multiscatter=true))]
+pub fn principled_eval(
+    parameters_json: &str,
+    wi: Vec<[f64; 3]>,
+    wo: Vec<[f64; 3]>,
+    blender: (u32, u32),
+    multiscatter: bool,
+) -> PyResult<Vec<[f64; 3]>> {
+    let p: material::OpenPbr =
+        serde_json::from_str(parameters_json).map_err(|e| errors::ParameterError::new_err(format!("OpenPBR parameters: {e}")))?;
+    let (coat, dist) = (
+        material::CyclesCoat::of_version(blender.0, blender.1),
+        if multiscatter { material::Distribution::MultiscatterGgx } else { material::Distribution::Ggx },
+    );
+    Ok(wi.iter().zip(&wo).map(|(a, b)| material::principled_eval(&p, dist, coat, *a, *b).0).collect())
 }
 
 /// Cycles' Beckmann Glossy BSDF (reference implementation) at pairs of directions.

@@ -19,16 +19,20 @@
 mod closure;
 mod export;
 mod fidelity;
+mod principled;
 mod sparkle;
+mod standard;
 mod table;
 
 pub use closure::{beckmann, beckmann_aniso};
-pub use export::{albedos_at_normal_view, openpbr, read_table_exr, write_table_exr, OpenPbr};
+pub use export::{albedos_at_normal_view, openpbr_start, read_table_exr, write_table_exr};
 pub use fidelity::{
     delta_e_of_brdf, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, stats, FIDELITY_GAMMA_DEG,
     FIDELITY_SIGMA_DEG, OUT_OF_PLANE_PHI_DEG, OUT_OF_PLANE_THETA_DEG,
 };
+pub use principled::{eval as principled_eval, table_values as principled_table_values, CyclesCoat, Distribution, OpenPbr};
 pub use sparkle::{jitter_coverage, sparkle, Sparkle, GLINT};
+pub use standard::{fit_geometries, fit_standard, openpbr, usd_preview, Standard, StandardFit, Target};
 pub use table::{
     column_cos, cycles_alpha, fit_table, fit_table_with, gloss_ratio, row_v, texel_u, texel_u_coefficients, GlossShape, MaterialTable,
     BROAD, ROW_NAMES, TABLE_COLUMNS, TABLE_ROWS,

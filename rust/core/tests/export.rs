@@ -4,7 +4,7 @@
 //! the hemisphere), the metalness of paints without flakes or without shade, and the coat's
 //! roughness against the Gaussian–Beckmann correspondence α = w/√2 (README "Exports").
 
-use flakelab_core::material::{albedos_at_normal_view, fit_table, openpbr};
+use flakelab_core::material::{albedos_at_normal_view, fit_table, openpbr_start};
 use flakelab_core::model::Effective;
 use flakelab_core::rgb::Rgb;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -34,7 +34,7 @@ fn a_paint_without_flakes_exports_as_a_dielectric_with_the_shade_s_albedo() {
     for eta in [1.4, 1.5, 1.6] {
         let a = Rgb([0.3, 0.1, 0.05]);
         let p = Effective::new(a, Rgb::ZERO, 6f64.to_radians().powi(2), eta, 0.05).unwrap();
-        let o = openpbr(&p, &fit_table(&p));
+        let o = openpbr_start(&p, &fit_table(&p));
         assert_eq!(o.base_metalness, 0.0, "metalness of a flake-free paint (η {eta})");
         let want = shade_albedo_per_a(eta);
         for c in 0..3 {
@@ -65,7 +65,7 @@ fn the_shade_albedo_is_the_closed_form_beside_sharp_flakes_and_a_black_paint_is_
     }
     // Nothing reflects: no metal (and no 0/0).
     let black = Effective::new(Rgb::ZERO, Rgb::ZERO, 0.01, 1.5, 0.05).unwrap();
-    let o = openpbr(&black, &fit_table(&black));
+    let o = openpbr_start(&black, &fit_table(&black));
     assert_eq!((o.base_metalness, o.base_color), (0.0, [0.0; 3]), "metalness and base colour of a black paint");
 }
 
@@ -75,7 +75,7 @@ fn a_paint_without_shade_exports_as_a_metal_with_the_flakes_albedo() {
     // 0.2°: the sharpest population the default fit allows; its lobe is 0.01 rad wide in θi.
     for spread_deg in [0.2f64, 1.0, 6.0, 15.0] {
         let p = Effective::new(Rgb::ZERO, r, spread_deg.to_radians().powi(2), 1.5, 0.05).unwrap();
-        let o = openpbr(&p, &fit_table(&p));
+        let o = openpbr_start(&p, &fit_table(&p));
         assert_eq!(o.base_metalness, 1.0, "metalness of a shade-free paint (√δ {spread_deg}°)");
         // Brute force: ∫ f cos θi dω over the hemisphere on a (θ, φ) midpoint grid fine enough for
         // the lobe (2000 × 64 cells, 20 000 × 8 for 0.2°; the integrand is symmetric in φ when
@@ -115,7 +115,7 @@ fn the_coat_roughness_follows_the_gloss_width() {
     // e^{−tan²θh/α²} with Θ ≈ 2θh: α = w/√2; OpenPBR's roughness is √α.
     for w in [0.01, 0.02, 0.05, 0.1] {
         let p = Effective::new(Rgb([0.2, 0.2, 0.2]), Rgb([0.1, 0.1, 0.1]), 0.01, 1.5, w).unwrap();
-        let o = openpbr(&p, &fit_table(&p));
+        let o = openpbr_start(&p, &fit_table(&p));
         let want = (w / 2f64.sqrt()).sqrt();
         // 1 %: the table's fit picks the gloss α from the multiples 0.6–2.1 of w/√2 (SG in
         // material/table.rs), whose nearest other choice, 0.85, is 8 % off in √α; so 1 % tells

@@ -181,9 +181,23 @@ def write_material_exr(paint_text, path):
     _native.write_material_exr(paint_text, str(path))
 
 
+def standard_parameters(paint_text):
+    """The standard-material exports' parameters of a paint given as paint file text, fitted to
+    the model: {"openpbr": {"parameters": …, "fit_median": …, "fit_p95": …},
+    "usd_preview_surface": {…}}, both in OpenPBR's names (README "Exports")."""
+    return json.loads(_native.standard_parameters(paint_text))
+
+
 def openpbr_parameters(paint_text):
-    """OpenPBR surface parameters (dict) of a paint given as paint file text."""
-    return json.loads(_native.openpbr_parameters(paint_text))
+    """The fitted OpenPBR surface parameters (dict) of a paint given as paint file text."""
+    return standard_parameters(paint_text)["openpbr"]["parameters"]
+
+
+def principled_eval(parameters, wi, wo, blender=(4, 5), multiscatter=True):
+    """The core's reference of Cycles' Principled BSDF with OpenPBR `parameters` (dict) at pairs
+    of unit directions (lists of 3-sequences): BRDF RGB each, 1/sr."""
+    return _native.principled_eval(json.dumps(parameters), [list(map(float, v)) for v in wi], [list(map(float, v)) for v in wo],
+                                   tuple(blender), multiscatter)
 
 
 def write_paint_text(text, path):

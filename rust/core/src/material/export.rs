@@ -1,5 +1,6 @@
-//! The table as an EXR file, and the OpenPBR parameters of the standard-material exports.
+//! The table as an EXR file, and where the standard-material exports' fit starts.
 
+use super::principled::OpenPbr;
 use super::table::{MaterialTable, TABLE_COLUMNS, TABLE_ROWS};
 use crate::model::Effective;
 use crate::rgb::Rgb;
@@ -77,28 +78,14 @@ pub fn read_table_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>
     Ok((attrs, image.layer_data.channel_data.pixels.1))
 }
 
-/// OpenPBR surface parameters for a paint: the coat is the binder (IOR η, the gloss lobe's
-/// roughness from the material table at normal view); the base mixes a metal (the flakes) and a
-/// diffuse (the shade) by metalness = the flakes' share of the luminance of the directional
-/// albedo at normal view, with `base_color` the sum of the two albedos — the model's own terms
-/// ([`albedos_at_normal_view`]), not the table's closures, whose broad Beckmann lobe carries
-/// part of the shade (a flake-free paint once exported 93 % metal). The metal's roughness is
-/// the table's flake lobe's. The flakes' view dependence and sparkle have no place in the
-/// standard.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct OpenPbr {
-    pub base_weight: f64,
-    pub base_color: [f64; 3],
-    pub base_metalness: f64,
-    pub specular_weight: f64,
-    pub specular_roughness: f64,
-    pub coat_weight: f64,
-    pub coat_ior: f64,
-    pub coat_roughness: f64,
-    pub coat_color: [f64; 3],
-}
-
-pub fn openpbr(p: &Effective, lut: &MaterialTable) -> OpenPbr {
+/// The starting point of the export's fit (and the export before it was fitted): the coat is the
+/// binder (IOR η, the gloss lobe's roughness from the material table at normal view); the base
+/// mixes a metal (the flakes) and a diffuse (the shade) by metalness = the flakes' share of the
+/// luminance of the directional albedo at normal view, with `base_color` the sum of the two
+/// albedos — the model's own terms ([`albedos_at_normal_view`]), not the table's closures, whose
+/// broad Beckmann lobe carries part of the shade (a flake-free paint once exported 93 % metal).
+/// The metal's roughness is the table's flake lobe's.
+pub fn openpbr_start(p: &Effective, lut: &MaterialTable) -> OpenPbr {
     let k = TABLE_COLUMNS - 1; // normal view
     let (flakes, shade) = albedos_at_normal_view(p);
     let total = flakes + shade;
@@ -109,7 +96,9 @@ pub fn openpbr(p: &Effective, lut: &MaterialTable) -> OpenPbr {
         base_color: total.map(|v| v.min(1.0)).0,
         base_metalness: metalness,
         specular_weight: 0.0,
+        specular_color: [1.0; 3],
         specular_roughness: lut.alpha_flake[k].sqrt(),
+        specular_ior: 1.5,
         coat_weight: 1.0,
         coat_ior: p.eta,
         coat_roughness: lut.alpha_gloss[k].sqrt(),
