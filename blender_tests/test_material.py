@@ -8,7 +8,7 @@ import math
 import bpy
 import flakelab
 import pytest
-from conftest import closure_groups, tree_nodes
+from conftest import closure_groups, geometries, percentile, render_pixels, render_reflectance, tree_nodes
 from flakelab import _native
 
 PRESETS = flakelab.preset_names()
@@ -107,89 +107,6 @@ def test_several_paint_materials_save_and_reload(material, tmp_path):
 
 
 # ---- fidelity: the Cycles material against the model ------------------------------------------
-
-def _look_at(obj, target):
-    from mathutils import Vector
-
-    d = (Vector(target) - obj.location).normalized()
-    obj.rotation_euler = d.to_track_quat("-Z", "Y").to_euler()
-
-
-@pytest.fixture(scope="module")
-def patch_scene(tmp_path_factory):
-    """A flat patch under one sun (angle 0, strength 1 W/m²), black world, orthographic camera,
-    direct light only, 1 sample (a delta light on a flat patch needs no more)."""
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.samples = 1
-    scene.cycles.use_denoising = False
-    scene.cycles.max_bounces = 0
-    scene.cycles.sample_clamp_direct = 0.0
-    scene.render.resolution_x = scene.render.resolution_y = 2
-    scene.view_settings.view_transform = "Standard"
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    world = bpy.data.worlds.new("black")
-    scene.world = world
-    if bpy.app.version < (5, 0, 0):
-        world.use_nodes = True
-    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
-    bg.inputs[0].default_value = (0, 0, 0, 1)
-    mesh = bpy.data.meshes.new("patch")
-    mesh.from_pydata([(-50, -50, 0), (50, -50, 0), (50, 50, 0), (-50, 50, 0)], [], [(0, 1, 2, 3)])
-    obj = bpy.data.objects.new("patch", mesh)
-    scene.collection.objects.link(obj)
-    mat = bpy.data.materials.new("Paint")
-    mesh.materials.append(mat)
-    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-    cam.data.type = "ORTHO"
-    cam.data.ortho_scale = 0.5
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
-    sun.data.energy = 1.0
-    sun.data.angle = 0.0
-    scene.collection.objects.link(sun)
-    return scene, obj, mat, cam, sun, str(tmp_path_factory.mktemp("renders") / "r.exr")
-
-
-def render_pixels(scene, cam, sun, path, wi, wo):
-    """Renders the patch seen from wo under the sun from wi; the image's RGBA pixels."""
-    cam.location = tuple(10 * c for c in wo)
-    _look_at(cam, (0, 0, 0))
-    sun.location = wi
-    _look_at(sun, (0, 0, 0))
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    img = bpy.data.images.load(path, check_existing=False)
-    px = list(img.pixels[:])
-    bpy.data.images.remove(img)
-    return px
-
-
-def render_reflectance(scene, cam, sun, path, wi, wo):
-    px = render_pixels(scene, cam, sun, path, wi, wo)
-    return [p / wi[2] for p in px[0:3]]  # radiance = BRDF × cos σ × 1 W/m²
-
-
-def geometries():
-    out = []
-    for s in (0, 15, 30, 45, 60, 75):
-        for g in (-15, 15, 25, 45, 75, 110):
-            v = s - g
-            if abs(v) < 90:
-                sr, vr = math.radians(s), math.radians(v)
-                out.append((s, g, (-math.sin(sr), 0.0, math.cos(sr)), (math.sin(vr), 0.0, math.cos(vr))))
-    return out
-
-
-def percentile(v, p):
-    v = sorted(v)
-    x = p * (len(v) - 1)
-    i = int(x)
-    return v[i] if i + 1 >= len(v) else v[i] * (1 - (x - i)) + v[i + 1] * (x - i)
-
 
 FIDELITY = {}
 
