@@ -4,6 +4,7 @@ appending into a fresh file, MaterialX validation, the USD stage."""
 
 import glob
 import json
+import re
 import os
 from pathlib import Path
 
@@ -107,9 +108,9 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
         import MaterialX as mx
         from pxr import Usd, UsdShade
 
-        # Each file states the export's error against the model, as the batch printed it.
+        # Each file states its export's error against the model, as the batch printed it.
         printed = capsys.readouterr().out
-        errors = {}
+        errors, usd_errors = {}, {}
         for f in sorted(mtlx.glob("*.mtlx")):
             doc = mx.createDocument()
             mx.readFromXmlFile(doc, str(f))
@@ -119,14 +120,18 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
             m = doc.getMaterialNodes()[0]
             errors[f.stem] = tuple(float(m.getAttribute(f"flakelab_error_de00_{k}")) for k in ("median", "p95", "max"))
             line = next(line for line in printed.splitlines() if line.startswith(f"flakelab export: preset:{f.stem} → "))
-            assert f"; the standard files' ΔE00 against the model: median {errors[f.stem][0]:.2f}, p95 {errors[f.stem][1]:.2f}, max {errors[f.stem][2]:.2f}  (" in line, line
-        # The figures the README states for the presets (measured in 4.5; 6 %: Blender 5.3's
-        # Principled BSDF renders the pearl's median 4 % lower; measured here 0.1 % in 4.5, 3.9 %
-        # in 5.3).
-        assert errors["white-pearl"][:2] == pytest.approx((3.82, 25.27), rel=0.06), errors
-        assert errors["gold-metallic"][:2] == pytest.approx((8.1, 22.1), rel=0.06), errors  # measured 0.1 % in 4.5, 0.5 % in 5.3
-        # Every parameter the file writes, as the core's export parameters give it: MaterialX
-        # writes 6 significant digits (5e-6 relative; measured 2.7e-6).
+            said = re.search(r"; the MaterialX file's ΔE00 against the model: median ([0-9.]+), p95 ([0-9.]+), max ([0-9.]+); "
+                             r"the USD file's ΔE00 against the model: median ([0-9.]+), p95 ([0-9.]+), max ([0-9.]+)  \(", line)
+            assert said, line
+            # 5.01e-3: the line's 2 decimals against the attribute's 3.
+            assert [float(v) for v in said.groups()[:3]] == pytest.approx(errors[f.stem], abs=5.01e-3), (line, errors[f.stem])
+            usd_errors[f.stem] = [float(v) for v in said.groups()[3:]]
+        # The figures the README states for the presets (the fitted parameters, measured in 4.5;
+        # 6 %: 4.5 and 5.0 render them alike, 5.3 within 2 %).
+        assert errors["white-pearl"][:2] == pytest.approx((4.10, 13.44), rel=0.06), errors
+        assert errors["gold-metallic"][:2] == pytest.approx((3.53, 11.71), rel=0.06), errors
+        # Every parameter the file writes, as the core's fit gives it: MaterialX writes 6
+        # significant digits (5e-6 relative; measured 2.7e-6).
         for stem in ("gold-metallic", "white-pearl"):
             text = flakelab._native.preset(stem)
             want = flakelab.openpbr_parameters(text)
@@ -134,8 +139,9 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
             assert set(written) == set(want), (sorted(written), sorted(want))
             for key, v in want.items():
                 assert written[key] == pytest.approx(v if isinstance(v, list) else [v], rel=5e-6, abs=1e-12), (stem, key)
-            # The parameters a coat of the paint's binder fixes: IOR η, weight 1 and white.
-            assert want["coat_ior"] == json.loads(text)["effective"]["eta"] and want["coat_weight"] == 1.0 and want["coat_color"] == [1.0, 1.0, 1.0]
+            # What the binder fixes: a coat of IOR η and weight 1, no base specular (the fit
+            # leaves the coat's colour free: its absorption darkens grazing views).
+            assert want["coat_ior"] == json.loads(text)["effective"]["eta"] and want["coat_weight"] == 1.0 and want["specular_weight"] == 0.0
         stages = sorted(usd.glob("*.usda"))
         assert len(stages) == 2
         for f in stages:
@@ -143,19 +149,20 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
             mats = [p for p in stage.Traverse() if p.IsA(UsdShade.Material)]
             data = stage.GetRootLayer().customLayerData
             assert len(mats) == 1 and data["flakelab:version"] == flakelab.__version__ and data["flakelab:paint"] == f.stem
-            # 5e-4: the MaterialX attribute's 3 decimals; the USD's are doubles (measured 3.4e-4; was 1e-3).
-            assert (data["flakelab:error_de00_median"], data["flakelab:error_de00_p95"]) == pytest.approx(errors[f.stem][:2], abs=5.01e-4)
-            # UsdPreviewSurface's inputs, mapped from the same parameters (float32: 1e-7 relative;
-            # measured 5.6e-8).
-            want = flakelab.openpbr_parameters(flakelab._native.preset(f.stem))
+            # The USD file's own error, as printed (2 decimals there, doubles here).
+            assert [data[f"flakelab:error_de00_{k}"] for k in ("median", "p95", "max")] == pytest.approx(usd_errors[f.stem], abs=5.01e-3), usd_errors
+            # UsdPreviewSurface's inputs, the core's USD fit (float32: 1e-7 relative; measured 5.6e-8).
+            want = flakelab.standard_parameters(flakelab._native.preset(f.stem))["usd_preview_surface"]["parameters"]
             shader = UsdShade.Shader(next(p for p in stage.Traverse() if p.GetName() == "PreviewSurface"))
             got = {i.GetBaseName(): i.Get() for i in shader.GetInputs()}
             assert set(got) == {"diffuseColor", "metallic", "roughness", "clearcoat", "clearcoatRoughness", "ior"}, sorted(got)
             expect = {"diffuseColor": want["base_color"], "metallic": want["base_metalness"], "roughness": want["specular_roughness"],
-                      "clearcoat": 1.0, "clearcoatRoughness": want["coat_roughness"], "ior": want["coat_ior"]}
+                      "clearcoat": want["coat_weight"], "clearcoatRoughness": want["coat_roughness"], "ior": want["specular_ior"]}
             for key, v in expect.items():
                 g = list(got[key]) if isinstance(v, list) else got[key]
                 assert g == pytest.approx(v, rel=1e-7), (f.stem, key, g, v)
+            # UsdPreviewSurface's clear coat is IOR 1.5 and white; the fit holds them so.
+            assert want["coat_ior"] == 1.5 and want["coat_color"] == [1.0, 1.0, 1.0]
     # The fitted tables carry their provenance in the EXR header, and the pixels the material uses.
     tables = sorted(exr.glob("*_table.exr"))
     assert [t.name for t in tables] == ["gold-metallic_table.exr", "white-pearl_table.exr"]

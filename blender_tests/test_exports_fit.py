@@ -5,7 +5,6 @@ parameter sets that switch on what the exports leave off (a base specular with i
 GGX), at the in-plane and out-of-plane fidelity geometries. Blender 4.2–4.4 and 4.5+ layer the
 coat differently; the reference follows the running version."""
 
-import json
 
 import bpy
 import flakelab

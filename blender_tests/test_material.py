@@ -194,33 +194,39 @@ def test_sparkle_averages_to_the_flake_lobe(patch_scene, name):
 
 
 EXPORT_ERROR = {}
-#: The export's error per preset as the README states it (ΔE00 median, p95, measured in 4.5), and
-#: how far below / above it a version may measure: 6 % (4.5 and 5.0 measure within 0.6 %, the
-#: figures' one decimal; 5.3's Principled BSDF moves the pearl's median 3.9 % down and yellow's
-#: 4.8 % up); 4.2's renders yellow's median 19 % and p95 7 % lower, so there 25 % below. A wrong
-#: parameter moves them by far more (a wrong coat roughness triples silver's median). Was: 15 %
-#: above only.
-EXPORT_TOL = (0.25 if bpy.app.version < (4, 3, 0) else 0.06, 0.06)
+#: The exports' error per preset as the README states it (ΔE00 median, p95, measured in 4.5; the
+#: fitted parameters: OpenPBR, then UsdPreviewSurface as Blender's USD import makes it), and how far
+#: below / above it a version may measure (EXPORT_TOL): 6 % (5.0 renders them alike, 5.3 within
+#: 3.5 %), 12 % below in 4.2, whose coat layering (the smooth Fresnel, no energy compensation)
+#: renders the pearl's and yellow's p95 8–9 % lower. A wrong parameter moves them by far more
+#: (the fit's start, before the fit, measures silver 5.4 / 10.8, blue 4.2 / 35.5).
 EXPORT_STATED = {
-    "silver-metallic": (5.4, 10.8), "blue-metallic": (4.2, 35.5), "red-metallic": (3.9, 18.5), "white-pearl": (3.8, 25.3),
-    "gold-metallic": (8.1, 22.1), "dark-grey-metallic": (6.6, 15.1), "solid-yellow": (2.9, 9.2),
+    "silver-metallic": (4.65, 9.06), "blue-metallic": (6.20, 14.44), "red-metallic": (2.98, 7.88), "white-pearl": (4.10, 13.44),
+    "gold-metallic": (3.53, 11.71), "dark-grey-metallic": (4.83, 13.67), "solid-yellow": (2.95, 8.09),
 }
+EXPORT_STATED_USD = {
+    "silver-metallic": (4.82, 15.44), "blue-metallic": (5.32, 22.05), "red-metallic": (3.08, 19.12), "white-pearl": (3.60, 14.13),
+    "gold-metallic": (5.07, 18.90), "dark-grey-metallic": (5.82, 17.05), "solid-yellow": (2.82, 7.33),
+}
+EXPORT_TOL = (0.12 if bpy.app.version < (4, 5, 0) else 0.06, 0.06)
 
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_export_error_against_the_model(patch_scene, name):
-    """The error of the MaterialX/USD export (OpenPBR parameters; rendered as the
-    equivalent Principled BSDF v2, which OpenPBR was modelled on) against the model, measured as
-    the material's fidelity is. Printed; asserted to be the README's figures and worse than the
-    material's own, rendered here on the same geometries (the export cannot follow the view
-    dependence)."""
+    """The error of the MaterialX and USD exports (the core's fitted OpenPBR and UsdPreviewSurface
+    parameters, rendered as the Principled BSDF v2 each becomes in Blender) against the model,
+    measured as the material's fidelity is. Printed; asserted to be the README's figures and worse
+    than the material's own, rendered here on the same geometries (the export cannot follow the
+    view dependence)."""
     scene, obj, mat, cam, sun, path = patch_scene
     from bl_ext.flakelab_src.flakelab import batch
 
     from bl_ext.flakelab_src.flakelab import export_error, material
 
     paint = _native.preset(name)
-    p = batch.openpbr_parameters(paint)
+    fits = batch.standard_parameters(paint)
+    p = fits["openpbr"]
+    usd = export_error.measure(paint, fits["usd_preview_surface"])
     pm = export_error.principled("Export", p)
     obj.data.materials[0] = pm
     geo = geometries()
@@ -237,22 +243,25 @@ def test_export_error_against_the_model(patch_scene, name):
     own = [render_reflectance(scene, cam, sun, path, wi, wo) for _, _, wi, wo in geo]
     own_med = percentile(_native.delta_e_brdf(own, model), 0.5)
     print(f"\n{name} export (OpenPBR as Principled v2): ΔE00 vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}; "
-          f"the material's own median {own_med:.2f} ({med / own_med:.1f}×)")
+          f"UsdPreviewSurface {usd[0]:.2f} / {usd[1]:.2f} / {usd[2]:.2f}; the material's own median {own_med:.2f} ({med / own_med:.1f}×)")
     assert all(math.isfinite(v) for v in de)
-    stated_med, stated_p95 = EXPORT_STATED[name]
     below, above = EXPORT_TOL
-    assert (1 - below) * stated_med <= med <= (1 + above) * stated_med and (1 - below) * stated_p95 <= p95 <= (1 + above) * stated_p95, (
-        f"export ΔE00 median {med:.2f} / p95 {p95:.2f}, the README states {stated_med} / {stated_p95}")
+    for what, (m_, q_), (stated_med, stated_p95) in (("OpenPBR", (med, p95), EXPORT_STATED[name]), ("USD", usd[:2], EXPORT_STATED_USD[name])):
+        assert (1 - below) * stated_med <= m_ <= (1 + above) * stated_med and (1 - below) * stated_p95 <= q_ <= (1 + above) * stated_p95, (
+            f"{what} export ΔE00 median {m_:.2f} / p95 {q_:.2f}, the README states {stated_med} / {stated_p95}")
     # Worse than the material's own: by 1.9× (solid yellow) to 8.4× (dark grey) measured in 4.5
     # (the README says "two to five times"); 1.5×: 4.2 renders yellow's export at 1.56×.
     assert med >= 1.5 * own_med, (med, own_med)
     # What the export writes into its files and prints is this measurement, made in a scene of its
-    # own (1e-4: the two scenes' float32 renders differ in the last bits, 1.2e-5 measured).
-    assert export_error.measure(paint, p) == pytest.approx((med, p95, mx), abs=1e-4)
+    # own (1e-3: the two scenes' float32 renders differ in the last bits, which moves silver's
+    # median, a steep part of its ΔE00, by 2.9e-4 measured; the others by 1.2e-5).
+    assert export_error.measure(paint, p) == pytest.approx((med, p95, mx), abs=1e-3)
     bsdf = next(n for n in pm.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
     ins = {s.identifier: s.default_value for s in bsdf.inputs if hasattr(s, "default_value")}
-    assert (ins["Metallic"], ins["Coat IOR"], ins["Coat Roughness"], ins["Specular IOR Level"]) == pytest.approx(
-        (p["base_metalness"], p["coat_ior"], p["coat_roughness"], 0.0), abs=1e-6)  # float32 sockets (measured 2.4e-8)
+    assert (ins["Metallic"], ins["Coat IOR"], ins["Coat Roughness"], ins["Specular IOR Level"], ins["Roughness"]) == pytest.approx(
+        (p["base_metalness"], p["coat_ior"], p["coat_roughness"], 0.0, p["specular_roughness"]), abs=1e-6)  # float32 sockets (measured 2.4e-8)
+    assert list(ins["Specular Tint"])[:3] == pytest.approx(p["specular_color"], abs=1e-6) and list(ins["Coat Tint"])[:3] == pytest.approx(p["coat_color"], abs=1e-6)
+    assert bsdf.distribution == "MULTI_GGX"  # what the fit assumes
     # The parameters the export takes from the paint as they are: the coat is the binder.
     effective = json.loads(paint)["effective"]
     assert p["coat_ior"] == effective["eta"] and p["coat_weight"] == 1.0 and p["base_weight"] == 1.0
