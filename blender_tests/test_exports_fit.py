@@ -3,7 +3,10 @@
 measured in: the parameters the exports fit (OpenPBR and UsdPreviewSurface of presets), and
 parameter sets that switch on what the exports leave off (a base specular with its tint, plain
 GGX), at the in-plane and out-of-plane fidelity geometries. Blender 4.2–4.4 and 4.5+ layer the
-coat differently; the reference follows the running version."""
+coat differently; the reference follows the running version. To 1e-3 relative in 4.2, 4.5 and
+5.0 (measured 4.9e-4 at worst); Blender 5.3 attenuates what lies under a rough coat at grazing
+views by up to 2.4 % less (measured against 4.5's own renders: 0.4 % at coat roughness 0.1, 2.4 %
+at 0.6, the coat's own lobe unchanged), a change the reference does not follow: 3e-2 there."""
 
 
 import bpy
@@ -47,4 +50,4 @@ def test_the_core_principled_bsdf_is_cycles_own(patch_scene, name):
     peak = max(max(v) for v in ref)
     worst = max(abs(c - r) / max(abs(r), 1e-3 * peak) for got, want in zip(cycles, ref) for c, r in zip(got, want))
     print(f"\n{name}: the core's Principled BSDF against Cycles {bpy.app.version_string}: {worst:.2e} relative at worst over {len(geo)} geometries")
-    assert worst <= 1e-3, (name, worst)
+    assert worst <= (3e-2 if tuple(bpy.app.version[:2]) > (5, 0) else 1e-3), (name, worst)

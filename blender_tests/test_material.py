@@ -225,8 +225,8 @@ def test_export_error_against_the_model(patch_scene, name):
 
     paint = _native.preset(name)
     fits = batch.standard_parameters(paint)
-    p = fits["openpbr"]
-    usd = export_error.measure(paint, fits["usd_preview_surface"])
+    p = fits["openpbr"]["parameters"]
+    usd = export_error.measure(paint, fits["usd_preview_surface"]["parameters"])
     pm = export_error.principled("Export", p)
     obj.data.materials[0] = pm
     geo = geometries()
@@ -252,10 +252,18 @@ def test_export_error_against_the_model(patch_scene, name):
     # Worse than the material's own: by 1.9× (solid yellow) to 8.4× (dark grey) measured in 4.5
     # (the README says "two to five times"); 1.5×: 4.2 renders yellow's export at 1.56×.
     assert med >= 1.5 * own_med, (med, own_med)
-    # What the export writes into its files and prints is this measurement, made in a scene of its
-    # own (1e-3: the two scenes' float32 renders differ in the last bits, which moves silver's
-    # median, a steep part of its ΔE00, by 2.9e-4 measured; the others by 1.2e-5).
+    # The measurement in a scene of its own (`export_error.measure`) is this one (1e-3: the two
+    # scenes' float32 renders differ in the last bits, which moves silver's median, a steep part
+    # of its ΔE00, by 2.9e-4 measured; the others by 1.2e-5).
     assert export_error.measure(paint, p) == pytest.approx((med, p95, mx), abs=1e-3)
+    # What the export writes into its files and prints is the core's figure, through its reference
+    # of this Principled BSDF as Blender 4.5 and 5.0 render it: equal to their Cycles' within 0.02
+    # ΔE00 (the reference's 5e-4 in the BRDF; measured 0.0067 at most). 4.2 layers the coat
+    # differently (1.9 measured) and 5.3 renders rough coats' layering up to 2.4 % apart (0.31):
+    # test_exports_fit.py holds the reference to those versions' renders.
+    if (4, 5) <= tuple(bpy.app.version[:2]) <= (5, 0):
+        for fit, cycles in ((fits["openpbr"], (med, p95, mx)), (fits["usd_preview_surface"], usd)):
+            assert fit["error"] == pytest.approx(cycles, abs=0.02), (name, fit["error"], cycles)
     bsdf = next(n for n in pm.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
     ins = {s.identifier: s.default_value for s in bsdf.inputs if hasattr(s, "default_value")}
     assert (ins["Metallic"], ins["Coat IOR"], ins["Coat Roughness"], ins["Specular IOR Level"], ins["Roughness"]) == pytest.approx(

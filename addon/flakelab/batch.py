@@ -317,18 +317,18 @@ def cmd_export(args):
             outs.append(f"{args.library} (material {mat.name!r})")
         said = ""
         if args.materialx or args.usd:
-            # The parameters fitted once per paint; what survives of each standard measured,
-            # written into its file and printed with it.
-            params = standard_parameters(text)
+            # The parameters fitted once per paint, with what survives of each standard (the
+            # core's figure), written into its file and printed with it.
+            fits = standard_parameters(text)
         if args.materialx:
             os.makedirs(args.materialx, exist_ok=True)
-            error = export_error.measure(text, params["openpbr"])
-            outs.append(write_materialx(text, native.names.inside(args.materialx, stem + ".mtlx"), error, params["openpbr"]))
+            error = fits["openpbr"]["error"]
+            outs.append(write_materialx(text, native.names.inside(args.materialx, stem + ".mtlx"), error, fits["openpbr"]["parameters"]))
             said += f"; the MaterialX file's ΔE00 against the model: median {error[0]:.2f}, p95 {error[1]:.2f}, max {error[2]:.2f}"
         if args.usd:
             os.makedirs(args.usd, exist_ok=True)
-            error = export_error.measure(text, params["usd_preview_surface"])
-            outs.append(write_usd(text, native.names.inside(args.usd, stem + ".usda"), error, params["usd_preview_surface"]))
+            error = fits["usd_preview_surface"]["error"]
+            outs.append(write_usd(text, native.names.inside(args.usd, stem + ".usda"), error, fits["usd_preview_surface"]["parameters"]))
             said += f"; the USD file's ΔE00 against the model: median {error[0]:.2f}, p95 {error[1]:.2f}, max {error[2]:.2f}"
         if args.exr:
             os.makedirs(args.exr, exist_ok=True)

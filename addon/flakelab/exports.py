@@ -58,14 +58,17 @@ def asset_preview(mat, size=64):
 
 
 def standard_parameters(text):
-    """The standard exports' parameters of a paint, fitted in the core (`material::openpbr`,
-    `material::usd_preview`): {"openpbr": {...}, "usd_preview_surface": {...}} in OpenPBR's names."""
-    return {k: v["parameters"] for k, v in native.core.standard_parameters(text).items()}
+    """The standard exports of a paint, fitted in the core (`material::openpbr`,
+    `material::usd_preview`): {"openpbr": {"parameters": …, "error": [median, p95, max]},
+    "usd_preview_surface": {…}}, the parameters in OpenPBR's names, the error the export's ΔE00
+    against the model (the core's reference of Cycles' Principled BSDF at the in-plane fidelity
+    geometries)."""
+    return native.core.standard_parameters(text)
 
 
 def openpbr_parameters(text):
     """The fitted OpenPBR surface parameters of a paint."""
-    return standard_parameters(text)["openpbr"]
+    return standard_parameters(text)["openpbr"]["parameters"]
 
 
 def _site_python():
@@ -89,7 +92,8 @@ def error_words(error, what="these OpenPBR parameters"):
     """The export's error as the files and the batch state it."""
     med, p95, mx = error
     return (f"ΔE00 against the Flakelab model: median {med:.2f}, p95 {p95:.2f}, max {mx:.2f} "
-            f"({what} as Blender's Principled BSDF v2 in Cycles, the core's in-plane fidelity geometries)")
+            f"({what} as Blender's Principled BSDF v2 renders them in Cycles, computed by the core's reference of it, "
+            "at the in-plane fidelity geometries)")
 
 
 def write_materialx(text, path, error=None, p=None):
@@ -133,7 +137,7 @@ def write_usd(text, path, error=None, p=None):
         raise _missing("USD", err) from None
 
     paint = json.loads(text)
-    p = p or standard_parameters(text)["usd_preview_surface"]
+    p = p or standard_parameters(text)["usd_preview_surface"]["parameters"]
     with native.files.atomic_path(path) as tmp:
         _write_usd(Usd, Sdf, UsdShade, paint, p, tmp, error)
     return path

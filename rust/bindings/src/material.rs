@@ -75,7 +75,8 @@ pub fn read_material_exr(py: Python<'_>, path: String) -> PyResult<(Vec<(String,
 /// The standard-material exports' parameters of a paint, fitted to the model (JSON):
 /// `{"openpbr": {…}, "usd_preview_surface": {…}}`, each in OpenPBR's names — the second as the
 /// Principled BSDF Blender's USD import makes of a UsdPreviewSurface (README "Exports") — with
-/// the fit's ΔE00 median and p95 at its own geometries. The two fits run side by side.
+/// the fit's ΔE00 median and p95 at its own geometries and the export's error (ΔE00 median, p95,
+/// max at the in-plane fidelity geometries, through the reference). The two fits run side by side.
 #[pyfunction]
 pub fn standard_parameters(py: Python<'_>, paint_json: &str) -> PyResult<String> {
     let paint = paint_of(paint_json, "<paint>")?;
@@ -86,8 +87,10 @@ pub fn standard_parameters(py: Python<'_>, paint_json: &str) -> PyResult<String>
             (material::openpbr(&paint.effective, &lut), usd.join().expect("the USD fit"))
         })
     })?;
-    let entry =
-        |f: &material::StandardFit| serde_json::json!({"parameters": f.parameters, "fit_median": f.fit_median, "fit_p95": f.fit_p95});
+    let entry = |f: &material::StandardFit| {
+        let (median, p95, max) = material::export_error(&paint.effective, &f.parameters);
+        serde_json::json!({"parameters": f.parameters, "fit_median": f.fit_median, "fit_p95": f.fit_p95, "error": [median, p95, max]})
+    };
     json(&serde_json::json!({"openpbr": entry(&openpbr), "usd_preview_surface": entry(&usd)}))
 }
 

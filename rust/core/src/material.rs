@@ -32,7 +32,7 @@ pub use fidelity::{
 };
 pub use principled::{eval as principled_eval, table_values as principled_table_values, CyclesCoat, Distribution, OpenPbr};
 pub use sparkle::{jitter_coverage, sparkle, Sparkle, GLINT};
-pub use standard::{fit_geometries, fit_standard, openpbr, usd_preview, Standard, StandardFit, Target};
+pub use standard::{export_error, fit_geometries, fit_standard, openpbr, usd_preview, Standard, StandardFit, Target};
 pub use table::{
     column_cos, cycles_alpha, fit_table, fit_table_with, gloss_ratio, row_v, texel_u, texel_u_coefficients, GlossShape, MaterialTable,
     BROAD, ROW_NAMES, TABLE_COLUMNS, TABLE_ROWS,

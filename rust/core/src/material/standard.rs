@@ -191,6 +191,20 @@ pub struct StandardFit {
     pub fit_p95: f64,
 }
 
+/// The export's error as the files state it: ΔE00 (median, p95, max) of the Principled BSDF of
+/// `o` (Blender 4.5+) against the model at the in-plane fidelity geometries (the material's
+/// fidelity sweep), through the reference, which renders as Cycles does to 5e-4 (README
+/// "Exports"; the Blender tests hold the two together).
+pub fn export_error(p: &Effective, o: &OpenPbr) -> (f64, f64, f64) {
+    let de = super::fidelity_geometries()
+        .into_iter()
+        .map(|(_, _, wi, wo)| {
+            super::delta_e_of_brdf(eval(o, Distribution::MultiscatterGgx, CyclesCoat::Compensated, wi, wo), p.eval(wi, wo))
+        })
+        .collect();
+    super::stats(de)
+}
+
 /// Fits a standard's parameters to `target` from `start` (its fixed parts, η among them, are
 /// `start`'s: the coat IOR of OpenPBR, for one).
 pub fn fit_standard(target: &Target, standard: Standard, start: &OpenPbr) -> StandardFit {
