@@ -8,10 +8,11 @@
                                                  the same views shaded by the exact model from
                                                  G-buffers (one Cycles pass per view, reused for
                                                  every paint and every later run)
-    export PAINT.json... [--library LIB.blend] [--materialx DIR] [--usd DIR] [--exr DIR] [--skip-invalid]
+    export PAINT.json... [--library LIB.blend] [--materialx DIR] [--materialx-look DIR] [--usd DIR] [--exr DIR] [--skip-invalid]
                                                  asset library (marked, previewed, catalogued),
                                                  MaterialX (OpenPBR) and USD materials, the
-                                                 material's table as EXR (provenance in its header)
+                                                 material's table as EXR (provenance in its header),
+                                                 the full look as MaterialX (the table by N·V)
 
 `preset:NAME` works wherever a paint file does. One bad input among many is reported (file and
 reason) and skipped; the others finish. Output names come from the paint's name (fit: the
@@ -32,7 +33,7 @@ import time
 import bpy
 import numpy as np
 
-from . import export_error, material, native, paint as paint_ops, preview, scene as default_scene
+from . import export_error, material, mtlx_look, native, paint as paint_ops, preview, scene as default_scene
 from .exports import (  # noqa: F401 (_site_python: the tests')
     _site_python, asset_preview, bundled, material_for, standard_parameters, write_materialx, write_usd,
 )
@@ -289,10 +290,11 @@ def cmd_preview(args):
 # ---- export ---------------------------------------------------------------------------------
 
 def cmd_export(args):
-    if not (args.library or args.materialx or args.usd or args.exr):
-        raise Usage("export: give --library LIB.blend, --materialx DIR, --usd DIR and/or --exr DIR")
+    if not (args.library or args.materialx or args.materialx_look or args.usd or args.exr):
+        raise Usage("export: give --library LIB.blend, --materialx DIR, --materialx-look DIR, --usd DIR and/or --exr DIR")
     # Refused before anything is written: an export whose library this Blender lacks.
-    for flag, what, module in ((args.materialx, "--materialx", "MaterialX"), (args.usd, "--usd", "pxr")):
+    for flag, what, module in ((args.materialx, "--materialx", "MaterialX"), (args.materialx_look, "--materialx-look", "MaterialX"),
+                               (args.usd, "--usd", "pxr")):
         if flag and not bundled(module):
             raise Usage(f"export {what}: this Blender ({bpy.app.version_string}) does not bundle the {module} Python module it needs "
                         f"(the bpy 4.2 module ships neither MaterialX nor USD); leave {what} out or use Blender 4.5 or later")
@@ -325,6 +327,9 @@ def cmd_export(args):
             error = export_error.measure(text, params["openpbr"])
             outs.append(write_materialx(text, native.names.inside(args.materialx, stem + ".mtlx"), error, params["openpbr"]))
             said += f"; the MaterialX file's ΔE00 against the model: median {error[0]:.2f}, p95 {error[1]:.2f}, max {error[2]:.2f}"
+        if args.materialx_look:
+            os.makedirs(args.materialx_look, exist_ok=True)
+            outs.extend(mtlx_look.write_look(text, native.names.inside(args.materialx_look, stem + ".look.mtlx")))
         if args.usd:
             os.makedirs(args.usd, exist_ok=True)
             error = export_error.measure(text, params["usd_preview_surface"])
@@ -405,6 +410,7 @@ def build_parser():
     e.add_argument("paints", nargs="+")
     e.add_argument("--library")
     e.add_argument("--materialx")
+    e.add_argument("--materialx-look", help="the full look as MaterialX: DIR/<paint>.look.mtlx reading DIR/<paint>_table.exr by N·V")
     e.add_argument("--usd")
     e.add_argument("--exr")
     e.add_argument("--skip-invalid", action="store_true", help="leave out (and name) paints that cannot be read, instead of failing")
