@@ -225,3 +225,58 @@ def test_the_batch_writes_the_look_and_refuses_without_materialx(modules, tmp_pa
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "export --materialx-look: this Blender" in err[0] and "does not bundle the MaterialX" in err[0], err
     assert not out2.exists() and not (tmp_path / "exr").exists()
+
+
+def _usd_referencing(look, path):
+    """A USD stage whose /Looks references the look's materials (USD's usdMtlx file format
+    plugin reads the .mtlx as a layer), the way a USD pipeline carries a MaterialX file."""
+    from pxr import Usd
+
+    stage = Usd.Stage.CreateNew(path)
+    stage.DefinePrim("/Looks").GetReferences().AddReference(os.path.relpath(look, os.path.dirname(path)), "/MaterialX/Materials")
+    stage.GetRootLayer().Save()
+    return stage
+
+
+def test_what_blenders_usd_import_makes_of_the_look(modules, looks, patch_scene, tmp_path):
+    """Blender imports a USD material's UsdPreviewSurface only: the look's MaterialX network (the
+    `mtlx` render context) comes in as a material of the right name with no node of it — 4.5: no
+    node tree; 5.0, 5.3: an empty one — so nothing of the paint survives; measured here as
+    rendered against the model."""
+    batch, mtlx_look = modules
+    if looks is None:
+        return _refused(mtlx_look)
+    import bpy
+    from conftest import render_reflectance
+
+    scene, obj, mat, cam, sun, path = patch_scene
+    look, _ = looks["gold-metallic"]
+    stage = _usd_referencing(look, str(tmp_path / "look.usda"))
+    from pxr import UsdShade
+
+    usd_mat = UsdShade.Material(stage.GetPrimAtPath("/Looks/gold_metallic_material"))
+    # What USD itself sees: the surface in the mtlx render context, none in the universal one.
+    assert usd_mat and usd_mat.GetSurfaceOutput("mtlx").HasConnectedSource() and not usd_mat.GetSurfaceOutput().HasConnectedSource()
+    before = set(bpy.data.materials)
+    assert bpy.ops.wm.usd_import(filepath=str(tmp_path / "look.usda"), import_all_materials=True) == {"FINISHED"}
+    (imported,) = set(bpy.data.materials) - before
+    assert imported.name == "gold_metallic_material"
+    assert imported.node_tree is None or len(imported.node_tree.nodes) == 0, [n.bl_idname for n in imported.node_tree.nodes]
+    geo = flakelab._native.fidelity_geometries()
+    obj.data.materials[0] = imported
+    try:
+        cycles = [render_reflectance(scene, cam, sun, path, wi, wo) for wi, wo in geo]
+    finally:
+        obj.data.materials[0] = mat
+        bpy.data.materials.remove(imported)
+    _, model = flakelab._native.material_eval(flakelab._native.preset("gold-metallic"), [g[0] for g in geo], [g[1] for g in geo])
+    med, p95, mx = flakelab._native.delta_e_brdf_stats(cycles, model)
+    print(f"\nBlender {bpy.app.version_string}: the look imported through USD renders {cycles[0]} at the first geometry; "
+          f"ΔE00 against the model: median {med:.1f}, p95 {p95:.1f}, max {mx:.1f} over {len(geo)} geometries")
+    # 4.5: Blender's default grey (no nodes: a diffuse 0.8); 5.0, 5.3: black (an empty tree).
+    # A float32 render of a constant BRDF, 1 sample: 1e-6 relative (measured 0.25464791 = 0.8/π).
+    grey = bpy.app.version < (5, 0, 0)
+    for c in cycles:
+        assert c == pytest.approx([0.8 / math.pi] * 3 if grey else [0.0] * 3, rel=1e-6, abs=1e-9), c
+    # Nothing of the paint: measured median 27.7 (4.5), 56.4 (5.0, 5.3); the table material's is 1.16.
+    assert med > 10, "the paint survived the import?"
