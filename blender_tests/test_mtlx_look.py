@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 PRESETS = ("gold-metallic", "silver-metallic")  # mirror-centred gloss (anisotropic), round gloss
+#: ΔE00 median, p95 of the look as MaterialX defines it (GGX) against the model, in-plane fidelity geometries.
+GGX_LOOK = {"gold-metallic": (5.22, 10.18), "silver-metallic": (5.63, 19.18)}
 
 
 @pytest.fixture(scope="module")
@@ -280,3 +282,51 @@ def test_what_blenders_usd_import_makes_of_the_look(modules, looks, patch_scene,
         assert c == pytest.approx([0.8 / math.pi] * 3 if grey else [0.0] * 3, rel=1e-6, abs=1e-9), c
     # Nothing of the paint: measured median 27.7 (4.5), 56.4 (5.0, 5.3); the table material's is 1.16.
     assert med > 10, "the paint survived the import?"
+
+
+def ggx(wi, wo, t, alpha_xy):
+    """MaterialX's GGX microfacet lobe, Fresnel 1, as its specification defines it (single
+    scattering): D G₂/(4 cos σ cos ϑ), anisotropic D in the frame (T, N × T, N), the
+    height-correlated Smith G₂ = 1/(1 + Λ(wi) + Λ(wo)), Λ = (√(1 + (α_x²v_x² + α_y²v_y²)/v_z²) − 1)/2."""
+    n = np.array([0.0, 0.0, 1.0])
+    b = np.cross(n, t)
+    ax, ay = max(alpha_xy[0], 1e-7), max(alpha_xy[1], 1e-7)
+    local = lambda v: (np.dot(v, t), np.dot(v, b), np.dot(v, n))  # noqa: E731
+    h = np.asarray(wi) + np.asarray(wo)
+    hx, hy, hz = local(h / np.linalg.norm(h))
+    d = 1.0 / (math.pi * ax * ay * ((hx / ax) ** 2 + (hy / ay) ** 2 + hz * hz) ** 2)
+    lam = lambda v: (math.sqrt(1 + ((ax * local(v)[0]) ** 2 + (ay * local(v)[1]) ** 2) / local(v)[2] ** 2) - 1) / 2  # noqa: E731
+    return d / (1 + lam(wi) + lam(wo)) / (4 * wi[2] * wo[2])
+
+
+def test_the_look_as_materialx_defines_it_against_the_model(modules, looks):
+    """What the document means, evaluated here (the graph walked, GGX as MaterialX defines it):
+    the cost of GGX at the Beckmann α against the table material Cycles renders, per preset."""
+    _, mtlx_look = modules
+    if looks is None:
+        return _refused(mtlx_look)
+    geo = flakelab._native.fidelity_geometries()
+    for preset, (path, _) in looks.items():
+        mx, doc = _read(mtlx_look, path)
+        p = mx.createValidName(preset)
+        text = flakelab._native.preset(preset)
+        w, h, px = flakelab._native.material_table(text)
+        look, control = [], []
+        for wi, wo in geo:
+            env = _env(0.0, image=bilinear(px, w, h)) | {"viewdirection": -np.asarray(wo)}
+            t = evaluate(doc, f"{p}_T", env)
+            shade = evaluate(doc, f"{p}_table_shade", env) / math.pi
+            lobes = [(evaluate(doc, f"{p}_table_{lobe}", env), evaluate(doc, f"{p}_{lobe}_roughness", env)) for lobe, _ in mtlx_look.LOBES]
+            look.append(list(shade + sum(c * ggx(wi, wo, t, a) for c, a in lobes)))
+            # The control: the same walk with the core's Beckmann lobe (round lobes only).
+            control.append(list(shade + sum(c * flakelab._native.beckmann([wi], [wo], math.sqrt(a[0] * a[1]))[0] for c, a in lobes)))
+        table, model = flakelab._native.material_eval(text, [g[0] for g in geo], [g[1] for g in geo])
+        got, own = flakelab._native.delta_e_brdf_stats(look, model), flakelab._native.delta_e_brdf_stats(table, model)
+        print(f"\n{preset}: the look (GGX at the Beckmann α) against the model: median {got[0]:.2f}, p95 {got[1]:.2f}, max {got[2]:.2f}; "
+              f"the table material (Beckmann): median {own[0]:.2f}, p95 {own[1]:.2f}, max {own[2]:.2f}")
+        if preset == "silver-metallic":  # a round gloss lobe: the walk with Beckmann is the table material
+            # (the walk reads the float32 table in float64 arithmetic; measured 1.7e-6 relative)
+            assert flakelab._native.delta_e_brdf_stats(control, model) == pytest.approx(own, rel=1e-5)
+        # The measured cost of GGX (this MaterialX's only microfacet lobe), 4.5 / 5.0 alike (pure
+        # Python on the core's table): held to 5 %.
+        assert got[:2] == pytest.approx(GGX_LOOK[preset], rel=0.05), (preset, got)
