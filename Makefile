@@ -87,6 +87,8 @@ bench: wheel
 	cargo bench --bench design
 	cargo bench --bench preview
 	cargo bench --bench readings
+	cargo bench --bench export
+	cargo run --release --example export_fit
 	$(VPY) rust/bindings/bench/fit_vs_scipy.py
 	$(VPY) rust/bindings/bench/merl_memory.py
 	$(VPY) blender_tests/bench_ui.py
@@ -94,6 +96,7 @@ bench: wheel
 	$(VPY) blender_tests/bench_render.py 32 blue-metallic
 	$(VPY) blender_tests/bench_material_views.py
 	$(VPY) blender_tests/bench_preview.py
+	$(VPY) blender_tests/bench_export.py
 
 FUZZ_SEED ?= 1
 # Exits 1 with one line per failure; the inputs are in rust/fuzz/findings/.

@@ -3,7 +3,7 @@
 //! geometries, in the plane of incidence and out of it, for the fit's start (the export before it
 //! was fitted) and for the fitted OpenPBR and UsdPreviewSurface parameters, with the fit's time.
 //! Cycles' own renders of the same parameters are measured by `blender_tests/test_exports_fit.py`.
-//! Run: cargo run --release --example export_fit [-- --parameters]
+//! Run: cargo run --release --example export_fit [-- --parameters] [-- --detail]
 
 use flakelab_core::material::delta_e_of_brdf;
 use flakelab_core::material::{
@@ -51,7 +51,6 @@ fn main() {
     }
 }
 
-#[allow(dead_code)]
 fn detail(p: &Effective, o: &OpenPbr) {
     use flakelab_core::instrument::lab_of_reflectance;
     for (s, g, wi, wo) in fidelity_geometries() {

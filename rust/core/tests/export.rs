@@ -1,4 +1,6 @@
-//! The OpenPBR export's parameters against independent expectations: the directional albedos
+//! The standard exports' parameters against independent expectations. The fit: known Principled
+//! parameters recovered, and every preset's fit nearer the model than its start. The start (the
+//! export before it was fitted, `openpbr_start`): the directional albedos
 //! of the shade (a closed form in the Fresnel transmittance, integrated here with its own
 //! Fresnel and a midpoint rule) and of the flakes (a brute-force 2D quadrature of the model over
 //! the hemisphere), the metalness of paints without flakes or without shade, and the coat's
@@ -135,4 +137,98 @@ fn exr_header_text_keeps_latin_1_and_replaces_the_rest() {
     std::fs::remove_file(&path).ok();
     let source = attrs.iter().find(|(k, _)| k == "flakelab:source").map(|(_, v)| v.clone());
     assert_eq!(source.as_deref(), Some("ÿ ? ? é"), "{attrs:?}");
+}
+
+/// A Principled BSDF of known parameters, its values at the fit geometries as the target: the
+/// fit from a start away from them finds them again (the fitting machinery, independent of the
+/// model it is usually pointed at).
+#[test]
+fn the_export_fit_recovers_known_principled_parameters() {
+    use flakelab_core::material::{fit_geometries, fit_standard, principled_eval, CyclesCoat, Distribution, OpenPbr, Standard, Target};
+    let truth = OpenPbr {
+        base_weight: 1.0,
+        base_color: [0.55, 0.35, 0.2],
+        base_metalness: 0.6,
+        specular_weight: 0.0,
+        specular_color: [0.8, 0.9, 1.0],
+        specular_roughness: 0.35,
+        specular_ior: 1.5,
+        coat_weight: 1.0,
+        coat_ior: 1.5,
+        coat_roughness: 0.12,
+        coat_color: [0.95, 0.9, 0.8],
+    };
+    let target =
+        Target::of(fit_geometries(), |wi, wo| principled_eval(&truth, Distribution::MultiscatterGgx, CyclesCoat::Compensated, wi, wo));
+    let start = OpenPbr {
+        base_color: [0.4, 0.4, 0.4],
+        base_metalness: 0.3,
+        specular_color: [1.0; 3],
+        specular_roughness: 0.2,
+        coat_roughness: 0.1,
+        coat_color: [1.0; 3],
+        ..truth
+    };
+    let fit = fit_standard(&target, Standard::OpenPbr, &start);
+    let got = fit.parameters;
+    // 1e-6 absolute on every parameter and ΔE00 below 1e-6 at every fit geometry: the target is in
+    // the family, so only the optimiser's stopping rule is left (measured: 8e-10 and 3e-9).
+    let pairs = [
+        ("metalness", got.base_metalness, truth.base_metalness),
+        ("roughness", got.specular_roughness, truth.specular_roughness),
+        ("coat roughness", got.coat_roughness, truth.coat_roughness),
+    ];
+    for (what, g, t) in pairs.into_iter().chain((0..3).flat_map(|c| {
+        [
+            ("base colour", got.base_color[c], truth.base_color[c]),
+            ("specular colour", got.specular_color[c], truth.specular_color[c]),
+            ("coat colour", got.coat_color[c], truth.coat_color[c]),
+        ]
+    })) {
+        assert!((g - t).abs() < 1e-6, "{what}: {g} against {t}");
+    }
+    assert!(
+        fit.fit_p95 < 1e-6 && fit.fit_median < 1e-6,
+        "ΔE00 of the recovered parameters: median {}, p95 {}",
+        fit.fit_median,
+        fit.fit_p95
+    );
+    assert_eq!((got.coat_ior, got.specular_weight, got.coat_weight), (1.5, 0.0, 1.0), "what OpenPBR's fit holds");
+}
+
+/// The fitted exports of every preset are nearer the model at the fit geometries than their
+/// start (the export before it was fitted), and keep what the standard fixes.
+#[test]
+fn the_fitted_exports_are_nearer_the_model_than_their_start() {
+    use flakelab_core::material::{openpbr, usd_preview, Target};
+    use flakelab_core::presets::{preset, PRESETS};
+    for (name, _) in PRESETS {
+        let p = preset(name).unwrap().effective;
+        let lut = fit_table(&p);
+        let target = Target::of_paint(&p);
+        let start = flakelab_core::material::stats(target.delta_e(&openpbr_start(&p, &lut)));
+        let fit = openpbr(&p, &lut);
+        // The fit lowers the fit geometries' p95 by 1.26× (dark grey) to 3.4× (blue) and their
+        // median by 1.18× (yellow) to 1.87× (gold), measured; 1.1× fails a fit that does little.
+        assert!(
+            fit.fit_p95 * 1.1 < start.1 && fit.fit_median * 1.1 < start.0,
+            "{name}: fitted {} / {} against the start's {} / {}",
+            fit.fit_median,
+            fit.fit_p95,
+            start.0,
+            start.1
+        );
+        assert_eq!(
+            (fit.parameters.coat_ior, fit.parameters.coat_weight, fit.parameters.specular_weight),
+            (p.eta, 1.0, 0.0),
+            "{name}: the binder's coat"
+        );
+        let usd = usd_preview(&p, &lut).parameters;
+        assert_eq!(
+            (usd.coat_ior, usd.coat_color, usd.specular_color),
+            (1.5, [1.0; 3], [1.0; 3]),
+            "{name}: UsdPreviewSurface's fixed coat and tint"
+        );
+        assert!((1.0..=2.5).contains(&usd.specular_ior), "{name}: the USD base's ior {}", usd.specular_ior);
+    }
 }

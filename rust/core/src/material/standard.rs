@@ -243,13 +243,17 @@ pub fn usd_preview(p: &Effective, lut: &MaterialTable) -> StandardFit {
     fit_standard(&Target::of_paint(p), Standard::UsdPreviewSurface, &start)
 }
 
+/// The Levenberg–Marquardt iterations a start may take (the fits converge in 15–40; a USD fit
+/// creeping along the bound of its base IOR may take the rest for 0.01 ΔE00).
+const MAX_ITERATIONS: usize = 40;
+
 fn cost(r: &[f64]) -> f64 {
     0.5 * r.iter().map(|v| v * v).sum::<f64>()
 }
 
 /// Levenberg–Marquardt with every step projected into the bounds and parameters at a bound
-/// whose gradient points outwards held (as `readings::matching::solve` does): at most 100
-/// iterations, stopped when a step gains less than 1e-9 of the cost.
+/// whose gradient points outwards held (as `readings::matching::solve` does): at most
+/// [`MAX_ITERATIONS`], stopped when a step gains less than 1e-9 of the cost.
 fn projected_lm(res: impl Fn(&[f64]) -> Vec<f64>, mut x: Vec<f64>, lo: &[f64], hi: &[f64]) -> (Vec<f64>, f64) {
     let n = x.len();
     for k in 0..n {
@@ -258,7 +262,7 @@ fn projected_lm(res: impl Fn(&[f64]) -> Vec<f64>, mut x: Vec<f64>, lo: &[f64], h
     let mut r = res(&x);
     let mut c = cost(&r);
     let mut lambda = 1e-3;
-    for _ in 0..100 {
+    for _ in 0..MAX_ITERATIONS {
         // Forward differences, stepping inwards at the upper bound.
         let j = {
             let mut j = DMatrix::zeros(r.len(), n);
