@@ -11,8 +11,8 @@ import tempfile
 import time
 
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="flakelab_bench_"))
-import bpy  # noqa: E402
-import addon_utils  # noqa: E402
+import bpy
+import addon_utils
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

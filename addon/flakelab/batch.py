@@ -33,7 +33,7 @@ import time
 import bpy
 import numpy as np
 
-from . import export_error, material, mtlx_look, native, paint as paint_ops, preview, scene as default_scene
+from . import material, mtlx_look, native, paint as paint_ops, preview, scene as default_scene
 from .exports import (  # noqa: F401 (_site_python: the tests')
     _site_python, asset_preview, bundled, material_for, standard_parameters, write_materialx, write_usd,
 )
