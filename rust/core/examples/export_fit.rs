@@ -3,7 +3,7 @@
 //! geometries, in the plane of incidence and out of it, for the fit's start (the export before it
 //! was fitted) and for the fitted OpenPBR and UsdPreviewSurface parameters, with the fit's time.
 //! Cycles' own renders of the same parameters are measured by `blender_tests/test_exports_fit.py`.
-//! Run: cargo run --release --example export_fit [-- --parameters] [-- --detail]
+//! Run: cargo run --release --example export_fit [-- --parameters] [-- --detail] [-- --bound]
 
 use flakelab_core::material::delta_e_of_brdf;
 use flakelab_core::material::{
@@ -20,7 +20,42 @@ fn error(p: &Effective, o: &OpenPbr) -> (f64, f64, f64, f64) {
     (m, q, mo, qo)
 }
 
+/// `--bound`: the lower bound of what a Principled BSDF can do on each preset — fitted at the
+/// fidelity geometries themselves (in plane), from the start and 24 random starts, the best kept.
+/// A diagnostic of the standard's reach, not the export (which never sees those geometries).
+fn bound() {
+    use flakelab_core::material::{fit_standard, Standard, Target};
+    println!("the best Principled BSDF at the in-plane fidelity geometries (fitted there), ΔE00 median / p95");
+    for (name, _) in PRESETS {
+        let p = preset(name).unwrap().effective;
+        let lut = fit_table(&p);
+        let target = Target::of(fidelity_geometries().into_iter().map(|(_, _, wi, wo)| (wi, wo)).collect(), |wi, wo| p.eval(wi, wo));
+        let start = openpbr_start(&p, &lut);
+        let mut rng = flakelab_core::random::SplitMix64(7);
+        let mut best = fit_standard(&target, Standard::OpenPbr, &start);
+        for _ in 0..24 {
+            let mut u = || rng.uniform();
+            let s = OpenPbr {
+                base_color: [u(), u(), u()],
+                base_metalness: u(),
+                specular_color: [u(), u(), u()],
+                specular_roughness: 0.05 + 0.9 * u(),
+                coat_color: [u(), u(), u()],
+                ..start
+            };
+            let f = fit_standard(&target, Standard::OpenPbr, &s);
+            if f.fit_median + f.fit_p95 / 5.0 < best.fit_median + best.fit_p95 / 5.0 {
+                best = f;
+            }
+        }
+        println!("{name:<20} {:5.2} / {:5.2}", best.fit_median, best.fit_p95);
+    }
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--bound") {
+        return bound();
+    }
     let show = std::env::args().any(|a| a == "--parameters");
     println!("ΔE00 median / p95 at the fidelity geometries, in plane | out of plane; the Principled BSDF reference (4.5+)");
     for (name, _) in PRESETS {
