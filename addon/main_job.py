@@ -40,8 +40,9 @@ def main(out):
     steps.append(("exact preview: passes + 3 paints", os.path.join(out, "preview"), time.perf_counter() - t0, rc3))
     t0 = time.perf_counter()
     rc2 = batch.main(["export", paint, "preset:silver-metallic", "preset:white-pearl", "--library", os.path.join(out, "library", "flakelab_paints.blend"),
-                      "--materialx", os.path.join(out, "materialx"), "--usd", os.path.join(out, "usd"), "--exr", os.path.join(out, "tables")])
-    steps.append(("export library, MaterialX, USD, EXR", out, time.perf_counter() - t0, rc2))
+                      "--materialx", os.path.join(out, "materialx"), "--materialx-look", os.path.join(out, "materialx_look"),
+                      "--usd", os.path.join(out, "usd"), "--exr", os.path.join(out, "tables")])
+    steps.append(("export library, MaterialX (+ look), USD, EXR", out, time.perf_counter() - t0, rc2))
     for name, path, s, code in steps:
         print(f"  {name:<34} {s:7.1f} s  {path}{'' if code == 0 else f'  (exit {code})'}")
     print(f"  {'Blender part of the main job':<34} {time.perf_counter() - t_all:7.1f} s")

@@ -9,7 +9,7 @@ fn main() {
         v.iter()
             .map(|x| format!("{x:.6}"))
             .collect::<Vec<_>>()
-            .chunks(8)
+            .chunks(16)
             .map(|c| format!("    {},", c.join(", ")))
             .collect::<Vec<_>>()
             .join("\n")
