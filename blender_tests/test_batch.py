@@ -87,16 +87,34 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
         formats = []
     rc = batch.main(["export", *paints, "--library", str(lib), *formats, "--exr", str(exr)])
     assert rc == 1  # the unknown preset is reported and skipped
-    assert (lib.parent / "blender_assets.cats.txt").read_text().count("Flakelab/Paints") == 1
-    # The library appends into a fresh file with the material intact.
+    cats = (lib.parent / "blender_assets.cats.txt").read_text().splitlines()
+    assert f"{batch.CATALOG_ID}:Flakelab/Paints:Flakelab-Paints" in cats
+    assert f"{batch.PLAIN_CATALOG_ID}:Flakelab/Paints/Principled:Flakelab-Paints-Principled" in cats
+    # The library appends into a fresh file with the materials intact: each paint's Flakelab
+    # material and its plain Principled BSDF copy.
     bpy.ops.wm.read_homefile(use_empty=True)
     with bpy.data.libraries.load(str(lib), assets_only=True) as (src, dst):
-        assert sorted(src.materials) == ["Flakelab gold-metallic", "Flakelab white-pearl"]
+        assert sorted(src.materials) == ["Flakelab gold-metallic", "Flakelab gold-metallic (Principled)",
+                                         "Flakelab white-pearl", "Flakelab white-pearl (Principled)"]
         dst.materials = list(src.materials)
     for m in dst.materials:
-        assert m.asset_data is not None and m.asset_data.catalog_id == batch.CATALOG_ID
         # A rendered preview of the asset size (64 px), not Blender's blank one (measured max 1.0).
         assert tuple(m.preview.image_size) == (64, 64) and max(m.preview.image_pixels_float[:]) > 0.05, "a rendered preview"
+        if m.name.endswith("(Principled)"):
+            # The plain node tree: one Principled BSDF holding the fitted OpenPBR parameters (1e-6:
+            # float32 sockets round values of 0–1.6 by 1e-7 at most), no table, no group.
+            assert m.asset_data is not None and m.asset_data.catalog_id == batch.PLAIN_CATALOG_ID
+            want = flakelab.openpbr_parameters(flakelab._native.preset(m.name.split()[1]))
+            (bsdf,) = [n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled"]
+            assert {n.bl_idname for n in m.node_tree.nodes} == {"ShaderNodeBsdfPrincipled", "ShaderNodeOutputMaterial"}
+            got = {s.name: s.default_value for s in bsdf.inputs if hasattr(s, "default_value")}
+            assert list(got["Base Color"])[:3] == pytest.approx(want["base_color"], abs=1e-6)
+            assert (got["Metallic"], got["Roughness"], got["Coat IOR"], got["Coat Roughness"]) == pytest.approx(
+                (want["base_metalness"], want["specular_roughness"], want["coat_ior"], want["coat_roughness"]), abs=1e-6)
+            assert list(got["Coat Tint"])[:3] == pytest.approx(want["coat_color"], abs=1e-6)
+            assert "median" in m.asset_data.description
+            continue
+        assert m.asset_data is not None and m.asset_data.catalog_id == batch.CATALOG_ID
         assert json.loads(m.flakelab.paint_json)["name"] in m.name
         tex = next(n for n in tree_nodes(m) if n.bl_idname == "ShaderNodeTexImage")
         assert tex.image is not None and tex.image.packed_file is not None

@@ -33,13 +33,16 @@ import time
 import bpy
 import numpy as np
 
-from . import material, mtlx_look, native, paint as paint_ops, preview, scene as default_scene
+from . import export_error, material, mtlx_look, native, paint as paint_ops, preview, scene as default_scene
 from .exports import (  # noqa: F401 (_site_python: the tests')
     _site_python, asset_preview, bundled, material_for, standard_parameters, write_materialx, write_usd,
 )
 
 CATALOG_ID = "0d4a6c1e-5b7f-4a58-9a43-6f1e2b9c7d10"
 CATALOG_PATH = "Flakelab/Paints"
+#: The same paints as plain Principled BSDF materials (the fitted OpenPBR parameters).
+PLAIN_CATALOG_ID = "5c2f8e4a-9d1b-4e73-b6a0-2f7d3c8e1a94"
+PLAIN_CATALOG_PATH = "Flakelab/Paints/Principled"
 
 
 class Usage(Exception):
@@ -318,10 +321,24 @@ def cmd_export(args):
             mats.append(mat)
             outs.append(f"{args.library} (material {mat.name!r})")
         said = ""
-        if args.materialx or args.usd:
+        if args.library or args.materialx or args.usd:
             # The parameters fitted once per paint, with what survives of each standard (the
             # core's figure), written into its file and printed with it.
             fits = standard_parameters(text)
+        if args.library:
+            # The plain node tree, for users who want one: the fitted OpenPBR parameters as a
+            # Principled BSDF, beside the Flakelab material in a catalog of its own.
+            med, p95, _ = fits["openpbr"]["error"]
+            plain = export_error.principled(f"Flakelab {name} (Principled)", fits["openpbr"]["parameters"])
+            asset_preview(plain)
+            plain.asset_mark()
+            plain.asset_data.catalog_id = PLAIN_CATALOG_ID
+            plain.asset_data.description = (f"Flakelab paint '{name}' as a plain Principled BSDF (the fitted OpenPBR parameters; "
+                                            f"ΔE00 against the paint: median {med:.2f}, p95 {p95:.2f})")
+            for tag in ("flakelab", "paint", "principled"):
+                plain.asset_data.tags.new(tag, skip_if_exists=True)
+            mats.append(plain)
+            outs.append(f"{args.library} (material {plain.name!r})")
         if args.materialx:
             os.makedirs(args.materialx, exist_ok=True)
             error = fits["openpbr"]["error"]
@@ -363,9 +380,10 @@ def cmd_export(args):
         native.files.write_text(
             os.path.join(lib_dir, "blender_assets.cats.txt"),
             "# Blender asset catalog definition file (written by Flakelab)\nVERSION 1\n\n"
-            f"{CATALOG_ID}:{CATALOG_PATH}:{CATALOG_PATH.replace('/', '-')}\n",
+            f"{CATALOG_ID}:{CATALOG_PATH}:{CATALOG_PATH.replace('/', '-')}\n"
+            f"{PLAIN_CATALOG_ID}:{PLAIN_CATALOG_PATH}:{PLAIN_CATALOG_PATH.replace('/', '-')}\n",
         )
-        print(f"flakelab export: asset library {args.library} ({len(mats)} materials, catalog {CATALOG_PATH})")
+        print(f"flakelab export: asset library {args.library} ({len(mats)} materials, catalogs {CATALOG_PATH} and {PLAIN_CATALOG_PATH})")
     return done, failed
 
 
