@@ -94,17 +94,17 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
     # material and its plain Principled BSDF copy.
     bpy.ops.wm.read_homefile(use_empty=True)
     with bpy.data.libraries.load(str(lib), assets_only=True) as (src, dst):
-        assert sorted(src.materials) == ["Flakelab gold-metallic", "Flakelab gold-metallic (Principled)",
-                                         "Flakelab white-pearl", "Flakelab white-pearl (Principled)"]
+        assert sorted(src.materials) == ["Flakelab Principled gold-metallic", "Flakelab Principled white-pearl",
+                                         "Flakelab gold-metallic", "Flakelab white-pearl"]
         dst.materials = list(src.materials)
     for m in dst.materials:
         # A rendered preview of the asset size (64 px), not Blender's blank one (measured max 1.0).
         assert tuple(m.preview.image_size) == (64, 64) and max(m.preview.image_pixels_float[:]) > 0.05, "a rendered preview"
-        if m.name.endswith("(Principled)"):
+        if m.name.startswith("Flakelab Principled "):
             # The plain node tree: one Principled BSDF holding the fitted OpenPBR parameters (1e-6:
             # float32 sockets round values of 0–1.6 by 1e-7 at most), no table, no group.
             assert m.asset_data is not None and m.asset_data.catalog_id == batch.PLAIN_CATALOG_ID
-            want = flakelab.openpbr_parameters(flakelab._native.preset(m.name.split()[1]))
+            want = flakelab.openpbr_parameters(flakelab._native.preset(m.name.split()[2]))
             (bsdf,) = [n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled"]
             assert {n.bl_idname for n in m.node_tree.nodes} == {"ShaderNodeBsdfPrincipled", "ShaderNodeOutputMaterial"}
             got = {s.name: s.default_value for s in bsdf.inputs if hasattr(s, "default_value")}

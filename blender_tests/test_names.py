@@ -131,10 +131,11 @@ def test_export_keeps_hostile_names_inside_the_folders(batch, paints, tmp_path, 
         assert sorted(f[: -len(".mtlx")] for f in os.listdir(mtlx)) == got
     if tmp_before is not None:  # the material previews' temporary files stay in Blender's temp folder
         assert all(f.startswith("flakelab_preview_Flakelab") and f.endswith(".png") for f in set(os.listdir(bpy.app.tempdir)) - tmp_before)
-    # Every paint is a material of its own in the library.
+    # Every paint is a material of its own in the library, and a plain Principled BSDF of its own.
     bpy.ops.wm.read_homefile(use_empty=True)
     with bpy.data.libraries.load(str(lib), assets_only=True) as (src, dst):
-        assert len(src.materials) == len(NAMES)
+        plain = [m for m in src.materials if m.startswith("Flakelab Principled ")]
+        assert len(src.materials) == 2 * len(NAMES) and len(plain) == len(NAMES), sorted(src.materials)
 
 
 def test_render_operator_names_files_from_camera_names(material, tmp_path):

@@ -270,8 +270,9 @@ def test_flamenco_job_type_tasks_in_blender_4_3(installed, tmp_path):
     lib = os.path.join(tmp, "out", "library", "flakelab_paints.blend")
     bpy.ops.wm.read_homefile(use_empty=True)
     with bpy.data.libraries.load(lib, assets_only=True) as (src, dst):
-        assert sorted(src.materials) == ["Flakelab gold-metallic", "Flakelab white-pearl"], src.materials
-        dst.materials = list(src.materials)
+        assert sorted(src.materials) == ["Flakelab Principled gold-metallic", "Flakelab Principled white-pearl",
+                                         "Flakelab gold-metallic", "Flakelab white-pearl"], src.materials
+        dst.materials = [m for m in src.materials if not m.startswith("Flakelab Principled ")]
     for m in dst.materials:
         name = m.name[len("Flakelab "):]
         assert m.asset_data is not None and json.loads(m.flakelab.paint_json) == flakelab.preset(name), name

@@ -329,7 +329,8 @@ def cmd_export(args):
             # The plain node tree, for users who want one: the fitted OpenPBR parameters as a
             # Principled BSDF, beside the Flakelab material in a catalog of its own.
             med, p95, _ = fits["openpbr"]["error"]
-            plain = export_error.principled(f"Flakelab {name} (Principled)", fits["openpbr"]["parameters"])
+            # "Principled" before the paint's name, which Blender may cut at 63 bytes.
+            plain = export_error.principled(f"Flakelab Principled {name}", fits["openpbr"]["parameters"])
             asset_preview(plain)
             plain.asset_mark()
             plain.asset_data.catalog_id = PLAIN_CATALOG_ID
