@@ -247,15 +247,19 @@ fn multiscatter(r: f64, mu: f64, fss: Rgb) -> (Rgb, Rgb) {
 }
 
 /// F82-tint Fresnel at cosine c, and its mean (∫ 2c F dc: 1/21 and 1/126 of the two terms).
-fn f82(f0: f64, tint: f64, c: f64) -> f64 {
+/// F0 (clamped) and the F82 term's b = F_Schlick(1/7)·(1 − tint)·7/(6/7)⁶.
+fn f82_terms(f0: f64, tint: f64) -> (f64, f64) {
     let f0 = f0.clamp(0.0, 1.0);
-    let b = (f0 + (1.0 - f0) * (6.0f64 / 7.0).powi(5)) * (7.0 / (6.0f64 / 7.0).powi(6)) * (1.0 - tint.clamp(0.0, 1.0));
+    (f0, (f0 + (1.0 - f0) * (6.0f64 / 7.0).powi(5)) * (7.0 / (6.0f64 / 7.0).powi(6)) * (1.0 - tint.clamp(0.0, 1.0)))
+}
+
+fn f82(f0: f64, tint: f64, c: f64) -> f64 {
+    let (f0, b) = f82_terms(f0, tint);
     let s = (1.0 - c).powi(5);
     (f0 + (1.0 - f0) * s - b * c * (1.0 - c) * s).clamp(0.0, 1.0)
 }
 fn f82_mean(f0: f64, tint: f64) -> f64 {
-    let f0 = f0.clamp(0.0, 1.0);
-    let b = (f0 + (1.0 - f0) * (6.0f64 / 7.0).powi(5)) * (7.0 / (6.0f64 / 7.0).powi(6)) * (1.0 - tint.clamp(0.0, 1.0));
+    let (f0, b) = f82_terms(f0, tint);
     f0 + (1.0 - f0) / 21.0 - b / 126.0
 }
 
