@@ -50,11 +50,12 @@ def _image(data, w, h, channels=4, dtype=np.float32):
 
 # ---- 1. the flat patch: the preview is Eq. 1 × cos × light ----------------------------------
 
+@pytest.mark.parametrize("tracer", ["core", "cycles"])
 @pytest.mark.parametrize("sigma,gamma", [(0, 15), (30, 25), (45, 75), (60, -15), (75, 110)])
-def test_flat_patch_preview_equals_brdf_times_cos_times_light(tmp_path, sigma, gamma):
+def test_flat_patch_preview_equals_brdf_times_cos_times_light(tmp_path, sigma, gamma, tracer):
     """A patch under a sun of 2.5 W/m² (angle 0), orthographic camera: every paint pixel of the
-    preview equals f(wi, wo)·2.5·cos σ to 1e-4 — which checks Cycles' pass (π·pass = E cos σ)
-    and the core's kernel together."""
+    preview equals f(wi, wo)·2.5·cos σ to 1e-4 — which checks the pass (the core's traced one,
+    or Cycles': π·pass = E cos σ) and the core's kernel together."""
     preview = addon("preview")
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
@@ -80,8 +81,9 @@ def test_flat_patch_preview_equals_brdf_times_cos_times_light(tmp_path, sigma, g
     scene.collection.objects.link(sun)
     _look_at(sun, (0, 0, 0))
     text = flakelab.paint_text(flakelab.preset("blue-metallic"))
-    path, summary = preview.render_pass(scene, cam, mat, "patch", (12, 8), path=str(tmp_path / "patch.exr"), samples=1, backdrop_samples=1)
-    assert summary["paint_pixels"] == 96 and summary["lights"] == 1
+    path, summary = preview.render_pass(scene, cam, mat, "patch", (12, 8), path=str(tmp_path / "patch.exr"), samples=1, backdrop_samples=1,
+                                      tracer=tracer)
+    assert summary["paint_pixels"] == 96 and summary["lights"] == 1 and summary["tracer"] == tracer
     pv = _native.Preview(path)
     img = _image(pv.shade_linear(text), 12, 8)
     f = np.array(flakelab.brdf(flakelab.paint_from_text(text), [wi], [wo])[0])
@@ -253,16 +255,20 @@ def _shade(preview, scene, mat, cam):
     return np.array(img.pixels[:], dtype=np.float32)
 
 
-def test_a_pass_puts_back_every_setting_it_touches(small_scene, tmp_path):
-    """Every render setting before and after an exact-preview pass, compared one by one (the
-    colour depth once stayed at 16 bits after a pass: EXR refused 8 while it was restored)."""
+@pytest.mark.parametrize("tracer", ["core", "cycles"])
+def test_a_pass_puts_back_every_setting_it_touches(small_scene, tmp_path, tracer):
+    """Every render setting before and after an exact-preview pass, traced by the core or
+    rendered by Cycles, compared one by one (the colour depth once stayed at 16 bits after a
+    Cycles pass: EXR refused 8 while it was restored)."""
     scene, mat, built = small_scene
     preview = addon("preview")
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_depth = "8"
     scene.render.filepath = "//renders/shot_"
     before = scene_settings(scene)
-    preview.render_pass(scene, built["cameras"]["front"], mat, "front", (32, 24), path=str(tmp_path / "front.exr"), samples=1, backdrop_samples=1)
+    _, summary = preview.render_pass(scene, built["cameras"]["front"], mat, "front", (32, 24), path=str(tmp_path / "front.exr"), samples=1,
+                                     backdrop_samples=1, tracer=tracer)
+    assert summary["tracer"] == tracer
     after = scene_settings(scene)
     changed = {k: (before[k], after.get(k)) for k in before if before[k] != after.get(k)}
     assert not changed and set(after) == set(before), changed

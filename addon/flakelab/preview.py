@@ -70,11 +70,12 @@ def cache_path(view):
     return native.names.inside(cache_dir(), f"{safe}.exr")
 
 
-def render_pass(scene, camera, mat, view, size, path=None, samples=PASS_SAMPLES, backdrop_samples=BACKDROP_SAMPLES, progress=None):
-    """Renders the view's pass (`preview_pass.render`) into the cache, or at `path`. Returns the
-    file's path and the core's summary of it."""
+def render_pass(scene, camera, mat, view, size, path=None, samples=PASS_SAMPLES, backdrop_samples=BACKDROP_SAMPLES, progress=None, tracer=None):
+    """Makes the view's pass (`preview_pass.render`: traced by the core, or Cycles' where the
+    core cannot light the rig) in the cache, or at `path`. Returns the file's path and the
+    core's summary of it."""
     path = path or cache_path(view)
-    key, summary = render(scene, camera, mat, view, size, path, samples, backdrop_samples, progress)
+    key, summary = render(scene, camera, mat, view, size, path, samples, backdrop_samples, progress, tracer)
     state.keys[(path, tuple(size))] = key
     state.loaded.pop(path, None)
     return path, summary

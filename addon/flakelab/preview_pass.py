@@ -15,10 +15,10 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from . import native
+from . import native, preview_trace
 from .scene import Saved, render as render_scene
 
-FORMAT = "flakelab.gbuffer/1"
+FORMAT = "flakelab.gbuffer/2"
 GROUP = "flakelab_"
 #: Directions the environment is importance-sampled into (median cut in the core).
 ENV_DIRECTIONS = 16
@@ -189,14 +189,51 @@ def _exr_multilayer(saved, settings):
     saved.set(settings, "exr_codec", "ZIP")
 
 
-def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_samples=BACKDROP_SAMPLES, progress=None):
-    """Renders the view's pass and backdrop with Cycles and writes the G-buffer file at `path`.
-    Returns the scene's key the pass was made for and the core's summary of the file."""
+def _env_meta(j, e, env_source):
+    # The preview widens a light's lobes by its angular size (core preview.rs, deviation 1).
+    # A region of the environment is a tile of a tessellation, not a disc in the dark:
+    # widened by its tile size (σ² = Ω/4), the 16 lobes add up to a smooth reflection of
+    # a smooth sky, while a small bright region (a sun) stays sharp.
+    return {"kind": "sun", "name": f"environment {j} ({env_source})", "direction": list(Vector(e["direction"]).normalized()),
+            "angle": min(2.0 * math.sqrt(e["solid_angle"]), 3.0)}
+
+
+def _meta(view, key, size, camera, lights):
+    return {"format": FORMAT, "view": view, "scene_key": key, "width": size[0], "height": size[1],
+            "camera": _camera_meta(camera, size), "lights": lights, "paint_index": 1, "group_prefix": GROUP,
+            "made_by": f"Flakelab {native.core.__version__} in Blender {bpy.app.version_string}"}
+
+
+def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_samples=BACKDROP_SAMPLES, progress=None, tracer=None):
+    """Makes the view's G-buffer file at `path`: traced by the core where it lights the rig as
+    Cycles does (`preview_trace`), else rendered by Cycles (`samples` and `backdrop_samples` are
+    the Cycles pass's). `tracer` "core" or "cycles" forces one. Returns the scene's key the pass
+    was made for and the core's summary of the file (with "tracer" and, where Cycles rendered
+    it, "why")."""
     os.makedirs(os.path.dirname(path), exist_ok=True)
     key = scene_key(scene, camera, mat, size)
     paint_objects = _paint_objects(scene, mat)
     if not paint_objects:
         raise ValueError(f"no visible object uses the material {mat.name!r}: nothing to preview in view {view!r}")
+    rig = _lights(scene)
+    why = "asked for" if tracer == "cycles" else preview_trace.unsupported(rig)
+    if tracer == "core" and why is not None:
+        raise ValueError(f"view {view!r}: the core cannot trace this pass: {why}")
+    if why is None:
+        env, env_source = _environment_lights(scene.world, ENV_DIRECTIONS)
+        env = [e for e in env if max(e["irradiance"]) > 0.0]
+        lights = [_light_meta(o) for o in rig] + [_env_meta(j, e, env_source) for j, e in enumerate(env)]
+        if progress:
+            progress(f"{view}: G-buffer traced by the core ({len(lights)} lights)")
+        summary, triangles = preview_trace.trace(scene, camera, mat, size, rig, env, None, _meta(view, key, size, camera, lights), path)
+        summary.update(tracer="core", triangles=triangles)
+        return key, summary
+    if progress:
+        progress(f"{view}: rendering the pass with Cycles ({why})")
+    return key, dict(_render_cycles(scene, camera, mat, view, size, path, key, paint_objects, samples, backdrop_samples, progress), tracer="cycles", why=why)
+
+
+def _render_cycles(scene, camera, mat, view, size, path, key, paint_objects, samples, backdrop_samples, progress):
     vl = bpy.context.view_layer
     saved = Saved()
     tmp = tempfile.mkdtemp(prefix="flakelab_pass_")
@@ -268,11 +305,10 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
         col = bpy.data.collections.new("Flakelab Pass Lights")
         temp_data.append(col)
         scene.collection.children.link(col)
+        env = [e for e in env if max(e["irradiance"]) > 0.0]
         for j, e in enumerate(env):
             irr = e["irradiance"]
             strength = max(irr)
-            if strength <= 0.0:
-                continue
             ld = bpy.data.lights.new(f"Flakelab Env {j}", "SUN")
             temp_data.append(ld)
             # A sun's strength is its irradiance (W/m²) at normal incidence: ∫ L dω of the region.
@@ -285,12 +321,7 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
             d = Vector(e["direction"])
             o.rotation_euler = (-d).to_track_quat("-Z", "Y").to_euler()
             o.lightgroup = f"{GROUP}{len(lights)}"
-            # The preview widens a light's lobes by its angular size (core preview.rs, deviation 1).
-            # A region of the environment is a tile of a tessellation, not a disc in the dark:
-            # widened by its tile size (σ² = Ω/4), the 16 lobes add up to a smooth reflection of
-            # a smooth sky, while a small bright region (a sun) stays sharp.
-            lights.append({"kind": "sun", "name": f"environment {j} ({env_source})", "direction": list(d.normalized()),
-                           "angle": min(2.0 * math.sqrt(e["solid_angle"]), 3.0)})
+            lights.append(_env_meta(j, e, env_source))
         black = bpy.data.worlds.new("Flakelab Pass Black")
         temp_data.append(black)
         if bpy.app.version < (5, 0, 0):
@@ -307,11 +338,7 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
             progress(f"{view}: G-buffer pass ({len(lights)} lights)")
         bpy.context.view_layer.update()
         render_scene(scene)
-        meta = {
-            "format": FORMAT, "view": view, "scene_key": key, "width": size[0], "height": size[1],
-            "camera": _camera_meta(camera, size), "lights": lights, "paint_index": 1, "group_prefix": GROUP,
-            "made_by": f"Flakelab {native.core.__version__} in Blender {bpy.app.version_string}",
-        }
+        meta = _meta(view, key, size, camera, lights)
         summary = native.core.gbuffer_from_blender(os.path.join(tmp, "passes.exr"), json.dumps(meta), path, os.path.join(tmp, "backdrop.exr"))
     finally:
         saved.restore()
@@ -336,4 +363,4 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
             os.rmdir(tmp)
         except OSError:
             pass
-    return key, json.loads(summary)
+    return json.loads(summary)

@@ -4,7 +4,8 @@
 use crate::errors::{self, guarded, to_py};
 use flakelab_core::design::Attribute;
 use flakelab_core::paint::Paint;
-use flakelab_core::preview::gbuffer::GBuffer;
+use flakelab_core::preview::gbuffer::{GBuffer, Meta};
+use flakelab_core::preview::trace;
 use flakelab_core::preview::{self as core, envmap, FrameOptions};
 use pyo3::buffer::PyBuffer;
 use pyo3::prelude::*;
@@ -21,6 +22,55 @@ fn paint(text: &str) -> PyResult<Paint> {
 pub fn gbuffer_from_blender(py: Python<'_>, passes: String, meta_json: String, out: String, backdrop: Option<String>) -> PyResult<String> {
     guarded(py, || {
         let g = GBuffer::from_blender(&passes, backdrop.as_deref(), &meta_json)?;
+        g.write(&out)?;
+        let paint_pixels = g.mask.iter().filter(|&&m| m > 0.0).count();
+        Ok(serde_json::json!({"width": g.meta.width, "height": g.meta.height, "paint_pixels": paint_pixels, "lights": g.meta.lights.len(), "bytes": g.memory_bytes()}).to_string())
+    })?
+    .map_err(to_py)
+}
+
+fn floats<'py>(py: Python<'py>, what: &str, obj: &Bound<'py, PyAny>) -> PyResult<Vec<f32>> {
+    PyBuffer::<f32>::get(obj)
+        .map_err(|e| errors::ParameterError::new_err(format!("{what}: {e} (expected a buffer of float32)")))?
+        .to_vec(py)
+}
+
+/// Traces a view's G-buffer in the core (`preview::trace`) and writes it at `out`, atomically:
+/// `vertices` and `normals` float32, nine per triangle (world space), `objects` uint32, one per
+/// triangle; `setup_json` the tracer's scene (camera frame, light sources, surfaces, world);
+/// `environment` the world's image (float32, bottom row first) or None. Returns the same JSON
+/// summary as `gbuffer_from_blender`.
+#[pyfunction]
+#[pyo3(signature = (vertices, normals, objects, setup_json, meta_json, out, environment=None, env_width=0, env_height=0, env_channels=0))]
+#[allow(clippy::too_many_arguments)]
+pub fn gbuffer_trace(
+    py: Python<'_>,
+    vertices: &Bound<'_, PyAny>,
+    normals: &Bound<'_, PyAny>,
+    objects: &Bound<'_, PyAny>,
+    setup_json: String,
+    meta_json: String,
+    out: String,
+    environment: Option<&Bound<'_, PyAny>>,
+    env_width: usize,
+    env_height: usize,
+    env_channels: usize,
+) -> PyResult<String> {
+    let v = floats(py, "vertices", vertices)?;
+    let n = floats(py, "normals", normals)?;
+    let o = PyBuffer::<u32>::get(objects)
+        .map_err(|e| errors::ParameterError::new_err(format!("objects: {e} (expected a buffer of uint32)")))?
+        .to_vec(py)?;
+    let env = environment.map(|e| floats(py, "environment", e)).transpose()?;
+    let triples = |f: &[f32]| f.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<[f32; 3]>>();
+    let (v, n) = (triples(&v), triples(&n));
+    guarded(py, || {
+        let setup: trace::Setup =
+            serde_json::from_str(&setup_json).map_err(|e| flakelab_core::error::Error::param("trace setup", f64::NAN, e.to_string()))?;
+        let meta: Meta =
+            serde_json::from_str(&meta_json).map_err(|e| flakelab_core::error::Error::param("g-buffer meta", f64::NAN, e.to_string()))?;
+        let env = env.as_deref().map(|p| trace::Environment { pixels: p, width: env_width, height: env_height, channels: env_channels });
+        let g = trace::trace(meta, &setup, &v, &n, &o, env, 0)?;
         g.write(&out)?;
         let paint_pixels = g.mask.iter().filter(|&&m| m > 0.0).count();
         Ok(serde_json::json!({"width": g.meta.width, "height": g.meta.height, "paint_pixels": paint_pixels, "lights": g.meta.lights.len(), "bytes": g.memory_bytes()}).to_string())

@@ -38,6 +38,7 @@ fn plane(lights: Vec<Light>) -> GBuffer {
             made_by: "bench".into(),
         },
         mask: vec![1.0; n],
+        coverage: vec![1.0; n],
         position: vec![[0.0; 3]; n],
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.0; 3]; n],

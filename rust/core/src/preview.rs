@@ -31,6 +31,7 @@ mod kernel;
 mod prepare;
 mod reference;
 pub mod tonemap;
+pub mod trace;
 mod workers;
 
 pub use crate::random::normal_quantile;
@@ -112,6 +113,8 @@ pub struct Preview {
     view: View,
     /// The mask value of each paint pixel.
     edge_flags: Vec<f32>,
+    /// The share of each paint pixel the paint covers.
+    coverage: Vec<f32>,
     backdrop: Vec<[f32; 3]>,
     eta: f64,
     /// The prepared pixels, shared (read-only) with the frame's worker threads.
@@ -138,6 +141,7 @@ impl Preview {
         let mut blocks = vec![Block::default(); blocks_n * nl];
         let mut surface = vec![([0.0f32; 3], [0.0f32, 0.0, 1.0]); pixels.len()];
         let mut edge_flags = vec![0.0f32; pixels.len()];
+        let mut coverage = vec![0.0f32; pixels.len()];
         for (k, &px) in pixels.iter().enumerate() {
             if px == u32::MAX {
                 continue;
@@ -145,6 +149,7 @@ impl Preview {
             let i = px as usize;
             surface[k] = (gb.position[i], gb.normal[i]);
             edge_flags[k] = gb.mask[i];
+            coverage[k] = gb.coverage[i];
             for l in 0..nl {
                 for c in 0..3 {
                     blocks[(k / LANES) * nl + l].e[c][k % LANES] = gb.irradiance[l][i][c];
@@ -157,6 +162,7 @@ impl Preview {
             lights: nl,
             view: View { camera: gb.meta.camera.clone(), rig: gb.meta.lights.clone(), pixels, surface },
             edge_flags,
+            coverage,
             backdrop: gb.backdrop.clone(),
             eta: f64::NAN,
             data: Arc::new(Prepared { blocks, sparkle: Vec::new(), shade: vec![[[0.0; LANES]; 3]; blocks_n] }),
@@ -189,7 +195,7 @@ impl Preview {
             + self.data.sparkle.len() * std::mem::size_of::<SparkleBlock>()
             + self.view.surface.len() * 24
             + self.data.shade.len() * (2 + self.workers.len()) * std::mem::size_of::<[[f32; LANES]; 3]>()
-            + self.view.pixels.len() * 12
+            + self.view.pixels.len() * 16
             + self.backdrop.len() * 12
             + self.linear.len() * 4
             + self.rgba8.len()
@@ -304,8 +310,12 @@ impl Preview {
             }
             let (b, lane) = (k / LANES, k % LANES);
             let i = px as usize * 4;
+            // An edge pixel: the paint's share over the backdrop's (already weighted by its own);
+            // a pixel the paint covers shows the paint alone.
+            let cov = self.coverage[k];
             for c in 0..3 {
-                self.linear[i + c] = self.out[b][c][lane];
+                let paint = self.out[b][c][lane];
+                self.linear[i + c] = if cov >= 1.0 { paint } else { self.linear[i + c] + cov * paint };
             }
         }
         &self.linear

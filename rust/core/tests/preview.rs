@@ -27,6 +27,7 @@ fn flat_patch(wi: [f64; 3], wo: [f64; 3], e0: [f32; 3]) -> GBuffer {
     GBuffer {
         meta: m,
         mask: (0..n).map(|i| if i % 7 == 3 { 0.0 } else { 1.0 }).collect(),
+        coverage: (0..n).map(|i| if i % 7 == 3 { 0.0 } else { 1.0 }).collect(),
         position: (0..n).map(|i| [(i % w) as f32 * 1e-3, (i / w) as f32 * 1e-3, 0.0]).collect(),
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.25, 0.5, 0.75]; n],
@@ -56,6 +57,7 @@ fn sphere(w: usize, h: usize, lights: Vec<(Light, [f32; 3])>) -> GBuffer {
     let mut g = GBuffer {
         meta: meta(w, h, cam, lights.iter().map(|l| l.0.clone()).collect()),
         mask: vec![0.0; n],
+        coverage: vec![0.0; n],
         position: vec![[0.0; 3]; n],
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.1, 0.1, 0.1]; n],
@@ -76,6 +78,7 @@ fn sphere(w: usize, h: usize, lights: Vec<(Light, [f32; 3])>) -> GBuffer {
             let p = [0, 1, 2].map(|k| eye[k] + t * d[k]);
             let i = y * w + x;
             g.mask[i] = 1.0;
+            g.coverage[i] = 1.0;
             g.position[i] = p.map(|v| v as f32);
             g.normal[i] = p.map(|v| v as f32);
             for (l, (light, e)) in lights.iter().enumerate() {

@@ -48,6 +48,7 @@ fn frames_after_the_first_allocate_nothing() {
             made_by: "test".into(),
         },
         mask: vec![1.0; n],
+        coverage: vec![1.0; n],
         position: (0..n).map(|i| [(i % w) as f32 * 1e-3, (i / w) as f32 * 1e-3, 0.0]).collect(),
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.0; 3]; n],

@@ -102,6 +102,7 @@ fn tilted_patch(wi: [f64; 3], wo: [f64; 3], normals: &[[f64; 3]], e0: f32) -> GB
     GBuffer {
         meta: m,
         mask: vec![1.0; n],
+        coverage: vec![1.0; n],
         position: (0..n).map(|i| [i as f32 * 1e-3, 0.0, 0.0]).collect(),
         normal: normals.iter().map(|v| v.map(|x| x as f32)).collect(),
         backdrop: vec![[0.0; 3]; n],

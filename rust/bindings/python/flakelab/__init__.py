@@ -26,6 +26,7 @@ from ._native import (  # noqa: F401  (re-exported API)
     fit_judgement,
     fresnel,
     gbuffer_from_blender,
+    gbuffer_trace,
     standard_view_transform,
 )
 

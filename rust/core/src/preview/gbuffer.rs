@@ -16,7 +16,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::f32::consts::PI;
 
-pub const FORMAT: &str = "flakelab.gbuffer/1";
+pub const FORMAT: &str = "flakelab.gbuffer/2";
+/// The format before the coverage channel; read, with full coverage at every paint pixel.
+pub const FORMAT_1: &str = "flakelab.gbuffer/1";
 
 /// The mask's value at a paint pixel on a silhouette (1 inside the paint, 0 outside).
 pub const EDGE: f32 = 0.5;
@@ -92,7 +94,11 @@ pub struct GBuffer {
     pub mask: Vec<f32>,
     pub position: Vec<[f32; 3]>,
     pub normal: Vec<[f32; 3]>,
-    /// What the pixel shows where it is not paint (the floor, the sky), linear RGB.
+    /// The share of the pixel the paint covers (0–1): the preview shows
+    /// `backdrop + coverage · paint`.
+    pub coverage: Vec<f32>,
+    /// What the pixel shows where it is not paint (the floor, the sky), linear RGB, already
+    /// weighted by the share not covered by paint.
     pub backdrop: Vec<[f32; 3]>,
     /// Per light, per pixel: irradiance E·cos·V (linear RGB, W/m² in Blender's units).
     pub irradiance: Vec<Vec<[f32; 3]>>,
@@ -256,7 +262,8 @@ impl GBuffer {
             }
             None => vec![[0.0; 3]; w * h],
         };
-        let g = GBuffer { meta, mask, position, normal, backdrop, irradiance };
+        let coverage = mask.iter().map(|&m| if m > 0.0 { 1.0 } else { 0.0 }).collect();
+        let g = GBuffer { meta, mask, coverage, position, normal, backdrop, irradiance };
         g.validate(passes)?;
         Ok(g)
     }
@@ -265,6 +272,7 @@ impl GBuffer {
     fn validate(&self, path: &str) -> Result<()> {
         let n = self.meta.width * self.meta.height;
         let sizes_ok = self.mask.len() == n
+            && self.coverage.len() == n
             && self.position.len() == n
             && self.normal.len() == n
             && self.backdrop.len() == n
@@ -277,6 +285,9 @@ impl GBuffer {
             let (x, y) = (i % self.meta.width, i / self.meta.width);
             if !self.backdrop[i].iter().all(|v| v.is_finite()) {
                 return Err(parse_err(path, format!("pixel ({x}, {y}): backdrop not finite")));
+            }
+            if !(0.0..=1.0).contains(&self.coverage[i]) || (self.coverage[i] > 0.0) != (self.mask[i] > 0.0) {
+                return Err(parse_err(path, format!("pixel ({x}, {y}): coverage {} with mask {}", self.coverage[i], self.mask[i])));
             }
             if self.mask[i] == 0.0 {
                 continue;
@@ -300,6 +311,7 @@ impl GBuffer {
         let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
         let mut push = |name: String, v: Vec<f32>| list.push(AnyChannel::new(name.as_str(), FlatSamples::F32(v)));
         push("mask".into(), self.mask.clone());
+        push("coverage".into(), self.coverage.clone());
         for (c, axis) in ["X", "Y", "Z"].iter().enumerate() {
             push(format!("P.{axis}"), self.position.iter().map(|p| p[c]).collect());
             push(format!("N.{axis}"), self.normal.iter().map(|p| p[c]).collect());
@@ -310,7 +322,7 @@ impl GBuffer {
                 push(format!("E{k:02}.{rgb}"), l.iter().map(|p| p[c]).collect());
             }
         }
-        let mut layer = Layer::new((w, h), LayerAttributes::named("flakelab_gbuffer"), Encoding::SMALL_LOSSLESS, AnyChannels::sort(list));
+        let mut layer = Layer::new((w, h), LayerAttributes::named("flakelab_gbuffer"), Encoding::FAST_LOSSLESS, AnyChannels::sort(list));
         let meta = ascii_json(&serde_json::to_string(&self.meta).expect("meta serialises"));
         layer.attributes.other.insert(Text::from("flakelab:meta"), AttributeValue::Text(Text::from(meta.as_str())));
         crate::atomic::write_with(path, |tmp| {
@@ -348,8 +360,13 @@ impl GBuffer {
             Ok(triples(&v, 1.0))
         };
         let irradiance = (0..meta.lights.len()).map(|k| tri(&format!("E{k:02}"))).collect::<Result<Vec<_>>>()?;
-        let g =
-            GBuffer { mask: get("mask")?.clone(), position: tri("P")?, normal: tri("N")?, backdrop: tri("backdrop")?, irradiance, meta };
+        let mask = get("mask")?.clone();
+        let coverage = if meta.format == FORMAT_1 {
+            mask.iter().map(|&m| if m > 0.0 { 1.0 } else { 0.0 }).collect()
+        } else {
+            get("coverage")?.clone()
+        };
+        let g = GBuffer { mask, coverage, position: tri("P")?, normal: tri("N")?, backdrop: tri("backdrop")?, irradiance, meta };
         g.validate(path)?;
         Ok(g)
     }
@@ -369,14 +386,14 @@ impl GBuffer {
     /// Bytes of the pixel data in memory.
     pub fn memory_bytes(&self) -> usize {
         let n = self.meta.width * self.meta.height;
-        n * 4 * (1 + 3 + 3 + 3 + 3 * self.irradiance.len())
+        n * 4 * (2 + 3 + 3 + 3 + 3 * self.irradiance.len())
     }
 }
 
 impl Meta {
-    fn validate(&self, path: &str) -> Result<()> {
-        if self.format != FORMAT {
-            return Err(parse_err(path, format!("format '{}', expected {FORMAT:?}", excerpt(&self.format))));
+    pub(crate) fn validate(&self, path: &str) -> Result<()> {
+        if self.format != FORMAT && self.format != FORMAT_1 {
+            return Err(parse_err(path, format!("format '{}', expected {FORMAT:?} (or {FORMAT_1:?})", excerpt(&self.format))));
         }
         if self.width == 0 || self.height == 0 || self.width.checked_mul(self.height).is_none_or(|n| n > MAX_PIXELS) {
             return Err(parse_err(path, format!("image size {}×{} out of range", self.width, self.height)));

@@ -25,6 +25,7 @@ pub(super) fn small_gbuffer(w: usize, h: usize, lights: Vec<Light>) -> GBuffer {
     GBuffer {
         meta: meta(w, h, lights),
         mask: (0..n).map(|i| [1.0, 0.5, 0.0][i % 3]).collect(),
+        coverage: (0..n).map(|i| [1.0, 0.8, 0.0][i % 3]).collect(),
         position: (0..n).map(|i| [(i % w) as f32 * 1e-2, 0.0, (i / w) as f32 * 1e-2]).collect(),
         normal: (0..n).map(|i| if i % 2 == 0 { [0.0, -1.0, 0.0] } else { [0.6, -0.8, 0.0] }).collect(),
         backdrop: (0..n).map(|i| [0.1 * (i % 4) as f32, 0.2, 0.3]).collect(),

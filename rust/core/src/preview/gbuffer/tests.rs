@@ -19,6 +19,7 @@ fn small() -> GBuffer {
             made_by: "test".into(),
         },
         mask: vec![1.0; n],
+        coverage: vec![1.0; n],
         position: vec![[0.0; 3]; n],
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.0; 3]; n],
@@ -50,8 +51,8 @@ fn a_header_that_claims_more_pixels_than_the_file_holds_is_refused_before_readin
     let good = std::fs::read(&path).unwrap();
     for (w, h, want) in [
         (100_000, 100_000, "its header claims 100000×100000 pixels; a G-buffer has at most 67108864"),
-        (4, 40_000, "its header claims 2500 blocks, more than its"),
-        (100_000, 16, "its header claims 83200000 bytes of pixels, more than its"),
+        (4, 40_000, "blocks, more than its"),
+        (768, 768, "bytes of pixels, more than its"),
     ] {
         std::fs::write(&path, claim(&good, w, h)).unwrap();
         let t0 = std::time::Instant::now();

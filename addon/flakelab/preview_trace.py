@@ -1,0 +1,193 @@
+"""The exact preview's pass traced by the core (`preview::trace` in rust/core): the scene's
+triangles, the camera's image plane, the lights in Cycles' units and the surfaces' base colours,
+taken from Blender as arrays. The core traces the G-buffer (several camera rays per pixel, every
+light's irradiance with its shadow) in a second or two, where a Cycles pass takes tens.
+
+What the core does not light as Cycles would (a spot light, an area light of narrowed spread, a
+light with its own nodes, a light that is not normalised) sends the pass back to Cycles:
+`unsupported` says why. bpy stays here; every number is the core's."""
+
+import json
+import math
+import os
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from . import native
+
+#: Camera rays per pixel along each axis (3 × 3: edges antialiased by coverage).
+AA = 3
+#: Shadow rays per area or point light at a paint pixel, and per environment direction or sun.
+AREA_SAMPLES = 16
+SUN_SAMPLES = 4
+GEOMETRY = {"MESH", "CURVE", "CURVES", "SURFACE", "META", "FONT"}
+
+
+def _strength(d):
+    """A light's colour times its power (W, or W/m² for a sun), its exposure included (4.0+)."""
+    k = d.energy * 2.0 ** getattr(d, "exposure", 0.0)
+    return [c * k for c in d.color]
+
+
+def unsupported(lights):
+    """Why the core cannot light this rig as Cycles does, or None."""
+    for o in lights:
+        d = o.data
+        if d.type == "SPOT":
+            return f"light {o.name!r} is a spot light"
+        if getattr(d, "use_nodes", False):
+            return f"light {o.name!r} has its own shader nodes"
+        if d.type == "AREA" and getattr(d, "spread", math.pi) < math.pi - 1e-6:
+            return f"area light {o.name!r} has a spread of {math.degrees(d.spread):.0f}°"
+        if not getattr(d, "normalize", True):
+            return f"light {o.name!r} is not normalised"
+    return None
+
+
+def source(o):
+    """The tracer's description of a Blender light (world space)."""
+    d = o.data
+    m = o.matrix_world
+    m3 = m.to_3x3()
+    pos = list(m.translation)
+    axis = (m3 @ Vector((0.0, 0.0, -1.0))).normalized()
+    strength = _strength(d)
+    if d.type == "SUN":
+        return {"kind": "sun", "direction": list(-axis), "angle": float(d.angle), "strength": strength}
+    if d.type == "AREA":
+        sy = d.size_y if d.shape in {"RECTANGLE", "ELLIPSE"} else d.size
+        u = m3 @ Vector((d.size, 0.0, 0.0))
+        v = m3 @ Vector((0.0, sy, 0.0))
+        return {"kind": "area", "position": pos, "u": list(u), "v": list(v), "normal": list(axis),
+                "ellipse": d.shape in {"DISK", "ELLIPSE"}, "strength": strength}
+    return {"kind": "point", "position": pos, "radius": float(d.shadow_soft_size), "strength": strength}
+
+
+def frame(scene, camera, size):
+    """The camera's image plane in world space for a `size` image: origin, top-left corner, one
+    pixel right and down, the view axis, and the clip range (Blender's own `view_frame`, which
+    knows the sensor fit, the shift and the aspect)."""
+    r = scene.render
+    old = (r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y)
+    try:
+        r.resolution_x, r.resolution_y, r.resolution_percentage = size[0], size[1], 100
+        r.pixel_aspect_x = r.pixel_aspect_y = 1.0
+        tr, br, bl, tl = camera.data.view_frame(scene=scene)
+    finally:
+        r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y = old
+    m = camera.matrix_world
+    ortho = camera.data.type == "ORTHO"
+    if ortho:
+        # Orthographic rays start on the camera's own plane.
+        tr, bl, tl = (Vector((p.x, p.y, 0.0)) for p in (tr, bl, tl))
+    tl_w, tr_w, bl_w = m @ tl, m @ tr, m @ bl
+    forward = (m.to_3x3() @ Vector((0.0, 0.0, -1.0))).normalized()
+    d = camera.data
+    return {"origin": list(m.translation), "top_left": list(tl_w), "right": list((tr_w - tl_w) / size[0]),
+            "down": list((bl_w - tl_w) / size[1]), "forward": list(forward), "ortho": ortho,
+            "clip_start": float(d.clip_start), "clip_end": float(d.clip_end)}
+
+
+def _albedo(mat):
+    """A backdrop surface's base colour: its Principled or Diffuse BSDF's colour where it is not
+    textured, else the material's viewport colour; 0.8 grey without a material (Cycles' default)."""
+    if mat is None:
+        return [0.8, 0.8, 0.8]
+    nt = mat.node_tree if (getattr(mat, "use_nodes", True) and mat.node_tree is not None) else None
+    for n in (nt.nodes if nt is not None else []):
+        if n.bl_idname in {"ShaderNodeBsdfPrincipled", "ShaderNodeBsdfDiffuse"}:
+            sock = n.inputs["Base Color" if n.bl_idname == "ShaderNodeBsdfPrincipled" else "Color"]
+            if not sock.is_linked:
+                return list(sock.default_value[:3])
+            break
+    return list(mat.diffuse_color[:3])
+
+
+def triangles(scene, paint_material):
+    """Every render-visible surface of `scene` as triangles (instances included): world-space
+    corners and shading normals (nine float32 per triangle each), per triangle its surface
+    index (uint32), and the surfaces (paint, or a backdrop colour per material)."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    surfaces = [{"paint": True, "albedo": [0.0, 0.0, 0.0]}]
+    by_material = {}
+    verts, norms, index = [], [], []
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type not in GEOMETRY or not ob.original.visible_get() or ob.original.hide_render:
+            continue
+        mesh = ob.to_mesh()
+        try:
+            mesh.calc_loop_triangles()
+            nt = len(mesh.loop_triangles)
+            if nt == 0:
+                continue
+            loops = np.empty(3 * nt, dtype=np.int32)
+            mesh.loop_triangles.foreach_get("loops", loops)
+            mat_index = np.empty(nt, dtype=np.int32)
+            mesh.loop_triangles.foreach_get("material_index", mat_index)
+            vert_of_loop = np.empty(len(mesh.loops), dtype=np.int32)
+            mesh.loops.foreach_get("vertex_index", vert_of_loop)
+            co = np.empty(3 * len(mesh.vertices), dtype=np.float32)
+            mesh.vertices.foreach_get("co", co)
+            cn = np.empty(3 * len(mesh.loops), dtype=np.float32)
+            mesh.corner_normals.foreach_get("vector", cn)
+            m = np.array(inst.matrix_world, dtype=np.float64)
+            p = co.reshape(-1, 3)[vert_of_loop[loops]].astype(np.float64)
+            p = p @ m[:3, :3].T + m[:3, 3]
+            n = cn.reshape(-1, 3)[loops].astype(np.float64) @ np.linalg.inv(m[:3, :3])
+            n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+            slots = [s.material for s in ob.material_slots] or [None]
+            ids = []
+            for mat in slots:
+                if mat is not None and mat.original == paint_material:
+                    ids.append(0)
+                    continue
+                key = mat.original.name if mat is not None else None
+                if key not in by_material:
+                    by_material[key] = len(surfaces)
+                    surfaces.append({"paint": False, "albedo": _albedo(mat)})
+                ids.append(by_material[key])
+            verts.append(p.astype(np.float32).ravel())
+            norms.append(n.astype(np.float32).ravel())
+            index.append(np.asarray(ids, dtype=np.uint32)[np.clip(mat_index, 0, len(ids) - 1)])
+        finally:
+            ob.to_mesh_clear()
+    if not verts:
+        return np.zeros(0, np.float32), np.zeros(0, np.float32), np.zeros(0, np.uint32), surfaces
+    return np.concatenate(verts), np.concatenate(norms), np.concatenate(index), surfaces
+
+
+def trace(scene, camera, mat, size, lights_objects, env, env_image, meta, path):
+    """Traces the view's G-buffer into `path`. `env`: the environment's directions (as the Cycles
+    pass makes them: direction, irradiance, solid angle); `env_image`: (strength, image) of the
+    world or None for a uniform one. Returns the core's summary and the triangle count."""
+    from .preview_pass import _environment_rotation, _world_environment
+
+    verts, norms, index, surfaces = triangles(scene, mat)
+    sources = [source(o) for o in lights_objects]
+    for e in env:
+        if max(e["irradiance"]) > 0.0:
+            sources.append({"kind": "sun", "direction": e["direction"], "angle": min(2.0 * math.sqrt(e["solid_angle"] / math.pi), math.radians(179.0)),
+                            "strength": e["irradiance"]})
+    rgb, image = _world_environment(scene.world)
+    setup = {"frame": frame(scene, camera, size), "sources": sources, "objects": surfaces, "world": list(rgb),
+             "world_rotation": _environment_rotation(scene.world), "aa": AA, "area_samples": AREA_SAMPLES, "sun_samples": SUN_SAMPLES}
+    kw = {}
+    if image is not None:
+        w, h = image.size
+        px = np.empty(w * h * image.channels, dtype=np.float32)
+        image.pixels.foreach_get(px)
+        kw = {"environment": px, "env_width": w, "env_height": h, "env_channels": image.channels}
+    dump = os.environ.get("FLAKELAB_TRACE_DUMP")
+    if dump:
+        # The tracer's input, for profiling the core alone: cargo run --release --example trace_dump DIR
+        os.makedirs(dump, exist_ok=True)
+        for name, a in (("v", verts), ("n", norms), ("i", index)):
+            a.tofile(os.path.join(dump, f"{name}.bin"))
+        for name, obj in (("setup", setup), ("meta", meta)):
+            with open(os.path.join(dump, f"{name}.json"), "w", encoding="utf-8") as f:
+                json.dump(obj, f)
+    summary = native.core.gbuffer_trace(verts, norms, index, json.dumps(setup), json.dumps(meta), path, **kw)
+    return json.loads(summary), len(index)

@@ -1,0 +1,426 @@
+//! The exact preview's pass traced by the core ([Ershov2004] Sect. 8 precomputes "for every view
+//! and every pixel, all data required by the local illumination model"): the scene's triangles
+//! in a BVH, camera rays at `aa × aa` points per pixel, and at the pixel's paint point the
+//! irradiance E·cos·V of every light with its shadow. The result is the same G-buffer a Cycles
+//! pass gives ([`GBuffer::from_blender`]), plus the pixel's paint coverage, so edges are
+//! antialiased; the backdrop is shaded here too.
+//!
+//! Lights, in Cycles' units (its `light.cpp` and `kernel/light/*.h`):
+//! - area light of power P and area A: a one-sided Lambertian emitter of radiance P/(πA). Its
+//!   unshadowed irradiance is Lambert's polygon formula, E = L/2 Σ γᵢ n·(Rᵢ×Rᵢ₊₁)/|Rᵢ×Rᵢ₊₁|
+//!   over the light's outline clipped to the surface's upper half (a disk or ellipse as a 32-gon
+//!   of the same area);
+//! - point light of power P: intensity P/4π, E = P cos θ/(4π d²) (exact for a sphere light fully
+//!   above the horizon);
+//! - sun of strength S (W/m², its irradiance at normal incidence) and angular diameter 2α: a
+//!   uniform cap of radiance S/(π sin²α), E = S cos θ where the cap is above the horizon, the
+//!   cap's integral where it straddles it.
+//!
+//! Shadows: E = E₀ · Σ wⱼVⱼ / Σ wⱼ over stratified points of the light (wⱼ the integrand's
+//! cos·cos/r² at each), so a fully lit or fully shadowed pixel has no noise at all and only
+//! penumbrae have some; each pixel's strata are shifted by a hash of the pixel (deterministic).
+//!
+//! Deviation from a Cycles pass, named: the backdrop (every pixel or part of a pixel that is not
+//! paint) is Lambertian — the surface's base colour under the same lights and shadows, the
+//! world's colour where nothing is hit. The floor's faint gloss and the light the paint bounces
+//! onto it, which a Cycles backdrop has, are not in it; the paint itself is shaded exactly.
+
+mod bvh;
+mod lights;
+
+use super::gbuffer::{GBuffer, Meta, EDGE};
+use crate::error::{Error, Result};
+use crate::random::SplitMix64;
+use bvh::Bvh;
+pub use lights::Source;
+use lights::{add, cross, dot, f32s, f64s, norm, scale, sub, unit, Prepared, V3};
+use serde::Deserialize;
+use std::f64::consts::PI;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The camera's image plane in world space, as Blender's `Camera.view_frame` gives it.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Frame {
+    /// The camera's position (perspective rays start here).
+    pub origin: [f64; 3],
+    /// The image's top-left corner on the image plane.
+    pub top_left: [f64; 3],
+    /// One pixel to the right and one pixel down, on the image plane.
+    pub right: [f64; 3],
+    pub down: [f64; 3],
+    /// The view axis (orthographic rays run along it from the image plane).
+    pub forward: [f64; 3],
+    pub ortho: bool,
+    pub clip_start: f64,
+    pub clip_end: f64,
+}
+
+/// What an object is: paint, or a backdrop surface of a base colour.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Surface {
+    pub paint: bool,
+    pub albedo: [f64; 3],
+}
+
+/// The tracer's settings and scene description (JSON from the add-on).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Setup {
+    pub frame: Frame,
+    /// One per light of the G-buffer's rig, in its order.
+    pub sources: Vec<Source>,
+    /// Per object index of the triangles.
+    pub objects: Vec<Surface>,
+    /// The world: its uniform radiance, or the strength the environment image is multiplied by.
+    pub world: [f64; 3],
+    /// The angle (radians) about the vertical by which the image is turned (Blender's Mapping).
+    #[serde(default)]
+    pub world_rotation: f64,
+    /// Camera rays per pixel along each axis (odd: the centre is one of them).
+    #[serde(default = "default_aa")]
+    pub aa: usize,
+    /// Shadow rays per area or point light at a paint pixel (a square: 16 is 4 × 4).
+    #[serde(default = "default_area")]
+    pub area_samples: usize,
+    /// Shadow rays per sun at a paint pixel.
+    #[serde(default = "default_sun")]
+    pub sun_samples: usize,
+}
+
+fn default_aa() -> usize {
+    3
+}
+fn default_area() -> usize {
+    16
+}
+fn default_sun() -> usize {
+    4
+}
+
+/// An equirectangular environment image (bottom row first, 3 or 4 channels).
+pub struct Environment<'a> {
+    pub pixels: &'a [f32],
+    pub width: usize,
+    pub height: usize,
+    pub channels: usize,
+}
+
+struct Scene<'a> {
+    bvh: Bvh,
+    vertices: &'a [[f32; 3]],
+    normals: &'a [[f32; 3]],
+    objects: &'a [u32],
+    surfaces: &'a [Surface],
+    lights: Vec<Prepared>,
+    env: Option<Environment<'a>>,
+    setup: &'a Setup,
+    /// How far shadow rays start off the surface (scales with the scene's extent).
+    offset: f64,
+}
+
+/// A surface point a camera ray found.
+struct Point {
+    p: V3,
+    /// Shading normal, facing the camera.
+    n: V3,
+    /// Geometric normal, facing the camera.
+    ng: V3,
+    object: usize,
+}
+
+impl Scene<'_> {
+    fn hit(&self, o: V3, d: V3) -> Option<Point> {
+        let f = &self.setup.frame;
+        let h = self.bvh.closest(f32s(o), f32s(d), f.clip_start as f32, f.clip_end as f32)?;
+        let t = h.triangle as usize;
+        let (a, b, c) = (f64s(self.vertices[3 * t]), f64s(self.vertices[3 * t + 1]), f64s(self.vertices[3 * t + 2]));
+        let (u, v) = (h.u as f64, h.v as f64);
+        let p = add(scale(a, 1.0 - u - v), add(scale(b, u), scale(c, v)));
+        let mut ng = cross(sub(b, a), sub(c, a));
+        let ln = norm(ng);
+        if !(ln > 0.0) {
+            return None;
+        }
+        ng = scale(ng, 1.0 / ln);
+        let (na, nb, nc) = (f64s(self.normals[3 * t]), f64s(self.normals[3 * t + 1]), f64s(self.normals[3 * t + 2]));
+        let mut n = add(scale(na, 1.0 - u - v), add(scale(nb, u), scale(nc, v)));
+        let l = norm(n);
+        n = if l > 1e-12 { scale(n, 1.0 / l) } else { ng };
+        // Cycles turns both normals of a back face towards the ray.
+        if dot(ng, d) > 0.0 {
+            ng = scale(ng, -1.0);
+            n = scale(n, -1.0);
+        }
+        Some(Point { p, n, ng, object: self.objects[t] as usize })
+    }
+
+    fn visible(&self, from: V3, to_dir: V3, dist: f64) -> bool {
+        !self.bvh.occluded(f32s(from), f32s(to_dir), 0.0, (dist * (1.0 - 1e-5)) as f32)
+    }
+
+    /// Light `l`'s irradiance at `pt` with `m` shadow rays, its strata shifted by two draws.
+    fn irradiance(&self, l: &Prepared, pt: &Point, m: usize, rng: &mut SplitMix64) -> V3 {
+        let origin = add(pt.p, scale(pt.ng, self.offset));
+        let (r1, r2) = (rng.uniform(), rng.uniform());
+        l.irradiance(pt.p, pt.n, origin, m, r1, r2, &|o, d, dist| self.visible(o, d, dist))
+    }
+
+    /// The world seen along `d`.
+    fn background(&self, d: V3) -> V3 {
+        let w = self.setup.world;
+        let Some(env) = &self.env else { return w };
+        let (c, s) = (self.setup.world_rotation.cos(), self.setup.world_rotation.sin());
+        let d = [c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]];
+        // The inverse of `envmap::equirect_direction` (pixel centres at x + 0.5, y + 0.5).
+        let phi = d[1].atan2(d[0]);
+        let el = d[2].clamp(-1.0, 1.0).asin();
+        let x = (PI - phi) / (2.0 * PI) * env.width as f64 - 0.5;
+        let y = (el / PI + 0.5) * env.height as f64 - 0.5;
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let at = |xi: f64, yi: f64| {
+            let xi = (xi as i64).rem_euclid(env.width as i64) as usize;
+            let yi = (yi.max(0.0) as usize).min(env.height - 1);
+            let i = (yi * env.width + xi) * env.channels;
+            [env.pixels[i] as f64, env.pixels[i + 1] as f64, env.pixels[i + 2] as f64]
+        };
+        let mix = |a: V3, b: V3, t: f64| add(scale(a, 1.0 - t), scale(b, t));
+        let v = mix(mix(at(x0, y0), at(x0 + 1.0, y0), fx), mix(at(x0, y0 + 1.0), at(x0 + 1.0, y0 + 1.0), fx), fy);
+        [v[0] * w[0], v[1] * w[1], v[2] * w[2]]
+    }
+
+    fn camera_ray(&self, x: f64, y: f64) -> (V3, V3) {
+        let f = &self.setup.frame;
+        let q = add(f.top_left, add(scale(f.right, x), scale(f.down, y)));
+        if f.ortho {
+            (q, unit(f.forward))
+        } else {
+            (f.origin, unit(sub(q, f.origin)))
+        }
+    }
+}
+
+/// One pixel of the traced G-buffer.
+#[derive(Clone, Default)]
+struct Pixel {
+    mask: f32,
+    coverage: f32,
+    position: [f32; 3],
+    normal: [f32; 3],
+    backdrop: [f32; 3],
+}
+
+impl Scene<'_> {
+    /// What the ray through the pixel's centre sees: 0 nothing, else 1 + the surface's index.
+    fn class(&self, x: usize, y: usize) -> u32 {
+        let (o, d) = self.camera_ray(x as f64 + 0.5, y as f64 + 0.5);
+        self.hit(o, d).map_or(0, |pt| 1 + pt.object as u32)
+    }
+
+    /// One pixel: `full` traces `aa × aa` camera rays (a pixel on an edge), else the centre's.
+    fn pixel(&self, x: usize, y: usize, full: bool, irradiance: &mut [[f32; 3]]) -> Pixel {
+        let setup = self.setup;
+        let aa = if full { setup.aa.max(1) } else { 1 };
+        let mut rng = SplitMix64(((y as u64) << 32 | x as u64) ^ 0x5EED_F1A4_E1AB);
+        let centre = (aa * aa) / 2;
+        let (mut paint, mut surface): (Option<(usize, Point)>, Option<(usize, Point)>) = (None, None);
+        let (mut n_paint, mut n_surface) = (0usize, 0usize);
+        let mut sky = [0.0; 3];
+        for j in 0..aa {
+            for i in 0..aa {
+                let s = j * aa + i;
+                let dist = s.abs_diff(centre);
+                let (o, d) = self.camera_ray(x as f64 + (i as f64 + 0.5) / aa as f64, y as f64 + (j as f64 + 0.5) / aa as f64);
+                match self.hit(o, d) {
+                    Some(pt) if self.surfaces[pt.object].paint => {
+                        n_paint += 1;
+                        if paint.as_ref().is_none_or(|(k, _)| dist < *k) {
+                            paint = Some((dist, pt));
+                        }
+                    }
+                    Some(pt) => {
+                        n_surface += 1;
+                        if surface.as_ref().is_none_or(|(k, _)| dist < *k) {
+                            surface = Some((dist, pt));
+                        }
+                    }
+                    None => sky = add(sky, self.background(d)),
+                }
+            }
+        }
+        let total = (aa * aa) as f64;
+        let mut px = Pixel::default();
+        let mut backdrop = scale(sky, 1.0 / total);
+        if let Some((_, pt)) = &surface {
+            let albedo = self.surfaces[pt.object].albedo;
+            let mut e = [0.0; 3];
+            for l in &self.lights {
+                let m = match l {
+                    Prepared::Sun { .. } => setup.sun_samples.div_ceil(2),
+                    _ => setup.area_samples.div_ceil(4),
+                };
+                e = add(e, self.irradiance(l, pt, m, &mut rng));
+            }
+            let lambert = [albedo[0] * e[0] / PI, albedo[1] * e[1] / PI, albedo[2] * e[2] / PI];
+            backdrop = add(backdrop, scale(lambert, n_surface as f64 / total));
+        }
+        px.backdrop = f32s(backdrop);
+        if let Some((_, pt)) = &paint {
+            px.coverage = (n_paint as f64 / total) as f32;
+            px.mask = if n_paint == aa * aa { 1.0 } else { EDGE };
+            px.position = f32s(pt.p);
+            px.normal = f32s(pt.n);
+            for (l, out) in self.lights.iter().zip(irradiance.iter_mut()) {
+                let m = if matches!(l, Prepared::Sun { .. }) { setup.sun_samples } else { setup.area_samples };
+                *out = f32s(self.irradiance(l, pt, m, &mut rng));
+            }
+        }
+        px
+    }
+}
+
+/// Runs `f(y, row)` over the rows on `threads` threads, a row at a time.
+fn rows_in_parallel<T: Send>(threads: usize, rows: Vec<&mut [T]>, f: impl Fn(usize, &mut [T]) + Sync) {
+    let next = AtomicUsize::new(0);
+    let rows: Vec<std::sync::Mutex<&mut [T]>> = rows.into_iter().map(std::sync::Mutex::new).collect();
+    std::thread::scope(|s| {
+        for _ in 0..threads.max(1) {
+            s.spawn(|| loop {
+                let y = next.fetch_add(1, Ordering::Relaxed);
+                if y >= rows.len() {
+                    break;
+                }
+                let mut row = rows[y].lock().unwrap_or_else(|e| e.into_inner());
+                f(y, &mut row);
+            });
+        }
+    });
+}
+
+fn param(what: &str, reason: String) -> Error {
+    Error::param(what, f64::NAN, reason)
+}
+
+/// Traces a view's G-buffer: `vertices` and `normals` three per triangle (world space),
+/// `objects` one index into `setup.objects` per triangle. `threads` 0: all cores.
+pub fn trace(
+    meta: Meta,
+    setup: &Setup,
+    vertices: &[[f32; 3]],
+    normals: &[[f32; 3]],
+    objects: &[u32],
+    env: Option<Environment<'_>>,
+    threads: usize,
+) -> Result<GBuffer> {
+    meta.validate("<g-buffer meta>")?;
+    let nt = objects.len();
+    if vertices.len() != 3 * nt || normals.len() != 3 * nt {
+        return Err(param(
+            "triangles",
+            format!("{} vertices and {} normals for {nt} triangles (three each)", vertices.len(), normals.len()),
+        ));
+    }
+    if let Some(t) = objects.iter().position(|&o| o as usize >= setup.objects.len()) {
+        return Err(param("triangles", format!("triangle {t} names object {}, of {} objects", objects[t], setup.objects.len())));
+    }
+    if let Some(k) = vertices.iter().chain(normals).position(|v| !v.iter().all(|c| c.is_finite())) {
+        return Err(param("triangles", format!("triangle {}: a vertex or normal is not finite", (k % (3 * nt)) / 3)));
+    }
+    if setup.sources.len() != meta.lights.len() {
+        return Err(param("lights", format!("{} light sources for a rig of {} lights", setup.sources.len(), meta.lights.len())));
+    }
+    if !(1..=15).contains(&setup.aa) || !(1..=1024).contains(&setup.area_samples) || !(1..=1024).contains(&setup.sun_samples) {
+        return Err(param(
+            "samples",
+            format!("aa {} (1–15), area {} and sun {} samples (1–1024)", setup.aa, setup.area_samples, setup.sun_samples),
+        ));
+    }
+    let f = &setup.frame;
+    let finite = |v: &V3| v.iter().all(|c| c.is_finite());
+    if ![f.origin, f.top_left, f.right, f.down, f.forward].iter().all(finite) || !(f.clip_start >= 0.0 && f.clip_end > f.clip_start) {
+        return Err(param("camera", "a camera frame of finite vectors and clip start < clip end is needed".into()));
+    }
+    if setup.sources.iter().any(|s| match s {
+        Source::Area { position, u, v, normal, strength, .. } => {
+            ![*position, *u, *v, *normal, *strength].iter().all(finite) || norm(*normal) == 0.0
+        }
+        Source::Point { position, radius, strength } => !finite(position) || !finite(strength) || !(*radius >= 0.0),
+        Source::Sun { direction, angle, strength } => {
+            !finite(direction) || !finite(strength) || norm(*direction) == 0.0 || !(*angle >= 0.0 && *angle < PI)
+        }
+    }) {
+        return Err(param("lights", "a light with a position, direction, size or strength that is not finite".into()));
+    }
+    if let Some(e) = &env {
+        let n = e.width.checked_mul(e.height).and_then(|n| n.checked_mul(e.channels));
+        if e.width == 0 || e.height == 0 || !(e.channels == 3 || e.channels == 4) || n != Some(e.pixels.len()) {
+            return Err(param("environment", format!("{} floats for a {}×{}×{} image", e.pixels.len(), e.width, e.height, e.channels)));
+        }
+    }
+    let extent = vertices.iter().flat_map(|v| v.iter()).fold(1.0f64, |m, &c| m.max(c.abs() as f64));
+    let scene = Scene {
+        bvh: Bvh::new(vertices),
+        vertices,
+        normals,
+        objects,
+        surfaces: &setup.objects,
+        lights: setup.sources.iter().map(Prepared::new).collect(),
+        env,
+        setup,
+        offset: 2e-5 * extent,
+    };
+    let (w, h, nl) = (meta.width, meta.height, meta.lights.len());
+    let mut pixels = vec![Pixel::default(); w * h];
+    let mut irradiance = vec![[0.0f32; 3]; w * h * nl];
+    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    // First what each pixel's centre sees; then a pixel whose 8 neighbours all see the same
+    // surface (or sky) as it is traced through its centre alone, and one on an edge with
+    // `aa × aa` rays for its coverage.
+    let mut class = vec![0u32; w * h];
+    rows_in_parallel(threads, class.chunks_mut(w).collect(), |y, row: &mut [u32]| {
+        for (x, c) in row.iter_mut().enumerate() {
+            *c = scene.class(x, y);
+        }
+    });
+    let edge = |x: usize, y: usize| {
+        let c = class[y * w + x];
+        (y.saturating_sub(1)..(y + 2).min(h)).any(|yy| (x.saturating_sub(1)..(x + 2).min(w)).any(|xx| class[yy * w + xx] != c))
+    };
+    let next = AtomicUsize::new(0);
+    {
+        // Rows handed out one at a time; each worker writes only its own rows.
+        let rows: Vec<(&mut [Pixel], &mut [[f32; 3]])> = pixels.chunks_mut(w).zip(irradiance.chunks_mut(w * nl.max(1))).collect();
+        let rows: Vec<std::sync::Mutex<(&mut [Pixel], &mut [[f32; 3]])>> = rows.into_iter().map(std::sync::Mutex::new).collect();
+        std::thread::scope(|s| {
+            for _ in 0..threads.max(1) {
+                s.spawn(|| loop {
+                    let y = next.fetch_add(1, Ordering::Relaxed);
+                    if y >= h {
+                        break;
+                    }
+                    let mut row = rows[y].lock().unwrap_or_else(|e| e.into_inner());
+                    let (px, irr) = &mut *row;
+                    for x in 0..w {
+                        let slot = if nl > 0 { &mut irr[x * nl..(x + 1) * nl] } else { &mut [][..] };
+                        px[x] = scene.pixel(x, y, edge(x, y), slot);
+                    }
+                });
+            }
+        });
+    }
+    let g = GBuffer {
+        mask: pixels.iter().map(|p| p.mask).collect(),
+        coverage: pixels.iter().map(|p| p.coverage).collect(),
+        position: pixels.iter().map(|p| p.position).collect(),
+        normal: pixels.iter().map(|p| p.normal).collect(),
+        backdrop: pixels.iter().map(|p| p.backdrop).collect(),
+        irradiance: (0..nl).map(|l| (0..w * h).map(|i| irradiance[i * nl + l]).collect()).collect(),
+        meta,
+    };
+    Ok(g)
+}
+
+#[cfg(test)]
+mod tests;
