@@ -1,5 +1,6 @@
 """Benchmark: the exact preview in real Blender (the bpy module) on the
-default scene's four views at 640×480 — the one-time pass per view, a frame of the core (the
+default scene's four views at 640×480 — the one-time pass per view (traced by the core; then
+loaded and the first frame shown), a frame of the core (the
 scene's rig: 3 area lights + 16 environment directions; and the 3 area lights alone), memory
 per loaded view and per cached file, and a slider move → paint, material and preview image
 updated, end to end. Prints medians. The core's own criterion bench (`cargo bench --bench
@@ -38,8 +39,11 @@ def main():
     print(f"Blender {bpy.app.version_string}, {os.cpu_count()} cores; 640×480; medians over 30 frames")
     for view, cam in built["cameras"].items():
         t0 = time.perf_counter()
-        preview.refresh(bpy.context, mat, cam, 100)
+        _, summary = preview.render_pass(scene, cam, mat, view, (640, 480))
         t_pass = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        preview.refresh(bpy.context, mat, cam, 100)
+        t_show = time.perf_counter() - t0
         pv = preview.state.loaded[preview.cache_path(view)]
         frames = {}
         for sparkle in (False, True):
@@ -53,7 +57,7 @@ def main():
         flakelab._native.Preview(preview.cache_path(view))
         t_load = time.perf_counter() - t
         size = os.path.getsize(preview.cache_path(view))
-        print(f"  {view:<14} pass {t_pass:5.1f} s, {pv.paint_pixels:6d} paint px, 19 lights: frame {frames[False] * 1e3:5.1f} ms "
+        print(f"  {view:<14} pass {t_pass:5.1f} s ({summary['tracer']}), loaded and shown {t_show:4.1f} s, {pv.paint_pixels:6d} paint px, 19 lights: frame {frames[False] * 1e3:5.1f} ms "
               f"(sparkle {frames[True] * 1e3:5.1f} ms); loaded {pv.memory_bytes / 1e6:5.1f} MB, file {size / 1e6:5.1f} MB, read {t_load * 1e3:4.0f} ms")
     # A slider move, end to end: design move + material + preview image, in the view shown last.
     for view in ("three_quarter", "close_up"):

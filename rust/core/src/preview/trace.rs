@@ -160,11 +160,33 @@ impl Scene<'_> {
         !self.bvh.occluded(f32s(from), f32s(to_dir), 0.0, (dist * (1.0 - 1e-5)) as f32)
     }
 
-    /// Light `l`'s irradiance at `pt` with `m` shadow rays, its strata shifted by two draws.
-    fn irradiance(&self, l: &Prepared, pt: &Point, m: usize, rng: &mut SplitMix64) -> V3 {
-        let origin = add(pt.p, scale(pt.ng, self.offset));
+    /// Light `l`'s irradiance at `pt`: `e0` unshadowed, times its share not shadowed from `m`
+    /// shadow rays, the strata shifted by two draws.
+    fn irradiance(&self, l: &Prepared, pt: &Point, e0: V3, m: usize, rng: &mut SplitMix64) -> V3 {
         let (r1, r2) = (rng.uniform(), rng.uniform());
-        l.irradiance(pt.p, pt.n, origin, m, r1, r2, &|o, d, dist| self.visible(o, d, dist))
+        if e0.iter().all(|&v| v <= 0.0) {
+            return [0.0; 3];
+        }
+        let origin = add(pt.p, scale(pt.ng, self.offset));
+        scale(e0, l.share(pt.p, pt.n, origin, m, r1, r2, &|o, d, dist| self.visible(o, d, dist)))
+    }
+
+    /// Every light's irradiance at `pt` into `out`, each sun (environment direction) with
+    /// `suns` shadow rays and each area or point light with `areas`, but one ray for a light
+    /// that gives less than 1 % of the point's unshadowed irradiance: the rays go where the
+    /// light is.
+    fn lighting(&self, pt: &Point, suns: usize, areas: usize, rng: &mut SplitMix64, mut out: impl FnMut(usize, V3)) {
+        let lum = |e: V3| 0.2126 * e[0] + 0.7152 * e[1] + 0.0722 * e[2];
+        let e0: Vec<V3> = self.lights.iter().map(|l| l.unshadowed(pt.p, pt.n)).collect();
+        let total: f64 = e0.iter().map(|e| lum(*e)).sum();
+        for (k, (l, e)) in self.lights.iter().zip(&e0).enumerate() {
+            let m = match l {
+                _ if lum(*e) < 0.01 * total => 1,
+                Prepared::Sun { .. } => suns,
+                _ => areas,
+            };
+            out(k, self.irradiance(l, pt, *e, m, rng));
+        }
     }
 
     /// The world seen along `d`.
@@ -256,13 +278,7 @@ impl Scene<'_> {
         if let Some((_, pt)) = &surface {
             let albedo = self.surfaces[pt.object].albedo;
             let mut e = [0.0; 3];
-            for l in &self.lights {
-                let m = match l {
-                    Prepared::Sun { .. } => setup.sun_samples.div_ceil(2),
-                    _ => setup.area_samples.div_ceil(4),
-                };
-                e = add(e, self.irradiance(l, pt, m, &mut rng));
-            }
+            self.lighting(pt, setup.sun_samples.div_ceil(2), setup.area_samples.div_ceil(4), &mut rng, |_, v| e = add(e, v));
             let lambert = [albedo[0] * e[0] / PI, albedo[1] * e[1] / PI, albedo[2] * e[2] / PI];
             backdrop = add(backdrop, scale(lambert, n_surface as f64 / total));
         }
@@ -272,10 +288,7 @@ impl Scene<'_> {
             px.mask = if n_paint == aa * aa { 1.0 } else { EDGE };
             px.position = f32s(pt.p);
             px.normal = f32s(pt.n);
-            for (l, out) in self.lights.iter().zip(irradiance.iter_mut()) {
-                let m = if matches!(l, Prepared::Sun { .. }) { setup.sun_samples } else { setup.area_samples };
-                *out = f32s(self.irradiance(l, pt, m, &mut rng));
-            }
+            self.lighting(pt, setup.sun_samples, setup.area_samples, &mut rng, |k, v| irradiance[k] = f32s(v));
         }
         px
     }

@@ -35,10 +35,25 @@ pub struct Hit {
     pub v: f32,
 }
 
+/// A node of the 4-wide hierarchy the walk uses: its children's boxes side by side, so one SIMD
+/// slab test tries all four [Wald2008].
+#[derive(Debug, Clone, Copy)]
+struct Wide {
+    lo: [f32x4; 3],
+    hi: [f32x4; 3],
+    /// Per child: a wide node's index (`count` 0), or a leaf's first triangle and count.
+    child: [u32; 4],
+    count: [u32; 4],
+    /// The slots in use, as bits.
+    used: i32,
+}
+
 pub struct Bvh {
-    nodes: Vec<Node>,
+    wide: Vec<Wide>,
     tris: Vec<Tri>,
 }
+
+use wide::{f32x4, CmpLe};
 
 const BINS: usize = 12;
 const LEAF: usize = 4;
@@ -85,68 +100,10 @@ impl Bounds {
 }
 
 impl Bvh {
-    /// Builds the hierarchy over `vertices` (three per triangle). Degenerate triangles are kept
-    /// (they are never hit).
+    /// Builds the hierarchy over `vertices` (three per triangle): a binary SAH tree, collapsed
+    /// into 4-wide nodes. Degenerate triangles are kept (they are never hit).
     pub fn new(vertices: &[[f32; 3]]) -> Bvh {
-        let n = vertices.len() / 3;
-        let mut boxes = Vec::with_capacity(n);
-        let mut centres = Vec::with_capacity(n);
-        for t in 0..n {
-            let mut b = Bounds::EMPTY;
-            for k in 0..3 {
-                b.grow(vertices[3 * t + k]);
-            }
-            centres.push([(b.lo[0] + b.hi[0]) * 0.5, (b.lo[1] + b.hi[1]) * 0.5, (b.lo[2] + b.hi[2]) * 0.5]);
-            boxes.push(b);
-        }
-        let mut order: Vec<u32> = (0..n as u32).collect();
-        let mut nodes = Vec::with_capacity(2 * n.max(1));
-        nodes.push(Node { lo: [0.0; 3], hi: [0.0; 3], first: 0, count: 0, right: 0, axis: 0 });
-        // (node, start, end) still to split
-        let mut todo = vec![(0usize, 0usize, n, 0usize)];
-        while let Some((node, start, end, depth)) = todo.pop() {
-            let mut b = Bounds::EMPTY;
-            let mut cb = Bounds::EMPTY;
-            for &t in &order[start..end] {
-                b.join(&boxes[t as usize]);
-                cb.grow(centres[t as usize]);
-            }
-            nodes[node].lo = b.lo;
-            nodes[node].hi = b.hi;
-            let count = end - start;
-            // Depth is bounded so that a walk's stack (one entry per level, plus one) never fills.
-            let split = if count <= LEAF || depth >= MAX_DEPTH {
-                None
-            } else {
-                best_split(&order[start..end], &boxes, &centres, &cb, b.area(), count)
-            };
-            let Some((axis, at)) = split else {
-                nodes[node].first = start as u32;
-                nodes[node].count = count as u32;
-                continue;
-            };
-            // Partition by the bin the centre falls in.
-            let (lo, ext) = (cb.lo[axis], cb.hi[axis] - cb.lo[axis]);
-            let bin = |t: u32| (((centres[t as usize][axis] - lo) / ext * BINS as f32) as usize).min(BINS - 1);
-            let slice = &mut order[start..end];
-            let mut i = 0;
-            for j in 0..slice.len() {
-                if bin(slice[j]) < at {
-                    slice.swap(i, j);
-                    i += 1;
-                }
-            }
-            let mid = start + i;
-            let left = nodes.len();
-            nodes.push(Node { lo: [0.0; 3], hi: [0.0; 3], first: 0, count: 0, right: 0, axis: 0 });
-            let right = nodes.len();
-            nodes.push(Node { lo: [0.0; 3], hi: [0.0; 3], first: 0, count: 0, right: 0, axis: 0 });
-            nodes[node].first = left as u32;
-            nodes[node].right = right as u32;
-            nodes[node].axis = axis as u32;
-            todo.push((left, start, mid, depth + 1));
-            todo.push((right, mid, end, depth + 1));
-        }
+        let (nodes, order) = binary(vertices);
         let tris = order
             .iter()
             .map(|&t| {
@@ -154,9 +111,72 @@ impl Bvh {
                 Tri { v0: a, e1: sub(b, a), e2: sub(c, a), id: t }
             })
             .collect();
-        Bvh { nodes, tris }
+        Bvh { wide: collapse(&nodes), tris }
     }
+}
 
+/// The binary SAH tree (nodes, the root first) and the triangles' order its leaves index.
+fn binary(vertices: &[[f32; 3]]) -> (Vec<Node>, Vec<u32>) {
+    let n = vertices.len() / 3;
+    let mut boxes = Vec::with_capacity(n);
+    let mut centres = Vec::with_capacity(n);
+    for t in 0..n {
+        let mut b = Bounds::EMPTY;
+        for k in 0..3 {
+            b.grow(vertices[3 * t + k]);
+        }
+        centres.push([(b.lo[0] + b.hi[0]) * 0.5, (b.lo[1] + b.hi[1]) * 0.5, (b.lo[2] + b.hi[2]) * 0.5]);
+        boxes.push(b);
+    }
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    let mut nodes = Vec::with_capacity(2 * n.max(1));
+    nodes.push(Node { lo: [0.0; 3], hi: [0.0; 3], first: 0, count: 0, right: 0, axis: 0 });
+    // (node, start, end) still to split
+    let mut todo = vec![(0usize, 0usize, n, 0usize)];
+    while let Some((node, start, end, depth)) = todo.pop() {
+        let mut b = Bounds::EMPTY;
+        let mut cb = Bounds::EMPTY;
+        for &t in &order[start..end] {
+            b.join(&boxes[t as usize]);
+            cb.grow(centres[t as usize]);
+        }
+        nodes[node].lo = b.lo;
+        nodes[node].hi = b.hi;
+        let count = end - start;
+        // Depth is bounded so that a walk's stack (one entry per level, plus one) never fills.
+        let split =
+            if count <= LEAF || depth >= MAX_DEPTH { None } else { best_split(&order[start..end], &boxes, &centres, &cb, b.area(), count) };
+        let Some((axis, at)) = split else {
+            nodes[node].first = start as u32;
+            nodes[node].count = count as u32;
+            continue;
+        };
+        // Partition by the bin the centre falls in.
+        let (lo, ext) = (cb.lo[axis], cb.hi[axis] - cb.lo[axis]);
+        let bin = |t: u32| (((centres[t as usize][axis] - lo) / ext * BINS as f32) as usize).min(BINS - 1);
+        let slice = &mut order[start..end];
+        let mut i = 0;
+        for j in 0..slice.len() {
+            if bin(slice[j]) < at {
+                slice.swap(i, j);
+                i += 1;
+            }
+        }
+        let mid = start + i;
+        let left = nodes.len();
+        nodes.push(Node { lo: [0.0; 3], hi: [0.0; 3], first: 0, count: 0, right: 0, axis: 0 });
+        let right = nodes.len();
+        nodes.push(Node { lo: [0.0; 3], hi: [0.0; 3], first: 0, count: 0, right: 0, axis: 0 });
+        nodes[node].first = left as u32;
+        nodes[node].right = right as u32;
+        nodes[node].axis = axis as u32;
+        todo.push((left, start, mid, depth + 1));
+        todo.push((right, mid, end, depth + 1));
+    }
+    (nodes, order)
+}
+
+impl Bvh {
     /// The nearest hit along `o + t d` for t in (tmin, tmax).
     pub fn closest(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> Option<Hit> {
         let mut best: Option<Hit> = None;
@@ -185,35 +205,91 @@ impl Bvh {
         if self.tris.is_empty() {
             return;
         }
-        let inv = [1.0 / d[0], 1.0 / d[1], 1.0 / d[2]];
-        let mut stack = [0u32; 64];
+        let o4 = [f32x4::splat(o[0]), f32x4::splat(o[1]), f32x4::splat(o[2])];
+        let inv4 = [f32x4::splat(1.0 / d[0]), f32x4::splat(1.0 / d[1]), f32x4::splat(1.0 / d[2])];
+        let mut stack = [0u32; 3 * MAX_DEPTH + 4];
         let mut top = 1;
         while top > 0 {
             top -= 1;
-            let node = &self.nodes[stack[top] as usize];
-            if !slab(node, o, inv, tmin, *far) {
-                continue;
+            let node = &self.wide[stack[top] as usize];
+            let (mut t0, mut t1) = (f32x4::splat(tmin), f32x4::splat(*far));
+            for c in 0..3 {
+                let a = (node.lo[c] - o4[c]) * inv4[c];
+                let b = (node.hi[c] - o4[c]) * inv4[c];
+                // NaN-aware: a NaN (0·∞ on a box face) leaves the bounds as they were.
+                t0 = t0.max(a.min(b));
+                t1 = t1.min(a.max(b));
             }
-            if node.count > 0 {
-                for tri in &self.tris[node.first as usize..(node.first + node.count) as usize] {
-                    if let Some((t, u, v)) = intersect(tri, o, d, tmin, *far) {
-                        *far = t;
-                        if on_hit(tri, t, u, v) {
-                            return;
+            let mut hits = t0.cmp_le(t1).move_mask() & node.used;
+            while hits != 0 {
+                let k = hits.trailing_zeros() as usize;
+                hits &= hits - 1;
+                if node.count[k] > 0 {
+                    let first = node.child[k] as usize;
+                    for tri in &self.tris[first..first + node.count[k] as usize] {
+                        if let Some((t, u, v)) = intersect(tri, o, d, tmin, *far) {
+                            *far = t;
+                            if on_hit(tri, t, u, v) {
+                                return;
+                            }
                         }
                     }
+                } else {
+                    stack[top] = node.child[k];
+                    top += 1;
                 }
-            } else {
-                // The nearer child last, so that it is visited first.
-                let (l, r) = (node.first, node.right);
-                let near_left = d[node.axis as usize] >= 0.0;
-                let (a, b) = if near_left { (r, l) } else { (l, r) };
-                stack[top] = a;
-                stack[top + 1] = b;
-                top += 2;
             }
         }
     }
+}
+
+/// The binary tree as 4-wide nodes: each takes its node's two children and opens the largest
+/// interior one among them until it holds four.
+fn collapse(nodes: &[Node]) -> Vec<Wide> {
+    let empty = Bounds::EMPTY;
+    let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
+    // (binary node, wide slot to fill)
+    let mut todo = vec![(0usize, 0usize)];
+    wide.push(Wide { lo: [f32x4::splat(0.0); 3], hi: [f32x4::splat(0.0); 3], child: [0; 4], count: [0; 4], used: 0 });
+    while let Some((b, w)) = todo.pop() {
+        // A binary leaf has no right child (an interior node's is never the root, 0).
+        let leaf = |k: usize| nodes[k].right == 0;
+        let mut kids: Vec<usize> = if leaf(b) { vec![b] } else { vec![nodes[b].first as usize, nodes[b].right as usize] };
+        while kids.len() < 4 {
+            let open = kids
+                .iter()
+                .enumerate()
+                .filter(|(_, &k)| !leaf(k))
+                .max_by(|a, c| area(&nodes[*a.1]).total_cmp(&area(&nodes[*c.1])))
+                .map(|(i, _)| i);
+            let Some(i) = open else { break };
+            let k = kids.swap_remove(i);
+            kids.push(nodes[k].first as usize);
+            kids.push(nodes[k].right as usize);
+        }
+        let (mut lo, mut hi) = ([[empty.lo[0]; 4]; 3], [[empty.hi[0]; 4]; 3]);
+        let (mut child, mut count) = ([0u32; 4], [0u32; 4]);
+        for (slot, &k) in kids.iter().enumerate() {
+            for c in 0..3 {
+                lo[c][slot] = nodes[k].lo[c];
+                hi[c][slot] = nodes[k].hi[c];
+            }
+            if leaf(k) {
+                child[slot] = nodes[k].first;
+                count[slot] = nodes[k].count;
+            } else {
+                child[slot] = wide.len() as u32;
+                todo.push((k, wide.len()));
+                wide.push(Wide { lo: [f32x4::splat(0.0); 3], hi: [f32x4::splat(0.0); 3], child: [0; 4], count: [0; 4], used: 0 });
+            }
+        }
+        wide[w] = Wide { lo: lo.map(f32x4::new), hi: hi.map(f32x4::new), child, count, used: (1 << kids.len()) - 1 };
+    }
+    wide
+}
+
+fn area(n: &Node) -> f32 {
+    Bounds { lo: n.lo, hi: n.hi }.area()
 }
 
 /// The SAH's best (axis, bin boundary) over `BINS` bins of the centres, or None when no split
@@ -256,26 +332,6 @@ fn best_split(order: &[u32], boxes: &[Bounds], centres: &[[f32; 3]], cb: &Bounds
     }
     // A leaf costs `count` tests over the whole area; a split one traversal more.
     (best.0 < area * (count as f32 - 1.0)).then_some((best.1, best.2))
-}
-
-fn slab(n: &Node, o: [f32; 3], inv: [f32; 3], tmin: f32, tmax: f32) -> bool {
-    // Written out per axis: comparisons, so that a NaN (0·∞ on a box face) leaves the bounds
-    // as they were.
-    let (mut t0, mut t1) = (tmin, tmax);
-    let mut axis = |lo: f32, hi: f32, o: f32, inv: f32| {
-        let (a, b) = ((lo - o) * inv, (hi - o) * inv);
-        let (near, far) = if a < b { (a, b) } else { (b, a) };
-        if near > t0 {
-            t0 = near;
-        }
-        if far < t1 {
-            t1 = far;
-        }
-    };
-    axis(n.lo[0], n.hi[0], o[0], inv[0]);
-    axis(n.lo[1], n.hi[1], o[1], inv[1]);
-    axis(n.lo[2], n.hi[2], o[2], inv[2]);
-    t0 <= t1
 }
 
 /// Möller–Trumbore: (t, u, v) of the hit in (tmin, tmax), two-sided.
@@ -357,8 +413,8 @@ mod tests {
                 v.extend_from_slice(&[[x, y, 1.0], [x + 0.05, y, 1.0], [x, y + 0.05, 1.0]]);
             }
         }
-        let bvh = Bvh::new(&v);
-        let biggest = bvh.nodes.iter().filter(|n| n.count > 0).map(|n| n.count).max().unwrap();
+        let (nodes, _) = binary(&v);
+        let biggest = nodes.iter().filter(|n| n.count > 0).map(|n| n.count).max().unwrap();
         assert!(biggest <= 2 * LEAF as u32, "a leaf of {biggest} triangles");
     }
 

@@ -254,24 +254,41 @@ fn grid_first(k: usize) -> [usize; 4] {
 }
 
 impl Prepared {
-    /// The irradiance E·cos·V (RGB) of the light at `p` (shading normal `ns`), `m` shadow rays
-    /// from `origin` (a square number for area and point lights) tested by `visible(origin,
+    /// E₀, the light's irradiance (RGB) at `p` with shading normal `ns`, unshadowed.
+    pub(super) fn unshadowed(&self, p: V3, ns: V3) -> V3 {
+        match self {
+            Prepared::Area { centre, normal, outline, radiance, .. } => {
+                if dot(sub(p, *centre), *normal) <= 0.0 {
+                    return [0.0; 3];
+                }
+                scale(*radiance, polygon_irradiance(outline, p, ns))
+            }
+            Prepared::Point { position, intensity, .. } => {
+                let r = sub(*position, p);
+                let d = norm(r);
+                let c = dot(r, ns) / d;
+                if c <= 0.0 {
+                    return [0.0; 3];
+                }
+                scale(*intensity, c / (d * d))
+            }
+            Prepared::Sun { direction, half_angle, strength, cap, .. } => {
+                scale(*strength, cap_irradiance(*direction, cap, *half_angle, ns))
+            }
+        }
+    }
+
+    /// The share of E₀ that is not shadowed at `p` (shading normal `ns`): `m` shadow rays from
+    /// `origin` (a square number for area and point lights) tested by `visible(origin,
     /// direction, distance)`, strata shifted by `(r1, r2)`.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn irradiance(&self, p: V3, ns: V3, origin: V3, m: usize, r1: f64, r2: f64, visible: &impl Fn(V3, V3, f64) -> bool) -> V3 {
+    pub(super) fn share(&self, p: V3, ns: V3, origin: V3, m: usize, r1: f64, r2: f64, visible: &impl Fn(V3, V3, f64) -> bool) -> f64 {
         let k = (m as f64).sqrt().round().max(1.0) as usize;
         let strata = |i: usize| (((i % k) as f64 + r1) / k as f64, ((i / k) as f64 + r2) / k as f64);
         let first = if k >= 4 { grid_first(k) } else { [0; 4] };
         let first: &[usize] = if k >= 4 { &first } else { &[] };
         match self {
-            Prepared::Area { centre, u, v, normal, ellipse, outline, radiance } => {
-                if dot(sub(p, *centre), *normal) <= 0.0 {
-                    return [0.0; 3];
-                }
-                let e = polygon_irradiance(outline, p, ns);
-                if e <= 0.0 {
-                    return [0.0; 3];
-                }
+            Prepared::Area { centre, u, v, normal, ellipse, .. } => {
                 let sample = |i: usize| {
                     let (s, t) = strata(i);
                     let (a, b) = if *ellipse {
@@ -285,16 +302,10 @@ impl Prepared {
                     let w = scale(r, 1.0 / d);
                     Some((dot(w, ns).max(0.0) * (-dot(w, *normal)).max(0.0) / (d * d), w, d))
                 };
-                scale(*radiance, e * visible_share(k * k, first, origin, sample, visible))
+                visible_share(k * k, first, origin, sample, visible)
             }
-            Prepared::Point { position, radius, intensity } => {
-                let r = sub(*position, p);
-                let d = norm(r);
-                let c = dot(r, ns) / d;
-                if c <= 0.0 {
-                    return [0.0; 3];
-                }
-                let (b1, b2) = basis(scale(r, 1.0 / d));
+            Prepared::Point { position, radius, .. } => {
+                let (b1, b2) = basis(unit(sub(*position, p)));
                 let sample = |i: usize| {
                     let (s, t) = strata(i);
                     let (x, y) = concentric(s, t);
@@ -304,13 +315,9 @@ impl Prepared {
                     Some((dot(w, ns).max(0.0), w, dd))
                 };
                 let n = if *radius > 0.0 { k * k } else { 1 };
-                scale(*intensity, c / (d * d) * visible_share(n, if n > 1 { first } else { &[] }, origin, sample, visible))
+                visible_share(n, if n > 1 { first } else { &[] }, origin, sample, visible)
             }
-            Prepared::Sun { direction, half_angle, strength, frame, cap } => {
-                let e = cap_irradiance(*direction, cap, *half_angle, ns);
-                if e <= 0.0 {
-                    return [0.0; 3];
-                }
+            Prepared::Sun { direction, half_angle, frame, .. } => {
                 let cos_a = half_angle.cos();
                 let n = if *half_angle > 0.0 { m.max(1) } else { 1 };
                 let sample = |i: usize| {
@@ -321,7 +328,7 @@ impl Prepared {
                     Some((dot(w, ns).max(0.0), w, 1e30))
                 };
                 let first = [0, n / 2];
-                scale(*strength, e * visible_share(n, if n >= 4 { &first } else { &[] }, origin, sample, visible))
+                visible_share(n, if n >= 4 { &first } else { &[] }, origin, sample, visible)
             }
         }
     }
