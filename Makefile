@@ -86,6 +86,7 @@ bench: wheel
 	cargo bench --bench fit
 	cargo bench --bench design
 	cargo bench --bench preview
+	cargo bench --bench trace
 	cargo bench --bench readings
 	cargo bench --bench export
 	cargo run --release --example export_fit

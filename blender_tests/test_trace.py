@@ -17,18 +17,10 @@ def addon(name):
 
 
 def _channels(path):
-    """The G-buffer file's channels (`name` → H × W array) and its header, read by the core's
-    own reader through a loaded preview (mask) and by OpenImageIO where Blender bundles it."""
-    batch = addon("exports")
-    if not batch.bundled("OpenImageIO"):
-        pytest.skip("this Blender bundles no OpenImageIO for Python")
-    import OpenImageIO as oiio
-
-    inp = oiio.ImageInput.open(path)
-    spec = inp.spec()
-    px = inp.read_image(format="float")
-    inp.close()
-    return {n: px[:, :, k] for k, n in enumerate(spec.channelnames)}, json.loads(spec.getattribute("flakelab:meta"))
+    """The G-buffer file's channels (`name` → H × W array) and its header, as the core reads it."""
+    meta, channels = _native.gbuffer_read(path)
+    meta = json.loads(meta)
+    return {n: np.frombuffer(b, dtype=np.float32).reshape(meta["height"], meta["width"]) for n, b in channels.items()}, meta
 
 
 def test_the_core_traces_the_pass_cycles_renders(tmp_path):

@@ -225,7 +225,8 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
         lights = [_light_meta(o) for o in rig] + [_env_meta(j, e, env_source) for j, e in enumerate(env)]
         if progress:
             progress(f"{view}: G-buffer traced by the core ({len(lights)} lights)")
-        summary, triangles = preview_trace.trace(scene, camera, mat, size, rig, env, None, _meta(view, key, size, camera, lights), path)
+        world = (*_world_environment(scene.world), _environment_rotation(scene.world))
+        summary, triangles = preview_trace.trace(scene, camera, mat, size, rig, env, world, _meta(view, key, size, camera, lights), path)
         summary.update(tracer="core", triangles=triangles)
         return key, summary
     if progress:

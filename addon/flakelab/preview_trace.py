@@ -31,13 +31,32 @@ def _strength(d):
     return [c * k for c in d.color]
 
 
+def _own_nodes(d):
+    """Whether a light's shader nodes change its light. Before 5.1 a light uses nodes only when
+    told to; from 5.1 every light has a tree (Emission → Light Output), which changes nothing
+    while it is that tree at white and strength 1."""
+    if bpy.app.version < (5, 1, 0):
+        return bool(d.use_nodes)
+    nt = d.node_tree
+    if nt is None:
+        return False
+    if {n.bl_idname for n in nt.nodes} - {"ShaderNodeEmission", "ShaderNodeOutputLight"}:
+        return True
+    for n in nt.nodes:
+        if n.bl_idname == "ShaderNodeEmission":
+            col, strength = n.inputs["Color"], n.inputs["Strength"]
+            if col.is_linked or strength.is_linked or tuple(col.default_value[:3]) != (1.0, 1.0, 1.0) or strength.default_value != 1.0:
+                return True
+    return False
+
+
 def unsupported(lights):
     """Why the core cannot light this rig as Cycles does, or None."""
     for o in lights:
         d = o.data
         if d.type == "SPOT":
             return f"light {o.name!r} is a spot light"
-        if getattr(d, "use_nodes", False):
+        if _own_nodes(d):
             return f"light {o.name!r} has its own shader nodes"
         if d.type == "AREA" and getattr(d, "spread", math.pi) < math.pi - 1e-6:
             return f"area light {o.name!r} has a spread of {math.degrees(d.spread):.0f}°"
@@ -95,7 +114,9 @@ def _albedo(mat):
     textured, else the material's viewport colour; 0.8 grey without a material (Cycles' default)."""
     if mat is None:
         return [0.8, 0.8, 0.8]
-    nt = mat.node_tree if (getattr(mat, "use_nodes", True) and mat.node_tree is not None) else None
+    # Blender 5 always uses a material's nodes (and warns that `use_nodes` goes away).
+    uses_nodes = bpy.app.version >= (5, 0, 0) or mat.use_nodes
+    nt = mat.node_tree if uses_nodes else None
     for n in (nt.nodes if nt is not None else []):
         if n.bl_idname in {"ShaderNodeBsdfPrincipled", "ShaderNodeBsdfDiffuse"}:
             sock = n.inputs["Base Color" if n.bl_idname == "ShaderNodeBsdfPrincipled" else "Color"]
@@ -159,21 +180,19 @@ def triangles(scene, paint_material):
     return np.concatenate(verts), np.concatenate(norms), np.concatenate(index), surfaces
 
 
-def trace(scene, camera, mat, size, lights_objects, env, env_image, meta, path):
+def trace(scene, camera, mat, size, lights_objects, env, world, meta, path):
     """Traces the view's G-buffer into `path`. `env`: the environment's directions (as the Cycles
-    pass makes them: direction, irradiance, solid angle); `env_image`: (strength, image) of the
-    world or None for a uniform one. Returns the core's summary and the triangle count."""
-    from .preview_pass import _environment_rotation, _world_environment
-
+    pass makes them: direction, irradiance, solid angle); `world`: (RGB strength, image or None,
+    the image's rotation about the vertical). Returns the core's summary and the triangle count."""
     verts, norms, index, surfaces = triangles(scene, mat)
     sources = [source(o) for o in lights_objects]
     for e in env:
         if max(e["irradiance"]) > 0.0:
             sources.append({"kind": "sun", "direction": e["direction"], "angle": min(2.0 * math.sqrt(e["solid_angle"] / math.pi), math.radians(179.0)),
                             "strength": e["irradiance"]})
-    rgb, image = _world_environment(scene.world)
+    rgb, image, rotation = world
     setup = {"frame": frame(scene, camera, size), "sources": sources, "objects": surfaces, "world": list(rgb),
-             "world_rotation": _environment_rotation(scene.world), "aa": AA, "area_samples": AREA_SAMPLES, "sun_samples": SUN_SAMPLES}
+             "world_rotation": rotation, "aa": AA, "area_samples": AREA_SAMPLES, "sun_samples": SUN_SAMPLES}
     kw = {}
     if image is not None:
         w, h = image.size

@@ -401,6 +401,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(preview::gbuffer_from_blender, m)?)?;
     m.add_function(wrap_pyfunction!(preview::gbuffer_key, m)?)?;
     m.add_function(wrap_pyfunction!(preview::gbuffer_trace, m)?)?;
+    m.add_function(wrap_pyfunction!(preview::gbuffer_read, m)?)?;
     m.add_function(wrap_pyfunction!(preview::env_lights, m)?)?;
     m.add_function(wrap_pyfunction!(preview::upward_irradiance, m)?)?;
     m.add_function(wrap_pyfunction!(preview::shade_reference, m)?)?;

@@ -78,6 +78,30 @@ pub fn gbuffer_trace(
     .map_err(to_py)
 }
 
+/// A G-buffer file's content: (its header as JSON, {channel: float32 bytes, top row first}),
+/// the channels as the file names them (`mask`, `coverage`, `P.X`, …, `E00.R`, …).
+#[pyfunction]
+pub fn gbuffer_read<'py>(py: Python<'py>, path: String) -> PyResult<(String, Bound<'py, pyo3::types::PyDict>)> {
+    let g = guarded(py, || GBuffer::read(&path))?.map_err(to_py)?;
+    let d = pyo3::types::PyDict::new(py);
+    let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    d.set_item("mask", PyBytes::new(py, &bytes(&g.mask)))?;
+    d.set_item("coverage", PyBytes::new(py, &bytes(&g.coverage)))?;
+    let put =
+        |name: String, v: &[[f32; 3]], c: usize| d.set_item(name, PyBytes::new(py, &bytes(&v.iter().map(|p| p[c]).collect::<Vec<f32>>())));
+    for (c, axis) in ["X", "Y", "Z"].iter().enumerate() {
+        put(format!("P.{axis}"), &g.position, c)?;
+        put(format!("N.{axis}"), &g.normal, c)?;
+    }
+    for (c, rgb) in ["R", "G", "B"].iter().enumerate() {
+        put(format!("backdrop.{rgb}"), &g.backdrop, c)?;
+        for (k, l) in g.irradiance.iter().enumerate() {
+            put(format!("E{k:02}.{rgb}"), l, c)?;
+        }
+    }
+    Ok((serde_json::to_string(&g.meta).unwrap_or_default(), d))
+}
+
 /// The scene key a G-buffer file was made for (reads the whole file: a damaged one fails here).
 #[pyfunction]
 pub fn gbuffer_key(py: Python<'_>, path: String) -> PyResult<String> {

@@ -424,7 +424,7 @@ def build_parser():
     pr.add_argument("--json", action="store_true", help="all presets as JSON")
     pr.set_defaults(run=cmd_presets)
     v = sub.add_parser("preview", help="shade a view's G-buffer (EXR) with a paint by the exact model, as a PNG")
-    v.add_argument("gbuffer", help="G-buffer file (flakelab.gbuffer/1 EXR)")
+    v.add_argument("gbuffer", help="G-buffer file (flakelab.gbuffer/2 EXR)")
     v.add_argument("paint", help="paint file, or preset:NAME")
     v.add_argument("-o", "--output", required=True, help="PNG to write (Blender's Standard view transform)")
     v.add_argument("--sparkle", action="store_true", help="show the flakes' sparkle where the view is close enough")
