@@ -424,7 +424,7 @@ def test_batch_preview_reuses_the_passes_and_the_cli_shades_a_gbuffer(tmp_path):
         assert sheet.shape == (36, 96, 3) and front.shape == close_up.shape == (36, 48, 3), sheet.shape
         assert np.array_equal(sheet[:, :48], front) and np.array_equal(sheet[:, 48:], close_up), paint
         assert not np.array_equal(front, close_up)
-    assert r.stdout.count("building the G-buffer") == 2
+    assert r.stdout.count("building the G-buffer") == 2 and r.stdout.count("s, traced by the core") == 2, r.stdout
     # A second run (another paint) renders no pass.
     r2 = subprocess.run(cmd[:3] + ["preset:white-pearl"] + cmd[5:], capture_output=True, text=True, timeout=600)
     assert r2.returncode == 0, r2.stderr

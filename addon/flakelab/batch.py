@@ -261,9 +261,10 @@ def cmd_preview(args):
             current.append(view)
         except native.core.FlakelabError as err:
             t0 = time.perf_counter()
-            preview.render_pass(scene, cam, mat, view, size, path)
+            _, summary = preview.render_pass(scene, cam, mat, view, size, path)
             loaded[view] = native.core.Preview(path, key)
-            print(f"flakelab preview: {view}: building the G-buffer ({err}): pass {time.perf_counter() - t0:.1f} s")
+            by = "traced by the core" if summary["tracer"] == "core" else f"rendered by Cycles: {summary['why']}"
+            print(f"flakelab preview: {view}: building the G-buffer ({err}): pass {time.perf_counter() - t0:.1f} s, {by}")
     if current:
         print(f"flakelab preview: G-buffers in {gdir} are current: {', '.join(current)}")
 

@@ -278,7 +278,7 @@ impl Scene<'_> {
         if let Some((_, pt)) = &surface {
             let albedo = self.surfaces[pt.object].albedo;
             let mut e = [0.0; 3];
-            self.lighting(pt, setup.sun_samples.div_ceil(2), setup.area_samples.div_ceil(4), &mut rng, |_, v| e = add(e, v));
+            self.lighting(pt, setup.sun_samples, setup.area_samples, &mut rng, |_, v| e = add(e, v));
             let lambert = [albedo[0] * e[0] / PI, albedo[1] * e[1] / PI, albedo[2] * e[2] / PI];
             backdrop = add(backdrop, scale(lambert, n_surface as f64 / total));
         }
