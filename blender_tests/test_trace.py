@@ -23,6 +23,16 @@ def _channels(path):
     return {n: np.frombuffer(b, dtype=np.float32).reshape(meta["height"], meta["width"]) for n, b in channels.items()}, meta
 
 
+def _default_scene(paint):
+    """An empty file with the default scene, its body and sphere painted with the preset."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    mat = bpy.data.materials.new("Paint")
+    built = addon("scene").build(scene, mat)
+    addon("paint").set_paint_text(mat, _native.preset(paint))
+    return scene, mat, built
+
+
 def test_the_core_traces_the_pass_cycles_renders(tmp_path):
     """The default scene's three-quarter view at 160 × 120, its 3 area lights and 16 sky
     directions: the core's pass against a 256-sample Cycles pass. Over the pixels both call
@@ -31,12 +41,8 @@ def test_the_core_traces_the_pass_cycles_renders(tmp_path):
     total irradiance per pixel to 1 % in the median (0.997) and 5 % at p5 and p95 (0.973, 1.021:
     Cycles' own noise). The backdrop is Lambertian (README "Exact preview"): the floor is 11 %
     darker than Cycles' (its gloss and the bounced light), tested within 20 %."""
-    preview, default_scene, paint_ops = addon("preview"), addon("scene"), addon("paint")
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    mat = bpy.data.materials.new("Paint")
-    built = default_scene.build(scene, mat)
-    paint_ops.set_paint_text(mat, _native.preset("silver-metallic"))
+    preview = addon("preview")
+    scene, mat, built = _default_scene("silver-metallic")
     cam = built["cameras"]["three_quarter"]
     size = (160, 120)
     files = {}
@@ -78,12 +84,8 @@ def test_the_core_traces_the_pass_cycles_renders(tmp_path):
 def test_a_rig_the_core_does_not_light_goes_to_cycles(tmp_path):
     """A spot light: the pass is Cycles', and says why; asked for the core, it refuses, naming
     the light."""
-    preview, default_scene, paint_ops = addon("preview"), addon("scene"), addon("paint")
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    mat = bpy.data.materials.new("Paint")
-    built = default_scene.build(scene, mat)
-    paint_ops.set_paint_text(mat, _native.preset("red-metallic"))
+    preview = addon("preview")
+    scene, mat, built = _default_scene("red-metallic")
     spot = bpy.data.objects.new("Spot", bpy.data.lights.new("Spot", "SPOT"))
     spot.location = (0, -3, 3)
     scene.collection.objects.link(spot)

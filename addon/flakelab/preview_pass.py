@@ -136,7 +136,8 @@ def _light_meta(o):
 
 
 def _environment_lights(world, k):
-    """The world's Background as `k` distant lights (direction, RGB irradiance, solid angle)."""
+    """The world's Background as at most `k` distant lights (direction, RGB irradiance, solid
+    angle); a region that gives no light is left out."""
     rgb, image = _world_environment(world)
     if image is not None:
         w, h = image.size
@@ -144,7 +145,7 @@ def _environment_lights(world, k):
         px = np.empty(w * h * ch, dtype=np.float32)
         image.pixels.foreach_get(px)
         px *= rgb[0]
-        lights = json.loads(native.core.env_lights(px, w, h, ch, k))
+        lights = [e for e in json.loads(native.core.env_lights(px, w, h, ch, k)) if max(e["irradiance"]) > 0.0]
         # The texture is looked up at R·d for the ray direction d (the Mapping node's rotation R
         # about z): what the image shows at direction e arrives from R⁻¹e.
         a = _environment_rotation(world)
@@ -221,7 +222,6 @@ def render(scene, camera, mat, view, size, path, samples=PASS_SAMPLES, backdrop_
         raise ValueError(f"view {view!r}: the core cannot trace this pass: {why}")
     if why is None:
         env, env_source = _environment_lights(scene.world, ENV_DIRECTIONS)
-        env = [e for e in env if max(e["irradiance"]) > 0.0]
         lights = [_light_meta(o) for o in rig] + [_env_meta(j, e, env_source) for j, e in enumerate(env)]
         if progress:
             progress(f"{view}: G-buffer traced by the core ({len(lights)} lights)")
@@ -306,7 +306,6 @@ def _render_cycles(scene, camera, mat, view, size, path, key, paint_objects, sam
         col = bpy.data.collections.new("Flakelab Pass Lights")
         temp_data.append(col)
         scene.collection.children.link(col)
-        env = [e for e in env if max(e["irradiance"]) > 0.0]
         for j, e in enumerate(env):
             irr = e["irradiance"]
             strength = max(irr)
@@ -315,7 +314,7 @@ def _render_cycles(scene, camera, mat, view, size, path, key, paint_objects, sam
             # A sun's strength is its irradiance (W/m²) at normal incidence: ∫ L dω of the region.
             ld.energy = strength
             ld.color = [v / strength for v in irr]
-            ld.angle = min(2.0 * math.sqrt(e["solid_angle"] / math.pi), math.radians(179.0))
+            ld.angle = preview_trace.region_angle(e)
             o = bpy.data.objects.new(f"Flakelab Env {j}", ld)
             temp_objects.append(o)
             col.objects.link(o)

@@ -17,12 +17,13 @@ from mathutils import Vector
 
 from . import native
 
-#: Camera rays per pixel along each axis (3 × 3: edges antialiased by coverage).
-AA = 3
-#: Shadow rays per area or point light at a paint pixel, and per environment direction or sun.
-AREA_SAMPLES = 16
-SUN_SAMPLES = 4
 GEOMETRY = {"MESH", "CURVE", "CURVES", "SURFACE", "META", "FONT"}
+
+
+def region_angle(e):
+    """The angular diameter of a sun whose disc has the solid angle of an environment region
+    (median cut's `solid_angle`), as both passes light it."""
+    return min(2.0 * math.sqrt(e["solid_angle"] / math.pi), math.radians(179.0))
 
 
 def _strength(d):
@@ -186,13 +187,10 @@ def trace(scene, camera, mat, size, lights_objects, env, world, meta, path):
     the image's rotation about the vertical). Returns the core's summary and the triangle count."""
     verts, norms, index, surfaces = triangles(scene, mat)
     sources = [source(o) for o in lights_objects]
-    for e in env:
-        if max(e["irradiance"]) > 0.0:
-            sources.append({"kind": "sun", "direction": e["direction"], "angle": min(2.0 * math.sqrt(e["solid_angle"] / math.pi), math.radians(179.0)),
-                            "strength": e["irradiance"]})
+    sources += [{"kind": "sun", "direction": e["direction"], "angle": region_angle(e), "strength": e["irradiance"]} for e in env]
     rgb, image, rotation = world
     setup = {"frame": frame(scene, camera, size), "sources": sources, "objects": surfaces, "world": list(rgb),
-             "world_rotation": rotation, "aa": AA, "area_samples": AREA_SAMPLES, "sun_samples": SUN_SAMPLES}
+             "world_rotation": rotation}
     kw = {}
     if image is not None:
         w, h = image.size

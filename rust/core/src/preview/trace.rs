@@ -294,10 +294,11 @@ impl Scene<'_> {
     }
 }
 
-/// Runs `f(y, row)` over the rows on `threads` threads, a row at a time.
-fn rows_in_parallel<T: Send>(threads: usize, rows: Vec<&mut [T]>, f: impl Fn(usize, &mut [T]) + Sync) {
+/// Runs `f(y, row)` over the rows on `threads` threads, a row at a time; each row is handed to
+/// one thread only.
+fn rows_in_parallel<R: Send>(threads: usize, rows: Vec<R>, f: impl Fn(usize, &mut R) + Sync) {
     let next = AtomicUsize::new(0);
-    let rows: Vec<std::sync::Mutex<&mut [T]>> = rows.into_iter().map(std::sync::Mutex::new).collect();
+    let rows: Vec<std::sync::Mutex<R>> = rows.into_iter().map(std::sync::Mutex::new).collect();
     std::thread::scope(|s| {
         for _ in 0..threads.max(1) {
             s.spawn(|| loop {
@@ -392,7 +393,7 @@ pub fn trace(
     // surface (or sky) as it is traced through its centre alone, and one on an edge with
     // `aa × aa` rays for its coverage.
     let mut class = vec![0u32; w * h];
-    rows_in_parallel(threads, class.chunks_mut(w).collect(), |y, row: &mut [u32]| {
+    rows_in_parallel(threads, class.chunks_mut(w).collect(), |y, row: &mut &mut [u32]| {
         for (x, c) in row.iter_mut().enumerate() {
             *c = scene.class(x, y);
         }
@@ -401,28 +402,13 @@ pub fn trace(
         let c = class[y * w + x];
         (y.saturating_sub(1)..(y + 2).min(h)).any(|yy| (x.saturating_sub(1)..(x + 2).min(w)).any(|xx| class[yy * w + xx] != c))
     };
-    let next = AtomicUsize::new(0);
-    {
-        // Rows handed out one at a time; each worker writes only its own rows.
-        let rows: Vec<(&mut [Pixel], &mut [[f32; 3]])> = pixels.chunks_mut(w).zip(irradiance.chunks_mut(w * nl.max(1))).collect();
-        let rows: Vec<std::sync::Mutex<(&mut [Pixel], &mut [[f32; 3]])>> = rows.into_iter().map(std::sync::Mutex::new).collect();
-        std::thread::scope(|s| {
-            for _ in 0..threads.max(1) {
-                s.spawn(|| loop {
-                    let y = next.fetch_add(1, Ordering::Relaxed);
-                    if y >= h {
-                        break;
-                    }
-                    let mut row = rows[y].lock().unwrap_or_else(|e| e.into_inner());
-                    let (px, irr) = &mut *row;
-                    for x in 0..w {
-                        let slot = if nl > 0 { &mut irr[x * nl..(x + 1) * nl] } else { &mut [][..] };
-                        px[x] = scene.pixel(x, y, edge(x, y), slot);
-                    }
-                });
-            }
-        });
-    }
+    let irr_rows: Vec<&mut [[f32; 3]]> =
+        if nl > 0 { irradiance.chunks_mut(w * nl).collect() } else { (0..h).map(|_| &mut [][..]).collect() };
+    rows_in_parallel(threads, pixels.chunks_mut(w).zip(irr_rows).collect(), |y, (px, irr): &mut (&mut [Pixel], &mut [[f32; 3]])| {
+        for x in 0..w {
+            px[x] = scene.pixel(x, y, edge(x, y), &mut irr[x * nl..(x + 1) * nl]);
+        }
+    });
     let g = GBuffer {
         mask: pixels.iter().map(|p| p.mask).collect(),
         coverage: pixels.iter().map(|p| p.coverage).collect(),

@@ -280,3 +280,13 @@ fn bad_scenes_are_refused_with_the_reason() {
     assert!(err(trace(meta(0), &s, &nan, &n, &[0, 0], None, 1)).contains("triangle 1"));
     assert!(err(trace(meta(2), &s, &v, &n, &[0, 0], None, 1)).contains("0 light sources for a rig of 2"));
 }
+
+#[test]
+fn a_scene_without_lights_shows_its_sky_and_unlit_paint() {
+    let (mut v, mut n) = (Vec::new(), Vec::new());
+    quad(-1.0, 0.0, -1.0, 1.0, 0.0, &mut v, &mut n);
+    let s = setup(vec![], vec![Surface { paint: true, albedo: [0.0; 3] }]);
+    let g = trace(meta(0), &s, &v, &n, &[0, 0], None, 2).unwrap();
+    assert_eq!((g.mask[pixel(5, 5)], g.irradiance.len()), (1.0, 0));
+    assert_eq!(g.backdrop[pixel(15, 5)], [0.1, 0.2, 0.3]);
+}
