@@ -121,6 +121,30 @@ def test_the_batch_renders_under_an_environment_and_refuses_a_bad_one(tmp_path, 
     assert batch.main(args + ["--environment", "studio", "--environment-strength", "-1"]) == 2
 
 
+def test_every_bundled_environment_gives_the_exact_preview_its_lights(tmp_path):
+    """Seven of Blender's eight bundled HDRIs hold a few pixels just below zero (filtering and
+    compression: down to −0.0022 in forest.exr), which the pass once refused, so the exact
+    preview failed under the panel's default `studio`. Each now gives 16 lights of non-negative
+    irradiance, and the batch previews a view under `studio`."""
+    sc = _scene_module()
+    from bl_ext.flakelab_src.flakelab import batch, preview_pass
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    negative = 0
+    for name in sc.BUNDLED_ENVIRONMENTS:
+        world = sc.set_environment(scene, name, strength=1.0)
+        tex = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")
+        negative += int((np.asarray(tex.image.pixels[:]) < 0.0).any())
+        lights, _ = preview_pass._environment_lights(world, 16)
+        assert 0 < len(lights) <= 16 and all(min(e["irradiance"]) >= 0.0 for e in lights), name
+    assert negative >= 1  # the case this guards (measured: 7 of the 8)
+    out = tmp_path / "preview"
+    args = ["preview", "preset:silver-metallic", "--views", "three_quarter", "--size", "48x36", "--environment", "studio", "-o", str(out)]
+    assert batch.main(args) == 0
+    assert os.path.isfile(out / "silver-metallic" / "three_quarter.png")
+
+
 def test_the_panel_s_environment_is_set_by_its_operator_and_a_bad_file_changes_nothing(tmp_path):
     sc = _scene_module()
     bpy.ops.wm.read_homefile(use_empty=True)

@@ -18,6 +18,14 @@ fn check_image(rgb: &[f32], w: usize, h: usize, channels: usize) -> Result<()> {
     Ok(())
 }
 
+/// A pixel's radiance, a negative channel read as 0. HDRIs carry small negative values from
+/// filtering and lossy compression (7 of the 8 Blender bundles, down to −0.0022 in `forest.exr`),
+/// which no light can have; Cycles' importance map ignores them likewise. Not finite is refused
+/// by the callers.
+pub fn radiance(p: &[f32]) -> [f64; 3] {
+    [p[0].max(0.0) as f64, p[1].max(0.0) as f64, p[2].max(0.0) as f64]
+}
+
 /// The irradiance an equirectangular environment (bottom row first) gives a surface facing up,
 /// as luminance (Rec.709, `rgb::LUMA`): ∫ L cos θ dω over the upper half, pixel by pixel (the
 /// bottom row looks straight down, the top row straight up; dω = (2π/w)(π/h) cos el).
@@ -30,12 +38,7 @@ pub fn upward_irradiance(rgb: &[f32], w: usize, h: usize, channels: usize) -> Re
         if weight == 0.0 {
             continue;
         }
-        let row: f64 = (0..w)
-            .map(|x| {
-                let p = &rgb[(y * w + x) * channels..];
-                Rgb([p[0] as f64, p[1] as f64, p[2] as f64]).luminance()
-            })
-            .sum();
+        let row: f64 = (0..w).map(|x| Rgb(radiance(&rgb[(y * w + x) * channels..])).luminance()).sum();
         total += row * weight;
     }
     Ok(total)
@@ -75,10 +78,11 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
         for x in 0..w {
             let i = y * w + x;
             let px = &rgb[i * channels..i * channels + 3];
-            if px.iter().any(|v| !v.is_finite() || *v < 0.0) {
-                return Err(Error::param("environment", px[0] as f64, format!("pixel ({x}, {y}) is negative or not finite")));
+            if let Some(v) = px.iter().find(|v| !v.is_finite()) {
+                return Err(Error::param("environment", *v as f64, format!("pixel ({x}, {y}) is not finite")));
             }
-            energy[i] = [px[0] as f64 * dw, px[1] as f64 * dw, px[2] as f64 * dw];
+            let l = radiance(px);
+            energy[i] = [l[0] * dw, l[1] * dw, l[2] * dw];
             lum[i] = Rgb(energy[i]).luminance() + 1e-300 * dw;
         }
     }
@@ -160,6 +164,22 @@ mod tests {
         let e = upward_irradiance(&rgb, w, h, 3).unwrap();
         assert!((e - PI * l as f64).abs() < 2e-3 * PI, "{e}");
         assert!(upward_irradiance(&rgb[1..], w, h, 3).is_err());
+    }
+
+    #[test]
+    fn a_negative_pixel_is_no_light_and_a_nan_is_refused_by_name() {
+        // Blender's own studio.exr has three pixels just below 0 (−6.6e-7): read as 0, as a
+        // light cannot be negative; a NaN names its pixel.
+        let (w, h) = (32, 16);
+        let mut px = vec![0.25f32; w * h * 3];
+        let mut zero = px.clone();
+        px[(5 * w + 7) * 3 + 1] = -1e-6;
+        zero[(5 * w + 7) * 3 + 1] = 0.0;
+        assert_eq!(median_cut(&px, w, h, 3, 8).unwrap(), median_cut(&zero, w, h, 3, 8).unwrap());
+        assert_eq!(upward_irradiance(&px, w, h, 3).unwrap(), upward_irradiance(&zero, w, h, 3).unwrap());
+        px[(3 * w + 2) * 3] = f32::NAN;
+        let e = median_cut(&px, w, h, 3, 8).unwrap_err().to_string();
+        assert!(e.contains("pixel (2, 3) is not finite"), "{e}");
     }
 
     #[test]

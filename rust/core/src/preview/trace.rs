@@ -206,7 +206,7 @@ impl Scene<'_> {
             let xi = (xi as i64).rem_euclid(env.width as i64) as usize;
             let yi = (yi.max(0.0) as usize).min(env.height - 1);
             let i = (yi * env.width + xi) * env.channels;
-            [env.pixels[i] as f64, env.pixels[i + 1] as f64, env.pixels[i + 2] as f64]
+            super::envmap::radiance(&env.pixels[i..i + 3])
         };
         let mix = |a: V3, b: V3, t: f64| add(scale(a, 1.0 - t), scale(b, t));
         let v = mix(mix(at(x0, y0), at(x0 + 1.0, y0), fx), mix(at(x0, y0 + 1.0), at(x0 + 1.0, y0 + 1.0), fx), fy);
@@ -371,6 +371,10 @@ pub fn trace(
         let n = e.width.checked_mul(e.height).and_then(|n| n.checked_mul(e.channels));
         if e.width == 0 || e.height == 0 || !(e.channels == 3 || e.channels == 4) || n != Some(e.pixels.len()) {
             return Err(param("environment", format!("{} floats for a {}×{}×{} image", e.pixels.len(), e.width, e.height, e.channels)));
+        }
+        if let Some(i) = e.pixels.iter().position(|v| !v.is_finite()) {
+            let (x, y) = ((i / e.channels) % e.width, i / e.channels / e.width);
+            return Err(param("environment", format!("pixel ({x}, {y}) is not finite")));
         }
     }
     let extent = vertices.iter().flat_map(|v| v.iter()).fold(1.0f64, |m, &c| m.max(c.abs() as f64));

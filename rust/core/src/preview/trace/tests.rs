@@ -279,6 +279,10 @@ fn bad_scenes_are_refused_with_the_reason() {
     nan[4][1] = f32::NAN;
     assert!(err(trace(meta(0), &s, &nan, &n, &[0, 0], None, 1)).contains("triangle 1"));
     assert!(err(trace(meta(2), &s, &v, &n, &[0, 0], None, 1)).contains("0 light sources for a rig of 2"));
+    let mut px = vec![0.5f32; 8 * 4 * 3];
+    px[(2 * 8 + 5) * 3 + 2] = f32::INFINITY;
+    let env = Some(Environment { pixels: &px, width: 8, height: 4, channels: 3 });
+    assert!(err(trace(meta(0), &s, &v, &n, &[0, 0], env, 1)).contains("pixel (5, 2) is not finite"));
 }
 
 #[test]
