@@ -1,6 +1,6 @@
 """The rest of the main job (`make demo`), in Blender (the bpy module): the fitted sample paint
 from `python -m flakelab demo` rendered in the default scene's predefined views at 640×480 with a
-contact sheet, the same views by the exact preview (G-buffer passes, then the core shades each
+contact sheet, under Blender's bundled studio HDRI (the panel's default look), the same views by the exact preview (G-buffer passes, then the core shades each
 paint), and exported as an asset library, MaterialX and USD — through the extension's own
 batch command (`blender --command flakelab`), loaded from the source tree.
 
@@ -20,6 +20,10 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="flakela
 import bpy  # noqa: E402,F401  (the bpy module; run_batch loads the add-on)
 
 
+#: What a designer sees first in Blender: the Flakelab Studio under the bundled studio HDRI.
+STUDIO = ("--environment", "studio")
+
+
 def main(out):
     sys.path.insert(0, HERE)  # for run_batch (after the wheel's flakelab was found first)
     import run_batch
@@ -30,13 +34,13 @@ def main(out):
     paint = os.path.join(out, "sample_paint.json")
     steps = []
     t0 = time.perf_counter()
-    rc = batch.main(["render", paint, "--views", "all", "--size", "640x480", "--samples", "32", "-o", os.path.join(out, "views")])
+    rc = batch.main(["render", paint, "--views", "all", "--size", "640x480", "--samples", "32", *STUDIO, "-o", os.path.join(out, "views")])
     steps.append(("render 4 views at 640×480", os.path.join(out, "views"), time.perf_counter() - t0, rc))
     t0 = time.perf_counter()
     # The exact preview: one G-buffer pass per view (kept in out/preview/gbuffers for
     # `python -m flakelab preview`), then the sample paint and two presets shaded by the model.
     rc3 = batch.main(["preview", paint, "preset:silver-metallic", "preset:white-pearl", "--views", "all", "--size", "640x480",
-                      "-o", os.path.join(out, "preview")])
+                      *STUDIO, "-o", os.path.join(out, "preview")])
     steps.append(("exact preview: passes + 3 paints", os.path.join(out, "preview"), time.perf_counter() - t0, rc3))
     t0 = time.perf_counter()
     rc2 = batch.main(["export", paint, "preset:silver-metallic", "preset:white-pearl", "--library", os.path.join(out, "library", "flakelab_paints.blend"),

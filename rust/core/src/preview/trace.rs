@@ -19,6 +19,8 @@
 //! Shadows: E = E₀ · Σ wⱼVⱼ / Σ wⱼ over stratified points of the light (wⱼ the integrand's
 //! cos·cos/r² at each), so a fully lit or fully shadowed pixel has no noise at all and only
 //! penumbrae have some; each pixel's strata are shifted by a hash of the pixel (deterministic).
+//! What noise a penumbra has is then filtered: each light's unshadowed share is averaged over the
+//! pixel's neighbours on the same surface (`trace/denoise.rs`), as a shadow denoiser does.
 //!
 //! Deviation from a Cycles pass, named: the backdrop (every pixel or part of a pixel that is not
 //! paint) is Lambertian — the surface's base colour under the same lights and shadows, the
@@ -26,6 +28,7 @@
 //! onto it, which a Cycles backdrop has, are not in it; the paint itself is shaded exactly.
 
 mod bvh;
+mod denoise;
 mod lights;
 
 use super::gbuffer::{GBuffer, Meta, EDGE};
@@ -96,7 +99,7 @@ fn default_area() -> usize {
     16
 }
 fn default_sun() -> usize {
-    4
+    2 // with the shares filtered (`trace/denoise.rs`), 4 gave no visibly smoother paint and took 0.5 s more on the close-up
 }
 
 /// An equirectangular environment image (bottom row first, 3 or 4 channels).
@@ -160,22 +163,22 @@ impl Scene<'_> {
         !self.bvh.occluded(f32s(from), f32s(to_dir), 0.0, (dist * (1.0 - 1e-5)) as f32)
     }
 
-    /// Light `l`'s irradiance at `pt`: `e0` unshadowed, times its share not shadowed from `m`
-    /// shadow rays, the strata shifted by two draws.
-    fn irradiance(&self, l: &Prepared, pt: &Point, e0: V3, m: usize, rng: &mut SplitMix64) -> V3 {
+    /// The share of light `l` (unshadowed irradiance `e0`) not shadowed at `pt`, from `m` shadow
+    /// rays, the strata shifted by two draws.
+    fn unshadowed_share(&self, l: &Prepared, pt: &Point, e0: V3, m: usize, rng: &mut SplitMix64) -> f64 {
         let (r1, r2) = (rng.uniform(), rng.uniform());
         if e0.iter().all(|&v| v <= 0.0) {
-            return [0.0; 3];
+            return 0.0;
         }
         let origin = add(pt.p, scale(pt.ng, self.offset));
-        scale(e0, l.share(pt.p, pt.n, origin, m, r1, r2, &|o, d, dist| self.visible(o, d, dist)))
+        l.share(pt.p, pt.n, origin, m, r1, r2, &|o, d, dist| self.visible(o, d, dist))
     }
 
-    /// Every light's irradiance at `pt` into `out`, each sun (environment direction) with
-    /// `suns` shadow rays and each area or point light with `areas`, but one ray for a light
-    /// that gives less than 1 % of the point's unshadowed irradiance: the rays go where the
-    /// light is.
-    fn lighting(&self, pt: &Point, suns: usize, areas: usize, rng: &mut SplitMix64, mut out: impl FnMut(usize, V3)) {
+    /// Every light's unshadowed irradiance at `pt` and its unshadowed share into `out`, each sun
+    /// (environment direction) with `suns` shadow rays and each area or point light with `areas`,
+    /// but one ray for a light that gives less than 1 % of the point's unshadowed irradiance:
+    /// the rays go where the light is.
+    fn lighting(&self, pt: &Point, suns: usize, areas: usize, rng: &mut SplitMix64, mut out: impl FnMut(usize, V3, f64)) {
         let lum = |e: V3| 0.2126 * e[0] + 0.7152 * e[1] + 0.0722 * e[2];
         let e0: Vec<V3> = self.lights.iter().map(|l| l.unshadowed(pt.p, pt.n)).collect();
         let total: f64 = e0.iter().map(|e| lum(*e)).sum();
@@ -185,7 +188,7 @@ impl Scene<'_> {
                 Prepared::Sun { .. } => suns,
                 _ => areas,
             };
-            out(k, self.irradiance(l, pt, *e, m, rng));
+            out(k, *e, self.unshadowed_share(l, pt, *e, m, rng));
         }
     }
 
@@ -231,7 +234,13 @@ struct Pixel {
     coverage: f32,
     position: [f32; 3],
     normal: [f32; 3],
+    /// The world seen through the pixel, weighted by the share of its rays that see it.
     backdrop: [f32; 3],
+    /// The backdrop surface's point (the ray nearest the centre), where one is seen: its
+    /// Lambert term unshadowed and weighted by the share of rays that see it, and the share of
+    /// that light not shadowed (both added to `backdrop` after [`denoise::shares`]).
+    surface: denoise::Surfel,
+    surface_lit: ([f32; 3], f32),
 }
 
 impl Scene<'_> {
@@ -242,7 +251,9 @@ impl Scene<'_> {
     }
 
     /// One pixel: `full` traces `aa × aa` camera rays (a pixel on an edge), else the centre's.
-    fn pixel(&self, x: usize, y: usize, full: bool, irradiance: &mut [[f32; 3]]) -> Pixel {
+    /// `lit` gets each light's unshadowed irradiance at the paint point and its share not
+    /// shadowed (multiplied after [`denoise::shares`]).
+    fn pixel(&self, x: usize, y: usize, full: bool, lit: &mut [([f32; 3], f32)]) -> Pixel {
         let setup = self.setup;
         let aa = if full { setup.aa.max(1) } else { 1 };
         let mut rng = SplitMix64(((y as u64) << 32 | x as u64) ^ 0x5EED_F1A4_E1AB);
@@ -274,13 +285,19 @@ impl Scene<'_> {
         }
         let total = (aa * aa) as f64;
         let mut px = Pixel::default();
-        let mut backdrop = scale(sky, 1.0 / total);
+        let backdrop = scale(sky, 1.0 / total);
         if let Some((_, pt)) = &surface {
             let albedo = self.surfaces[pt.object].albedo;
-            let mut e = [0.0; 3];
-            self.lighting(pt, setup.sun_samples, setup.area_samples, &mut rng, |_, v| e = add(e, v));
-            let lambert = [albedo[0] * e[0] / PI, albedo[1] * e[1] / PI, albedo[2] * e[2] / PI];
-            backdrop = add(backdrop, scale(lambert, n_surface as f64 / total));
+            let (mut e0, mut e) = ([0.0; 3], [0.0; 3]);
+            self.lighting(pt, setup.sun_samples, setup.area_samples, &mut rng, |_, l0, v| {
+                e0 = add(e0, l0);
+                e = add(e, scale(l0, v));
+            });
+            let lambert = scale([albedo[0] * e0[0], albedo[1] * e0[1], albedo[2] * e0[2]], n_surface as f64 / (PI * total));
+            let lum = |e: V3| 0.2126 * e[0] + 0.7152 * e[1] + 0.0722 * e[2];
+            let share = if lum(e0) > 0.0 { lum(e) / lum(e0) } else { 0.0 };
+            px.surface = Some((f32s(pt.p), f32s(pt.n)));
+            px.surface_lit = (f32s(lambert), share as f32);
         }
         px.backdrop = f32s(backdrop);
         if let Some((_, pt)) = &paint {
@@ -288,7 +305,7 @@ impl Scene<'_> {
             px.mask = if n_paint == aa * aa { 1.0 } else { EDGE };
             px.position = f32s(pt.p);
             px.normal = f32s(pt.n);
-            self.lighting(pt, setup.sun_samples, setup.area_samples, &mut rng, |k, v| irradiance[k] = f32s(v));
+            self.lighting(pt, setup.sun_samples, setup.area_samples, &mut rng, |k, e0, v| lit[k] = (f32s(e0), v as f32));
         }
         px
     }
@@ -391,7 +408,7 @@ pub fn trace(
     };
     let (w, h, nl) = (meta.width, meta.height, meta.lights.len());
     let mut pixels = vec![Pixel::default(); w * h];
-    let mut irradiance = vec![[0.0f32; 3]; w * h * nl];
+    let mut lit = vec![([0.0f32; 3], 0.0f32); w * h * nl];
     let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
     // First what each pixel's centre sees; then a pixel whose 8 neighbours all see the same
     // surface (or sky) as it is traced through its centre alone, and one on an edge with
@@ -406,13 +423,21 @@ pub fn trace(
         let c = class[y * w + x];
         (y.saturating_sub(1)..(y + 2).min(h)).any(|yy| (x.saturating_sub(1)..(x + 2).min(w)).any(|xx| class[yy * w + xx] != c))
     };
-    let irr_rows: Vec<&mut [[f32; 3]]> =
-        if nl > 0 { irradiance.chunks_mut(w * nl).collect() } else { (0..h).map(|_| &mut [][..]).collect() };
-    rows_in_parallel(threads, pixels.chunks_mut(w).zip(irr_rows).collect(), |y, (px, irr): &mut (&mut [Pixel], &mut [[f32; 3]])| {
+    let lit_rows: Vec<&mut [([f32; 3], f32)]> =
+        if nl > 0 { lit.chunks_mut(w * nl).collect() } else { (0..h).map(|_| &mut [][..]).collect() };
+    rows_in_parallel(threads, pixels.chunks_mut(w).zip(lit_rows).collect(), |y, (px, row): &mut (&mut [Pixel], &mut [([f32; 3], f32)])| {
         for x in 0..w {
-            px[x] = scene.pixel(x, y, edge(x, y), &mut irr[x * nl..(x + 1) * nl]);
+            px[x] = scene.pixel(x, y, edge(x, y), &mut row[x * nl..(x + 1) * nl]);
         }
     });
+    let paint: Vec<denoise::Surfel> = pixels.iter().map(|p| (p.mask > 0.0).then_some((p.position, p.normal))).collect();
+    let shares = denoise::shares(&paint, &lit, w, h, nl, &setup.frame, threads);
+    let surfaces: Vec<denoise::Surfel> = pixels.iter().map(|p| p.surface).collect();
+    let surface_lit: Vec<([f32; 3], f32)> = pixels.iter().map(|p| p.surface_lit).collect();
+    for (p, v) in pixels.iter_mut().zip(denoise::shares(&surfaces, &surface_lit, w, h, 1, &setup.frame, threads)) {
+        p.backdrop = std::array::from_fn(|c| p.backdrop[c] + p.surface_lit.0[c] * v);
+    }
+    let irradiance: Vec<[f32; 3]> = lit.iter().zip(&shares).map(|((e0, _), v)| e0.map(|c| c * v)).collect();
     let g = GBuffer {
         mask: pixels.iter().map(|p| p.mask).collect(),
         coverage: pixels.iter().map(|p| p.coverage).collect(),
