@@ -99,7 +99,9 @@ fn default_area() -> usize {
     16
 }
 fn default_sun() -> usize {
-    2 // with the shares filtered (`trace/denoise.rs`), 4 gave no visibly smoother paint and took 0.5 s more on the close-up
+    // Not 2: a share Σ wV / Σ w from two rays of a cap across the horizon is biased (on the
+    // close-up under studio, one direction's light came out 1.36× that from 4 rays).
+    4
 }
 
 /// An equirectangular environment image (bottom row first, 3 or 4 channels).
@@ -431,20 +433,20 @@ pub fn trace(
         }
     });
     let paint: Vec<denoise::Surfel> = pixels.iter().map(|p| (p.mask > 0.0).then_some((p.position, p.normal))).collect();
-    let shares = denoise::shares(&paint, &lit, w, h, nl, &setup.frame, threads);
+    denoise::shares(&paint, &mut lit, w, h, nl, &setup.frame, threads);
     let surfaces: Vec<denoise::Surfel> = pixels.iter().map(|p| p.surface).collect();
-    let surface_lit: Vec<([f32; 3], f32)> = pixels.iter().map(|p| p.surface_lit).collect();
-    for (p, v) in pixels.iter_mut().zip(denoise::shares(&surfaces, &surface_lit, w, h, 1, &setup.frame, threads)) {
-        p.backdrop = std::array::from_fn(|c| p.backdrop[c] + p.surface_lit.0[c] * v);
+    let mut surface_lit: Vec<([f32; 3], f32)> = pixels.iter().map(|p| p.surface_lit).collect();
+    denoise::shares(&surfaces, &mut surface_lit, w, h, 1, &setup.frame, threads);
+    for (p, (e0, v)) in pixels.iter_mut().zip(surface_lit) {
+        p.backdrop = std::array::from_fn(|c| p.backdrop[c] + e0[c] * v);
     }
-    let irradiance: Vec<[f32; 3]> = lit.iter().zip(&shares).map(|((e0, _), v)| e0.map(|c| c * v)).collect();
     let g = GBuffer {
         mask: pixels.iter().map(|p| p.mask).collect(),
         coverage: pixels.iter().map(|p| p.coverage).collect(),
         position: pixels.iter().map(|p| p.position).collect(),
         normal: pixels.iter().map(|p| p.normal).collect(),
         backdrop: pixels.iter().map(|p| p.backdrop).collect(),
-        irradiance: (0..nl).map(|l| (0..w * h).map(|i| irradiance[i * nl + l]).collect()).collect(),
+        irradiance: (0..nl).map(|l| (0..w * h).map(|i| lit[i * nl + l].0.map(|c| c * lit[i * nl + l].1)).collect()).collect(),
         meta,
     };
     Ok(g)

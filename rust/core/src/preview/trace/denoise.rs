@@ -23,13 +23,13 @@ const COS_SAME: f64 = 0.95;
 /// A pixel's surface point and normal, where it has one.
 pub(super) type Surfel = Option<([f32; 3], [f32; 3])>;
 
-/// The filtered share of each pixel's each light (`points`: each pixel's surface point, rows of
+/// Filters the share of each pixel's each light in place (`points`: each pixel's surface point, rows of
 /// `w` pixels; `lit`: per pixel and light, the unshadowed irradiance and the share not shadowed,
 /// `nl` lights a pixel). Separable: along the rows, then along the columns (2 × 7 taps instead of
 /// 49), each tap tested against the pixel's own surface.
-pub(super) fn shares(points: &[Surfel], lit: &[([f32; 3], f32)], w: usize, h: usize, nl: usize, frame: &Frame, threads: usize) -> Vec<f32> {
+pub(super) fn shares(points: &[Surfel], lit: &mut [([f32; 3], f32)], w: usize, h: usize, nl: usize, frame: &Frame, threads: usize) {
     if nl == 0 || w == 0 || h == 0 {
-        return lit.iter().map(|l| l.1).collect();
+        return;
     }
     // Each tap weighs its share by its unshadowed light l (luminance): the filtered share is
     // Σ w l V / Σ w l, so the light a neighbourhood receives is kept where V and l go together
@@ -41,8 +41,7 @@ pub(super) fn shares(points: &[Surfel], lit: &[([f32; 3], f32)], w: usize, h: us
     let plane = norm(sub(centre, frame.origin)).max(1e-12);
     let footprint = |p: V3| if frame.ortho { norm(frame.right) } else { norm(frame.right) * norm(sub(p, frame.origin)) / plane };
     let weights: Vec<f32> = (-RADIUS..=RADIUS).map(|d| (-((d * d) as f64) / (2.0 * SIGMA * SIGMA)).exp() as f32).collect();
-    let pass = |src: &[(f32, f32)], (sx, sy): (isize, isize)| -> Vec<(f32, f32)> {
-        let mut out = src.to_vec();
+    let pass = |src: &[(f32, f32)], out: &mut [(f32, f32)], (sx, sy): (isize, isize)| {
         rows_in_parallel(threads, out.chunks_mut(w * nl).collect(), |y, row: &mut &mut [(f32, f32)]| {
             for x in 0..w {
                 let Some((p, n)) = points[y * w + x] else { continue };
@@ -69,10 +68,16 @@ pub(super) fn shares(points: &[Surfel], lit: &[([f32; 3], f32)], w: usize, h: us
                 }
             }
         });
-        out
     };
-    let sums = pass(&pass(&src, (1, 0)), (0, 1));
-    sums.iter().zip(lit).map(|(&(num, den), l)| if lum(l.0) > 0.0 && den > 0.0 { (num / den).clamp(0.0, 1.0) } else { l.1 }).collect()
+    let mut src = src;
+    let mut along_rows = vec![(0.0f32, 0.0f32); src.len()];
+    pass(&src, &mut along_rows, (1, 0));
+    pass(&along_rows, &mut src, (0, 1));
+    for (&(num, den), l) in src.iter().zip(lit.iter_mut()) {
+        if lum(l.0) > 0.0 && den > 0.0 {
+            l.1 = (num / den).clamp(0.0, 1.0);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -110,13 +115,14 @@ mod tests {
                 [([1.0; 3], grain), ([2.0; 3], 0.7), ([0.0; 3], 0.0)]
             })
             .collect();
-        let v = shares(&pixels, &lit, w, h, 3, &frame(), 2);
-        let at = |x: usize, y: usize, k: usize| v[(y * w + x) * 3 + k];
+        let mut v = lit.clone();
+        shares(&pixels, &mut v, w, h, 3, &frame(), 2);
+        let at = |x: usize, y: usize, k: usize| v[(y * w + x) * 3 + k].1;
         // Inside the floor, far from its border with the wall, the checkerboard's mean.
         assert!((at(4, 6, 0) - 0.5).abs() < 0.05, "{}", at(4, 6, 0));
         // The wall's share is its own: the floor beside it is another surface.
         assert!((at(11, 6, 0) - 0.3).abs() < 1e-6, "{}", at(11, 6, 0));
-        assert!((0..w * h).all(|i| (v[i * 3 + 1] - 0.7).abs() < 1e-6));
-        assert!((0..w * h).all(|i| v[i * 3 + 2] == 0.0));
+        assert!((0..w * h).all(|i| (v[i * 3 + 1].1 - 0.7).abs() < 1e-6));
+        assert!((0..w * h).all(|i| v[i * 3 + 2].1 == 0.0));
     }
 }
