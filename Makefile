@@ -97,6 +97,7 @@ bench: wheel
 	$(VPY) blender_tests/bench_render.py 32 blue-metallic
 	$(VPY) blender_tests/bench_material_views.py
 	$(VPY) blender_tests/bench_preview.py
+	$(VPY) blender_tests/bench_sparkle.py
 	$(VPY) blender_tests/bench_export.py
 
 FUZZ_SEED ?= 1
