@@ -34,6 +34,7 @@ mod lights;
 use super::gbuffer::{GBuffer, Meta, EDGE};
 use crate::error::{Error, Result};
 use crate::random::SplitMix64;
+use crate::rgb::Rgb;
 use bvh::Bvh;
 pub use lights::Source;
 use lights::{add, cross, dot, f32s, f64s, norm, scale, sub, unit, Prepared, V3};
@@ -181,7 +182,7 @@ impl Scene<'_> {
     /// but one ray for a light that gives less than 1 % of the point's unshadowed irradiance:
     /// the rays go where the light is.
     fn lighting(&self, pt: &Point, suns: usize, areas: usize, rng: &mut SplitMix64, mut out: impl FnMut(usize, V3, f64)) {
-        let lum = |e: V3| 0.2126 * e[0] + 0.7152 * e[1] + 0.0722 * e[2];
+        let lum = |e: V3| Rgb(e).luminance();
         let e0: Vec<V3> = self.lights.iter().map(|l| l.unshadowed(pt.p, pt.n)).collect();
         let total: f64 = e0.iter().map(|e| lum(*e)).sum();
         for (k, (l, e)) in self.lights.iter().zip(&e0).enumerate() {
@@ -296,8 +297,7 @@ impl Scene<'_> {
                 e = add(e, scale(l0, v));
             });
             let lambert = scale([albedo[0] * e0[0], albedo[1] * e0[1], albedo[2] * e0[2]], n_surface as f64 / (PI * total));
-            let lum = |e: V3| 0.2126 * e[0] + 0.7152 * e[1] + 0.0722 * e[2];
-            let share = if lum(e0) > 0.0 { lum(e) / lum(e0) } else { 0.0 };
+            let share = if Rgb(e0).luminance() > 0.0 { Rgb(e).luminance() / Rgb(e0).luminance() } else { 0.0 };
             px.surface = Some((f32s(pt.p), f32s(pt.n)));
             px.surface_lit = (f32s(lambert), share as f32);
         }

@@ -12,6 +12,7 @@
 
 use super::lights::{add, dot, f64s, norm, scale, sub, V3};
 use super::{rows_in_parallel, Frame};
+use crate::rgb::Rgb;
 
 /// Half the window's side, in pixels.
 const RADIUS: isize = 3;
@@ -34,7 +35,7 @@ pub(super) fn shares(points: &[Surfel], lit: &mut [([f32; 3], f32)], w: usize, h
     // Each tap weighs its share by its unshadowed light l (luminance): the filtered share is
     // Σ w l V / Σ w l, so the light a neighbourhood receives is kept where V and l go together
     // (towards a light's terminator). The two passes carry numerator and denominator.
-    let lum = |e: [f32; 3]| 0.2126 * e[0] + 0.7152 * e[1] + 0.0722 * e[2];
+    let lum = |e: [f32; 3]| Rgb(f64s(e)).luminance() as f32;
     let src: Vec<(f32, f32)> = lit.iter().map(|&(e0, v)| (lum(e0).max(0.0) * v, lum(e0).max(0.0))).collect();
     // A pixel's width on the surface: the image plane's pixel scaled by the point's distance.
     let centre = add(frame.top_left, add(scale(frame.right, 0.5 * w as f64), scale(frame.down, 0.5 * h as f64)));
