@@ -1,6 +1,7 @@
 """Benchmark: the sparkle of Cycles and of the exact preview, counted, on the default scene's views
-under the studio HDRI (README "The paint material": sparkle). A glint is a paint-coloured pixel
-brighter than k × the median of its 5 × 5 neighbourhood (luminance of the sRGB-decoded PNG,
+under the studio HDRI (README "The paint material": sparkle). A glint is a paint pixel (inside
+the paint, as the exact preview's G-buffer marks it) brighter than k × the median of its 5 × 5
+neighbourhood (luminance of the sRGB-decoded PNG,
 k = 1.3, 1.6, 2.0); the batch renders each view with --sparkle in Cycles at three sample counts
 (so that a count that falls with samples shows itself as Cycles' sampling noise, not sparkle)
 and by the exact preview, and prints the counts and the preview's over the converged Cycles'.
@@ -37,11 +38,23 @@ def luminance(path):
     return lin @ np.array([0.2126, 0.7152, 0.0722])
 
 
-def glints(y, k, r=2):
+def paint_pixels(gbuffer):
+    """The G-buffer's inner paint pixels (mask 1), bottom row first as Blender's pixels are."""
+    import json
+
+    import flakelab
+
+    meta, channels = flakelab._native.gbuffer_read(gbuffer)
+    meta = json.loads(meta)
+    mask = np.frombuffer(channels["mask"], dtype=np.float32).reshape(meta["height"], meta["width"])
+    return mask[::-1] == 1.0  # the file's rows run top first
+
+
+def glints(y, paint, k, r=2):
     h, w = y.shape
     p = np.pad(y, r, mode="edge")
     median = np.median(np.stack([p[i:i + h, j:j + w] for i in range(2 * r + 1) for j in range(2 * r + 1)]), 0)
-    hit = (y > k * median) & (median > 0.01)
+    hit = paint & (y > k * median) & (median > 0.01)
     return int(hit.sum()), float((y[hit] / median[hit]).mean()) if hit.any() else 0.0
 
 
@@ -57,11 +70,12 @@ def main(argv):
         assert batch.main(["render", *common, "--samples", str(s), "-o", os.path.join(tmp, f"cycles{s}")]) == 0
     assert batch.main(["preview", *common, "--gbuffers", os.path.join(tmp, "gbuffers"), "-o", os.path.join(tmp, "preview")]) == 0
     name = os.path.basename(glob.glob(os.path.join(tmp, "preview", "*"))[0])
-    print(f"\nglints (pixels > k × their 5 × 5 median), {paint} at {size} under studio, k = {', '.join(map(str, KS))}")
+    print(f"\nglints (paint pixels > k × their 5 × 5 median), {paint} at {size} under studio, k = {', '.join(map(str, KS))}")
     print(f"{'view':<14} " + " ".join(f"{'Cycles ' + str(s):>18}" for s in SAMPLES) + f" {'preview':>18} {'preview / Cycles ' + str(SAMPLES[-1]):>24}")
     bright = {}
     for view in views.split(","):
-        found = [[glints(luminance(os.path.join(tmp, d, name, f"{view}.png")), k) for k in KS] for d in [f"cycles{s}" for s in SAMPLES] + ["preview"]]
+        inner = paint_pixels(os.path.join(tmp, "gbuffers", f"{view}.exr"))
+        found = [[glints(luminance(os.path.join(tmp, d, name, f"{view}.png")), inner, k) for k in KS] for d in [f"cycles{s}" for s in SAMPLES] + ["preview"]]
         counts = [[n for n, _ in row] for row in found]
         bright[view] = [row[1][1] for row in found]
         ratio = " / ".join(f"{p / c:.2f}" if c else "-" for p, c in zip(counts[-1], counts[-2]))
