@@ -4,7 +4,8 @@ the paint, as the exact preview's G-buffer marks it) brighter than k × the medi
 neighbourhood (luminance of the sRGB-decoded PNG,
 k = 1.3, 1.6, 2.0); the batch renders each view with --sparkle in Cycles at three sample counts
 (so that a count that falls with samples shows itself as Cycles' sampling noise, not sparkle)
-and by the exact preview, and prints the counts and the preview's over the converged Cycles'.
+and by the exact preview with and without sparkle (the image's own structure: a highlight's edge
+counts too), and prints the counts and the preview's over the converged Cycles'.
 
 Run: .venv/bin/python blender_tests/bench_sparkle.py [PAINT] [SIZE] [VIEWS]
      (defaults: the fitted sample paint of `make demo`, else preset:blue-metallic; 160x120;
@@ -68,18 +69,23 @@ def main(argv):
     common = [paint, "--views", views, "--size", size, "--environment", "studio", "--sparkle"]
     for s in SAMPLES:
         assert batch.main(["render", *common, "--samples", str(s), "-o", os.path.join(tmp, f"cycles{s}")]) == 0
-    assert batch.main(["preview", *common, "--gbuffers", os.path.join(tmp, "gbuffers"), "-o", os.path.join(tmp, "preview")]) == 0
+    gbuffers = ["--gbuffers", os.path.join(tmp, "gbuffers")]
+    assert batch.main(["preview", *common, *gbuffers, "-o", os.path.join(tmp, "preview")]) == 0
+    # The same preview without sparkle: what the count finds in the image's own structure (a
+    # highlight's edge is brighter than its neighbourhood too), the baseline of the sparkle's glints.
+    assert batch.main(["preview", *common[:-1], *gbuffers, "-o", os.path.join(tmp, "plain")]) == 0
     name = os.path.basename(glob.glob(os.path.join(tmp, "preview", "*"))[0])
     print(f"\nglints (paint pixels > k × their 5 × 5 median), {paint} at {size} under studio, k = {', '.join(map(str, KS))}")
-    print(f"{'view':<14} " + " ".join(f"{'Cycles ' + str(s):>18}" for s in SAMPLES) + f" {'preview':>18} {'preview / Cycles ' + str(SAMPLES[-1]):>24}")
+    print(f"{'view':<14} " + " ".join(f"{'Cycles ' + str(s):>18}" for s in SAMPLES) + f" {'preview':>18} {'preview, no sparkle':>20} {'preview / Cycles ' + str(SAMPLES[-1]):>24}")
     bright = {}
     for view in views.split(","):
         inner = paint_pixels(os.path.join(tmp, "gbuffers", f"{view}.exr"))
-        found = [[glints(luminance(os.path.join(tmp, d, name, f"{view}.png")), inner, k) for k in KS] for d in [f"cycles{s}" for s in SAMPLES] + ["preview"]]
+        runs = [f"cycles{s}" for s in SAMPLES] + ["preview", "plain"]
+        found = [[glints(luminance(os.path.join(tmp, d, name, f"{view}.png")), inner, k) for k in KS] for d in runs]
         counts = [[n for n, _ in row] for row in found]
         bright[view] = [row[1][1] for row in found]
-        ratio = " / ".join(f"{p / c:.2f}" if c else "-" for p, c in zip(counts[-1], counts[-2]))
-        print(f"{view:<14} " + " ".join(f"{' / '.join(map(str, c)):>18}" for c in counts) + f" {ratio:>24}")
+        ratio = " / ".join(f"{p / c:.2f}" if c else "-" for p, c in zip(counts[-2], counts[-3]))
+        print(f"{view:<14} " + " ".join(f"{' / '.join(map(str, c)):>18}" for c in counts[:-1]) + f" {' / '.join(map(str, counts[-1])):>20} {ratio:>24}")
     print(f"\nbrightness: a glint's mean luminance over its neighbourhood's median, k = {KS[1]}")
     for view, b in bright.items():
         print(f"{view:<14} " + " ".join(f"{v:>18.2f}" for v in b))
