@@ -7,9 +7,10 @@ k = 1.3, 1.6, 2.0); the batch renders each view with --sparkle in Cycles at thre
 and by the exact preview with and without sparkle (the image's own structure: a highlight's edge
 counts too), and prints the counts and the preview's over the converged Cycles'.
 
-Run: .venv/bin/python blender_tests/bench_sparkle.py [PAINT] [SIZE] [VIEWS]
+Run: .venv/bin/python blender_tests/bench_sparkle.py [PAINT] [SIZE] [VIEWS] [ENVIRONMENT]
      (defaults: the fitted sample paint of `make demo`, else preset:blue-metallic; 160x120;
-     three_quarter,close_up; make bench runs it)
+     three_quarter,close_up; studio — `sky` is the dim sky with the key, fill and rim lights;
+     make bench runs it)
 """
 
 import glob
@@ -64,9 +65,10 @@ def main(argv):
     paint = argv[0] if argv else (sample if os.path.isfile(sample) else "preset:blue-metallic")
     size = argv[1] if len(argv) > 1 else "160x120"
     views = argv[2] if len(argv) > 2 else "three_quarter,close_up"
+    environment = argv[3] if len(argv) > 3 else "studio"
     batch = run_batch.load()
     tmp = tempfile.mkdtemp(prefix="flakelab_bench_sparkle_")
-    common = [paint, "--views", views, "--size", size, "--environment", "studio", "--sparkle"]
+    common = [paint, "--views", views, "--size", size, "--environment", environment, "--sparkle"]
     for s in SAMPLES:
         assert batch.main(["render", *common, "--samples", str(s), "-o", os.path.join(tmp, f"cycles{s}")]) == 0
     gbuffers = ["--gbuffers", os.path.join(tmp, "gbuffers")]
@@ -75,7 +77,7 @@ def main(argv):
     # highlight's edge is brighter than its neighbourhood too), the baseline of the sparkle's glints.
     assert batch.main(["preview", *common[:-1], *gbuffers, "-o", os.path.join(tmp, "plain")]) == 0
     name = os.path.basename(glob.glob(os.path.join(tmp, "preview", "*"))[0])
-    print(f"\nglints (paint pixels > k × their 5 × 5 median), {paint} at {size} under studio, k = {', '.join(map(str, KS))}")
+    print(f"\nglints (paint pixels > k × their 5 × 5 median), {paint} at {size} under {environment}, k = {', '.join(map(str, KS))}")
     print(f"{'view':<14} " + " ".join(f"{'Cycles ' + str(s):>18}" for s in SAMPLES) + f" {'preview':>18} {'preview, no sparkle':>20} {'preview / Cycles ' + str(SAMPLES[-1]):>24}")
     bright = {}
     for view in views.split(","):
