@@ -109,20 +109,33 @@ def in_window(script, display, timeout, tag=None, screen="1600x900", blender_arg
     """Runs `script` (copied into the chroot's /tmp) in the real Blender with a window on an Xvfb
     display of `screen` pixels, the screenshot's path and `script_args` after `--`; returns (the
     screenshot's path in the chroot, Blender's output, the JSON of its line `tag {…}` or None)."""
-    xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", display, "-screen", "0", f"{screen}x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     name = name or os.path.splitext(script)[0].replace("screenshot", "shot")
     shot_in = os.path.join(CHROOT, "tmp", f"{name}.png")
-    try:
-        time.sleep(2)
-        if os.path.exists(shot_in):
-            os.remove(shot_in)
-        r = in_chroot("blender", "--factory-startup", *blender_args, "--python", f"/tmp/{script}", "--", f"/tmp/{name}.png", *script_args,
-                      env={"DISPLAY": display}, timeout=timeout)
-    finally:
-        xvfb.terminate()
-        xvfb.wait(timeout=10)
-    line = next((l for l in r.stdout.splitlines() if tag and l.startswith(tag + " ")), None)
+    crash_log = os.path.join(CHROOT, "tmp", "blender.crash.txt")
+    for attempt in (1, 2):
+        xvfb = subprocess.Popen(["chroot", CHROOT, "Xvfb", display, "-screen", "0", f"{screen}x24", "-nolisten", "tcp"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            time.sleep(2)
+            for old in (shot_in, crash_log):
+                if os.path.exists(old):
+                    os.remove(old)
+            r = in_chroot("blender", "--factory-startup", *blender_args, "--python", f"/tmp/{script}", "--", f"/tmp/{name}.png", *script_args,
+                          env={"DISPLAY": display}, timeout=timeout)
+        finally:
+            xvfb.terminate()
+            xvfb.wait(timeout=10)
+        line = next((l for l in r.stdout.splitlines() if tag and l.startswith(tag + " ")), None)
+        if os.path.exists(shot_in) and (line or not tag):
+            break
+        # Blender 4.3 under Xvfb (software GL) once crashed in its own code mid-script, in one
+        # make test of several (no frame of the extension's native library in the backtrace; the
+        # same test passed alone four times after). Such a crash gets one more try, said aloud; a
+        # crash with a frame of the native library, or a second crash, fails.
+        crash = open(crash_log).read() if os.path.exists(crash_log) else ""
+        if attempt == 2 or not crash or "_native" in crash:
+            break
+        print(f"{script}: Blender crashed in its own code (backtrace without the extension's library); trying once more:\n{crash[:600]}")
     assert os.path.exists(shot_in) and (line or not tag), f"no screenshot or report:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
     return shot_in, r, json.loads(line[len(tag) + 1:]) if line else None
 
