@@ -433,10 +433,10 @@ pub fn trace(
         }
     });
     let paint: Vec<denoise::Surfel> = pixels.iter().map(|p| (p.mask > 0.0).then_some((p.position, p.normal))).collect();
-    denoise::shares(&paint, &mut lit, w, h, nl, &setup.frame, threads);
+    denoise::shares(&paint, &mut lit, w, h, nl, &meta.camera, threads);
     let surfaces: Vec<denoise::Surfel> = pixels.iter().map(|p| p.surface).collect();
     let mut surface_lit: Vec<([f32; 3], f32)> = pixels.iter().map(|p| p.surface_lit).collect();
-    denoise::shares(&surfaces, &mut surface_lit, w, h, 1, &setup.frame, threads);
+    denoise::shares(&surfaces, &mut surface_lit, w, h, 1, &meta.camera, threads);
     for (p, (e0, v)) in pixels.iter_mut().zip(surface_lit) {
         p.backdrop = std::array::from_fn(|c| p.backdrop[c] + e0[c] * v);
     }

@@ -10,8 +10,9 @@
 //! filtered alike, its lights' shares together (its share of their summed luminance).
 //! Named deviation from a Cycles pass, whose shadows converge with samples instead.
 
-use super::lights::{add, dot, f64s, norm, scale, sub, V3};
-use super::{rows_in_parallel, Frame};
+use super::lights::{dot, f64s, norm, sub, V3};
+use super::rows_in_parallel;
+use crate::preview::gbuffer::Camera;
 use crate::rgb::Rgb;
 
 /// Half the window's side, in pixels.
@@ -28,7 +29,7 @@ pub(super) type Surfel = Option<([f32; 3], [f32; 3])>;
 /// `w` pixels; `lit`: per pixel and light, the unshadowed irradiance and the share not shadowed,
 /// `nl` lights a pixel). Separable: along the rows, then along the columns (2 × 7 taps instead of
 /// 49), each tap tested against the pixel's own surface.
-pub(super) fn shares(points: &[Surfel], lit: &mut [([f32; 3], f32)], w: usize, h: usize, nl: usize, frame: &Frame, threads: usize) {
+pub(super) fn shares(points: &[Surfel], lit: &mut [([f32; 3], f32)], w: usize, h: usize, nl: usize, camera: &Camera, threads: usize) {
     if nl == 0 || w == 0 || h == 0 {
         return;
     }
@@ -37,10 +38,9 @@ pub(super) fn shares(points: &[Surfel], lit: &mut [([f32; 3], f32)], w: usize, h
     // (towards a light's terminator). The two passes carry numerator and denominator.
     let lum = |e: [f32; 3]| Rgb(f64s(e)).luminance() as f32;
     let src: Vec<(f32, f32)> = lit.iter().map(|&(e0, v)| (lum(e0).max(0.0) * v, lum(e0).max(0.0))).collect();
-    // A pixel's width on the surface: the image plane's pixel scaled by the point's distance.
-    let centre = add(frame.top_left, add(scale(frame.right, 0.5 * w as f64), scale(frame.down, 0.5 * h as f64)));
-    let plane = norm(sub(centre, frame.origin)).max(1e-12);
-    let footprint = |p: V3| if frame.ortho { norm(frame.right) } else { norm(frame.right) * norm(sub(p, frame.origin)) / plane };
+    // A pixel's width on the surface: the camera's pixel angle × the point's distance (the
+    // footprint the sparkle uses, `prepare.rs`), or the pixel's width in orthographic views.
+    let footprint = |p: V3| if camera.ortho { camera.pixel_scale } else { camera.pixel_scale * norm(sub(p, camera.position)) };
     let weights: Vec<f32> = (-RADIUS..=RADIUS).map(|d| (-((d * d) as f64) / (2.0 * SIGMA * SIGMA)).exp() as f32).collect();
     let pass = |src: &[(f32, f32)], out: &mut [(f32, f32)], (sx, sy): (isize, isize)| {
         rows_in_parallel(threads, out.chunks_mut(w * nl).collect(), |y, row: &mut &mut [(f32, f32)]| {
@@ -85,17 +85,8 @@ pub(super) fn shares(points: &[Surfel], lit: &mut [([f32; 3], f32)], w: usize, h
 mod tests {
     use super::*;
 
-    fn frame() -> Frame {
-        Frame {
-            origin: [0.0, 0.0, 10.0],
-            top_left: [-1.0, 1.0, 9.0],
-            right: [0.1, 0.0, 0.0],
-            down: [0.0, -0.1, 0.0],
-            forward: [0.0, 0.0, -1.0],
-            ortho: true,
-            clip_start: 0.0,
-            clip_end: 100.0,
-        }
+    fn camera() -> Camera {
+        Camera { position: [0.0, 0.0, 10.0], forward: [0.0, 0.0, -1.0], ortho: true, pixel_scale: 0.1 }
     }
 
     fn plane(w: usize, h: usize, tilt: impl Fn(usize) -> [f32; 3]) -> Vec<Surfel> {
@@ -117,7 +108,7 @@ mod tests {
             })
             .collect();
         let mut v = lit.clone();
-        shares(&pixels, &mut v, w, h, 3, &frame(), 2);
+        shares(&pixels, &mut v, w, h, 3, &camera(), 2);
         let at = |x: usize, y: usize, k: usize| v[(y * w + x) * 3 + k].1;
         // Inside the floor, far from its border with the wall, the checkerboard's mean.
         assert!((at(4, 6, 0) - 0.5).abs() < 0.05, "{}", at(4, 6, 0));
