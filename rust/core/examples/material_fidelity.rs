@@ -1,9 +1,11 @@
 //! Prints, per preset, the fidelity of the fitted table material against the model at the fidelity
 //! geometries (ΔE00 of π·BRDF): median, p95, max in the plane of incidence, median and p95 out of
-//! it, the gloss lobe's shape, and with --detail the in-plane geometries.
+//! it, the gloss lobe's shape, and with --detail every geometry, out of the plane and in it.
 //! Run: cargo run --release --example material_fidelity [-- --detail]
 
-use flakelab_core::material::{fidelity, fidelity_geometries, fidelity_out_of_plane, fit_table, stats};
+use flakelab_core::material::{
+    delta_e_of_brdf, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, fit_table, stats,
+};
 use flakelab_core::presets::{preset, PRESETS};
 
 fn main() {
@@ -21,6 +23,16 @@ fn main() {
             "{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2} | out of plane median {mo:5.2}  p95 {qo:5.2} | gloss {shape:<14} table fit {fit_ms:.1} ms"
         );
         if detail {
+            for (s, t, ph, wi, wo) in fidelity_geometries_out_of_plane() {
+                let (a, b) = (lut.eval(wi, wo), p.eval(wi, wo));
+                let terms = p.terms(wi, wo);
+                println!(
+                    "   σ {s:4} Θ {t:5.1} φ {ph:6.1} ϑ {:4.1}  ΔE {:6.2}   material {:.4} {:.4} {:.4}   model {:.4} {:.4} {:.4} (gloss {:.4})",
+                    wo[2].acos().to_degrees(),
+                    delta_e_of_brdf(a, b),
+                    a[0], a[1], a[2], b[0], b[1], b[2], terms.gloss
+                );
+            }
             for ((s, g, de), (_, _, wi, wo)) in f.iter().zip(fidelity_geometries()) {
                 let (a, b) = (lut.eval(wi, wo), p.eval(wi, wo));
                 println!(

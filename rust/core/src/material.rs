@@ -9,12 +9,16 @@
 //!
 //! with G, C, B, A RGB and three Beckmann microfacet lobes (Cycles' Glossy BSDF, no Fresnel):
 //! the binder's gloss, and the flake lobe as the sum of a narrow and a broad lobe, which follows
-//! the refracted Gaussian seen from air better than one lobe does. For each
-//! of [`TABLE_COLUMNS`] view angles the roughnesses are searched around the model's own widths (gloss
+//! the refracted Gaussian seen from air better than one lobe does. Each lobe may be stretched
+//! across the plane of the view (Cycles' anisotropy with the view as the tangent). For each of
+//! [`TABLE_COLUMNS`] view angles the roughnesses are searched around the model's own widths (gloss
 //! w/√2, flakes η√(2δ), the refracted lobe seen from air) and the colours are the non-negative
-//! least-squares fit, relative error, of the model over light directions in and out of the plane
-//! of incidence. The remaining error — the model's light-side factors tη(σ) and the refracted
-//! lobe's shape, which no view-only weight can follow — is measured by [`fidelity`].
+//! least-squares fit of the model over light directions all around the hemisphere, each weighed
+//! as the rendered pixel's ΔE00 weighs it (`view_fit`); of the candidate fits (gloss lobe round or
+//! mirror-centred, emphasis on the plane of incidence or on the rest, flake lobes round or
+//! stretched) the column keeps the one nearest the model in ΔE00. The remaining error — the
+//! model's light-side factors tη(σ) and the refracted lobe's shape, which no view-only weight can
+//! follow — is measured by [`fidelity`].
 
 mod closure;
 mod export;
@@ -23,6 +27,7 @@ mod principled;
 mod sparkle;
 mod standard;
 mod table;
+mod view_fit;
 
 pub use closure::{beckmann, beckmann_aniso};
 pub use export::{albedos_at_normal_view, openpbr_start, read_table_exr, write_table_exr};

@@ -206,17 +206,19 @@ fn the_fitted_exports_are_nearer_the_model_than_their_start() {
         let p = preset(name).unwrap().effective;
         let lut = fit_table(&p);
         let target = Target::of_paint(&p);
-        let start = flakelab_core::material::stats(target.delta_e(&openpbr_start(&p, &lut)));
+        let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
+        let start_de = target.delta_e(&openpbr_start(&p, &lut));
+        let (start_mean, start_p95) = (mean(start_de.clone()), flakelab_core::material::stats(start_de).1);
         let fit = openpbr(&p, &lut);
-        // The fit lowers the fit geometries' p95 by 1.26× (dark grey) to 3.4× (blue) and their
-        // median by 1.18× (yellow) to 1.87× (gold), measured; 1.1× fails a fit that does little.
+        let fit_mean = mean(target.delta_e(&fit.parameters));
+        // The fit (least squares of the ΔE00 terms under a soft-L1 loss) lowers the fit
+        // geometries' mean ΔE00 and their p95, measured: the mean by 1.16× (dark grey) to 2.35×
+        // (pearl), the p95 by 1.26× (dark grey) to 2.85× (yellow); 1.1× fails a fit that does
+        // little. Its median may rise (blue: 4.99 → 5.71, for a p95 of 21 instead of 44).
         assert!(
-            fit.fit_p95 * 1.1 < start.1 && fit.fit_median * 1.1 < start.0,
-            "{name}: fitted {} / {} against the start's {} / {}",
-            fit.fit_median,
+            fit.fit_p95 * 1.1 < start_p95 && fit_mean * 1.1 < start_mean,
+            "{name}: fitted mean {fit_mean} / p95 {} against the start's {start_mean} / {start_p95}",
             fit.fit_p95,
-            start.0,
-            start.1
         );
         assert_eq!(
             (fit.parameters.coat_ior, fit.parameters.coat_weight, fit.parameters.specular_weight),

@@ -78,7 +78,7 @@ pub fn beckmann_aniso(wi: [f64; 3], wo: [f64; 3], alpha: f64, aniso: f64) -> f64
 
 /// The parts of [`beckmann`] that do not depend on α, for evaluating many roughnesses.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct BeckmannGeom {
+struct BeckmannGeom {
     tan2_h: f64,
     /// 1/(π cos⁴θh · 4 cos σ cos ϑ)
     scale: f64,
@@ -88,7 +88,7 @@ pub(super) struct BeckmannGeom {
 }
 
 impl BeckmannGeom {
-    pub(super) fn new(wi: [f64; 3], wo: [f64; 3]) -> BeckmannGeom {
+    fn new(wi: [f64; 3], wo: [f64; 3]) -> BeckmannGeom {
         let (ci, co) = (wi[2], wo[2]);
         if ci <= 0.0 || co <= 0.0 {
             return BeckmannGeom { tan2_h: 0.0, scale: 0.0, tan_i: 0.0, tan_o: 0.0, valid: false };
@@ -101,7 +101,7 @@ impl BeckmannGeom {
     /// The parts of [`beckmann_aniso`] that do not depend on α: the isotropic geometry with each
     /// squared tangent taken in the stretched frame (α_x = α(1 − a), α_y = α/(1 − a), so α_x α_y = α²),
     /// for roughnesses Cycles does not saturate (α_x, α_y ≤ 1: the table's fit keeps them there).
-    pub(super) fn with_anisotropy(wi: [f64; 3], wo: [f64; 3], aniso: f64) -> BeckmannGeom {
+    fn with_anisotropy(wi: [f64; 3], wo: [f64; 3], aniso: f64) -> BeckmannGeom {
         let a = aniso.clamp(-0.99, 0.99);
         if a.abs() <= 1e-4 {
             return BeckmannGeom::new(wi, wo);
@@ -127,20 +127,88 @@ impl BeckmannGeom {
         g.tan_o = stretched_tan(wo);
         g
     }
+}
 
-    /// [`beckmann`] at this geometry.
-    #[inline]
-    pub(super) fn eval(&self, alpha: f64) -> f64 {
-        if !self.valid {
-            return 0.0;
-        }
-        let a2 = alpha * alpha;
-        let lambda = |t: f64| {
-            if t <= 0.0 {
-                return 0.0;
+/// [`BeckmannGeom`] for many light directions at one view, held by field (structure of arrays)
+/// and evaluated four at a time (`wide::f64x4`): the table's fit evaluates each lobe it tries at
+/// every probe of a view.
+pub(super) struct BeckmannBatch {
+    tan2_h: Vec<f64>,
+    /// 1/(π cos⁴θh · 4 cos σ cos ϑ); 0 where either direction is below the horizon.
+    scale: Vec<f64>,
+    /// 1/tan θ of the light and of the view (∞ at the normal, where Λ = 0).
+    inv_tan_i: Vec<f64>,
+    inv_tan_o: Vec<f64>,
+}
+
+impl BeckmannBatch {
+    /// The geometry of Cycles' anisotropic Beckmann lobe ([`beckmann_aniso`]'s, `aniso` with the
+    /// view as the tangent) for each light in `lights` and the view `wo`.
+    pub(super) fn new(lights: &[[f64; 3]], wo: [f64; 3], aniso: f64) -> BeckmannBatch {
+        let n = lights.len().div_ceil(4) * 4;
+        let mut b = BeckmannBatch { tan2_h: vec![0.0; n], scale: vec![0.0; n], inv_tan_i: vec![0.0; n], inv_tan_o: vec![0.0; n] };
+        for (k, &wi) in lights.iter().enumerate() {
+            let g = BeckmannGeom::with_anisotropy(wi, wo, aniso);
+            if g.valid {
+                b.tan2_h[k] = g.tan2_h;
+                b.scale[k] = g.scale;
+                b.inv_tan_i[k] = if g.tan_i > 0.0 { 1.0 / g.tan_i } else { f64::INFINITY };
+                b.inv_tan_o[k] = if g.tan_o > 0.0 { 1.0 / g.tan_o } else { f64::INFINITY };
             }
-            lambda_of(1.0 / (alpha * t))
+        }
+        b
+    }
+
+    /// Cycles' Beckmann lobe of roughness α at each of the first `len` lights given to
+    /// [`BeckmannBatch::new`].
+    pub(super) fn eval(&self, alpha: f64, len: usize) -> Vec<f64> {
+        use wide::{f64x4, CmpLt};
+        let (inv_a, inv_a2) = (f64x4::splat(1.0 / alpha), f64x4::splat(1.0 / (alpha * alpha)));
+        let lambda = |inv_t: f64x4| {
+            let a = inv_t * inv_a;
+            let l = (f64x4::splat(1.0) - f64x4::splat(1.259) * a + f64x4::splat(0.396) * a * a)
+                / (f64x4::splat(3.535) * a + f64x4::splat(2.181) * a * a);
+            a.cmp_lt(f64x4::splat(1.6)).blend(l, f64x4::splat(0.0))
         };
-        (-self.tan2_h / a2).exp() * self.scale / a2 / (1.0 + lambda(self.tan_i) + lambda(self.tan_o))
+        let load = |v: &[f64], k: usize| f64x4::from([v[k], v[k + 1], v[k + 2], v[k + 3]]);
+        let mut out = Vec::with_capacity(self.scale.len());
+        for k in (0..self.scale.len()).step_by(4) {
+            let d = (-load(&self.tan2_h, k) * inv_a2).exp() * load(&self.scale, k) * inv_a2;
+            let g = f64x4::splat(1.0) + lambda(load(&self.inv_tan_i, k)) + lambda(load(&self.inv_tan_o, k));
+            out.extend_from_slice(&(d / g).to_array());
+        }
+        out.truncate(len);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_batch_computes_cycles_beckmann_lobe() {
+        // Every light of a view's hemisphere, the normal and the horizon included, against the
+        // reference [`beckmann_aniso`]: isotropic and stretched either way, narrow to rough.
+        let mut lights = vec![[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.3, 0.2, -0.1]];
+        for i in 0..13 {
+            for j in 0..9 {
+                let (t, p) = ((3.0 + 7.0 * i as f64).to_radians(), (40.0 * j as f64).to_radians());
+                lights.push([t.sin() * p.cos(), t.sin() * p.sin(), t.cos()]);
+            }
+        }
+        for view in [0.0f64, 20.0, 55.0, 80.0] {
+            let v = view.to_radians();
+            let wo = [v.sin(), 0.0, v.cos()];
+            for a in [0.0, 0.4, -0.3] {
+                let batch = BeckmannBatch::new(&lights, wo, a);
+                for alpha in [0.02, 0.15, 0.6] {
+                    for (wi, got) in lights.iter().zip(batch.eval(alpha, lights.len())) {
+                        let want = beckmann_aniso(*wi, wo, alpha, a);
+                        assert!((got - want).abs() <= 1e-12 * (1.0 + want), "view {view}, a {a}, α {alpha}, wi {wi:?}: {got} vs {want}");
+                    }
+                }
+            }
+        }
     }
 }

@@ -79,8 +79,7 @@ pub fn read_table_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>
 }
 
 /// The starting point of the export's fit (and the export before it was fitted): the coat is the
-/// binder (IOR η, the gloss lobe's roughness from the material table at normal view); the base
-/// mixes a metal (the flakes) and a diffuse (the shade) by metalness = the flakes' share of the
+/// binder (IOR η, the gloss lobe's own roughness √(w/√2)); the base mixes a metal (the flakes) and a diffuse (the shade) by metalness = the flakes' share of the
 /// luminance of the directional albedo at normal view, with `base_color` the sum of the two
 /// albedos — the model's own terms ([`albedos_at_normal_view`]), not the table's closures, whose
 /// broad Beckmann lobe carries part of the shade (a flake-free paint once exported 93 % metal).
@@ -101,7 +100,10 @@ pub fn openpbr_start(p: &Effective, lut: &MaterialTable) -> OpenPbr {
         specular_ior: 1.5,
         coat_weight: 1.0,
         coat_ior: p.eta,
-        coat_roughness: lut.alpha_gloss[k].sqrt(),
+        // The binder's own gloss width, w/√2 as a Beckmann α (the table's normal-view column is
+        // a compromise over the hemisphere's lights, and the fit holds the coat within 1.5× of
+        // its start: README "Exports").
+        coat_roughness: (p.w / 2f64.sqrt()).sqrt(),
         coat_color: [1.0; 3],
     }
 }

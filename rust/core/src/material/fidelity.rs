@@ -63,51 +63,6 @@ pub fn fidelity_out_of_plane(p: &Effective, lut: &MaterialTable) -> Vec<f64> {
     fidelity_geometries_out_of_plane().into_iter().map(|(_, _, _, wi, wo)| delta_e_of_brdf(lut.eval(wi, wo), p.eval(wi, wo))).collect()
 }
 
-/// The geometries the table's fit chooses between gloss shapes on, disjoint from the fidelity
-/// measurement's: in-plane σ 10–70° × γ −10…90°, and σ 20–70° × Θ 5–30° × φ 60°, 120° out of it.
-fn selection_geometries() -> Vec<(bool, [f64; 3], [f64; 3])> {
-    let mut v = Vec::new();
-    for &s in &[10.0f64, 25.0, 40.0, 55.0, 70.0] {
-        for &g in &[-10.0f64, 10.0, 20.0, 35.0, 60.0, 90.0] {
-            let view = s - g;
-            if view.abs() < 85.0 {
-                let (sr, vr) = (s.to_radians(), view.to_radians());
-                v.push((true, [-sr.sin(), 0.0, sr.cos()], [vr.sin(), 0.0, vr.cos()]));
-            }
-        }
-    }
-    for &s in &[20.0, 40.0, 55.0, 70.0] {
-        for &t in &[5.0, 12.0, 20.0, 30.0] {
-            for &ph in &[60.0, 120.0] {
-                let (wi, wo) = crate::geometry::specular_centred(s, t, ph);
-                if wo[2] > 5f64.to_radians().sin() {
-                    v.push((false, wi, wo));
-                }
-            }
-        }
-    }
-    v
-}
-
-/// How far a table is from the model at the selection geometries: median + p95/5 of ΔE00 in the
-/// plane of incidence, and the same out of it.
-pub(super) fn selection_score(p: &Effective, lut: &MaterialTable) -> (f64, f64) {
-    let (mut inside, mut outside) = (Vec::new(), Vec::new());
-    for (in_plane, wi, wo) in selection_geometries() {
-        let de = delta_e_of_brdf(lut.eval(wi, wo), p.eval(wi, wo));
-        if in_plane {
-            inside.push(de);
-        } else {
-            outside.push(de);
-        }
-    }
-    let score = |v: Vec<f64>| {
-        let (m, p95, _) = stats(v);
-        m + p95 / 5.0
-    };
-    (score(inside), score(outside))
-}
-
 /// CIEDE2000 between two BRDF values as CIELAB of their reflectance factors π·f.
 pub fn delta_e_of_brdf(a: Rgb, b: Rgb) -> f64 {
     ciede2000(lab_of_reflectance(a * PI), lab_of_reflectance(b * PI))

@@ -1,8 +1,8 @@
 //! The per-view table: the closures' colours and roughnesses fitted to the model at each view
 //! angle (the module notes of `material.rs`).
 
-use super::closure::{beckmann_aniso, BeckmannGeom};
-use crate::geometry::specular_centred;
+use super::closure::beckmann_aniso;
+use super::view_fit::{fit_view, ViewFit};
 use crate::model::Effective;
 use crate::rgb::Rgb;
 use std::f64::consts::PI;
@@ -58,114 +58,9 @@ pub struct MaterialTable {
     pub aniso_flake: Vec<f64>,
 }
 
-/// One light direction of a view's fit, with its weight.
-struct Probe {
-    wi: [f64; 3],
-    weight: f64,
-}
-
-/// Light directions for the view `wo` (in the x–z plane, x ≥ 0): the plane of incidence densely,
-/// the mirror neighbourhood at the lobes' scale, and the hemisphere coarsely.
-fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
-    let mut v = Vec::new();
-    // In the plane of incidence, light on the far side (the mirror side) and the near side.
-    for k in -40..=40 {
-        let s = (2.0 * k as f64).to_radians();
-        v.push(Probe { wi: [-s.sin(), 0.0, s.cos()], weight: 1.0 });
-    }
-    // Around the mirror direction of wo, at the scale of the two lobes: specular_centred puts
-    // its first direction at polar σ on the +x side (where wo is) and the second around the
-    // mirror of the first — by reciprocity, the light around the mirror of the view.
-    let view_deg = wo[2].clamp(-1.0, 1.0).acos().to_degrees();
-    let scale = (3.0 * p.w.max(p.delta.sqrt() * p.eta)).to_degrees().max(1.0);
-    for i in 1..=12 {
-        let t = scale * i as f64 / 4.0;
-        for j in 0..8 {
-            let (_, l) = specular_centred(view_deg, t, 22.5 * j as f64);
-            if l[2] > 0.02 {
-                v.push(Probe { wi: l, weight: 0.3 });
-            }
-        }
-    }
-    // The hemisphere.
-    for ti in 0..11 {
-        let t = (4.0 + 8.0 * ti as f64).to_radians();
-        for pj in 0..6 {
-            let ph = (15.0 + 30.0 * pj as f64).to_radians();
-            v.push(Probe { wi: [t.sin() * ph.cos(), t.sin() * ph.sin(), t.cos()], weight: 0.1 });
-        }
-    }
-    v
-}
-
-/// Number of closures: gloss, flake, broad flake, shade.
-const NB: usize = 4;
-
-/// Non-negative least squares for NB unknowns: min Σ w (b·x − y)², x ≥ 0, by trying every
-/// active set (the normal matrix is NB × NB).
-fn nnls(ata: [[f64; NB]; NB], aty: [f64; NB]) -> [f64; NB] {
-    let mut best = [0.0; NB];
-    let mut best_q = 0.0; // objective relative to x = 0: −2 aty·x + x·ata·x
-                          // All four active first: where that solution is feasible it is the minimiser (the problem is
-                          // convex), and the other sets need not be tried.
-    for mask in std::iter::once((1u32 << NB) - 1).chain(1u32..(1 << NB) - 1) {
-        // The subproblem on the active set, as a fixed-size system: inactive rows and columns
-        // become the identity with a zero right-hand side.
-        let mut m = nalgebra::SMatrix::<f64, NB, NB>::identity();
-        let mut r = nalgebra::SVector::<f64, NB>::zeros();
-        for i in (0..NB).filter(|k| mask & (1 << k) != 0) {
-            r[i] = aty[i];
-            for j in (0..NB).filter(|k| mask & (1 << k) != 0) {
-                m[(i, j)] = ata[i][j];
-            }
-            // A little ridge keeps a degenerate basis (a lobe with no support) solvable.
-            m[(i, i)] += 1e-12 * (1.0 + ata[i][i]);
-        }
-        let Some(sol) = m.lu().solve(&r) else { continue };
-        if sol.iter().any(|&x| x < 0.0) {
-            continue;
-        }
-        let x: [f64; NB] = std::array::from_fn(|i| sol[i]);
-        let q = quad(&ata, &aty, &x);
-        if mask == (1 << NB) - 1 {
-            return x;
-        }
-        if q < best_q {
-            best_q = q;
-            best = x;
-        }
-    }
-    best
-}
-
-/// −2 aty·x + x·ata·x.
-fn quad(ata: &[[f64; NB]; NB], aty: &[f64; NB], x: &[f64; NB]) -> f64 {
-    let mut q = 0.0;
-    for i in 0..NB {
-        q -= 2.0 * aty[i] * x[i];
-        for j in 0..NB {
-            q += x[i] * ata[i][j] * x[j];
-        }
-    }
-    q
-}
-
 /// The broad flake lobe's roughness relative to the flake lobe's: with it, the sum of two
 /// Beckmann lobes follows the refracted Gaussian's shape seen from air (and its tails).
 pub const BROAD: f64 = 2.2;
-
-/// Floor of the fit's error weights, in 1/sr (a reflectance factor of about 0.01).
-const FLOOR: f64 = 3e-3;
-
-/// The fitted closures of one view angle.
-#[derive(Debug, Clone, Copy)]
-struct ViewFit {
-    cols: [Rgb; NB],
-    /// (in-plane α_x, across/along ratio) of the gloss lobe and of the flake lobes.
-    gloss: (f64, f64),
-    flake: (f64, f64),
-    cost: f64,
-}
 
 /// Cycles' (α, Anisotropy) of a Beckmann lobe of width `alpha_x` along the view's plane and
 /// `ratio` × that across it: α_x = α(1 − a), α_y = α/(1 − a) for a ≥ 0 and α_x = α/(1 + a),
@@ -188,129 +83,6 @@ pub fn gloss_ratio(cos_view: f64) -> f64 {
     1.0 / cos_view.clamp(0.01, 1.0)
 }
 
-/// The gloss ratios the table's fit tries: [`gloss_ratio`] × cos^k ϑ (k = 1: a round Beckmann
-/// lobe). The flake lobes stay round: the model's P(β) and a Beckmann D both depend on the
-/// tangential part of wi + wo alone (tan β̄ = |t|/(η(cos σ̄ + cos ϑ̄)), tan θh = |t|/(cos σ + cos ϑ)),
-/// so the two are alike across the plane of incidence.
-const GLOSS_RATIO_POWERS: [f64; 4] = [1.0, 0.5, -0.5, -1.0];
-
-/// The probes' values of one lobe: Cycles' anisotropic Beckmann at in-plane width α_x and ratio,
-/// the α-independent geometry kept per anisotropy.
-struct Lobe<'a> {
-    probes: &'a [Probe],
-    wo: [f64; 3],
-    geoms: std::cell::RefCell<Vec<(u64, std::rc::Rc<Vec<BeckmannGeom>>)>>,
-}
-
-impl Lobe<'_> {
-    fn basis(&self, alpha_x: f64, ratio: f64, scale: f64) -> Vec<f64> {
-        let (alpha, a) = cycles_alpha(alpha_x, ratio);
-        let geoms = {
-            let mut cache = self.geoms.borrow_mut();
-            match cache.iter().find(|c| c.0 == a.to_bits()) {
-                Some(c) => c.1.clone(),
-                None => {
-                    let g =
-                        std::rc::Rc::new(self.probes.iter().map(|q| BeckmannGeom::with_anisotropy(q.wi, self.wo, a)).collect::<Vec<_>>());
-                    cache.push((a.to_bits(), g.clone()));
-                    g
-                }
-            }
-        };
-        geoms.iter().map(|g| g.eval((alpha * scale).min(1.0))).collect()
-    }
-}
-
-/// Fits the closure weights of one view angle: a coordinate search over the lobes' in-plane
-/// roughnesses (multiplicative grids around the model's widths: gloss w/√2, flakes η√(2δ); the
-/// refracted flake lobe seen from air widens towards grazing views, up to several ×), then over
-/// their widths across the view's plane; the colours by non-negative least squares.
-fn fit_view(p: &Effective, cos_view: f64) -> [ViewFit; 2] {
-    let cv = cos_view.clamp(0.02, 1.0);
-    let wo = [(1.0 - cv * cv).sqrt(), 0.0, cv];
-    let probes = probes(wo, p);
-    let target: Vec<Rgb> = probes.iter().map(|q| p.eval(q.wi, wo)).collect();
-    // ΔE00 follows L* ∝ Y^⅓: an error dY weighs as dY / Y^⅔.
-    let weights: Vec<Rgb> = probes.iter().zip(&target).map(|(q, y)| y.map(|v| q.weight * (v + FLOOR).powf(-4.0 / 3.0))).collect();
-    let lobe = Lobe { probes: &probes, wo, geoms: Default::default() };
-    let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
-    let shade: Vec<f64> = vec![1.0 / PI; probes.len()];
-    const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
-    const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
-    type Bases = (Vec<f64>, Vec<f64>);
-    // The flake lobes' bases, shared by both gloss shapes (the search visits about 10 of 15).
-    let flakes: Vec<std::cell::OnceCell<Bases>> = SF.iter().map(|_| std::cell::OnceCell::new()).collect();
-    let flake = |j: usize| flakes[j].get_or_init(|| (lobe.basis(af0 * SF[j], 1.0, 1.0), lobe.basis(af0 * SF[j], 1.0, BROAD)));
-    let search = |shape: GlossShape| {
-        let rg0 = if shape == GlossShape::Round { 1.0 } else { gloss_ratio(cv) };
-        let mut best = ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), cost: f64::INFINITY };
-        let consider = |gloss: (f64, f64), jf: usize, bg: &[f64], best: &mut ViewFit| {
-            let bf = flake(jf);
-            let (cols, cost) = solve_colours(&weights, &target, [bg, &bf.0, &bf.1, &shade]);
-            if cost < best.cost {
-                *best = ViewFit { cols: cols.map(Rgb), gloss, flake: (af0 * SF[jf], 1.0), cost };
-            }
-        };
-        // The flake lobe's in-plane width, coarse to fine (every other multiplier, then the neighbours).
-        let bg = lobe.basis(ag0, rg0, 1.0);
-        for jf in (0..SF.len()).step_by(2) {
-            consider((ag0, rg0), jf, &bg, &mut best);
-        }
-        let coarse = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
-        for jf in [coarse.wrapping_sub(1), coarse + 1] {
-            if jf < SF.len() {
-                consider((ag0, rg0), jf, &bg, &mut best);
-            }
-        }
-        let jf = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
-        // The gloss lobe's in-plane width, then its width across the view's plane.
-        for &m in &SG[1..] {
-            consider((ag0 * m, rg0), jf, &lobe.basis(ag0 * m, rg0, 1.0), &mut best);
-        }
-        let ag = best.gloss.0;
-        for &k in if shape == GlossShape::Round { &[][..] } else { &GLOSS_RATIO_POWERS[..] } {
-            let r = rg0 * cv.powf(k);
-            consider((ag, r), jf, &lobe.basis(ag, r, 1.0), &mut best);
-        }
-        best
-    };
-    [search(GlossShape::Round), search(GlossShape::MirrorCentred)]
-}
-
-/// The non-negative colours of the closures for fixed roughnesses, and the weighted cost.
-fn solve_colours(weights: &[Rgb], target: &[Rgb], basis: [&[f64]; NB]) -> ([[f64; 3]; NB], f64) {
-    let mut cols = [[0.0; 3]; NB];
-    let mut cost = 0.0;
-    for c in 0..3 {
-        let mut ata = [[0.0; NB]; NB];
-        let mut aty = [0.0; NB];
-        let mut yy = 0.0;
-        for k in 0..target.len() {
-            let (y, w) = (target[k][c], weights[k][c]);
-            let b = [basis[0][k], basis[1][k], basis[2][k], basis[3][k]];
-            for i in 0..NB {
-                let wb = w * b[i];
-                aty[i] += wb * y;
-                for j in i..NB {
-                    ata[i][j] += wb * b[j];
-                }
-            }
-            yy += w * y * y;
-        }
-        for i in 0..NB {
-            for j in 0..i {
-                ata[i][j] = ata[j][i];
-            }
-        }
-        let x = nnls(ata, aty);
-        cost += yy + quad(&ata, &aty, &x);
-        for i in 0..NB {
-            cols[i][c] = x[i];
-        }
-    }
-    (cols, cost)
-}
-
 /// How the gloss lobe is shaped across the plane of the view: round in the half vector (a plain
 /// Beckmann lobe) or stretched to be round about the mirror direction, as the model's is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -319,53 +91,37 @@ pub enum GlossShape {
     MirrorCentred,
 }
 
-/// Fits the material's table to a paint's model: the view angles on two threads, once with the
-/// gloss lobe round and once mirror-centred. The mirror-centred table is kept where it is nearer
-/// the model at the selection geometries out of the plane of incidence without being further in
-/// it (disjoint from the fidelity measurement's; `fidelity::selection_score`): the plane of
-/// incidence, where instruments measure, is not given up for the rest of the hemisphere.
+/// Fits the material's table to a paint's model: each view angle's closures, the gloss lobe
+/// round or mirror-centred and the rest of the fit as `view_fit` describes, whichever is nearer
+/// the model at that view angle in ΔE00; the view angles on two threads.
 pub fn fit_table(p: &Effective) -> MaterialTable {
-    let [round, mirror] = fit_tables(p);
-    let ((ri, ro), (mi, mo)) = (super::fidelity::selection_score(p, &round), super::fidelity::selection_score(p, &mirror));
-    if mo < ro && mi <= ri {
-        mirror
-    } else {
-        round
-    }
+    fit_columns(p, &[GlossShape::Round, GlossShape::MirrorCentred])
 }
 
-/// The table with the gloss lobe of the given shape.
+/// The table with the gloss lobe of the given shape at every view angle.
 pub fn fit_table_with(p: &Effective, shape: GlossShape) -> MaterialTable {
-    let [round, mirror] = fit_tables(p);
-    if shape == GlossShape::Round {
-        round
-    } else {
-        mirror
-    }
+    fit_columns(p, &[shape])
 }
 
-/// Both tables, round and mirror-centred, from one pass over the view angles (on two threads).
-fn fit_tables(p: &Effective) -> [MaterialTable; 2] {
-    let fits: Vec<[ViewFit; 2]> = std::thread::scope(|scope| {
-        let half = TABLE_COLUMNS / 2;
-        let other = scope.spawn(move || (half..TABLE_COLUMNS).map(|k| fit_view(p, column_cos(k))).collect::<Vec<_>>());
-        let mut v: Vec<[ViewFit; 2]> = (0..half).map(|k| fit_view(p, column_cos(k))).collect();
-        v.extend(other.join().unwrap_or_default());
-        v
+fn fit_columns(p: &Effective, shapes: &[GlossShape]) -> MaterialTable {
+    // The odd view angles on a second thread, the even ones here: grazing and steep views cost
+    // differently (how many probes lie above the horizon), so the two halves would not.
+    let fits: Vec<ViewFit> = std::thread::scope(|scope| {
+        let other = scope.spawn(move || (1..TABLE_COLUMNS).step_by(2).map(|k| fit_view(p, column_cos(k), shapes)).collect::<Vec<_>>());
+        let even: Vec<ViewFit> = (0..TABLE_COLUMNS).step_by(2).map(|k| fit_view(p, column_cos(k), shapes)).collect();
+        let odd = other.join().expect("the table's second thread");
+        even.into_iter().zip(odd).flat_map(|(a, b)| [a, b]).collect()
     });
-    [0, 1].map(|i| {
-        let f: Vec<&ViewFit> = fits.iter().map(|pair| &pair[i]).collect();
-        MaterialTable {
-            gloss: f.iter().map(|f| f.cols[0]).collect(),
-            flake: f.iter().map(|f| f.cols[1]).collect(),
-            broad: f.iter().map(|f| f.cols[2]).collect(),
-            shade: f.iter().map(|f| f.cols[3]).collect(),
-            alpha_gloss: f.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).0).collect(),
-            alpha_flake: f.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).0).collect(),
-            aniso_gloss: f.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).1).collect(),
-            aniso_flake: f.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).1).collect(),
-        }
-    })
+    MaterialTable {
+        gloss: fits.iter().map(|f| f.cols[0]).collect(),
+        flake: fits.iter().map(|f| f.cols[1]).collect(),
+        broad: fits.iter().map(|f| f.cols[2]).collect(),
+        shade: fits.iter().map(|f| f.cols[3]).collect(),
+        alpha_gloss: fits.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).0).collect(),
+        alpha_flake: fits.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).0).collect(),
+        aniso_gloss: fits.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).1).collect(),
+        aniso_flake: fits.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).1).collect(),
+    }
 }
 
 impl MaterialTable {

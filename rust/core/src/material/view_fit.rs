@@ -1,0 +1,501 @@
+//! The fit of one column of the table: the closures' roughnesses and colours at one view angle
+//! (the module notes of `material.rs`, README "The paint material").
+//!
+//! Light directions all around the view's hemisphere are weighed as the rendered pixel weighs
+//! them: an error in the BRDF at light incidence σ changes the pixel by cos σ of it, and ΔE00
+//! reads the pixel's lightness as Y^⅓, so a relative error counts as (f cos σ)^⅔. Several
+//! candidate fits (the gloss lobe round or mirror-centred, the fit's emphasis on the plane of
+//! incidence or on the rest of the hemisphere, the flake lobes round or stretched) are compared
+//! by ΔE00 itself at scoring directions in the plane of incidence and out of it, and the nearest
+//! is the column.
+
+use super::closure::BeckmannBatch;
+use super::table::{cycles_alpha, gloss_ratio, GlossShape, BROAD};
+use crate::geometry::specular_centred;
+use crate::instrument::{ciede2000, lab_of_reflectance, Lab};
+use crate::model::Effective;
+use crate::rgb::Rgb;
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::f64::consts::PI;
+use std::rc::Rc;
+
+/// One light direction of a view's fit: where it lies (in the plane of incidence, about the
+/// mirror direction, elsewhere on the hemisphere), which sets its share of the fit.
+struct Probe {
+    wi: [f64; 3],
+    region: Region,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Region {
+    InPlane,
+    Mirror,
+    Hemisphere,
+}
+
+/// Light directions for the view `wo` (in the x–z plane, x ≥ 0): the plane of incidence densely,
+/// the mirror neighbourhood at the lobes' scale, and the hemisphere coarsely.
+fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
+    let mut v = Vec::new();
+    // In the plane of incidence, light on the far side (the mirror side) and the near side.
+    for k in -40..=40 {
+        let s = (2.0 * k as f64).to_radians();
+        v.push(Probe { wi: [-s.sin(), 0.0, s.cos()], region: Region::InPlane });
+    }
+    // Around the mirror direction of wo, at the scale of the two lobes: specular_centred puts
+    // its first direction at polar σ on the +x side (where wo is) and the second around the
+    // mirror of the first — by reciprocity, the light around the mirror of the view.
+    let view_deg = wo[2].clamp(-1.0, 1.0).acos().to_degrees();
+    let scale = (3.0 * p.w.max(p.delta.sqrt() * p.eta)).to_degrees().max(1.0);
+    for i in 1..=12 {
+        let t = scale * i as f64 / 4.0;
+        for j in 0..8 {
+            let (_, l) = specular_centred(view_deg, t, 22.5 * j as f64);
+            if l[2] > 0.02 {
+                v.push(Probe { wi: l, region: Region::Mirror });
+            }
+        }
+    }
+    // The hemisphere.
+    for ti in 0..11 {
+        let t = (4.0 + 8.0 * ti as f64).to_radians();
+        for pj in 0..6 {
+            let ph = (15.0 + 30.0 * pj as f64).to_radians();
+            v.push(Probe { wi: [t.sin() * ph.cos(), t.sin() * ph.sin(), t.cos()], region: Region::Hemisphere });
+        }
+    }
+    v
+}
+
+/// The shares of the probes' regions (in the plane, about the mirror, the hemisphere): the plane
+/// of incidence first, where instruments measure, or the rest of the hemisphere as much, where
+/// a real object's pixels mostly see their lights.
+const EMPHASES: [[f64; 3]; 2] = [[1.0, 0.3, 0.1], [1.0, 1.0, 0.5]];
+
+/// The flake lobes' widths across the view's plane relative to along it that a candidate tries
+/// (1: round). To first order about the mirror direction the refracted lobe is as a Beckmann
+/// lobe across the plane (both depend on the tangential part of wi + wo alone); farther out, at
+/// grazing views, it is wider.
+const FLAKE_RATIOS: [f64; 4] = [0.8, 1.3, 1.8, 2.6];
+
+/// Number of closures: gloss, flake, broad flake, shade.
+const NB: usize = 4;
+
+/// Floor of the fit's error weights, in 1/sr (a reflectance factor of about 0.01).
+const FLOOR: f64 = 3e-3;
+
+/// The fitted closures of one view angle.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ViewFit {
+    pub cols: [Rgb; NB],
+    /// (in-plane α_x, across/along ratio) of the gloss lobe and of the flake lobes.
+    pub gloss: (f64, f64),
+    pub flake: (f64, f64),
+    cost: f64,
+}
+
+impl ViewFit {
+    /// What the table's closures compute at this view angle (`MaterialTable::eval` at a column)
+    /// for each of `lobes`' lights.
+    fn values(&self, lobes: &Lobes) -> Vec<Rgb> {
+        let (g, f, b) = (
+            lobes.get(self.gloss.0, self.gloss.1, 1.0).1,
+            lobes.get(self.flake.0, self.flake.1, 1.0).1,
+            lobes.get(self.flake.0, self.flake.1, BROAD).1,
+        );
+        (0..lobes.lights.len())
+            .map(|k| self.cols[0] * g[k] + self.cols[1] * f[k] + self.cols[2] * b[k] + self.cols[3] * (1.0 / PI))
+            .collect()
+    }
+}
+
+/// Non-negative least squares for NB unknowns: min Σ w (b·x − y)², x ≥ 0, by active sets from
+/// the largest down: the first whose solution is non-negative and where no left-out unknown
+/// would lower the objective (its gradient (ata x − aty)_i ≥ 0, the Karush–Kuhn–Tucker
+/// conditions) is the minimiser, the problem being convex.
+fn nnls(ata: [[f64; NB]; NB], aty: [f64; NB]) -> [f64; NB] {
+    // The active sets ordered by size, all four first.
+    const MASKS: [u32; 15] = [15, 7, 11, 13, 14, 3, 5, 6, 9, 10, 12, 1, 2, 4, 8];
+    let mut best = ([0.0; NB], 0.0); // the objective relative to x = 0: −2 aty·x + x·ata·x
+    for mask in MASKS {
+        let Some(x) = solve_on(&ata, &aty, mask) else { continue };
+        if x.iter().any(|&v| v < 0.0) {
+            continue;
+        }
+        let optimal = (0..NB).filter(|k| mask & (1 << k) == 0).all(|i| (0..NB).map(|j| ata[i][j] * x[j]).sum::<f64>() >= aty[i]);
+        if optimal {
+            return x;
+        }
+        let q = quad(&ata, &aty, &x);
+        if q < best.1 {
+            best = (x, q);
+        }
+    }
+    best.0
+}
+
+/// The least-squares solution on the active set `mask` (bit i: unknown i free, else 0), by
+/// Cholesky's factorisation of that block of the normal matrix; None where it is not positive
+/// definite. A little ridge keeps a degenerate basis (a lobe with no support) solvable.
+fn solve_on(ata: &[[f64; NB]; NB], aty: &[f64; NB], mask: u32) -> Option<[f64; NB]> {
+    let mut idx = [0usize; NB];
+    let mut n = 0;
+    for k in (0..NB).filter(|k| mask & (1 << k) != 0) {
+        idx[n] = k;
+        n += 1;
+    }
+    let mut l = [[0.0; NB]; NB];
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = ata[idx[i]][idx[j]];
+            if i == j {
+                s += 1e-12 * (1.0 + ata[idx[i]][idx[i]]);
+            }
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                if s <= 0.0 {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    let mut z = [0.0; NB];
+    for i in 0..n {
+        let mut s = aty[idx[i]];
+        for k in 0..i {
+            s -= l[i][k] * z[k];
+        }
+        z[i] = s / l[i][i];
+    }
+    let mut x = [0.0; NB];
+    for i in (0..n).rev() {
+        let mut s = z[i];
+        for k in i + 1..n {
+            s -= l[k][i] * x[idx[k]];
+        }
+        x[idx[i]] = s / l[i][i];
+    }
+    Some(x)
+}
+
+/// −2 aty·x + x·ata·x.
+fn quad(ata: &[[f64; NB]; NB], aty: &[f64; NB], x: &[f64; NB]) -> f64 {
+    let mut q = 0.0;
+    for i in 0..NB {
+        q -= 2.0 * aty[i] * x[i];
+        for j in 0..NB {
+            q += x[i] * ata[i][j] * x[j];
+        }
+    }
+    q
+}
+
+/// The key of a lobe's values at the probes: (α_x, ratio, scale) as bits.
+type Key = (u64, u64, u64);
+
+/// The caches' hasher: the keys are a few hundred floats' bits, hashed by multiply and rotate
+/// (FxHash's step) instead of SipHash, whose resistance to chosen keys is not needed here.
+#[derive(Default, Clone, Copy)]
+struct KeyHasher(u64);
+
+impl std::hash::Hasher for KeyHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut b = [0u8; 8];
+            b[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(b));
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+type Map<K, V> = HashMap<K, V, std::hash::BuildHasherDefault<KeyHasher>>;
+
+/// The weighted inner products of the least-squares fit under one set of weights, kept per lobe
+/// and per pair of lobes: the normal equations of every (gloss, flake) pair a search tries are
+/// sums of these.
+struct Normal<'a> {
+    weights: Vec<Rgb>,
+    target: &'a [Rgb],
+    /// Σ w s², Σ w s y, Σ w y² with the shade's basis s = 1/π.
+    ss: Rgb,
+    sy: Rgb,
+    yy: Rgb,
+    /// Per lobe: Σ w b², Σ w b s, Σ w b y.
+    moments: RefCell<Map<Key, [Rgb; 3]>>,
+    cross: RefCell<Map<(Key, Key), Rgb>>,
+}
+
+impl<'a> Normal<'a> {
+    fn new(weights: Vec<Rgb>, target: &'a [Rgb]) -> Normal<'a> {
+        let (mut ss, mut sy, mut yy) = (Rgb::ZERO, Rgb::ZERO, Rgb::ZERO);
+        for (w, y) in weights.iter().zip(target) {
+            for c in 0..3 {
+                ss[c] += w[c] / (PI * PI);
+                sy[c] += w[c] * y[c] / PI;
+                yy[c] += w[c] * y[c] * y[c];
+            }
+        }
+        Normal { weights, target, ss, sy, yy, moments: Default::default(), cross: Default::default() }
+    }
+
+    fn moments(&self, key: Key, b: &[f64]) -> [Rgb; 3] {
+        *self.moments.borrow_mut().entry(key).or_insert_with(|| {
+            let mut m = [Rgb::ZERO; 3];
+            for ((w, y), &v) in self.weights.iter().zip(self.target).zip(b) {
+                for c in 0..3 {
+                    let wv = w[c] * v;
+                    m[0][c] += wv * v;
+                    m[1][c] += wv;
+                    m[2][c] += wv * y[c];
+                }
+            }
+            m[1] = m[1] * (1.0 / PI);
+            m
+        })
+    }
+
+    fn cross(&self, (ka, a): (Key, &[f64]), (kb, b): (Key, &[f64])) -> Rgb {
+        *self.cross.borrow_mut().entry((ka, kb)).or_insert_with(|| {
+            let mut d = Rgb::ZERO;
+            for ((w, &u), &v) in self.weights.iter().zip(a).zip(b) {
+                for c in 0..3 {
+                    d[c] += w[c] * u * v;
+                }
+            }
+            d
+        })
+    }
+
+    /// The non-negative colours of the gloss, flake and broad flake lobes and the shade for
+    /// fixed roughnesses, and the weighted cost.
+    fn solve(&self, lobes: [(Key, &[f64]); 3]) -> ([Rgb; NB], f64) {
+        let m = lobes.map(|(k, b)| self.moments(k, b));
+        let (gf, gb, fb) = (self.cross(lobes[0], lobes[1]), self.cross(lobes[0], lobes[2]), self.cross(lobes[1], lobes[2]));
+        let mut cols = [Rgb::ZERO; NB];
+        let mut cost = 0.0;
+        for c in 0..3 {
+            let ata = [
+                [m[0][0][c], gf[c], gb[c], m[0][1][c]],
+                [gf[c], m[1][0][c], fb[c], m[1][1][c]],
+                [gb[c], fb[c], m[2][0][c], m[2][1][c]],
+                [m[0][1][c], m[1][1][c], m[2][1][c], self.ss[c]],
+            ];
+            let aty = [m[0][2][c], m[1][2][c], m[2][2][c], self.sy[c]];
+            let x = nnls(ata, aty);
+            cost += self.yy[c] + quad(&ata, &aty, &x);
+            for i in 0..NB {
+                cols[i][c] = x[i];
+            }
+        }
+        (cols, cost)
+    }
+}
+
+/// The lobes' values at a view's light directions: Cycles' anisotropic Beckmann at in-plane
+/// width α_x, ratio and a scale of α, kept per lobe; the α-independent geometry kept per
+/// anisotropy.
+struct Lobes<'a> {
+    lights: &'a [[f64; 3]],
+    wo: [f64; 3],
+    geoms: RefCell<Map<u64, Rc<BeckmannBatch>>>,
+    values: RefCell<Map<Key, Rc<Vec<f64>>>>,
+}
+
+impl<'a> Lobes<'a> {
+    fn new(lights: &'a [[f64; 3]], wo: [f64; 3]) -> Lobes<'a> {
+        Lobes { lights, wo, geoms: Default::default(), values: Default::default() }
+    }
+
+    fn get(&self, alpha_x: f64, ratio: f64, scale: f64) -> (Key, Rc<Vec<f64>>) {
+        let key = (alpha_x.to_bits(), ratio.to_bits(), scale.to_bits());
+        if let Some(v) = self.values.borrow().get(&key) {
+            return (key, v.clone());
+        }
+        let (alpha, a) = cycles_alpha(alpha_x, ratio);
+        let geoms =
+            self.geoms.borrow_mut().entry(a.to_bits()).or_insert_with(|| Rc::new(BeckmannBatch::new(self.lights, self.wo, a))).clone();
+        let v = Rc::new(geoms.eval((alpha * scale).min(1.0), self.lights.len()));
+        self.values.borrow_mut().insert(key, v.clone());
+        (key, v)
+    }
+}
+
+/// The gloss ratios the search tries: [`gloss_ratio`] × cos^k ϑ (k = 1: a round Beckmann lobe).
+const GLOSS_RATIO_POWERS: [f64; 4] = [1.0, 0.5, -0.5, -1.0];
+
+/// Fits the closures of one view angle with the gloss lobe of the given shapes: for each shape
+/// and emphasis, a coordinate search over the lobes' in-plane roughnesses (multiplicative grids
+/// around the model's widths: gloss w/√2, flakes η√(2δ); the refracted flake lobe seen from air
+/// widens towards grazing views, up to several ×), then over the gloss lobe's width across the
+/// view's plane, with the colours by non-negative least squares; then that fit with the flake
+/// lobes stretched. The candidate nearest the model in ΔE00 at the scoring directions is kept.
+pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> ViewFit {
+    let cv = cos_view.clamp(0.02, 1.0);
+    let wo = [(1.0 - cv * cv).sqrt(), 0.0, cv];
+    let probes = probes(wo, p);
+    let target: Vec<Rgb> = probes.iter().map(|q| p.eval(q.wi, wo)).collect();
+    // ΔE00 follows L* ∝ Y^⅓ of the pixel, Y ∝ f cos σ: an error dY weighs as dY / Y^⅔, so a
+    // squared error of f as cos^⅔ σ / f^{4/3} (the module notes).
+    let weights = |emphasis: &[f64; 3]| -> Vec<Rgb> {
+        probes
+            .iter()
+            .zip(&target)
+            .map(|(q, y)| {
+                let share = emphasis[q.region as usize] * q.wi[2].max(0.0).powf(2.0 / 3.0);
+                y.map(|v| share * (v + FLOOR).powf(-4.0 / 3.0))
+            })
+            .collect()
+    };
+    let lights: Vec<[f64; 3]> = probes.iter().map(|q| q.wi).collect();
+    let lobes = Lobes::new(&lights, wo);
+    let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
+    const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
+    const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
+    let search = |shape: GlossShape, normal: &Normal| {
+        let rg0 = if shape == GlossShape::Round { 1.0 } else { gloss_ratio(cv) };
+        let mut best = ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), cost: f64::INFINITY };
+        let consider = |gloss: (f64, f64), jf: usize, best: &mut ViewFit| {
+            let af = af0 * SF[jf];
+            let (g, f, b) = (lobes.get(gloss.0, gloss.1, 1.0), lobes.get(af, 1.0, 1.0), lobes.get(af, 1.0, BROAD));
+            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)]);
+            if cost < best.cost {
+                *best = ViewFit { cols, gloss, flake: (af, 1.0), cost };
+            }
+        };
+        // The flake lobe's in-plane width, coarse to fine (every other multiplier, then the neighbours).
+        for jf in (0..SF.len()).step_by(2) {
+            consider((ag0, rg0), jf, &mut best);
+        }
+        let coarse = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
+        for jf in [coarse.wrapping_sub(1), coarse + 1] {
+            if jf < SF.len() {
+                consider((ag0, rg0), jf, &mut best);
+            }
+        }
+        let jf = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
+        // The gloss lobe's in-plane width, then its width across the view's plane.
+        for &m in &SG[1..] {
+            consider((ag0 * m, rg0), jf, &mut best);
+        }
+        let ag = best.gloss.0;
+        for &k in if shape == GlossShape::Round { &[][..] } else { &GLOSS_RATIO_POWERS[..] } {
+            consider((ag, rg0 * cv.powf(k)), jf, &mut best);
+        }
+        best
+    };
+    // The same fit with the flake lobes stretched across the view's plane, where that is nearer
+    // by the fit's own measure.
+    let stretched = |fit: &ViewFit, normal: &Normal| {
+        let g = lobes.get(fit.gloss.0, fit.gloss.1, 1.0);
+        let mut best = *fit;
+        for &r in &FLAKE_RATIOS {
+            let (f, b) = (lobes.get(fit.flake.0, r, 1.0), lobes.get(fit.flake.0, r, BROAD));
+            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)]);
+            if cost < best.cost {
+                best = ViewFit { cols, gloss: fit.gloss, flake: (fit.flake.0, r), cost };
+            }
+        }
+        best
+    };
+    let normals = EMPHASES.map(|e| Normal::new(weights(&e), &target));
+    let scoring = Scoring::new(p, wo);
+    let scoring_lobes = Lobes::new(&scoring.lights, wo);
+    let mut best: Option<(f64, ViewFit)> = None;
+    for &shape in shapes {
+        for normal in &normals {
+            let round = search(shape, normal);
+            let stretched = stretched(&round, normal);
+            for fit in if stretched.flake.1 == 1.0 { vec![round] } else { vec![round, stretched] } {
+                let score = scoring.score(&fit, &scoring_lobes);
+                if best.as_ref().is_none_or(|b| score < b.0) {
+                    best = Some((score, fit));
+                }
+            }
+        }
+    }
+    best.expect("at least one gloss shape").1
+}
+
+/// The directions a view's candidate fits are compared at, and the model there: light in the
+/// plane of incidence every 5° (±80°) and about the mirror direction (Θ 4–45°, rotated 30–165°);
+/// apart from the fidelity measurement's geometries, which are not at the table's view angles.
+struct Scoring {
+    lights: Vec<[f64; 3]>,
+    in_plane: usize,
+    /// CIELAB of the model's π·f at each light.
+    model: Vec<Lab>,
+}
+
+impl Scoring {
+    fn new(p: &Effective, wo: [f64; 3]) -> Scoring {
+        let mut lights = Vec::new();
+        for k in -16..=16 {
+            let s = (5.0 * k as f64).to_radians();
+            lights.push([-s.sin(), 0.0, s.cos()]);
+        }
+        let in_plane = lights.len();
+        let view_deg = wo[2].clamp(-1.0, 1.0).acos().to_degrees();
+        for &t in &[4.0, 10.0, 18.0, 30.0, 45.0] {
+            for &ph in &[30.0, 75.0, 120.0, 165.0] {
+                let (_, l) = specular_centred(view_deg, t, ph);
+                if l[2] > 0.05 {
+                    lights.push(l);
+                }
+            }
+        }
+        let model = lights.iter().map(|&wi| lab_of_reflectance(p.eval(wi, wo) * PI)).collect();
+        Scoring { lights, in_plane, model }
+    }
+
+    /// Mean ΔE00 in the plane of incidence plus mean ΔE00 out of it, of the fit's closures
+    /// (their values at the scoring lights from `lobes`).
+    fn score(&self, fit: &ViewFit, lobes: &Lobes) -> f64 {
+        let values = fit.values(lobes);
+        let (mut sum, mut n) = ([0.0f64; 2], [0.0f64; 2]);
+        for (k, (m, y)) in values.into_iter().zip(&self.model).enumerate() {
+            let i = usize::from(k >= self.in_plane);
+            sum[i] += ciede2000(lab_of_reflectance(m * PI), *y);
+            n[i] += 1.0;
+        }
+        sum[0] / n[0].max(1.0) + sum[1] / n[1].max(1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_columns_closures_are_what_the_table_computes_there() {
+        // The candidates are compared through the lobes' cached values at the scoring lights;
+        // the table (Cycles' reference) computes the same closures from the stored α and
+        // anisotropy: at a column's own view angle the two agree to rounding.
+        let p = crate::presets::preset("blue-metallic").unwrap().effective;
+        let lut = super::super::table::fit_table(&p);
+        for k in [3, 12, 20, 31] {
+            let cv = super::super::table::column_cos(k);
+            let fit = fit_view(&p, cv, &[GlossShape::Round, GlossShape::MirrorCentred]);
+            let wo = [(1.0 - cv.max(0.02).powi(2)).sqrt(), 0.0, cv.max(0.02)];
+            let scoring = Scoring::new(&p, wo);
+            let lobes = Lobes::new(&scoring.lights, wo);
+            for (wi, v) in scoring.lights.iter().zip(fit.values(&lobes)) {
+                let t = lut.eval(*wi, wo);
+                for c in 0..3 {
+                    assert!((v[c] - t[c]).abs() <= 1e-9 * (1.0 + t[c]), "column {k}, light {wi:?}: {v:?} vs {t:?}");
+                }
+            }
+        }
+    }
+}
