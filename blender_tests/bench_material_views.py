@@ -3,8 +3,9 @@ views — per preset and view, ΔE00 median / p95 of the material's closures (th
 them, which Cycles computes to ΔE00 < 0.03) against the model, both shading the same G-buffer of
 the exact preview's pass with the same lights. Every geometry a paint pixel of a predefined view
 sees counts as often as it occurs there: the out-of-plane ones included, which the fidelity
-sweep of `test_material.py` samples only on a grid. Also prints which gloss shape each preset's
-table has (README "The paint material").
+sweep of `test_material.py` samples only on a grid. Also prints at how many of the table's view
+angles each preset's gloss lobe is mirror-centred and its flake lobes stretched (README "The paint
+material").
 Run: .venv/bin/python blender_tests/bench_material_views.py [WIDTH HEIGHT]   (default 160 × 120)"""
 
 import math
@@ -41,12 +42,16 @@ def main(size):
         print(f"pass {view} ({w}×{h}) …", flush=True)
         passes[view], _ = preview.render_pass(scene, cam, mat, view, size, path=os.path.join(tmp, f"{view}.exr"), samples=16, backdrop_samples=4)
     print(f"\nBlender {bpy.app.version_string}; ΔE00 material vs model over each view's paint pixels, median / p95")
-    print(f"{'preset':<20} {'gloss lobe':<15}" + "".join(f"{v:>18}" for v in passes))
+    print("(the table's view angles, of 32, whose gloss lobe is mirror-centred / whose flake lobes are stretched)")
+    print(f"{'preset':<20} {'lobes':<15}" + "".join(f"{v:>18}" for v in passes))
     for name in native.preset_names():
         text = native.preset(name)
         _, _, px = native.material_table(text)
-        # The anisotropy row is the table's last: any non-zero gloss anisotropy is the mirror-centred shape.
-        shape = "mirror-centred" if any(px[4 * (5 * 32 + k)] != 0.0 for k in range(32)) else "round"
+        # The anisotropy row is the table's last (RGB: gloss, flake, broad): a view angle whose
+        # gloss lobe has anisotropy is mirror-centred there, one whose flake lobe has stretched flakes.
+        mirror = sum(px[4 * (5 * 32 + k)] != 0.0 for k in range(32))
+        stretched = sum(px[4 * (5 * 32 + k) + 1] != 0.0 for k in range(32))
+        shape = f"{mirror:2d} / {stretched:2d}"
         cells = []
         for view, path in passes.items():
             mask = np.frombuffer(native.Preview(path).mask(), dtype=np.float32).reshape(h, w) == 1.0

@@ -147,7 +147,7 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
         # The figures the README states for the presets (the fitted parameters, measured in 4.5;
         # 6 %: 4.5 and 5.0 render them alike, 5.3 within 2 %).
         assert errors["white-pearl"][:2] == pytest.approx((4.10, 13.44), rel=0.06), errors
-        assert errors["gold-metallic"][:2] == pytest.approx((3.53, 11.71), rel=0.06), errors
+        assert errors["gold-metallic"][:2] == pytest.approx((3.27, 12.57), rel=0.06), errors
         # Every parameter the file writes, as the core's fit gives it: MaterialX writes 6
         # significant digits (5e-6 relative; measured 2.7e-6).
         for stem in ("gold-metallic", "white-pearl"):

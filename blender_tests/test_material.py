@@ -116,7 +116,7 @@ def test_cycles_material_matches_the_model(patch_scene, name):
     """The material's fidelity (README, "The paint material"), in the plane of incidence and out of
     it (the core's out-of-plane set: views rotated about the mirror direction, the instruments'
     out-of-plane geometries): median and p95 of ΔE00 ≤ 1.6 and ≤ 11 in the plane for every
-    preset, and out of it no worse than the README's table states; and Cycles computes what the
+    preset, and out of it the same bar and no worse than the README's table states; and Cycles computes what the
     core's reference says (the anisotropic lobes with the view as the tangent included)."""
     scene, obj, mat, cam, sun, path = patch_scene
     from bl_ext.flakelab_src.flakelab import material
@@ -139,22 +139,26 @@ def test_cycles_material_matches_the_model(patch_scene, name):
         # solid yellow out of plane; ≤ 0.0031 for the others).
         assert ref_max < 0.05, f"{where}: Cycles does not compute what the reference implementation says"
     med, p95, _, _ = rows["in plane"]
-    # The README's fidelity bound (measured in 4.5: medians 0.78–1.50, p95 3.3–7.8).
+    # The README's fidelity bound (measured in 4.5: medians 0.77–1.23, p95 2.8–8.2).
     assert med <= 1.6 and p95 <= 11.0, rows
     med, p95, _, _ = rows["out of plane"]
     assert med <= OUT_OF_PLANE_BOUND[name][0] and p95 <= OUT_OF_PLANE_BOUND[name][1], rows
 
 
-#: The out-of-plane figures the README states (median, p95), with 5 % for Cycles' float32: the
-#: issue's bar (1.6, 11) is not reached everywhere yet, so the test holds what is reached.
+#: The out-of-plane figures the README states (median, p95), with 5 % for Cycles' float32; the
+#: in-plane bar (median 1.6, p95 11) holds out of the plane too for every preset, so a figure's
+#: 5 % stops at the bar.
 OUT_OF_PLANE_BOUND = {
-    "silver-metallic": (1.17 * 1.05, 11.39 * 1.05),
-    "blue-metallic": (1.89 * 1.05, 8.06 * 1.05),
-    "red-metallic": (1.10 * 1.05, 14.53 * 1.05),
-    "white-pearl": (2.88 * 1.05, 11.52 * 1.05),
-    "gold-metallic": (1.81 * 1.05, 9.54 * 1.05),
-    "dark-grey-metallic": (1.52 * 1.05, 15.03 * 1.05),
-    "solid-yellow": (1.74 * 1.05, 3.69 * 1.05),
+    name: (min(1.6, med * 1.05), min(11.0, p95 * 1.05))
+    for name, (med, p95) in {
+        "silver-metallic": (1.39, 9.54),
+        "blue-metallic": (1.54, 3.94),
+        "red-metallic": (1.02, 9.83),
+        "white-pearl": (1.33, 3.34),
+        "gold-metallic": (1.57, 7.72),
+        "dark-grey-metallic": (1.46, 9.23),
+        "solid-yellow": (1.08, 3.18),
+    }.items()
 }
 
 
@@ -199,14 +203,14 @@ EXPORT_ERROR = {}
 #: below / above it a version may measure (EXPORT_TOL): 6 % (5.0 renders them alike, 5.3 within
 #: 3.5 %), 12 % below in 4.2, whose coat layering (the smooth Fresnel, no energy compensation)
 #: renders the pearl's and yellow's p95 8–9 % lower. A wrong parameter moves them by far more
-#: (the fit's start, before the fit, measures silver 5.4 / 10.8, blue 4.2 / 35.5).
+#: (the fit's start, before the fit, measures silver 5.4 / 10.8, blue 5.1 / 33.1).
 EXPORT_STATED = {
-    "silver-metallic": (4.65, 9.06), "blue-metallic": (6.20, 14.44), "red-metallic": (2.98, 7.88), "white-pearl": (4.10, 13.44),
-    "gold-metallic": (3.53, 11.71), "dark-grey-metallic": (4.83, 13.67), "solid-yellow": (2.95, 8.09),
+    "silver-metallic": (4.65, 9.06), "blue-metallic": (5.46, 15.99), "red-metallic": (2.98, 7.88), "white-pearl": (4.10, 13.44),
+    "gold-metallic": (3.27, 12.57), "dark-grey-metallic": (4.83, 13.67), "solid-yellow": (2.45, 7.45),
 }
 EXPORT_STATED_USD = {
-    "silver-metallic": (4.82, 15.44), "blue-metallic": (5.32, 22.05), "red-metallic": (3.08, 19.12), "white-pearl": (3.60, 14.13),
-    "gold-metallic": (5.07, 18.90), "dark-grey-metallic": (5.82, 17.05), "solid-yellow": (2.82, 7.33),
+    "silver-metallic": (4.82, 15.44), "blue-metallic": (5.06, 22.73), "red-metallic": (3.08, 19.12), "white-pearl": (3.60, 14.13),
+    "gold-metallic": (5.07, 18.90), "dark-grey-metallic": (5.82, 17.05), "solid-yellow": (2.82, 7.35),
 }
 EXPORT_TOL = (0.12 if bpy.app.version < (4, 5, 0) else 0.06, 0.06)
 
@@ -249,8 +253,8 @@ def test_export_error_against_the_model(patch_scene, name):
     for what, (m_, q_), (stated_med, stated_p95) in (("OpenPBR", (med, p95), EXPORT_STATED[name]), ("USD", usd[:2], EXPORT_STATED_USD[name])):
         assert (1 - below) * stated_med <= m_ <= (1 + above) * stated_med and (1 - below) * stated_p95 <= q_ <= (1 + above) * stated_p95, (
             f"{what} export ΔE00 median {m_:.2f} / p95 {q_:.2f}, the README states {stated_med} / {stated_p95}")
-    # Worse than the material's own: by 1.9× (solid yellow) to 8.4× (dark grey) measured in 4.5
-    # (the README says "two to five times"); 1.5×: 4.2 renders yellow's export at 1.56×.
+    # Worse than the material's own: by 2.5× (solid yellow) to 7.1× (blue) measured in 4.5;
+    # 1.5×: 4.2 renders yellow's export at 1.56× of its own (before this table: 1.9×).
     assert med >= 1.5 * own_med, (med, own_med)
     # The measurement in a scene of its own (`export_error.measure`) is this one (1e-3: the two
     # scenes' float32 renders differ in the last bits, which moves silver's median, a steep part

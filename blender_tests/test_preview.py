@@ -122,7 +122,7 @@ def _write_png(path, rgb_linear_or_display, display=False):
 
 COMPARISON = {}
 #: The README's preview-vs-Cycles figures (ΔE00 median, p95; "Exact preview").
-PREVIEW_STATED = {"blue-metallic": (0.81, 10.9), "white-pearl": (1.53, 5.4), "silver-metallic": (1.36, 8.5)}
+PREVIEW_STATED = {"blue-metallic": (0.93, 3.5), "white-pearl": (1.12, 3.7), "silver-metallic": (1.16, 7.6)}
 
 
 @pytest.mark.parametrize("paint", ["blue-metallic", "white-pearl", "silver-metallic"])
