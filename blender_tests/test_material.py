@@ -254,7 +254,7 @@ def test_export_error_against_the_model(patch_scene, name):
         assert (1 - below) * stated_med <= m_ <= (1 + above) * stated_med and (1 - below) * stated_p95 <= q_ <= (1 + above) * stated_p95, (
             f"{what} export ΔE00 median {m_:.2f} / p95 {q_:.2f}, the README states {stated_med} / {stated_p95}")
     # Worse than the material's own: by 2.5× (solid yellow) to 7.1× (blue) measured in 4.5;
-    # 1.5×: 4.2 renders yellow's export at 1.56× of its own (before this table: 1.9×).
+    # 1.5×: Blender 4.2 renders the exports' coats up to 12 % nearer (see EXPORT_TOL).
     assert med >= 1.5 * own_med, (med, own_med)
     # The measurement in a scene of its own (`export_error.measure`) is this one (1e-3: the two
     # scenes' float32 renders differ in the last bits, which moves silver's median, a steep part

@@ -199,29 +199,6 @@ fn quad(ata: &[[f64; NB]; NB], aty: &[f64; NB], x: &[f64; NB]) -> f64 {
 /// The key of a lobe's values at the probes: (α_x, ratio, scale) as bits.
 type Key = (u64, u64, u64);
 
-/// The caches' hasher: the keys are a few hundred floats' bits, hashed by multiply and rotate
-/// (FxHash's step) instead of SipHash, whose resistance to chosen keys is not needed here.
-#[derive(Default, Clone, Copy)]
-struct KeyHasher(u64);
-
-impl std::hash::Hasher for KeyHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        for chunk in bytes.chunks(8) {
-            let mut b = [0u8; 8];
-            b[..chunk.len()].copy_from_slice(chunk);
-            self.write_u64(u64::from_le_bytes(b));
-        }
-    }
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-    fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
-type Map<K, V> = HashMap<K, V, std::hash::BuildHasherDefault<KeyHasher>>;
-
 /// The weighted inner products of the least-squares fit under one set of weights, kept per lobe
 /// and per pair of lobes: the normal equations of every (gloss, flake) pair a search tries are
 /// sums of these.
@@ -233,8 +210,8 @@ struct Normal<'a> {
     sy: Rgb,
     yy: Rgb,
     /// Per lobe: Σ w b², Σ w b s, Σ w b y.
-    moments: RefCell<Map<Key, [Rgb; 3]>>,
-    cross: RefCell<Map<(Key, Key), Rgb>>,
+    moments: RefCell<HashMap<Key, [Rgb; 3]>>,
+    cross: RefCell<HashMap<(Key, Key), Rgb>>,
 }
 
 impl<'a> Normal<'a> {
@@ -309,8 +286,8 @@ impl<'a> Normal<'a> {
 struct Lobes<'a> {
     lights: &'a [[f64; 3]],
     wo: [f64; 3],
-    geoms: RefCell<Map<u64, Rc<BeckmannBatch>>>,
-    values: RefCell<Map<Key, Rc<Vec<f64>>>>,
+    geoms: RefCell<HashMap<u64, Rc<BeckmannBatch>>>,
+    values: RefCell<HashMap<Key, Rc<Vec<f64>>>>,
 }
 
 impl<'a> Lobes<'a> {
@@ -474,28 +451,4 @@ impl Scoring {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_columns_closures_are_what_the_table_computes_there() {
-        // The candidates are compared through the lobes' cached values at the scoring lights;
-        // the table (Cycles' reference) computes the same closures from the stored α and
-        // anisotropy: at a column's own view angle the two agree to rounding.
-        let p = crate::presets::preset("blue-metallic").unwrap().effective;
-        let lut = super::super::table::fit_table(&p);
-        for k in [3, 12, 20, 31] {
-            let cv = super::super::table::column_cos(k);
-            let fit = fit_view(&p, cv, &[GlossShape::Round, GlossShape::MirrorCentred]);
-            let wo = [(1.0 - cv.max(0.02).powi(2)).sqrt(), 0.0, cv.max(0.02)];
-            let scoring = Scoring::new(&p, wo);
-            let lobes = Lobes::new(&scoring.lights, wo);
-            for (wi, v) in scoring.lights.iter().zip(fit.values(&lobes)) {
-                let t = lut.eval(*wi, wo);
-                for c in 0..3 {
-                    assert!((v[c] - t[c]).abs() <= 1e-9 * (1.0 + t[c]), "column {k}, light {wi:?}: {v:?} vs {t:?}");
-                }
-            }
-        }
-    }
-}
+mod tests;
