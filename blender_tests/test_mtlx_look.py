@@ -11,9 +11,9 @@ import flakelab
 import numpy as np
 import pytest
 
-PRESETS = ("gold-metallic", "silver-metallic")  # mirror-centred gloss (anisotropic), round gloss
+PRESETS = ("gold-metallic", "silver-metallic")  # gloss mirror-centred at 31 of 32 view angles; at 9
 #: ΔE00 median, p95 of the look as MaterialX defines it (GGX) against the model, in-plane fidelity geometries.
-GGX_LOOK = {"gold-metallic": (5.22, 10.18), "silver-metallic": (5.63, 19.18)}
+GGX_LOOK = {"gold-metallic": (5.01, 9.75), "silver-metallic": (5.72, 17.95)}
 
 
 @pytest.fixture(scope="module")
@@ -318,13 +318,16 @@ def test_the_look_as_materialx_defines_it_against_the_model(modules, looks):
             shade = evaluate(doc, f"{p}_table_shade", env) / math.pi
             lobes = [(evaluate(doc, f"{p}_table_{lobe}", env), evaluate(doc, f"{p}_{lobe}_roughness", env)) for lobe, _ in mtlx_look.LOBES]
             look.append(list(shade + sum(c * ggx(wi, wo, t, a) for c, a in lobes)))
-            # The control: the same walk with the core's Beckmann lobe (round lobes only).
-            control.append(list(shade + sum(c * flakelab._native.beckmann([wi], [wo], math.sqrt(a[0] * a[1]))[0] for c, a in lobes)))
+            # The control: the same walk with the core's Beckmann lobe. These geometries lie in the
+            # plane of incidence, the view's plane, where Cycles' anisotropic Beckmann with the view
+            # as the tangent is the isotropic lobe at α_x times α_x/α_y (D's normalisation; h and
+            # both directions have no part across the plane).
+            control.append(list(shade + sum(c * flakelab._native.beckmann([wi], [wo], a[0])[0] * a[0] / a[1] for c, a in lobes)))
         table, model = flakelab._native.material_eval(text, [g[0] for g in geo], [g[1] for g in geo])
         got, own = flakelab._native.delta_e_brdf_stats(look, model), flakelab._native.delta_e_brdf_stats(table, model)
         print(f"\n{preset}: the look (GGX at the Beckmann α) against the model: median {got[0]:.2f}, p95 {got[1]:.2f}, max {got[2]:.2f}; "
               f"the table material (Beckmann): median {own[0]:.2f}, p95 {own[1]:.2f}, max {own[2]:.2f}")
-        if preset == "silver-metallic":  # a round gloss lobe: the walk with Beckmann is the table material
+        if preset == "silver-metallic":  # the walk with Beckmann is the table material
             # (the walk reads the float32 table in float64 arithmetic; measured 1.7e-6 relative)
             assert flakelab._native.delta_e_brdf_stats(control, model) == pytest.approx(own, rel=1e-5)
         # The measured cost of GGX (this MaterialX's only microfacet lobe), 4.5 / 5.0 alike (pure
