@@ -2,7 +2,7 @@
 material, and the same scene with a plain Principled BSDF (coated metallic) at the same settings;
 the ratio is the cost of our material (aim ≤ 1.3).
 Run: .venv/bin/python blender_tests/bench_render.py [SAMPLES [PRESET]]   (make bench runs it; PRESET default
-silver-metallic, whose gloss lobe is mirror-centred at 9 of the 32 view angles; blue-metallic at 31)"""
+silver-metallic, whose gloss lobe is mirror-centred at 10 of the 32 view angles; blue-metallic at 31)"""
 
 import os
 import sys

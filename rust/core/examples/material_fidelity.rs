@@ -1,6 +1,6 @@
 //! Prints, per preset, the fidelity of the fitted table material against the model at the fidelity
 //! geometries (ΔE00 of π·BRDF): median, p95, max in the plane of incidence, median and p95 out of
-//! it, the gloss lobe's shape, and with --detail every geometry, out of the plane and in it.
+//! it, at how many view angles the gloss lobe is mirror-centred and the flakes stretched, and with --detail every geometry, out of the plane and in it.
 //! Run: cargo run --release --example material_fidelity [-- --detail]
 
 use flakelab_core::material::{
@@ -18,9 +18,10 @@ fn main() {
         let f = fidelity(&p, &lut);
         let (m, p95, max) = stats(f.iter().map(|x| x.2).collect());
         let (mo, qo, _) = stats(fidelity_out_of_plane(&p, &lut));
-        let shape = if lut.aniso_gloss.iter().any(|&a| a != 0.0) { "mirror-centred" } else { "round" };
+        let count = |v: &[f64]| v.iter().filter(|&&a| a != 0.0).count();
+        let (mirror, stretched) = (count(&lut.aniso_gloss), count(&lut.aniso_flake));
         println!(
-            "{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2} | out of plane median {mo:5.2}  p95 {qo:5.2} | gloss {shape:<14} table fit {fit_ms:.1} ms"
+            "{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2} | out of plane median {mo:5.2}  p95 {qo:5.2} | mirror-centred gloss {mirror:2}, stretched flakes {stretched:2} of 32 | table fit {fit_ms:.1} ms"
         );
         if detail {
             for (s, t, ph, wi, wo) in fidelity_geometries_out_of_plane() {

@@ -22,7 +22,7 @@ pub mod closed_form;
 #[macro_use]
 mod lanes;
 pub mod mixture;
-mod nnls;
+pub(crate) mod nnls;
 mod packed;
 pub mod single;
 

@@ -79,8 +79,9 @@ pub fn read_table_exr(path: &str) -> crate::error::Result<(Vec<(String, String)>
 }
 
 /// The starting point of the export's fit (and the export before it was fitted): the coat is the
-/// binder (IOR η, the gloss lobe's own roughness √(w/√2)); the base mixes a metal (the flakes) and a diffuse (the shade) by metalness = the flakes' share of the
-/// luminance of the directional albedo at normal view, with `base_color` the sum of the two
+/// binder (IOR η, the gloss lobe's own roughness √(w/√2)); the base mixes a metal (the flakes)
+/// and a diffuse (the shade) by metalness = the flakes' share of the luminance of the directional
+/// albedo at normal view, with `base_color` the sum of the two
 /// albedos — the model's own terms ([`albedos_at_normal_view`]), not the table's closures, whose
 /// broad Beckmann lobe carries part of the shade (a flake-free paint once exported 93 % metal).
 /// The metal's roughness is the table's flake lobe's.

@@ -11,10 +11,12 @@
 
 use super::closure::BeckmannBatch;
 use super::table::{cycles_alpha, gloss_ratio, GlossShape, BROAD};
+use crate::fit::nnls::Nnls;
 use crate::geometry::specular_centred;
 use crate::instrument::{ciede2000, lab_of_reflectance, Lab};
 use crate::model::Effective;
 use crate::rgb::Rgb;
+use nalgebra::{DMatrix, DVector};
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::f64::consts::PI;
@@ -27,7 +29,7 @@ struct Probe {
     region: Region,
 }
 
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy)]
 enum Region {
     InPlane,
     Mirror,
@@ -110,80 +112,6 @@ impl ViewFit {
     }
 }
 
-/// Non-negative least squares for NB unknowns: min Σ w (b·x − y)², x ≥ 0, by active sets from
-/// the largest down: the first whose solution is non-negative and where no left-out unknown
-/// would lower the objective (its gradient (ata x − aty)_i ≥ 0, the Karush–Kuhn–Tucker
-/// conditions) is the minimiser, the problem being convex.
-fn nnls(ata: [[f64; NB]; NB], aty: [f64; NB]) -> [f64; NB] {
-    // The active sets ordered by size, all four first.
-    const MASKS: [u32; 15] = [15, 7, 11, 13, 14, 3, 5, 6, 9, 10, 12, 1, 2, 4, 8];
-    let mut best = ([0.0; NB], 0.0); // the objective relative to x = 0: −2 aty·x + x·ata·x
-    for mask in MASKS {
-        let Some(x) = solve_on(&ata, &aty, mask) else { continue };
-        if x.iter().any(|&v| v < 0.0) {
-            continue;
-        }
-        let optimal = (0..NB).filter(|k| mask & (1 << k) == 0).all(|i| (0..NB).map(|j| ata[i][j] * x[j]).sum::<f64>() >= aty[i]);
-        if optimal {
-            return x;
-        }
-        let q = quad(&ata, &aty, &x);
-        if q < best.1 {
-            best = (x, q);
-        }
-    }
-    best.0
-}
-
-/// The least-squares solution on the active set `mask` (bit i: unknown i free, else 0), by
-/// Cholesky's factorisation of that block of the normal matrix; None where it is not positive
-/// definite. A little ridge keeps a degenerate basis (a lobe with no support) solvable.
-fn solve_on(ata: &[[f64; NB]; NB], aty: &[f64; NB], mask: u32) -> Option<[f64; NB]> {
-    let mut idx = [0usize; NB];
-    let mut n = 0;
-    for k in (0..NB).filter(|k| mask & (1 << k) != 0) {
-        idx[n] = k;
-        n += 1;
-    }
-    let mut l = [[0.0; NB]; NB];
-    for i in 0..n {
-        for j in 0..=i {
-            let mut s = ata[idx[i]][idx[j]];
-            if i == j {
-                s += 1e-12 * (1.0 + ata[idx[i]][idx[i]]);
-            }
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            if i == j {
-                if s <= 0.0 {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
-    }
-    let mut z = [0.0; NB];
-    for i in 0..n {
-        let mut s = aty[idx[i]];
-        for k in 0..i {
-            s -= l[i][k] * z[k];
-        }
-        z[i] = s / l[i][i];
-    }
-    let mut x = [0.0; NB];
-    for i in (0..n).rev() {
-        let mut s = z[i];
-        for k in i + 1..n {
-            s -= l[k][i] * x[idx[k]];
-        }
-        x[idx[i]] = s / l[i][i];
-    }
-    Some(x)
-}
-
 /// −2 aty·x + x·ata·x.
 fn quad(ata: &[[f64; NB]; NB], aty: &[f64; NB], x: &[f64; NB]) -> f64 {
     let mut q = 0.0;
@@ -212,6 +140,9 @@ struct Normal<'a> {
     /// Per lobe: Σ w b², Σ w b s, Σ w b y.
     moments: RefCell<HashMap<Key, [Rgb; 3]>>,
     cross: RefCell<HashMap<(Key, Key), Rgb>>,
+    /// The non-negative least squares' buffers, reused (a search's problems mostly share their
+    /// active set, so each solve starts from the last one's).
+    nnls: RefCell<(Nnls, DMatrix<f64>, DVector<f64>)>,
 }
 
 impl<'a> Normal<'a> {
@@ -224,7 +155,8 @@ impl<'a> Normal<'a> {
                 yy[c] += w[c] * y[c] * y[c];
             }
         }
-        Normal { weights, target, ss, sy, yy, moments: Default::default(), cross: Default::default() }
+        let nnls = RefCell::new((Nnls::new(NB), DMatrix::zeros(NB, NB), DVector::zeros(NB)));
+        Normal { weights, target, ss, sy, yy, moments: Default::default(), cross: Default::default(), nnls }
     }
 
     fn moments(&self, key: Key, b: &[f64]) -> [Rgb; 3] {
@@ -255,6 +187,19 @@ impl<'a> Normal<'a> {
         })
     }
 
+    /// min Σ w (b·x − y)² over x ≥ 0 from its normal equations (Lawson–Hanson, `fit::nnls`).
+    fn nnls(&self, ata: &[[f64; NB]; NB], aty: &[f64; NB]) -> [f64; NB] {
+        let (ws, a, b) = &mut *self.nnls.borrow_mut();
+        for i in 0..NB {
+            b[i] = aty[i];
+            for j in 0..NB {
+                a[(i, j)] = ata[i][j];
+            }
+        }
+        ws.solve(a, b, true);
+        std::array::from_fn(|i| ws.x[i])
+    }
+
     /// The non-negative colours of the gloss, flake and broad flake lobes and the shade for
     /// fixed roughnesses, and the weighted cost.
     fn solve(&self, lobes: [(Key, &[f64]); 3]) -> ([Rgb; NB], f64) {
@@ -270,7 +215,7 @@ impl<'a> Normal<'a> {
                 [m[0][1][c], m[1][1][c], m[2][1][c], self.ss[c]],
             ];
             let aty = [m[0][2][c], m[1][2][c], m[2][2][c], self.sy[c]];
-            let x = nnls(ata, aty);
+            let x = self.nnls(&ata, &aty);
             cost += self.yy[c] + quad(&ata, &aty, &x);
             for i in 0..NB {
                 cols[i][c] = x[i];

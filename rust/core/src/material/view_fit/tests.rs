@@ -1,34 +1,6 @@
-//! The per-view fit's tests: its least squares, its weights, its agreement with the table.
+//! The per-view fit's tests: its weights, its agreement with the table.
 
 use super::*;
-
-#[test]
-fn nnls_finds_the_minimum_every_active_set_gives() {
-    // Against the exhaustive search: every active set solved, the best non-negative one.
-    let mut rng = crate::random::SplitMix64(7);
-    for _ in 0..300 {
-        let b: [[f64; NB]; 6] = std::array::from_fn(|_| std::array::from_fn(|_| rng.uniform() - 0.3));
-        let y: [f64; 6] = std::array::from_fn(|_| rng.uniform() - 0.5);
-        let mut ata = [[0.0; NB]; NB];
-        let mut aty = [0.0; NB];
-        for k in 0..6 {
-            for i in 0..NB {
-                aty[i] += b[k][i] * y[k];
-                for j in 0..NB {
-                    ata[i][j] += b[k][i] * b[k][j];
-                }
-            }
-        }
-        let x = nnls(ata, aty);
-        assert!(x.iter().all(|&v| v >= 0.0), "{x:?}");
-        let best = (1u32..16)
-            .filter_map(|m| solve_on(&ata, &aty, m))
-            .filter(|x| x.iter().all(|&v| v >= 0.0))
-            .map(|x| quad(&ata, &aty, &x))
-            .fold(0.0, f64::min);
-        assert!((quad(&ata, &aty, &x) - best).abs() <= 1e-9 * (1.0 + best.abs()), "{} vs {best}", quad(&ata, &aty, &x));
-    }
-}
 
 #[test]
 fn grazing_lights_do_not_pull_the_shade_down() {
