@@ -98,6 +98,7 @@ bench: wheel
 	$(VPY) blender_tests/bench_material_views.py
 	$(VPY) blender_tests/bench_preview.py
 	$(VPY) blender_tests/bench_sparkle.py
+	$(VPY) blender_tests/bench_preview_vs_cycles.py
 	$(VPY) blender_tests/bench_export.py
 
 FUZZ_SEED ?= 1
