@@ -1,12 +1,34 @@
 //! Prints, per preset, the fidelity of the fitted table material against the model at the fidelity
 //! geometries (ΔE00 of π·BRDF): median, p95, max in the plane of incidence, median and p95 out of
-//! it, at how many view angles the gloss lobe is mirror-centred and the flakes stretched, and with --detail every geometry, out of the plane and in it.
+//! it, median and p95 over a dense in-plane sweep (σ 0–75° and γ −15…110° every 5°, views up to
+//! 85° from the normal: 400 geometries, where the test's 33 make the p95 their second and third
+//! largest errors), at how many view angles the gloss lobe is mirror-centred and the flakes
+//! stretched, and with --detail every geometry, out of the plane and in it.
 //! Run: cargo run --release --example material_fidelity [-- --detail]
 
 use flakelab_core::material::{
     delta_e_of_brdf, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, fit_table, stats,
 };
+use flakelab_core::model::Effective;
 use flakelab_core::presets::{preset, PRESETS};
+
+/// ΔE00 of the table against the model over the dense in-plane sweep.
+fn dense_in_plane(p: &Effective, lut: &flakelab_core::material::MaterialTable) -> Vec<f64> {
+    let mut v = Vec::new();
+    for si in 0..=15 {
+        for gi in 0..=25 {
+            let (s, g) = (5.0 * si as f64, -15.0 + 5.0 * gi as f64);
+            let view: f64 = s - g;
+            if view.abs() > 85.0 {
+                continue;
+            }
+            let (sr, vr) = (s.to_radians(), view.to_radians());
+            let (wi, wo) = ([-sr.sin(), 0.0, sr.cos()], [vr.sin(), 0.0, vr.cos()]);
+            v.push(delta_e_of_brdf(lut.eval(wi, wo), p.eval(wi, wo)));
+        }
+    }
+    v
+}
 
 fn main() {
     let detail = std::env::args().any(|a| a == "--detail");
@@ -18,10 +40,11 @@ fn main() {
         let f = fidelity(&p, &lut);
         let (m, p95, max) = stats(f.iter().map(|x| x.2).collect());
         let (mo, qo, _) = stats(fidelity_out_of_plane(&p, &lut));
+        let (md, qd, _) = stats(dense_in_plane(&p, &lut));
         let count = |v: &[f64]| v.iter().filter(|&&a| a != 0.0).count();
         let (mirror, stretched) = (count(&lut.aniso_gloss), count(&lut.aniso_flake));
         println!(
-            "{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2} | out of plane median {mo:5.2}  p95 {qo:5.2} | mirror-centred gloss {mirror:2}, stretched flakes {stretched:2} of 32 | table fit {fit_ms:.1} ms"
+            "{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2} | out of plane median {mo:5.2}  p95 {qo:5.2} | dense in plane median {md:5.2}  p95 {qd:5.2} | mirror-centred gloss {mirror:2}, stretched flakes {stretched:2} of 32 | table fit {fit_ms:.1} ms"
         );
         if detail {
             for (s, t, ph, wi, wo) in fidelity_geometries_out_of_plane() {
