@@ -7,9 +7,10 @@ denoiser, and a box filter one pixel wide, so that a silhouette pixel is the are
 preview's coverage stands for. The inner pixels' difference split as in
 `test_preview.py`: lighting (Cycles against the G-buffer shaded with the Cycles material's own
 BSDF, the core's reference of it, at each light's centre), material (that against the model at
-the same centres), widening (the model at the centres against the preview's kernel, which widens
-each lobe by its light's spread); and unwidened (Cycles against the model at the centres: the
-preview with no widening). Images: out/bench/preview_vs_cycles_<environment>_<view>_<paint>.png
+the same centres), kernel (the model at the centres against the preview's kernel, which widens
+each lobe by its light's spread and takes the environment's reflection for the gloss and the
+flakes, README "Exact preview"); and points (Cycles against the model at the centres: every light
+and region of the environment a point). Images: out/bench/preview_vs_cycles_<environment>_<view>_<paint>.png
 (Cycles | preview | ΔE00, black 0, red 5, yellow 10).
 Run: .venv/bin/python blender_tests/bench_preview_vs_cycles.py [SIZE [SAMPLES [ENVIRONMENT [PRESETS]]]]
      (defaults 160x120, 256, studio, silver-metallic,white-pearl,dark-grey-metallic,solid-yellow;
@@ -127,7 +128,7 @@ def main(argv):
             (wm, wp), (um, up) = _stats(de(inner, model, fast)), _stats(de(inner, cycles, model))
             summary.setdefault(name, []).append((view, im, ip, em, ep))
             print(f"{view:<14} {name:<20} {im:5.2f} / {ip:5.2f} {em:5.2f} / {ep:5.2f} {int(inner.sum()):5d} /{int(edge.sum()):4d} "
-                  f"{ratio:26.3f}   lighting {lm:5.2f} / {lp:5.2f}  material {mm:5.2f} / {mp:5.2f}  widening {wm:5.2f} / {wp:5.2f}  unwidened {um:5.2f} / {up:5.2f}", flush=True)
+                  f"{ratio:26.3f}   lighting {lm:5.2f} / {lp:5.2f}  material {mm:5.2f} / {mp:5.2f}  kernel {wm:5.2f} / {wp:5.2f}  points {um:5.2f} / {up:5.2f}", flush=True)
         print(f"{'':<14} (the pass {pass_s:.1f} s)", flush=True)
     worse = [(n, v) for n, rows in summary.items() for (v, im, ip, em, ep) in rows if em > im or ep > ip]
     print(f"silhouette pixels further from Cycles than inner ones (median or p95): {len(worse)} of "

@@ -189,8 +189,11 @@ def trace(scene, camera, mat, size, lights_objects, env, world, meta, path):
     sources = [source(o) for o in lights_objects]
     sources += [{"kind": "sun", "direction": e["direction"], "angle": region_angle(e), "strength": e["irradiance"]} for e in env]
     rgb, image, rotation = world
+    # The environment's regions: the core traces each paint pixel's mirror direction for their
+    # gloss (README "Exact preview", the environment's reflection).
+    first_env = len(sources) - len(env)
     setup = {"frame": frame(scene, camera, size), "sources": sources, "objects": surfaces, "world": list(rgb),
-             "world_rotation": rotation}
+             "world_rotation": rotation, "environment_lights": list(range(first_env, len(sources)))}
     kw = {}
     if image is not None:
         w, h = image.size

@@ -43,6 +43,7 @@ fn plane(lights: Vec<Light>) -> GBuffer {
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.0; 3]; n],
         irradiance: vec![vec![[0.0; 3]; n]; lights.len()],
+        env: None,
     };
     for y in 0..h {
         for x in 0..w {

@@ -89,7 +89,17 @@ fn setup(eye: [f64; 3], w: usize, h: usize) -> (Setup, Meta) {
         clip_end: 1000.0,
     };
     let objects = vec![Surface { paint: true, albedo: [0.0; 3] }, Surface { paint: false, albedo: [0.18; 3] }];
-    let setup = Setup { frame, sources, objects, world: [0.07; 3], world_rotation: 0.0, aa: 3, area_samples: 16, sun_samples: 4 };
+    let setup = Setup {
+        frame,
+        sources,
+        objects,
+        world: [0.07; 3],
+        world_rotation: 0.0,
+        aa: 3,
+        area_samples: 16,
+        sun_samples: 4,
+        environment_lights: Vec::new(),
+    };
     let meta = Meta {
         format: FORMAT.into(),
         view: "bench".into(),

@@ -24,7 +24,14 @@
 //!    (N_px visible flakes in the footprint, Ω_h the light's solid angle mapped to refracted half
 //!    vectors), so the pixel shows the flake term × K/λ, K ~ Poisson(λ) (deterministic per pixel
 //!    and light). Its mean is the flake term; its contrast fades as 1/√λ when the view is far.
+//! 3. The environment's reflection (`envgloss.rs`): where the pass traced it, the environment's
+//!    regions light the shade alone, and the gloss and the flakes take the world's radiance along
+//!    the mirror direction, prefiltered at each lobe's width, with the Fresnel and transmission
+//!    factors at the mirror direction and the lobe's share of a uniform world's reflection from
+//!    a table; a region of 1–2 sr widened by rule 1 spread a glow where Cycles shows the world's
+//!    structure. No sparkle on it (the regions' sparkle went with their flakes).
 
+pub mod envgloss;
 pub mod envmap;
 pub mod gbuffer;
 mod kernel;
@@ -105,6 +112,16 @@ pub struct FrameOptions {
     pub threads: usize,
 }
 
+/// Per paint pixel: the world's radiance along the mirror direction at each width of the
+/// G-buffer (`radiance[k * widths + j]`), and [`View::mirror_factors`] for the prepared η.
+struct EnvReflection {
+    widths: Vec<f64>,
+    radiance: Vec<[f32; 3]>,
+    factors: Vec<[f32; 4]>,
+    /// The lobes' share of a uniform world's reflection kept, for the prepared η.
+    albedo: Option<envgloss::Albedo>,
+}
+
 /// A loaded view, ready to shade any paint.
 pub struct Preview {
     pub width: usize,
@@ -117,6 +134,8 @@ pub struct Preview {
     coverage: Vec<f32>,
     backdrop: Vec<[f32; 3]>,
     eta: f64,
+    /// The environment's reflection for the gloss (deviation 3), where the G-buffer has it.
+    env: Option<EnvReflection>,
     /// The prepared pixels, shared (read-only) with the frame's worker threads.
     data: Arc<Prepared>,
     /// Threads that shade a share of every frame, started on the first frame and kept.
@@ -156,15 +175,32 @@ impl Preview {
                 }
             }
         }
+        let env = gb.env.as_ref().map(|e| {
+            let nw = e.widths.len();
+            let mut radiance = vec![[0.0f32; 3]; pixels.len() * nw];
+            for (k, &px) in pixels.iter().enumerate() {
+                if px != u32::MAX {
+                    for j in 0..nw {
+                        radiance[k * nw + j] = e.radiance[j][px as usize];
+                    }
+                }
+            }
+            EnvReflection { widths: e.widths.clone(), radiance, factors: vec![[0.0; 4]; pixels.len()], albedo: None }
+        });
+        let mut no_gloss = vec![false; nl];
+        for &l in gb.env.iter().flat_map(|e| e.lights.iter()) {
+            no_gloss[l] = true;
+        }
         Preview {
             width: w,
             height: h,
             lights: nl,
-            view: View { camera: gb.meta.camera.clone(), rig: gb.meta.lights.clone(), pixels, surface },
+            view: View { camera: gb.meta.camera.clone(), rig: gb.meta.lights.clone(), pixels, surface, no_gloss },
             edge_flags,
             coverage,
             backdrop: gb.backdrop.clone(),
             eta: f64::NAN,
+            env,
             data: Arc::new(Prepared { blocks, sparkle: Vec::new(), shade: vec![[[0.0; LANES]; 3]; blocks_n] }),
             workers: Vec::new(),
             out: vec![[[0.0; LANES]; 3]; blocks_n],
@@ -199,6 +235,7 @@ impl Preview {
             + self.backdrop.len() * 12
             + self.linear.len() * 4
             + self.rgba8.len()
+            + self.env.as_ref().map_or(0, |e| e.radiance.len() * 12 + e.factors.len() * 16)
     }
 
     /// The η-dependent part (Fresnel factors, refracted cosines, β), once per η, on every core.
@@ -226,6 +263,14 @@ impl Preview {
                 s.spawn(move || view.prepare(eta, j * per, blocks, sparkle, shade, nl));
             }
         });
+        if let Some(env) = &mut self.env {
+            for (k, f) in env.factors.iter_mut().enumerate() {
+                *f = if view.pixels[k] == u32::MAX { [0.0; 4] } else { view.mirror_factors(k, eta) };
+            }
+            if env.albedo.as_ref().is_none_or(|a| a.eta != eta) {
+                env.albedo = Some(envgloss::Albedo::new(eta));
+            }
+        }
         self.eta = eta;
     }
 
@@ -304,17 +349,65 @@ impl Preview {
         for (i, px) in self.backdrop.iter().enumerate() {
             self.linear[4 * i..4 * i + 4].copy_from_slice(&[px[0], px[1], px[2], 1.0]);
         }
+        // The environment's reflection in the gloss and the flakes (deviation 3): each lobe's
+        // width between two of the G-buffer's.
+        // Per frame: the gloss's rungs and every population's ln √δ, the lobes' albedo along the
+        // view-cosine axis (`envgloss.rs`); per pixel, a population's rung from ln 2η' + ln √δ.
+        let lobes = &consts.lobes[..consts.populations];
+        let env = self.env.as_ref().map(|e| {
+            let albedo = e.albedo.as_ref().expect("prepared with the η");
+            let mut flake_rows = [[0.0f32; envgloss::COS_NODES]; MAX_LOBES];
+            let mut ln_sd = [0.0f32; MAX_LOBES];
+            for (j, l) in lobes.iter().enumerate() {
+                let sd = (l.delta as f64).sqrt();
+                flake_rows[j] = albedo.flake_row(sd);
+                ln_sd[j] = sd.max(1e-12).ln() as f32;
+            }
+            (e, envgloss::blend_in(&e.widths, p.w), albedo.gloss_row(p.w), flake_rows, ln_sd, envgloss::log_ladder(&e.widths))
+        });
         for (k, &px) in self.view.pixels.iter().enumerate() {
             if px == u32::MAX {
                 continue;
             }
             let (b, lane) = (k / LANES, k % LANES);
             let i = px as usize * 4;
+            let mirror = match &env {
+                Some((e, gloss, gloss_row, flake_rows, ln_sd, ladder)) => {
+                    let nw = e.widths.len();
+                    let at = |(j0, j1, t): (usize, usize, f32)| {
+                        let (a, z) = (e.radiance[k * nw + j0], e.radiance[k * nw + j1]);
+                        [0, 1, 2].map(|c| a[c] + t * (z[c] - a[c]))
+                    };
+                    let [r, t_eta, ln_mag, cos] = e.factors[k];
+                    let (ci, cf) = envgloss::cos_node(cos);
+                    let row = |v: &[f32; envgloss::COS_NODES]| v[ci] + cf * (v[ci + 1] - v[ci]);
+                    let g = at(*gloss);
+                    let r = r * row(gloss_row);
+                    let mut m = [0, 1, 2].map(|c| r * g[c]);
+                    for (j, l) in lobes.iter().enumerate() {
+                        let rung = match ladder {
+                            Some((l0, inv)) => {
+                                let x = ((ln_mag + ln_sd[j] - l0) * inv).clamp(0.0, (nw - 1) as f32);
+                                let j0 = (x as usize).min(nw - 1);
+                                (j0, (j0 + 1).min(nw - 1), x - j0 as f32)
+                            }
+                            None => envgloss::blend_in(&e.widths, (ln_mag + ln_sd[j]).exp() as f64),
+                        };
+                        let v = at(rung);
+                        let t = t_eta * row(&flake_rows[j]);
+                        for c in 0..3 {
+                            m[c] += t * l.r[c] * v[c];
+                        }
+                    }
+                    m
+                }
+                None => [0.0; 3],
+            };
             // An edge pixel: the paint's share over the backdrop's (already weighted by its own);
             // a pixel the paint covers shows the paint alone.
             let cov = self.coverage[k];
             for c in 0..3 {
-                let paint = self.out[b][c][lane];
+                let paint = self.out[b][c][lane] + mirror[c];
                 self.linear[i + c] = if cov >= 1.0 { paint } else { self.linear[i + c] + cov * paint };
             }
         }

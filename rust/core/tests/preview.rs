@@ -32,6 +32,7 @@ fn flat_patch(wi: [f64; 3], wo: [f64; 3], e0: [f32; 3]) -> GBuffer {
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.25, 0.5, 0.75]; n],
         irradiance: vec![(0..n).map(|i| if i % 7 == 3 { [0.0; 3] } else { e0.map(|v| v * cos) }).collect()],
+        env: None,
     }
 }
 
@@ -62,6 +63,7 @@ fn sphere(w: usize, h: usize, lights: Vec<(Light, [f32; 3])>) -> GBuffer {
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.1, 0.1, 0.1]; n],
         irradiance: vec![vec![[0.0; 3]; n]; lights.len()],
+        env: None,
     };
     for y in 0..h {
         for x in 0..w {
@@ -263,4 +265,54 @@ fn backdrop_shows_where_there_is_no_paint_and_rgb_is_not_mixed() {
         assert_eq!(img[4 * i + 3], 1.0);
     }
     let _ = Rgb::ZERO;
+}
+
+/// The environment's reflection (deviation 3) under a uniform world of radiance 1 on a flat
+/// patch: the gloss and flake terms of a pixel equal the model's gloss and glitter integrated over
+/// the hemisphere, ∫ f cos σ dωi (a fine quadrature of Eq. 1): the lobes' albedo tables make
+/// the mirror-direction approximation exact for a uniform world (without them 5–45 % too bright
+/// for the broad lobes at 60°).
+#[test]
+fn a_uniform_world_reflects_as_the_model_integrated_over_the_hemisphere() {
+    use flakelab_core::preview::gbuffer::EnvGloss;
+    for name in ["silver-metallic", "blue-metallic", "white-pearl"] {
+        let p = preset(name).unwrap().effective;
+        for view_deg in [15.0f64, 35.0, 60.0] {
+            let v = view_deg.to_radians();
+            let wo = [v.sin(), 0.0, v.cos()];
+            let mut g = flat_patch([0.0, 0.0, 1.0], wo, [0.0; 3]);
+            let n = g.mask.len();
+            let widths = flakelab_core::preview::envgloss::WIDTHS.to_vec();
+            g.env = Some(EnvGloss { lights: vec![0], widths: widths.clone(), radiance: vec![vec![[1.0; 3]; n]; widths.len()] });
+            let mut pv = Preview::new(&g);
+            let img = pv.shade(&p, FrameOptions { sparkle_density: None, threads: 1 }).to_vec();
+            // ∫ (gloss + glitter) cos σ dωi by the midpoint rule in (cos σ, φ): at 15° a step in
+            // σ is 0.07° and in φ 0.06°, fine for silver's 0.74° gloss (views near 0° need a
+            // finer grid in cos σ, where it is coarsest).
+            let (nu, nphi) = (3000, 1440);
+            let mut want = [0.0f64; 3];
+            for i in 0..nu {
+                let u = (i as f64 + 0.5) / nu as f64; // cos σ
+                let s = (1.0 - u * u).sqrt();
+                for j in 0..nphi {
+                    let phi = (j as f64 + 0.5) / nphi as f64 * 2.0 * std::f64::consts::PI;
+                    let wi = [s * phi.cos(), s * phi.sin(), u];
+                    let t = p.terms(wi, wo);
+                    let dw = (1.0 / nu as f64) * (2.0 * std::f64::consts::PI / nphi as f64);
+                    for c in 0..3 {
+                        want[c] += (t.gloss + t.glitter[c]) * u * dw;
+                    }
+                }
+            }
+            for c in 0..3 {
+                let got = img[c] as f64; // pixel 0
+                                         // The tables' interpolation and quadratures: 1 % (measured within 0.5 %).
+                assert!(
+                    (got / want[c] - 1.0).abs() < 0.01,
+                    "{name} at {view_deg}°, channel {c}: preview {got}, model integrated {}",
+                    want[c]
+                );
+            }
+        }
+    }
 }

@@ -53,6 +53,7 @@ fn frames_after_the_first_allocate_nothing() {
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.0; 3]; n],
         irradiance: vec![vec![[1.0; 3]; n]; 2],
+        env: None,
     };
     let paint = preset("gold-metallic").unwrap();
     let mut e = paint.effective;

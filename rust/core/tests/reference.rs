@@ -107,6 +107,7 @@ fn tilted_patch(wi: [f64; 3], wo: [f64; 3], normals: &[[f64; 3]], e0: f32) -> GB
         normal: normals.iter().map(|v| v.map(|x| x as f32)).collect(),
         backdrop: vec![[0.0; 3]; n],
         irradiance: vec![normals.iter().map(|nn| [e0 * cos(nn); 3]).collect()],
+        env: None,
     }
 }
 

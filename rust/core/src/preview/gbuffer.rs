@@ -102,6 +102,21 @@ pub struct GBuffer {
     pub backdrop: Vec<[f32; 3]>,
     /// Per light, per pixel: irradiance E·cos·V (linear RGB, W/m² in Blender's units).
     pub irradiance: Vec<Vec<[f32; 3]>>,
+    /// The environment's reflection for the gloss, where the pass traced it (the core's pass
+    /// under an environment); a Cycles pass has none, and the preview then widens the regions'
+    /// gloss as it does for every light.
+    pub env: Option<EnvGloss>,
+}
+
+/// Per paint pixel, the world's radiance along the mirror direction prefiltered at the gloss
+/// widths `widths`, times that direction's visibility (`envgloss.rs`); `lights` are the rig's
+/// lights that are the environment's regions, whose gloss this replaces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvGloss {
+    pub lights: Vec<usize>,
+    pub widths: Vec<f64>,
+    #[serde(skip)]
+    pub radiance: Vec<Vec<[f32; 3]>>,
 }
 
 fn parse_err(path: &str, reason: impl Into<String>) -> Error {
@@ -263,7 +278,7 @@ impl GBuffer {
             None => vec![[0.0; 3]; w * h],
         };
         let coverage = mask.iter().map(|&m| if m > 0.0 { 1.0 } else { 0.0 }).collect();
-        let g = GBuffer { meta, mask, coverage, position, normal, backdrop, irradiance };
+        let g = GBuffer { meta, mask, coverage, position, normal, backdrop, irradiance, env: None };
         g.validate(passes)?;
         Ok(g)
     }
@@ -277,9 +292,18 @@ impl GBuffer {
             && self.normal.len() == n
             && self.backdrop.len() == n
             && self.irradiance.len() == self.meta.lights.len()
-            && self.irradiance.iter().all(|v| v.len() == n);
+            && self.irradiance.iter().all(|v| v.len() == n)
+            && self.env.as_ref().is_none_or(|e| e.radiance.len() == e.widths.len() && e.radiance.iter().all(|v| v.len() == n));
         if !sizes_ok {
             return Err(parse_err(path, "channels of inconsistent sizes"));
+        }
+        if let Some(e) = &self.env {
+            if let Some(&k) = e.lights.iter().find(|&&k| k >= self.meta.lights.len()) {
+                return Err(parse_err(path, format!("flakelab:env_gloss: light {k} of a rig of {}", self.meta.lights.len())));
+            }
+            if e.widths.is_empty() || !e.widths.windows(2).all(|p| p[0] < p[1]) || !e.widths.iter().all(|w| *w > 0.0 && w.is_finite()) {
+                return Err(parse_err(path, "flakelab:env_gloss: the widths must be positive and increasing"));
+            }
         }
         for i in 0..n {
             let (x, y) = (i % self.meta.width, i / self.meta.width);
@@ -299,6 +323,9 @@ impl GBuffer {
             }
             if self.irradiance.iter().any(|l| !l[i].iter().all(|v| v.is_finite() && *v >= 0.0)) {
                 return Err(parse_err(path, format!("pixel ({x}, {y}): an irradiance is negative or not finite")));
+            }
+            if self.env.as_ref().is_some_and(|e| e.radiance.iter().any(|l| !l[i].iter().all(|v| v.is_finite() && *v >= 0.0))) {
+                return Err(parse_err(path, format!("pixel ({x}, {y}): the environment's reflection is negative or not finite")));
             }
         }
         Ok(())
@@ -321,10 +348,17 @@ impl GBuffer {
             for (k, l) in self.irradiance.iter().enumerate() {
                 push(format!("E{k:02}.{rgb}"), l.iter().map(|p| p[c]).collect());
             }
+            for (k, l) in self.env.iter().flat_map(|e| e.radiance.iter()).enumerate() {
+                push(format!("G{k:02}.{rgb}"), l.iter().map(|p| p[c]).collect());
+            }
         }
         let mut layer = Layer::new((w, h), LayerAttributes::named("flakelab_gbuffer"), Encoding::FAST_LOSSLESS, AnyChannels::sort(list));
         let meta = ascii_json(&serde_json::to_string(&self.meta).expect("meta serialises"));
         layer.attributes.other.insert(Text::from("flakelab:meta"), AttributeValue::Text(Text::from(meta.as_str())));
+        if let Some(e) = &self.env {
+            let j = serde_json::to_string(e).expect("env gloss serialises");
+            layer.attributes.other.insert(Text::from("flakelab:env_gloss"), AttributeValue::Text(Text::from(j.as_str())));
+        }
         crate::atomic::write_with(path, |tmp| {
             Image::from_layer(layer)
                 .write()
@@ -351,7 +385,7 @@ impl GBuffer {
         }
         let get = |name: &str| ch.get(name).ok_or_else(|| parse_err(path, format!("missing channel {name}")));
         let tri = |p: &str| -> Result<Vec<[f32; 3]>> {
-            let names: Vec<String> = if p.starts_with('E') || p == "backdrop" {
+            let names: Vec<String> = if p.starts_with('E') || p.starts_with('G') || p == "backdrop" {
                 ["R", "G", "B"].iter().map(|c| format!("{p}.{c}")).collect()
             } else {
                 ["X", "Y", "Z"].iter().map(|c| format!("{p}.{c}")).collect()
@@ -366,7 +400,19 @@ impl GBuffer {
         } else {
             get("coverage")?.clone()
         };
-        let g = GBuffer { mask, coverage, position: tri("P")?, normal: tri("N")?, backdrop: tri("backdrop")?, irradiance, meta };
+        let env = match attrs.iter().find(|(k, _)| k == "flakelab:env_gloss") {
+            None => None,
+            Some((_, j)) => {
+                let mut e: EnvGloss = serde_json::from_str(j)
+                    .map_err(|e| parse_err(path, format!("header flakelab:env_gloss: {}", shorten(&e.to_string()))))?;
+                if e.widths.len() > 64 {
+                    return Err(parse_err(path, format!("header flakelab:env_gloss: {} widths (at most 64)", e.widths.len())));
+                }
+                e.radiance = (0..e.widths.len()).map(|k| tri(&format!("G{k:02}"))).collect::<Result<Vec<_>>>()?;
+                Some(e)
+            }
+        };
+        let g = GBuffer { mask, coverage, position: tri("P")?, normal: tri("N")?, backdrop: tri("backdrop")?, irradiance, env, meta };
         g.validate(path)?;
         Ok(g)
     }
@@ -386,7 +432,7 @@ impl GBuffer {
     /// Bytes of the pixel data in memory.
     pub fn memory_bytes(&self) -> usize {
         let n = self.meta.width * self.meta.height;
-        n * 4 * (2 + 3 + 3 + 3 + 3 * self.irradiance.len())
+        n * 4 * (2 + 3 + 3 + 3 + 3 * self.irradiance.len() + 3 * self.env.as_ref().map_or(0, |e| e.radiance.len()))
     }
 }
 

@@ -13,6 +13,8 @@ pub(super) struct View {
     pub(super) pixels: Vec<u32>,
     /// Position and shading normal of each paint pixel.
     pub(super) surface: Vec<([f32; 3], [f32; 3])>,
+    /// The lights whose gloss the environment's reflection replaces (deviation 3).
+    pub(super) no_gloss: Vec<bool>,
 }
 
 impl View {
@@ -55,6 +57,20 @@ impl View {
             });
         }
         area_m2 * 1e6
+    }
+
+    /// At paint pixel `k`, with the light at the mirror direction (deviation 3, `envgloss.rs`):
+    /// r_η(ϑ) cos ϑ (the gloss), t_η (the flakes), ln 2η' (a flake lobe's width is 2η'√δ) and
+    /// cos ϑ.
+    pub(super) fn mirror_factors(&self, k: usize, eta: f64) -> [f32; 4] {
+        let cam = &self.camera;
+        let (p, n32) = self.surface[k];
+        let (n, _) = norm(n32.map(|v| v as f64));
+        let wo = if cam.ortho { cam.forward.map(|v| -v) } else { norm(sub(p, cam.position)).0 };
+        let c = dot(n, wo).clamp(0.0, 1.0);
+        let r = crate::fresnel::fresnel(c, eta);
+        let c_in = refracted_cos_at_least(c, eta, 1e-12);
+        [(r * c) as f32, ((1.0 - r) * (1.0 - r)) as f32, (2.0 * eta * (c_in / c.max(1e-6)).sqrt()).ln() as f32, c as f32]
     }
 
     /// [`Preview::prepare`] for the blocks from `b0` on.
@@ -120,10 +136,10 @@ impl View {
                     for c in 0..3 {
                         shade_b[c][lane] += blk.e[c][lane] * (g.t_eta / PI) as f32;
                     }
-                    blk.r_gloss[lane] = g.r_gloss as f32;
+                    blk.r_gloss[lane] = if self.no_gloss[l] { 0.0 } else { g.r_gloss as f32 };
                     blk.cs1[lane] = (inv.cos_theta_spec - 1.0).min(0.0) as f32;
                     blk.gloss_a2[lane] = (0.25 * d.alpha2) as f32;
-                    blk.f[lane] = g.f as f32;
+                    blk.f[lane] = if self.no_gloss[l] { 0.0 } else { g.f as f32 };
                     blk.cb1[lane] = (g.cos_beta - 1.0).min(0.0) as f32;
                     blk.flake_a2[lane] = (0.25 * d.alpha2 * slope * slope) as f32;
                     sp.sparkle[lane] = (footprint * d.omega * jac) as f32;

@@ -31,7 +31,8 @@ mod bvh;
 mod denoise;
 mod lights;
 
-use super::gbuffer::{GBuffer, Meta, EDGE};
+use super::envgloss::{Prefiltered, WIDTHS};
+use super::gbuffer::{EnvGloss, GBuffer, Meta, EDGE};
 use crate::error::{Error, Result};
 use crate::random::SplitMix64;
 use crate::rgb::Rgb;
@@ -91,6 +92,11 @@ pub struct Setup {
     /// Shadow rays per sun at a paint pixel.
     #[serde(default = "default_sun")]
     pub sun_samples: usize,
+    /// The sources that are the environment's regions (indices into `sources`): with any, each
+    /// paint pixel gets the world's radiance along its mirror direction for the gloss
+    /// (`envgloss.rs`), and the preview takes the regions' gloss from it.
+    #[serde(default)]
+    pub environment_lights: Vec<usize>,
 }
 
 fn default_aa() -> usize {
@@ -121,6 +127,8 @@ struct Scene<'a> {
     surfaces: &'a [Surface],
     lights: Vec<Prepared>,
     env: Option<Environment<'a>>,
+    /// The world prefiltered for the gloss, where the setup names environment lights.
+    prefiltered: Option<Prefiltered>,
     setup: &'a Setup,
     /// How far shadow rays start off the surface (scales with the scene's extent).
     offset: f64,
@@ -244,6 +252,9 @@ struct Pixel {
     /// that light not shadowed (both added to `backdrop` after [`denoise::shares`]).
     surface: denoise::Surfel,
     surface_lit: ([f32; 3], f32),
+    /// At a paint pixel: the world's radiance along its mirror direction at each width of
+    /// [`WIDTHS`], times that direction's visibility.
+    env_gloss: [[f32; 3]; WIDTHS.len()],
 }
 
 impl Scene<'_> {
@@ -308,8 +319,71 @@ impl Scene<'_> {
             px.position = f32s(pt.p);
             px.normal = f32s(pt.n);
             self.lighting(pt, setup.sun_samples, setup.area_samples, &mut rng, |k, e0, v| lit[k] = (f32s(e0), v as f32));
+            if let Some(pre) = &self.prefiltered {
+                px.env_gloss = self.mirror_radiance(pt, pre, &mut rng);
+            }
         }
         px
+    }
+
+    /// The world along the mirror direction of the view at `pt`, per width, times the share of
+    /// the lobe that nothing in the scene hides: one ray along the mirror direction for the
+    /// narrow widths, and for the wider ones 8 rays spread as the lobe's kernel about it, their
+    /// visibility weighed by the world's radiance there (the floor's edge in a flake lobe's
+    /// reflection is as soft as the lobe). Rays below the shading normal's horizon do not count:
+    /// the lobes' albedo (`envgloss::Albedo`) already leaves that part out.
+    fn mirror_radiance(&self, pt: &Point, pre: &Prefiltered, rng: &mut SplitMix64) -> [[f32; 3]; WIDTHS.len()] {
+        let f = &self.setup.frame;
+        let wo = if f.ortho { scale(unit(f.forward), -1.0) } else { unit(sub(f.origin, pt.p)) };
+        let c = dot(pt.n, wo);
+        let m = unit(sub(scale(pt.n, 2.0 * c), wo));
+        if c <= 0.0 {
+            return [[0.0; 3]; WIDTHS.len()];
+        }
+        let origin = add(pt.p, scale(pt.ng, self.offset));
+        let open = |d: V3| dot(d, pt.ng) > 0.0 && !self.bvh.occluded(f32s(origin), f32s(d), 0.0, f32::MAX);
+        let v_mirror = if open(m) { 1.0 } else { 0.0 };
+        // Towards the normal from m (|t| = sin ϑ).
+        let t = sub(scale(m, c), pt.n);
+        let t = scale(t, -1.0);
+        let sin_v = norm(t);
+        let turn = rng.uniform() * 2.0 * PI;
+        std::array::from_fn(|k| {
+            let w = WIDTHS[k];
+            // The lobe weighs the light by cos σ as well: to first order its centre moves from m
+            // towards the normal by atan(w² tan ϑ) (at most to the normal).
+            let bend = if sin_v > 1e-9 { (w * w * sin_v / c).atan().min(c.clamp(-1.0, 1.0).acos()) } else { 0.0 };
+            let mk = if bend > 0.0 { unit(add(scale(m, bend.cos()), scale(t, bend.sin() / sin_v))) } else { m };
+            let v = if w <= 0.03 {
+                v_mirror
+            } else {
+                // A frame about mk.
+                let t0 = if mk[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+                let e1 = unit(sub(scale(mk, dot(t0, mk)), t0));
+                let e2 = cross(mk, e1);
+                let (mut num, mut den) = (0.0, 0.0);
+                for j in 0..8 {
+                    // Θ ~ Rayleigh(w) by strata of its CDF, φ by the golden angle.
+                    let th = (w * (-2.0 * (1.0 - (j as f64 + 0.5) / 8.0).ln()).sqrt()).min(PI);
+                    let ph = turn + 2.399_963 * j as f64;
+                    let d = unit(add(scale(mk, th.cos()), scale(add(scale(e1, ph.cos()), scale(e2, ph.sin())), th.sin())));
+                    if dot(d, pt.n) <= 0.0 {
+                        continue;
+                    }
+                    let y = Rgb(pre.lookup(k, d)).luminance().max(1e-12);
+                    den += y;
+                    if open(d) {
+                        num += y;
+                    }
+                }
+                if den > 0.0 {
+                    num / den
+                } else {
+                    v_mirror
+                }
+            };
+            f32s(scale(pre.lookup(k, mk), v))
+        })
     }
 }
 
@@ -386,6 +460,9 @@ pub fn trace(
     }) {
         return Err(param("lights", "a light with a position, direction, size or strength that is not finite".into()));
     }
+    if let Some(&k) = setup.environment_lights.iter().find(|&&k| k >= setup.sources.len()) {
+        return Err(param("lights", format!("environment light {k} of {} sources", setup.sources.len())));
+    }
     if let Some(e) = &env {
         let n = e.width.checked_mul(e.height).and_then(|n| n.checked_mul(e.channels));
         if e.width == 0 || e.height == 0 || !(e.channels == 3 || e.channels == 4) || n != Some(e.pixels.len()) {
@@ -397,6 +474,11 @@ pub fn trace(
         }
     }
     let extent = vertices.iter().flat_map(|v| v.iter()).fold(1.0f64, |m, &c| m.max(c.abs() as f64));
+    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    let prefiltered = (!setup.environment_lights.is_empty()).then(|| match &env {
+        Some(e) => Prefiltered::new(e, setup.world, setup.world_rotation, threads),
+        None => Prefiltered::uniform(setup.world),
+    });
     let scene = Scene {
         bvh: Bvh::new(vertices),
         vertices,
@@ -405,13 +487,13 @@ pub fn trace(
         surfaces: &setup.objects,
         lights: setup.sources.iter().map(Prepared::new).collect(),
         env,
+        prefiltered,
         setup,
         offset: 2e-5 * extent,
     };
     let (w, h, nl) = (meta.width, meta.height, meta.lights.len());
     let mut pixels = vec![Pixel::default(); w * h];
     let mut lit = vec![([0.0f32; 3], 0.0f32); w * h * nl];
-    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
     // First what each pixel's centre sees; then a pixel whose 8 neighbours all see the same
     // surface (or sky) as it is traced through its centre alone, and one on an edge with
     // `aa × aa` rays for its coverage.
@@ -447,6 +529,11 @@ pub fn trace(
         normal: pixels.iter().map(|p| p.normal).collect(),
         backdrop: pixels.iter().map(|p| p.backdrop).collect(),
         irradiance: (0..nl).map(|l| (0..w * h).map(|i| lit[i * nl + l].0.map(|c| c * lit[i * nl + l].1)).collect()).collect(),
+        env: scene.prefiltered.as_ref().map(|_| EnvGloss {
+            lights: setup.environment_lights.clone(),
+            widths: WIDTHS.to_vec(),
+            radiance: (0..WIDTHS.len()).map(|k| pixels.iter().map(|p| p.env_gloss[k]).collect()).collect(),
+        }),
         meta,
     };
     Ok(g)

@@ -30,6 +30,7 @@ pub(super) fn small_gbuffer(w: usize, h: usize, lights: Vec<Light>) -> GBuffer {
         normal: (0..n).map(|i| if i % 2 == 0 { [0.0, -1.0, 0.0] } else { [0.6, -0.8, 0.0] }).collect(),
         backdrop: (0..n).map(|i| [0.1 * (i % 4) as f32, 0.2, 0.3]).collect(),
         irradiance: (0..k).map(|l| (0..n).map(|i| [l as f32 + 0.5, (i % 5) as f32, 2.0]).collect()).collect(),
+        env: None,
     }
 }
 

@@ -24,6 +24,7 @@ fn small() -> GBuffer {
         normal: vec![[0.0, 0.0, 1.0]; n],
         backdrop: vec![[0.0; 3]; n],
         irradiance: vec![vec![[1.0; 3]; n]],
+        env: None,
     }
 }
 
@@ -83,4 +84,28 @@ fn what_a_meta_says_wrong_is_quoted_short() {
         assert!(e.contains(&want), "want '{want}' in '{}'", &e[..e.len().min(400)]);
         assert!(e.chars().count() <= 300, "a {}-character message", e.chars().count());
     }
+}
+
+#[test]
+fn the_environment_s_reflection_round_trips_and_a_bad_one_is_named() {
+    let path = temp("env");
+    let mut g = small();
+    let n = g.mask.len();
+    g.env = Some(EnvGloss {
+        lights: vec![0],
+        widths: vec![0.01, 0.1],
+        radiance: vec![(0..n).map(|i| [i as f32, 1.0, 2.0]).collect(), vec![[0.5; 3]; n]],
+    });
+    g.write(&path).unwrap();
+    assert_eq!(GBuffer::read(&path).unwrap(), g);
+    // A light index beyond the rig, and widths that do not increase: refused, naming the header.
+    for (lights, widths) in [(vec![5], vec![0.01, 0.1]), (vec![0], vec![0.1, 0.01])] {
+        let mut bad = g.clone();
+        bad.env.as_mut().unwrap().lights = lights;
+        bad.env.as_mut().unwrap().widths = widths;
+        bad.write(&path).unwrap();
+        let err = GBuffer::read(&path).unwrap_err().to_string();
+        assert!(err.contains("flakelab:env_gloss"), "{err}");
+    }
+    std::fs::remove_file(&path).ok();
 }

@@ -88,6 +88,7 @@ fn setup(sources: Vec<Source>, objects: Vec<Surface>) -> Setup {
         aa: 3,
         area_samples: 16,
         sun_samples: 4,
+        environment_lights: Vec::new(),
     }
 }
 
@@ -254,11 +255,15 @@ fn the_sky_is_the_environment_image_in_cycles_mapping() {
         surfaces: &s.objects,
         lights: vec![],
         env: Some(env),
+        prefiltered: None,
         setup: &s,
         offset: 0.0,
     };
     let got = scene.background(d);
     assert!((got[0] - 0.7).abs() < 1e-6 && got[1] == 0.0, "{got:?}");
+    // The environment's reflection looks the image up in the same mapping.
+    let pre = crate::preview::envgloss::Prefiltered::new(scene.env.as_ref().unwrap(), s.world, s.world_rotation, 1);
+    assert_eq!(pre.lookup(0, d), got);
     // Turned by 90° (a Mapping rotation), the spot is seen from the direction turned back.
     let mut s2 = s.clone();
     s2.world_rotation = PI / 2.0;
@@ -293,4 +298,41 @@ fn a_scene_without_lights_shows_its_sky_and_unlit_paint() {
     let g = trace(meta(0), &s, &v, &n, &[0, 0], None, 2).unwrap();
     assert_eq!((g.mask[pixel(5, 5)], g.irradiance.len()), (1.0, 0));
     assert_eq!(g.backdrop[pixel(15, 5)], [0.1, 0.2, 0.3]);
+}
+
+#[test]
+fn the_environment_s_reflection_is_the_world_where_the_mirror_direction_is_open() {
+    // The orthographic camera looks straight down: the mirror direction is straight up. A
+    // uniform world of (0.1, 0.2, 0.3), first over the panel alone, then with a roof 1 m up over
+    // x < 0 (the camera sees the roof there and the panel at x > 0).
+    let (mut v, mut n) = (Vec::new(), Vec::new());
+    quad(-1.0, 1.0, -1.0, 1.0, 0.0, &mut v, &mut n);
+    quad(-3.0, 0.0, -3.0, 3.0, 1.0, &mut v, &mut n);
+    let objects = vec![0u32, 0, 1, 1];
+    let mut s = setup(
+        vec![Source::Sun { direction: [0.0, 0.0, 1.0], angle: 0.5, strength: [1.0; 3] }],
+        vec![Surface { paint: true, albedo: [0.5; 3] }, Surface { paint: false, albedo: [0.5; 3] }],
+    );
+    s.environment_lights = vec![0];
+    let g = trace(meta(1), &s, &v[..6], &n[..6], &objects[..2], None, 2).unwrap();
+    let env = g.env.as_ref().expect("the reflection, with an environment light");
+    assert_eq!((env.lights.clone(), env.widths.len()), (vec![0], crate::preview::envgloss::WIDTHS.len()));
+    let i = pixel(10, 10);
+    for rung in &env.radiance {
+        assert_eq!(rung[i], [0.1, 0.2, 0.3].map(|x: f64| x as f32), "an open mirror direction sees the world");
+    }
+    // With the roof: a panel pixel far from its edge sees the world in every rung; one next to
+    // the edge (x = 0.05) as much along its mirror direction, less in the widest lobe.
+    let g = trace(meta(1), &s, &v, &n, &objects, None, 2).unwrap();
+    let env = g.env.as_ref().unwrap();
+    let far = pixel(18, 10);
+    let near = pixel(10, 10);
+    assert_eq!(g.mask[far], 1.0);
+    assert_eq!(env.radiance[0][far], [0.1, 0.2, 0.3].map(|x: f64| x as f32));
+    assert_eq!(env.radiance[0][near], env.radiance[0][far], "the narrowest lobe's mirror ray passes the roof's edge");
+    let last = env.radiance.len() - 1;
+    assert!(env.radiance[last][near][0] < 0.9 * env.radiance[last][far][0], "the widest lobe is partly under the roof");
+    // Without environment lights, no reflection.
+    s.environment_lights.clear();
+    assert!(trace(meta(1), &s, &v, &n, &objects, None, 2).unwrap().env.is_none());
 }
