@@ -122,19 +122,7 @@ impl Prefiltered {
         let r = &self.rungs[k];
         let (c, s) = (self.rotation.cos(), self.rotation.sin());
         let d = [c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]];
-        let phi = d[1].atan2(d[0]);
-        let el = d[2].clamp(-1.0, 1.0).asin();
-        let x = (PI - phi) / (2.0 * PI) * r.width as f64 - 0.5;
-        let y = (el / PI + 0.5) * r.height as f64 - 0.5;
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0, y - y0);
-        let at = |xi: f64, yi: f64| {
-            let xi = (xi as i64).rem_euclid(r.width as i64) as usize;
-            let yi = (yi.max(0.0) as usize).min(r.height - 1);
-            r.rgb[yi * r.width + xi]
-        };
-        let mix = |a: [f64; 3], b: [f64; 3], t: f64| std::array::from_fn(|i| a[i] * (1.0 - t) + b[i] * t);
-        mix(mix(at(x0, y0), at(x0 + 1.0, y0), fx), mix(at(x0, y0 + 1.0), at(x0 + 1.0, y0 + 1.0), fx), fy)
+        super::envmap::equirect_bilinear(d, r.width, r.height, |x, y| r.rgb[y * r.width + x])
     }
 }
 

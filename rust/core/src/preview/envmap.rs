@@ -63,6 +63,20 @@ pub fn equirect_direction(x: f64, y: f64, w: usize, h: usize) -> [f64; 3] {
     [el.cos() * phi.cos(), el.cos() * phi.sin(), el.sin()]
 }
 
+/// The inverse of [`equirect_direction`], bilinear: the value along unit direction `d` of a
+/// `w × h` image stored bottom row first, `at(x, y)` a texel (x wraps around, y is clamped).
+pub fn equirect_bilinear(d: [f64; 3], w: usize, h: usize, at: impl Fn(usize, usize) -> [f64; 3]) -> [f64; 3] {
+    let phi = d[1].atan2(d[0]);
+    let el = d[2].clamp(-1.0, 1.0).asin();
+    let x = (PI - phi) / (2.0 * PI) * w as f64 - 0.5;
+    let y = (el / PI + 0.5) * h as f64 - 0.5;
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let texel = |xi: f64, yi: f64| at((xi as i64).rem_euclid(w as i64) as usize, (yi.max(0.0) as usize).min(h - 1));
+    let mix = |a: [f64; 3], b: [f64; 3], t: f64| std::array::from_fn(|i| a[i] * (1.0 - t) + b[i] * t);
+    mix(mix(texel(x0, y0), texel(x0 + 1.0, y0), fx), mix(texel(x0, y0 + 1.0), texel(x0 + 1.0, y0 + 1.0), fx), fy)
+}
+
 /// `rgb`: `w·h·channels` floats (channels 3 or 4), bottom row first.
 pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) -> Result<Vec<EnvLight>> {
     check_image(rgb, w, h, channels)?;

@@ -210,21 +210,10 @@ impl Scene<'_> {
         let Some(env) = &self.env else { return w };
         let (c, s) = (self.setup.world_rotation.cos(), self.setup.world_rotation.sin());
         let d = [c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]];
-        // The inverse of `envmap::equirect_direction` (pixel centres at x + 0.5, y + 0.5).
-        let phi = d[1].atan2(d[0]);
-        let el = d[2].clamp(-1.0, 1.0).asin();
-        let x = (PI - phi) / (2.0 * PI) * env.width as f64 - 0.5;
-        let y = (el / PI + 0.5) * env.height as f64 - 0.5;
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0, y - y0);
-        let at = |xi: f64, yi: f64| {
-            let xi = (xi as i64).rem_euclid(env.width as i64) as usize;
-            let yi = (yi.max(0.0) as usize).min(env.height - 1);
-            let i = (yi * env.width + xi) * env.channels;
+        let v = super::envmap::equirect_bilinear(d, env.width, env.height, |x, y| {
+            let i = (y * env.width + x) * env.channels;
             super::envmap::radiance(&env.pixels[i..i + 3])
-        };
-        let mix = |a: V3, b: V3, t: f64| add(scale(a, 1.0 - t), scale(b, t));
-        let v = mix(mix(at(x0, y0), at(x0 + 1.0, y0), fx), mix(at(x0, y0 + 1.0), at(x0 + 1.0, y0 + 1.0), fx), fy);
+        });
         [v[0] * w[0], v[1] * w[1], v[2] * w[2]]
     }
 
