@@ -119,7 +119,77 @@ struct EnvReflection {
     radiance: Vec<[f32; 3]>,
     factors: Vec<[f32; 4]>,
     /// The lobes' share of a uniform world's reflection kept, for the prepared η.
-    albedo: Option<envgloss::Albedo>,
+    albedo: Option<Arc<envgloss::Albedo>>,
+}
+
+/// A frame's part of the environment's reflection that does not depend on the pixel: the
+/// gloss's rungs and the lobes' albedo along the view-cosine axis, every population's ln √δ.
+struct ReflectionFrame<'a> {
+    env: &'a EnvReflection,
+    lobes: &'a [kernel::FlakeConsts],
+    gloss: (usize, usize, f32),
+    gloss_row: [f32; envgloss::COS_NODES],
+    flake_rows: [[f32; envgloss::COS_NODES]; MAX_LOBES],
+    ln_sd: [f32; MAX_LOBES],
+    ladder: Option<(f32, f32)>,
+}
+
+impl EnvReflection {
+    fn frame<'a>(&'a self, p: &Effective, lobes: &'a [kernel::FlakeConsts]) -> ReflectionFrame<'a> {
+        let albedo = self.albedo.as_ref().expect("prepared with the η");
+        let mut flake_rows = [[0.0f32; envgloss::COS_NODES]; MAX_LOBES];
+        let mut ln_sd = [0.0f32; MAX_LOBES];
+        for (j, l) in lobes.iter().enumerate() {
+            let sd = (l.delta as f64).sqrt();
+            flake_rows[j] = albedo.flake_row(sd);
+            ln_sd[j] = sd.max(1e-12).ln() as f32;
+        }
+        ReflectionFrame {
+            env: self,
+            lobes,
+            gloss: envgloss::blend_in(&self.widths, p.w),
+            gloss_row: albedo.gloss_row(p.w),
+            flake_rows,
+            ln_sd,
+            ladder: envgloss::log_ladder(&self.widths),
+        }
+    }
+}
+
+impl ReflectionFrame<'_> {
+    /// The gloss and flakes' reflection of the world at paint pixel `k` (deviation 3): each
+    /// lobe's radiance between two rungs (a population's from ln 2η' + ln √δ), times its Fresnel
+    /// or transmission factor and its albedo.
+    fn pixel(&self, k: usize) -> [f32; 3] {
+        let e = self.env;
+        let nw = e.widths.len();
+        let at = |(j0, j1, t): (usize, usize, f32)| {
+            let (a, z) = (e.radiance[k * nw + j0], e.radiance[k * nw + j1]);
+            [0, 1, 2].map(|c| a[c] + t * (z[c] - a[c]))
+        };
+        let [r, t_eta, ln_mag, cos] = e.factors[k];
+        let (ci, cf) = envgloss::cos_node(cos);
+        let row = |v: &[f32; envgloss::COS_NODES]| v[ci] + cf * (v[ci + 1] - v[ci]);
+        let g = at(self.gloss);
+        let r = r * row(&self.gloss_row);
+        let mut m = [0, 1, 2].map(|c| r * g[c]);
+        for (j, l) in self.lobes.iter().enumerate() {
+            let rung = match self.ladder {
+                Some((l0, inv)) => {
+                    let x = ((ln_mag + self.ln_sd[j] - l0) * inv).clamp(0.0, (nw - 1) as f32);
+                    let j0 = (x as usize).min(nw - 1);
+                    (j0, (j0 + 1).min(nw - 1), x - j0 as f32)
+                }
+                None => envgloss::blend_in(&e.widths, (ln_mag + self.ln_sd[j]).exp() as f64),
+            };
+            let v = at(rung);
+            let t = t_eta * row(&self.flake_rows[j]);
+            for c in 0..3 {
+                m[c] += t * l.r[c] * v[c];
+            }
+        }
+        m
+    }
 }
 
 /// A loaded view, ready to shade any paint.
@@ -134,7 +204,8 @@ pub struct Preview {
     coverage: Vec<f32>,
     backdrop: Vec<[f32; 3]>,
     eta: f64,
-    /// The environment's reflection for the gloss (deviation 3), where the G-buffer has it.
+    /// The environment's reflection for the gloss and flakes (deviation 3), where the G-buffer
+    /// has it.
     env: Option<EnvReflection>,
     /// The prepared pixels, shared (read-only) with the frame's worker threads.
     data: Arc<Prepared>,
@@ -187,15 +258,15 @@ impl Preview {
             }
             EnvReflection { widths: e.widths.clone(), radiance, factors: vec![[0.0; 4]; pixels.len()], albedo: None }
         });
-        let mut no_gloss = vec![false; nl];
+        let mut reflected = vec![false; nl];
         for &l in gb.env.iter().flat_map(|e| e.lights.iter()) {
-            no_gloss[l] = true;
+            reflected[l] = true;
         }
         Preview {
             width: w,
             height: h,
             lights: nl,
-            view: View { camera: gb.meta.camera.clone(), rig: gb.meta.lights.clone(), pixels, surface, no_gloss },
+            view: View { camera: gb.meta.camera.clone(), rig: gb.meta.lights.clone(), pixels, surface, reflected },
             edge_flags,
             coverage,
             backdrop: gb.backdrop.clone(),
@@ -268,7 +339,7 @@ impl Preview {
                 *f = if view.pixels[k] == u32::MAX { [0.0; 4] } else { view.mirror_factors(k, eta) };
             }
             if env.albedo.as_ref().is_none_or(|a| a.eta != eta) {
-                env.albedo = Some(envgloss::Albedo::new(eta));
+                env.albedo = Some(envgloss::Albedo::shared(eta));
             }
         }
         self.eta = eta;
@@ -349,60 +420,14 @@ impl Preview {
         for (i, px) in self.backdrop.iter().enumerate() {
             self.linear[4 * i..4 * i + 4].copy_from_slice(&[px[0], px[1], px[2], 1.0]);
         }
-        // The environment's reflection in the gloss and the flakes (deviation 3): each lobe's
-        // width between two of the G-buffer's.
-        // Per frame: the gloss's rungs and every population's ln √δ, the lobes' albedo along the
-        // view-cosine axis (`envgloss.rs`); per pixel, a population's rung from ln 2η' + ln √δ.
-        let lobes = &consts.lobes[..consts.populations];
-        let env = self.env.as_ref().map(|e| {
-            let albedo = e.albedo.as_ref().expect("prepared with the η");
-            let mut flake_rows = [[0.0f32; envgloss::COS_NODES]; MAX_LOBES];
-            let mut ln_sd = [0.0f32; MAX_LOBES];
-            for (j, l) in lobes.iter().enumerate() {
-                let sd = (l.delta as f64).sqrt();
-                flake_rows[j] = albedo.flake_row(sd);
-                ln_sd[j] = sd.max(1e-12).ln() as f32;
-            }
-            (e, envgloss::blend_in(&e.widths, p.w), albedo.gloss_row(p.w), flake_rows, ln_sd, envgloss::log_ladder(&e.widths))
-        });
+        let reflection = self.env.as_ref().map(|e| e.frame(p, &consts.lobes[..consts.populations]));
         for (k, &px) in self.view.pixels.iter().enumerate() {
             if px == u32::MAX {
                 continue;
             }
             let (b, lane) = (k / LANES, k % LANES);
             let i = px as usize * 4;
-            let mirror = match &env {
-                Some((e, gloss, gloss_row, flake_rows, ln_sd, ladder)) => {
-                    let nw = e.widths.len();
-                    let at = |(j0, j1, t): (usize, usize, f32)| {
-                        let (a, z) = (e.radiance[k * nw + j0], e.radiance[k * nw + j1]);
-                        [0, 1, 2].map(|c| a[c] + t * (z[c] - a[c]))
-                    };
-                    let [r, t_eta, ln_mag, cos] = e.factors[k];
-                    let (ci, cf) = envgloss::cos_node(cos);
-                    let row = |v: &[f32; envgloss::COS_NODES]| v[ci] + cf * (v[ci + 1] - v[ci]);
-                    let g = at(*gloss);
-                    let r = r * row(gloss_row);
-                    let mut m = [0, 1, 2].map(|c| r * g[c]);
-                    for (j, l) in lobes.iter().enumerate() {
-                        let rung = match ladder {
-                            Some((l0, inv)) => {
-                                let x = ((ln_mag + ln_sd[j] - l0) * inv).clamp(0.0, (nw - 1) as f32);
-                                let j0 = (x as usize).min(nw - 1);
-                                (j0, (j0 + 1).min(nw - 1), x - j0 as f32)
-                            }
-                            None => envgloss::blend_in(&e.widths, (ln_mag + ln_sd[j]).exp() as f64),
-                        };
-                        let v = at(rung);
-                        let t = t_eta * row(&flake_rows[j]);
-                        for c in 0..3 {
-                            m[c] += t * l.r[c] * v[c];
-                        }
-                    }
-                    m
-                }
-                None => [0.0; 3],
-            };
+            let mirror = reflection.as_ref().map_or([0.0; 3], |r| r.pixel(k));
             // An edge pixel: the paint's share over the backdrop's (already weighted by its own);
             // a pixel the paint covers shows the paint alone.
             let cov = self.coverage[k];

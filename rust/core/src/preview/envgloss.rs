@@ -247,6 +247,23 @@ fn node_w(j: usize) -> f64 {
 }
 
 impl Albedo {
+    /// The tables for `eta`, computed once per process and η (every view of a batch shares the
+    /// binder's η; a table takes about 0.25 s).
+    pub fn shared(eta: f64) -> std::sync::Arc<Albedo> {
+        use std::sync::{Arc, Mutex, OnceLock};
+        static CACHE: OnceLock<Mutex<Vec<Arc<Albedo>>>> = OnceLock::new();
+        let mut cache = CACHE.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(a) = cache.iter().find(|a| a.eta.to_bits() == eta.to_bits()) {
+            return a.clone();
+        }
+        let a = Arc::new(Albedo::new(eta));
+        if cache.len() >= 4 {
+            cache.remove(0);
+        }
+        cache.push(a.clone());
+        a
+    }
+
     pub fn new(eta: f64) -> Albedo {
         let (mut gloss, mut flakes) = (vec![0.0; NC * NW], vec![0.0; NC * NW]);
         for i in 0..NC {
@@ -287,16 +304,6 @@ impl Albedo {
         let (fx, fy) = (x - i as f64, y - j as f64);
         let v = |a: usize, b: usize| table[a * NW + b];
         (v(i, j) * (1.0 - fx) + v(i + 1, j) * fx) * (1.0 - fy) + (v(i, j + 1) * (1.0 - fx) + v(i + 1, j + 1) * fx) * fy
-    }
-
-    /// The gloss's share at view cosine `c` and width `w`.
-    pub fn gloss(&self, c: f64, w: f64) -> f64 {
-        Albedo::at(&self.gloss, c, w)
-    }
-
-    /// A flake population's share at view cosine `c` and √δ.
-    pub fn flake(&self, c: f64, sqrt_delta: f64) -> f64 {
-        Albedo::at(&self.flakes, c, sqrt_delta)
     }
 
     /// The gloss's shares at width `w` and every view-cosine node (a frame's, read per pixel

@@ -13,8 +13,9 @@ pub(super) struct View {
     pub(super) pixels: Vec<u32>,
     /// Position and shading normal of each paint pixel.
     pub(super) surface: Vec<([f32; 3], [f32; 3])>,
-    /// The lights whose gloss the environment's reflection replaces (deviation 3).
-    pub(super) no_gloss: Vec<bool>,
+    /// The lights (the environment's regions) whose gloss and flakes the environment's
+    /// reflection replaces (deviation 3): they light the shade alone.
+    pub(super) reflected: Vec<bool>,
 }
 
 impl View {
@@ -136,10 +137,10 @@ impl View {
                     for c in 0..3 {
                         shade_b[c][lane] += blk.e[c][lane] * (g.t_eta / PI) as f32;
                     }
-                    blk.r_gloss[lane] = if self.no_gloss[l] { 0.0 } else { g.r_gloss as f32 };
+                    blk.r_gloss[lane] = if self.reflected[l] { 0.0 } else { g.r_gloss as f32 };
                     blk.cs1[lane] = (inv.cos_theta_spec - 1.0).min(0.0) as f32;
                     blk.gloss_a2[lane] = (0.25 * d.alpha2) as f32;
-                    blk.f[lane] = if self.no_gloss[l] { 0.0 } else { g.f as f32 };
+                    blk.f[lane] = if self.reflected[l] { 0.0 } else { g.f as f32 };
                     blk.cb1[lane] = (g.cos_beta - 1.0).min(0.0) as f32;
                     blk.flake_a2[lane] = (0.25 * d.alpha2 * slope * slope) as f32;
                     sp.sparkle[lane] = (footprint * d.omega * jac) as f32;
