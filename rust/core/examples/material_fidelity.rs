@@ -3,11 +3,14 @@
 //! it, median and p95 over a dense in-plane sweep (σ 0–75° and γ −15…110° every 5°, views up to
 //! 85° from the normal: 400 geometries, where the test's 33 make the p95 their second and third
 //! largest errors), at how many view angles the gloss lobe is mirror-centred and the flakes
-//! stretched, and with --detail every geometry, out of the plane and in it.
+//! stretched, what the material reflects of a uniform white world against the model over views
+//! 0–88° (the least and the greatest ratio of luminance, [`uniform_world`]), and with --detail
+//! every geometry, out of the plane and in it.
 //! Run: cargo run --release --example material_fidelity [-- --detail]
 
 use flakelab_core::material::{
     delta_e_of_brdf, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, fit_table, stats,
+    uniform_world, UNIFORM_WORLD_VIEWS_DEG,
 };
 use flakelab_core::model::Effective;
 use flakelab_core::presets::{preset, PRESETS};
@@ -43,8 +46,13 @@ fn main() {
         let (md, qd, _) = stats(dense_in_plane(&p, &lut));
         let count = |v: &[f64]| v.iter().filter(|&&a| a != 0.0).count();
         let (mirror, stretched) = (count(&lut.aniso_gloss), count(&lut.aniso_flake));
+        let ratios: Vec<f64> = UNIFORM_WORLD_VIEWS_DEG
+            .iter()
+            .map(|&v| uniform_world(|wi, wo| lut.eval(wi, wo), v).luminance() / uniform_world(|wi, wo| p.eval(wi, wo), v).luminance())
+            .collect();
+        let (lo, hi) = ratios.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
         println!(
-            "{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2} | out of plane median {mo:5.2}  p95 {qo:5.2} | dense in plane median {md:5.2}  p95 {qd:5.2} | mirror-centred gloss {mirror:2}, stretched flakes {stretched:2} of 32 | table fit {fit_ms:.1} ms"
+            "{name:<20} median {m:5.2}  p95 {p95:5.2}  max {max:5.2} | out of plane median {mo:5.2}  p95 {qo:5.2} | dense in plane median {md:5.2}  p95 {qd:5.2} | uniform world {lo:.3}–{hi:.3} | mirror-centred gloss {mirror:2}, stretched flakes {stretched:2} of 32 | table fit {fit_ms:.1} ms"
         );
         if detail {
             for (s, t, ph, wi, wo) in fidelity_geometries_out_of_plane() {

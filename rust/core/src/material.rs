@@ -32,8 +32,8 @@ mod view_fit;
 pub use closure::{beckmann, beckmann_aniso};
 pub use export::{albedos_at_normal_view, openpbr_start, read_table_exr, write_table_exr};
 pub use fidelity::{
-    delta_e_of_brdf, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, stats, FIDELITY_GAMMA_DEG,
-    FIDELITY_SIGMA_DEG, OUT_OF_PLANE_PHI_DEG, OUT_OF_PLANE_THETA_DEG,
+    delta_e_of_brdf, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, stats, uniform_world,
+    FIDELITY_GAMMA_DEG, FIDELITY_SIGMA_DEG, OUT_OF_PLANE_PHI_DEG, OUT_OF_PLANE_THETA_DEG, UNIFORM_WORLD_VIEWS_DEG,
 };
 pub use principled::{eval as principled_eval, table_values as principled_table_values, CyclesCoat, Distribution, OpenPbr};
 pub use sparkle::{jitter_coverage, sparkle, Sparkle, GLINT};

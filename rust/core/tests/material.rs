@@ -2,7 +2,11 @@
 //! Beckmann Λ, and the fidelity geometries against their definitions (README "The Blender
 //! material").
 
-use flakelab_core::material::{beckmann, fidelity_geometries, fidelity_geometries_out_of_plane};
+use flakelab_core::material::{
+    beckmann, fidelity_geometries, fidelity_geometries_out_of_plane, fit_table, uniform_world, UNIFORM_WORLD_VIEWS_DEG,
+};
+use flakelab_core::presets::{preset, PRESETS};
+use flakelab_core::rgb::Rgb;
 use std::f64::consts::PI;
 
 mod common;
@@ -97,5 +101,44 @@ fn fidelity_geometries_are_their_definitions() {
         assert!((angle(*wi, [0.0, 0.0, 1.0]) - s).abs() < 1e-5, "σ {s}: light {wi:?}");
         assert!((angle(*wo, mirror) - t).abs() < 1e-5, "σ {s}, Θ {t}, φ {ph}: viewer {wo:?} vs mirror {mirror:?}");
         assert!(wo[1] != 0.0, "σ {s}, Θ {t}, φ {ph}: the viewer is out of the plane of incidence");
+    }
+}
+
+#[test]
+fn the_uniform_world_quadrature_integrates_closed_forms() {
+    // A Lambertian 1/π reflects 1; a sharp lobe about the mirror direction, e^{(cos Θ − 1)/w²}
+    // / (2π w²) with cos σ ≈ cos ϑ over it, reflects cos ϑ (w = 0.01, 0.57°: the quadrature's
+    // nodes near Θ = 0 resolve it).
+    for view in [0.0f64, 40.0, 70.0, 86.0] {
+        let l = uniform_world(|_, _| Rgb::splat(1.0 / PI), view)[0];
+        assert!((l - 1.0).abs() < 2e-3, "Lambertian at {view}°: {l}");
+    }
+    for view in [0.0f64, 30.0, 60.0] {
+        let w: f64 = 0.01;
+        let lobe = |wi: [f64; 3], wo: [f64; 3]| {
+            let cos_spec = -wi[0] * wo[0] - wi[1] * wo[1] + wi[2] * wo[2];
+            Rgb::splat(((cos_spec - 1.0) / (w * w)).exp() / (2.0 * PI * w * w))
+        };
+        let got = uniform_world(lobe, view)[0];
+        let want = view.to_radians().cos();
+        assert!((got / want - 1.0).abs() < 0.01, "a sharp lobe at {view}°: {got} vs cos ϑ {want}");
+    }
+}
+
+#[test]
+fn the_material_reflects_a_uniform_world_as_the_model_at_every_view() {
+    // What an environment-lit render shows where its world is smooth: the table's closures
+    // against the model, ∫ f cos σ dωi, at views from the normal to 88° (a silhouette's). The
+    // fit's probes used to miss a sharp gloss lobe (silver, red, dark grey: w < 1°) at grazing
+    // views, where the table reflected 0.34–0.69 of the model's light at 75–87° and 136–160×
+    // at 84–87° (a glowing rim); now within 1–7 % for every preset (measured: 0.93–1.02).
+    for (name, _) in PRESETS {
+        let p = preset(name).unwrap().effective;
+        let lut = fit_table(&p);
+        for view in UNIFORM_WORLD_VIEWS_DEG {
+            let (a, b) = (uniform_world(|wi, wo| lut.eval(wi, wo), view), uniform_world(|wi, wo| p.eval(wi, wo), view));
+            let r = a.luminance() / b.luminance();
+            assert!((0.9..1.06).contains(&r), "{name} at {view}°: the material reflects {r:.3} of the model's light");
+        }
     }
 }

@@ -182,6 +182,92 @@ impl BeckmannBatch {
     }
 }
 
+/// Directions about the mirror direction of a view `wo` (in the x–z plane, x ≥ 0) and their
+/// weights dωi·cos σ, for the reflection of a uniform white world (the directional albedo):
+/// Θ from the mirror direction as π u³ (dense where the lobes are: the first node within 10⁻⁵
+/// rad, a tenth of the nodes within 0.5°), φ over the half circle doubled (every lobe the
+/// table uses is symmetric about the plane of incidence); below the horizon left out.
+pub(super) fn furnace_quadrature(wo: [f64; 3]) -> (Vec<[f64; 3]>, Vec<f64>) {
+    const NT: usize = 48;
+    const NP: usize = 16;
+    let m = [-wo[0], -wo[1], wo[2]];
+    let e1 = [wo[2], 0.0, wo[0]];
+    let (mut dirs, mut weights) = (Vec::with_capacity(NT * NP), Vec::with_capacity(NT * NP));
+    let dp = PI / NP as f64;
+    for a in 0..NT {
+        let u = (a as f64 + 0.5) / NT as f64;
+        let (th, dth) = (PI * u * u * u, 3.0 * PI * u * u / NT as f64);
+        let (st, ct) = th.sin_cos();
+        for b in 0..NP {
+            let (sp, cp) = ((b as f64 + 0.5) * dp).sin_cos();
+            let wi = [ct * m[0] + st * cp * e1[0], st * sp, ct * m[2] + st * cp * e1[2]];
+            if wi[2] > 0.0 {
+                dirs.push(wi);
+                weights.push(2.0 * st * dth * dp * wi[2]);
+            }
+        }
+    }
+    (dirs, weights)
+}
+
+const ALB_NC: usize = 33;
+const ALB_NA: usize = 19;
+const ALB_NR: usize = 25;
+const ALB_ALPHA: (f64, f64) = (1e-3, 1.0);
+
+fn alb_cos(i: usize) -> f64 {
+    0.02 + 0.98 * i as f64 / (ALB_NC - 1) as f64
+}
+
+fn alb_aniso(j: usize) -> f64 {
+    -0.9 + 1.8 * j as f64 / (ALB_NA - 1) as f64
+}
+
+fn alb_alpha(k: usize) -> f64 {
+    ALB_ALPHA.0 * (ALB_ALPHA.1 / ALB_ALPHA.0).powf(k as f64 / (ALB_NR - 1) as f64)
+}
+
+/// The directional albedo of Cycles' anisotropic Beckmann lobe (tangent the view, as in
+/// [`beckmann_aniso`]): ∫ f cos σ dωi at view cosine `cos_view` (clamped to 0.02–1), roughness
+/// α (10⁻³–1) and anisotropy `aniso` (±0.9), interpolated in a table computed once per process
+/// (33 view cosines × 19 anisotropies × 25 roughnesses by [`furnace_quadrature`], ≈ 40 ms):
+/// what the closure reflects of a uniform world, which the table's fit matches to the model's.
+pub(super) fn beckmann_albedo(cos_view: f64, alpha: f64, aniso: f64) -> f64 {
+    use std::sync::OnceLock;
+    static TABLE: OnceLock<Vec<f64>> = OnceLock::new();
+    let t = TABLE.get_or_init(|| {
+        let mut t = vec![0.0; ALB_NC * ALB_NA * ALB_NR];
+        for i in 0..ALB_NC {
+            let c = alb_cos(i);
+            let wo = [(1.0 - c * c).sqrt(), 0.0, c];
+            let (dirs, weights) = furnace_quadrature(wo);
+            for j in 0..ALB_NA {
+                let batch = BeckmannBatch::new(&dirs, wo, alb_aniso(j));
+                for k in 0..ALB_NR {
+                    let v = batch.eval(alb_alpha(k), dirs.len());
+                    t[(i * ALB_NA + j) * ALB_NR + k] = v.iter().zip(&weights).map(|(a, b)| a * b).sum();
+                }
+            }
+        }
+        t
+    });
+    let x = ((cos_view.clamp(0.02, 1.0) - 0.02) / 0.98 * (ALB_NC - 1) as f64).clamp(0.0, (ALB_NC - 1) as f64);
+    let y = ((aniso.clamp(-0.9, 0.9) + 0.9) / 1.8 * (ALB_NA - 1) as f64).clamp(0.0, (ALB_NA - 1) as f64);
+    let z = ((alpha.clamp(ALB_ALPHA.0, ALB_ALPHA.1) / ALB_ALPHA.0).ln() / (ALB_ALPHA.1 / ALB_ALPHA.0).ln() * (ALB_NR - 1) as f64)
+        .clamp(0.0, (ALB_NR - 1) as f64);
+    let (i, j, k) = ((x as usize).min(ALB_NC - 2), (y as usize).min(ALB_NA - 2), (z as usize).min(ALB_NR - 2));
+    let (fx, fy, fz) = (x - i as f64, y - j as f64, z - k as f64);
+    let mut v = 0.0;
+    for (di, wx) in [(0, 1.0 - fx), (1, fx)] {
+        for (dj, wy) in [(0, 1.0 - fy), (1, fy)] {
+            for (dk, wz) in [(0, 1.0 - fz), (1, fz)] {
+                v += wx * wy * wz * t[((i + di) * ALB_NA + j + dj) * ALB_NR + k + dk];
+            }
+        }
+    }
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -210,5 +296,33 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_albedo_table_is_the_lobe_integrated_over_the_hemisphere() {
+        // Against an independent quadrature of the reference lobe (uniform in cos σ and φ,
+        // 1200 × 720 nodes) for lobes that grid resolves, and → 1 for a narrow lobe at a
+        // moderate view (G₂ → 1, all of the lobe above the horizon).
+        for (view, alpha, a) in
+            [(0.0f64, 0.3, 0.0), (45.0, 0.2, 0.0), (60.0, 0.45, 0.5), (75.0, 0.3, -0.4), (84.0, 0.6, 0.0), (30.0, 0.9, 0.0)]
+        {
+            let v = view.to_radians();
+            let wo = [v.sin(), 0.0, v.cos()];
+            let (nc, np) = (1200, 720);
+            let mut want = 0.0;
+            for i in 0..nc {
+                let c = (i as f64 + 0.5) / nc as f64;
+                let s = (1.0 - c * c).sqrt();
+                for j in 0..np {
+                    let ph = 2.0 * PI * (j as f64 + 0.5) / np as f64;
+                    want += beckmann_aniso([s * ph.cos(), s * ph.sin(), c], wo, alpha, a) * c;
+                }
+            }
+            want *= 2.0 * PI / (nc * np) as f64;
+            let got = beckmann_albedo(v.cos(), alpha, a);
+            assert!((got - want).abs() < 0.01 * want + 2e-3, "view {view}, α {alpha}, a {a}: table {got:.4}, quadrature {want:.4}");
+        }
+        let narrow = beckmann_albedo(45f64.to_radians().cos(), 0.002, 0.0);
+        assert!((narrow - 1.0).abs() < 0.01, "a narrow lobe at 45°: {narrow}");
     }
 }

@@ -88,3 +88,32 @@ pub fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
 pub fn fidelity(p: &Effective, lut: &MaterialTable) -> Vec<(f64, f64, f64)> {
     fidelity_geometries().into_iter().map(|(s, g, wi, wo)| (s, g, delta_e_of_brdf(lut.eval(wi, wo), p.eval(wi, wo)))).collect()
 }
+
+/// The view angles (degrees) of [`uniform_world`]'s sweep, up to the silhouette's grazing views.
+pub const UNIFORM_WORLD_VIEWS_DEG: [f64; 12] = [0.0, 20.0, 40.0, 55.0, 65.0, 70.0, 75.0, 80.0, 82.0, 84.0, 86.0, 88.0];
+
+/// What a BRDF `f(wi, wo)` reflects of a uniform white world (radiance 1) at view angle
+/// `view_deg`: ∫ f cos σ dωi by the midpoint rule about the mirror direction (Θ = π u³, 160 × 96
+/// nodes over the whole circle, dense where the lobes are), the directional albedo that an
+/// environment-lit render shows wherever its world is smooth — at a silhouette's grazing views
+/// above all. The table's fit is held to the model's (README "The paint material").
+pub fn uniform_world(f: impl Fn([f64; 3], [f64; 3]) -> Rgb, view_deg: f64) -> Rgb {
+    let (s, c) = view_deg.to_radians().sin_cos();
+    let wo = [s, 0.0, c];
+    let (m, e1) = ([-s, 0.0, c], [c, 0.0, s]);
+    let (nt, np) = (160, 96);
+    let mut a = Rgb::ZERO;
+    for i in 0..nt {
+        let u = (i as f64 + 0.5) / nt as f64;
+        let (th, dth) = (PI * u * u * u, 3.0 * PI * u * u / nt as f64);
+        let (st, ct) = th.sin_cos();
+        for j in 0..np {
+            let (sp, cp) = (2.0 * PI * (j as f64 + 0.5) / np as f64).sin_cos();
+            let wi = [ct * m[0] + st * cp * e1[0], st * sp, ct * m[2] + st * cp * e1[2]];
+            if wi[2] > 0.0 {
+                a = a + f(wi, wo) * (st * dth * 2.0 * PI / np as f64 * wi[2]);
+            }
+        }
+    }
+    a
+}

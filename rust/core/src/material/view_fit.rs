@@ -9,7 +9,7 @@
 //! by ΔE00 itself at scoring directions in the plane of incidence and out of it, and the nearest
 //! is the column.
 
-use super::closure::BeckmannBatch;
+use super::closure::{beckmann_albedo, furnace_quadrature, BeckmannBatch};
 use super::table::{cycles_alpha, gloss_ratio, GlossShape, BROAD};
 use crate::fit::nnls::Nnls;
 use crate::geometry::specular_centred;
@@ -36,13 +36,25 @@ enum Region {
     Hemisphere,
 }
 
+/// The spacing of the probes in the plane of incidence, in degrees (±80°).
+const PLANE_STEP: f64 = 2.0;
+
+/// Whether a paint's gloss lobe is sharper than the plane's probes resolve (w below their
+/// spacing): then the fit also probes the lobe at its own scale and fits its energy (the module
+/// notes). Broader lobes the probes resolve, and their energy is fitted as it is (a uniform
+/// world reflected within 1–7 % of the model at every view, measured: README "The paint
+/// material").
+fn sharp_gloss(p: &Effective) -> bool {
+    p.w.to_degrees() < PLANE_STEP
+}
+
 /// Light directions for the view `wo` (in the x–z plane, x ≥ 0): the plane of incidence densely,
 /// the mirror neighbourhood at the lobes' scale, and the hemisphere coarsely.
 fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
     let mut v = Vec::new();
     // In the plane of incidence, light on the far side (the mirror side) and the near side.
     for k in -40..=40 {
-        let s = (2.0 * k as f64).to_radians();
+        let s = (PLANE_STEP * k as f64).to_radians();
         v.push(Probe { wi: [-s.sin(), 0.0, s.cos()], region: Region::InPlane });
     }
     // Around the mirror direction of wo, at the scale of the two lobes: specular_centred puts
@@ -56,6 +68,23 @@ fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
             let (_, l) = specular_centred(view_deg, t, 22.5 * j as f64);
             if l[2] > 0.02 {
                 v.push(Probe { wi: l, region: Region::Mirror });
+            }
+        }
+    }
+    // A sharp gloss lobe at its own scale: the mirror direction and rings at 0.5–2.5 w. The
+    // plane's probes fall between its peak and nil, the rings above start at the flakes' scale
+    // where it is nil, and beyond 80° from the normal nothing probed it: without these a
+    // grazing view's gloss colour was fitted to nothing (silver at 84°: 157× the model's
+    // reflection of a uniform world, a glowing rim on every silhouette).
+    if sharp_gloss(p) {
+        let gloss_deg = p.w.to_degrees();
+        v.push(Probe { wi: [-wo[0], -wo[1], wo[2]], region: Region::Mirror });
+        for &t in &[0.5, 1.0, 1.6, 2.5] {
+            for j in 0..8 {
+                let (_, l) = specular_centred(view_deg, t * gloss_deg, 45.0 * j as f64);
+                if l[2] > 0.0 {
+                    v.push(Probe { wi: l, region: Region::Mirror });
+                }
             }
         }
     }
@@ -83,6 +112,13 @@ const FLAKE_RATIOS: [f64; 4] = [0.8, 1.3, 1.8, 2.6];
 
 /// Number of closures: gloss, flake, broad flake, shade.
 const NB: usize = 4;
+
+/// The weight of the directional albedo's relative error in the least squares, against the
+/// same relative error at every probe (`Normal::new`).
+const ENERGY: f64 = 1.0;
+
+/// The weight of the ΔE00 of a candidate's reflection of a uniform world in its score.
+const FURNACE: f64 = 1.0;
 
 /// Floor of the fit's error weights, in 1/sr (a reflectance factor of about 0.01).
 const FLOOR: f64 = 3e-3;
@@ -133,6 +169,10 @@ type Key = (u64, u64, u64);
 struct Normal<'a> {
     weights: Vec<Rgb>,
     target: &'a [Rgb],
+    /// The weight of the directional albedo's error (a row of the least squares: what the
+    /// closures reflect of a uniform white world against the model's `albedo`), per channel.
+    energy: Rgb,
+    albedo: Rgb,
     /// Σ w s², Σ w s y, Σ w y² with the shade's basis s = 1/π.
     ss: Rgb,
     sy: Rgb,
@@ -146,7 +186,7 @@ struct Normal<'a> {
 }
 
 impl<'a> Normal<'a> {
-    fn new(weights: Vec<Rgb>, target: &'a [Rgb]) -> Normal<'a> {
+    fn new(weights: Vec<Rgb>, target: &'a [Rgb], albedo: Rgb, energy: f64) -> Normal<'a> {
         let (mut ss, mut sy, mut yy) = (Rgb::ZERO, Rgb::ZERO, Rgb::ZERO);
         for (w, y) in weights.iter().zip(target) {
             for c in 0..3 {
@@ -156,7 +196,10 @@ impl<'a> Normal<'a> {
             }
         }
         let nnls = RefCell::new((Nnls::new(NB), DMatrix::zeros(NB, NB), DVector::zeros(NB)));
-        Normal { weights, target, ss, sy, yy, moments: Default::default(), cross: Default::default(), nnls }
+        // A relative error ε of the albedo costs ENERGY × ε² × Σ w y², as the same relative
+        // error at every probe would.
+        let energy = Rgb(std::array::from_fn(|c| energy * yy[c] / (albedo[c] * albedo[c]).max(1e-12)));
+        Normal { weights, target, energy, albedo, ss, sy, yy, moments: Default::default(), cross: Default::default(), nnls }
     }
 
     fn moments(&self, key: Key, b: &[f64]) -> [Rgb; 3] {
@@ -201,22 +244,31 @@ impl<'a> Normal<'a> {
     }
 
     /// The non-negative colours of the gloss, flake and broad flake lobes and the shade for
-    /// fixed roughnesses, and the weighted cost.
-    fn solve(&self, lobes: [(Key, &[f64]); 3]) -> ([Rgb; NB], f64) {
+    /// fixed roughnesses (the lobes' values at the probes and their albedos), and the weighted
+    /// cost.
+    fn solve(&self, lobes: [(Key, &[f64]); 3], albedos: [f64; 3]) -> ([Rgb; NB], f64) {
+        let e = [albedos[0], albedos[1], albedos[2], 1.0];
         let m = lobes.map(|(k, b)| self.moments(k, b));
         let (gf, gb, fb) = (self.cross(lobes[0], lobes[1]), self.cross(lobes[0], lobes[2]), self.cross(lobes[1], lobes[2]));
         let mut cols = [Rgb::ZERO; NB];
         let mut cost = 0.0;
         for c in 0..3 {
-            let ata = [
+            let mut ata = [
                 [m[0][0][c], gf[c], gb[c], m[0][1][c]],
                 [gf[c], m[1][0][c], fb[c], m[1][1][c]],
                 [gb[c], fb[c], m[2][0][c], m[2][1][c]],
                 [m[0][1][c], m[1][1][c], m[2][1][c], self.ss[c]],
             ];
-            let aty = [m[0][2][c], m[1][2][c], m[2][2][c], self.sy[c]];
+            let mut aty = [m[0][2][c], m[1][2][c], m[2][2][c], self.sy[c]];
+            let (l, y) = (self.energy[c], self.albedo[c]);
+            for i in 0..NB {
+                aty[i] += l * e[i] * y;
+                for j in 0..NB {
+                    ata[i][j] += l * e[i] * e[j];
+                }
+            }
             let x = self.nnls(&ata, &aty);
-            cost += self.yy[c] + quad(&ata, &aty, &x);
+            cost += self.yy[c] + l * y * y + quad(&ata, &aty, &x);
             for i in 0..NB {
                 cols[i][c] = x[i];
             }
@@ -231,13 +283,20 @@ impl<'a> Normal<'a> {
 struct Lobes<'a> {
     lights: &'a [[f64; 3]],
     wo: [f64; 3],
+    cos_view: f64,
     geoms: RefCell<HashMap<u64, Rc<BeckmannBatch>>>,
     values: RefCell<HashMap<Key, Rc<Vec<f64>>>>,
 }
 
 impl<'a> Lobes<'a> {
     fn new(lights: &'a [[f64; 3]], wo: [f64; 3]) -> Lobes<'a> {
-        Lobes { lights, wo, geoms: Default::default(), values: Default::default() }
+        Lobes { lights, wo, cos_view: wo[2], geoms: Default::default(), values: Default::default() }
+    }
+
+    /// The lobe's directional albedo ([`beckmann_albedo`]).
+    fn albedo(&self, alpha_x: f64, ratio: f64, scale: f64) -> f64 {
+        let (alpha, a) = cycles_alpha(alpha_x, ratio);
+        beckmann_albedo(self.cos_view, (alpha * scale).min(1.0), a)
     }
 
     fn get(&self, alpha_x: f64, ratio: f64, scale: f64) -> (Key, Rc<Vec<f64>>) {
@@ -291,7 +350,8 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
         let consider = |gloss: (f64, f64), jf: usize, best: &mut ViewFit| {
             let af = af0 * SF[jf];
             let (g, f, b) = (lobes.get(gloss.0, gloss.1, 1.0), lobes.get(af, 1.0, 1.0), lobes.get(af, 1.0, BROAD));
-            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)]);
+            let albedos = [lobes.albedo(gloss.0, gloss.1, 1.0), lobes.albedo(af, 1.0, 1.0), lobes.albedo(af, 1.0, BROAD)];
+            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], albedos);
             if cost < best.cost {
                 *best = ViewFit { cols, gloss, flake: (af, 1.0), cost };
             }
@@ -324,15 +384,19 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
         let mut best = *fit;
         for &r in &FLAKE_RATIOS {
             let (f, b) = (lobes.get(fit.flake.0, r, 1.0), lobes.get(fit.flake.0, r, BROAD));
-            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)]);
+            let albedos =
+                [lobes.albedo(fit.gloss.0, fit.gloss.1, 1.0), lobes.albedo(fit.flake.0, r, 1.0), lobes.albedo(fit.flake.0, r, BROAD)];
+            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], albedos);
             if cost < best.cost {
                 best = ViewFit { cols, gloss: fit.gloss, flake: (fit.flake.0, r), cost };
             }
         }
         best
     };
-    let normals = EMPHASES.map(|e| Normal::new(weights(&e), &target));
-    let scoring = Scoring::new(p, wo);
+    let sharp = sharp_gloss(p);
+    let scoring = Scoring::new(p, wo, if sharp { FURNACE } else { 0.0 });
+    let energy = if sharp { ENERGY } else { 0.0 };
+    let normals = EMPHASES.map(|e| Normal::new(weights(&e), &target, scoring.albedo, energy));
     let scoring_lobes = Lobes::new(&scoring.lights, wo);
     let mut best: Option<(f64, ViewFit)> = None;
     for &shape in shapes {
@@ -358,10 +422,15 @@ struct Scoring {
     in_plane: usize,
     /// CIELAB of the model's π·f at each light.
     model: Vec<Lab>,
+    /// The model's directional albedo (its reflection of a uniform white world), its CIELAB,
+    /// and the weight of the candidate's ΔE00 there in the score.
+    albedo: Rgb,
+    albedo_lab: Lab,
+    furnace: f64,
 }
 
 impl Scoring {
-    fn new(p: &Effective, wo: [f64; 3]) -> Scoring {
+    fn new(p: &Effective, wo: [f64; 3], furnace: f64) -> Scoring {
         let mut lights = Vec::new();
         for k in -16..=16 {
             let s = (5.0 * k as f64).to_radians();
@@ -378,12 +447,20 @@ impl Scoring {
             }
         }
         let model = lights.iter().map(|&wi| lab_of_reflectance(p.eval(wi, wo) * PI)).collect();
-        Scoring { lights, in_plane, model }
+        let (dirs, weights) = furnace_quadrature(wo);
+        let albedo = dirs.iter().zip(&weights).fold(Rgb::ZERO, |a, (&wi, &w)| a + p.eval(wi, wo) * w);
+        Scoring { lights, in_plane, model, albedo, albedo_lab: lab_of_reflectance(albedo), furnace }
     }
 
     /// Mean ΔE00 in the plane of incidence plus mean ΔE00 out of it, of the fit's closures
-    /// (their values at the scoring lights from `lobes`).
+    /// (their values at the scoring lights from `lobes`), plus the ΔE00 of their reflection of a
+    /// uniform white world.
     fn score(&self, fit: &ViewFit, lobes: &Lobes) -> f64 {
+        let albedo = fit.cols[0] * lobes.albedo(fit.gloss.0, fit.gloss.1, 1.0)
+            + fit.cols[1] * lobes.albedo(fit.flake.0, fit.flake.1, 1.0)
+            + fit.cols[2] * lobes.albedo(fit.flake.0, fit.flake.1, BROAD)
+            + fit.cols[3];
+        let furnace = self.furnace * ciede2000(lab_of_reflectance(albedo), self.albedo_lab);
         let values = fit.values(lobes);
         let (mut sum, mut n) = ([0.0f64; 2], [0.0f64; 2]);
         for (k, (m, y)) in values.into_iter().zip(&self.model).enumerate() {
@@ -391,7 +468,7 @@ impl Scoring {
             sum[i] += ciede2000(lab_of_reflectance(m * PI), *y);
             n[i] += 1.0;
         }
-        sum[0] / n[0].max(1.0) + sum[1] / n[1].max(1.0)
+        sum[0] / n[0].max(1.0) + sum[1] / n[1].max(1.0) + furnace
     }
 }
 
