@@ -151,12 +151,12 @@ def test_cycles_material_matches_the_model(patch_scene, name):
 OUT_OF_PLANE_BOUND = {
     name: (min(1.6, med * 1.05), min(11.0, p95 * 1.05))
     for name, (med, p95) in {
-        "silver-metallic": (1.39, 9.54),
+        "silver-metallic": (1.42, 8.94),
         "blue-metallic": (1.54, 3.94),
-        "red-metallic": (1.02, 9.83),
+        "red-metallic": (1.09, 6.02),
         "white-pearl": (1.33, 3.34),
         "gold-metallic": (1.57, 7.72),
-        "dark-grey-metallic": (1.46, 9.23),
+        "dark-grey-metallic": (1.59, 10.70),
         "solid-yellow": (1.08, 3.18),
     }.items()
 }

@@ -8,6 +8,14 @@
 //! incidence or on the rest of the hemisphere, the flake lobes round or stretched) are compared
 //! by ΔE00 itself at scoring directions in the plane of incidence and out of it, and the nearest
 //! is the column.
+//!
+//! A gloss lobe sharper than the plane's probes resolve (w < 2°: silver, red, dark grey) is
+//! probed at its own scale about the mirror direction as well, and its energy is fitted: what
+//! the closures reflect of a uniform white world (their directional albedos, Cycles' Beckmann
+//! tabulated in `closure::beckmann_albedo`) against the model's is one more row of the least
+//! squares, and its ΔE00 one more term of a candidate's score. Point-light probes see a sharp
+//! lobe's peak, not its energy; an environment-lit render sees the energy (README "The paint
+//! material").
 
 use super::closure::{beckmann_albedo, furnace_quadrature, BeckmannBatch};
 use super::table::{cycles_alpha, gloss_ratio, GlossShape, BROAD};
