@@ -13,7 +13,7 @@ import pytest
 
 PRESETS = ("gold-metallic", "silver-metallic")  # gloss mirror-centred at 31 of 32 view angles; at 10
 #: ΔE00 median, p95 of the look as MaterialX defines it (GGX) against the model, in-plane fidelity geometries.
-GGX_LOOK = {"gold-metallic": (5.01, 9.75), "silver-metallic": (5.72, 17.95)}
+GGX_LOOK = {"gold-metallic": (5.01, 9.75), "silver-metallic": (6.05, 16.39)}
 
 
 @pytest.fixture(scope="module")
