@@ -122,7 +122,7 @@ def _write_png(path, rgb_linear_or_display, display=False):
 
 COMPARISON = {}
 #: The README's preview-vs-Cycles figures (ΔE00 median, p95; "Exact preview").
-PREVIEW_STATED = {"blue-metallic": (0.83, 3.5), "white-pearl": (1.15, 3.7), "silver-metallic": (1.06, 6.8)}
+PREVIEW_STATED = {"blue-metallic": (0.92, 3.5), "white-pearl": (1.16, 3.8), "silver-metallic": (1.06, 6.8)}
 
 
 @pytest.mark.parametrize("paint", ["blue-metallic", "white-pearl", "silver-metallic"])
@@ -196,8 +196,9 @@ def test_default_scene_preview_against_a_cycles_render(tmp_path, paint):
     # (the material's fidelity bound, median 1.6): it adds at most 0.6 ΔE00 to it in the median
     # (measured, blue / pearl / silver: +0.07 / +0.13 / +0.13, with the environment's reflection
     # in the gloss and flakes). And the README's table: median within 0.1 of it, p95 within 5 %
-    # (measured in 4.5: 0.83 / 3.53, 1.15 / 3.68, 1.06 / 6.84 — silver 1.13 / 7.33 before its sharp
-    # gloss lobe's energy was fitted; before that reflection 0.93 / 3.5,
+    # (measured in 4.5: 0.92 / 3.50, 1.16 / 3.78, 1.06 / 6.84; with the reflection looked up at the
+    # lobe's first bend, before its moments were matched, 0.83 / 3.53, 1.15 / 3.68, and silver
+    # 1.13 / 7.33 before its sharp gloss lobe's energy was fitted; before that reflection 0.93 / 3.5,
     # 1.12 / 3.7, 1.16 / 7.6, within the same bounds in 4.2, 4.5, 5.0 and 5.3). Was: median < 2.0,
     # p95 < 12.
     stated_med, stated_p95 = PREVIEW_STATED[paint]

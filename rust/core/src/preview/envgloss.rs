@@ -3,9 +3,13 @@
 //! ladder of widths, with that direction's visibility from the pass.
 //!
 //! Under an environment the gloss term of Eq. 1 integrates the world's radiance over the lobe:
-//! ∫ r_η(θd) e^{(cos Θ − 1)/w²}/(2π w²) L(ωi) V(ωi) cos σ dωi ≈ r_η(ϑ) cos ϑ · V(m) · L_w(m), with m
-//! the mirror direction of the view and L_w the radiance averaged by the kernel e^{(cos Θ − 1)/w²}
-//! about m (Fresnel factor, cosine and visibility taken at m, exact as w → 0). The flake term,
+//! ∫ r_η(θd) e^{(cos Θ − 1)/w²}/(2π w²) L(ωi) V(ωi) cos σ dωi ≈ r_η(ϑ) cos ϑ · V · L̄, with m the
+//! mirror direction of the view and L̄ the world averaged by the lobe times cos σ, cut at the
+//! horizon (the Fresnel factor taken at m, exact as w → 0; its share of the uniform world's
+//! reflection in the albedo tables). L̄ is the world prefiltered by a kernel e^{(cos Θ − 1)/w'²}
+//! looked up along one direction: the product's mean direction and the width w' of equal mean
+//! resultant length ([`LobeMoments`]); towards grazing views the product is narrower than the
+//! lobe and lies towards the normal (white pearl's gloss at 85°: 22° from m, w' 0.28 for w 0.33). The flake term,
 //! written over the flake normal h (dωi = dωh / (dωh/dωi), the Jacobian of `prepare.rs`), is
 //! ∫ R_k t_η cos θd̄/cos ϑ̄ P_k(β) L dωh ≈ t_η(ϑ, ϑ) R_k V(m) L_{w_k}(m) at the mirror direction,
 //! P_k normalised over h; a flake tilted by β turns the light by about 2η'β, η' = η √(cos ϑ̄/cos ϑ)
@@ -48,6 +52,96 @@ pub const COS_NODES: usize = NC;
 
 /// The kernel's support: e^{(cos Θ − 1)/w²} < e^{−8} beyond Θ = 4w.
 const SUPPORT: f64 = 4.0;
+
+/// The first moment of the lobe e^{(cos Θ − 1)/w²} about the mirror direction times the light's
+/// cos σ, cut at the horizon, per view cosine and width (the tables' axes): its mean direction,
+/// bent from the mirror direction towards the normal by `bend`, and the width w' whose kernel
+/// has the same mean resultant length R (coth κ − 1/κ = R for e^{κ(cos Θ − 1)}, κ = 1/w'²). The
+/// world prefiltered at w' along the mean direction is the product's average of the world to
+/// second order about it. Over a horizon band and a soft box, at views 30°–85°, surfaces tilted
+/// 0° and 40° and w 0.06–0.8, the mean |log error| of that lookup against the product's average
+/// is 0.063 (max 0.23), and was 0.128 (max 0.39) with the first-order bend atan(w² tan ϑ) at the
+/// lobe's own width, which this replaces: at grazing views that kernel reached past the horizon
+/// and looked up the world through the surface (`the_lookup_is_the_cosine_weighed_lobes_average…`).
+pub struct LobeMoments {
+    bend: Vec<f64>,
+    width: Vec<f64>,
+}
+
+impl LobeMoments {
+    /// The tables, computed once per process (41 view cosines × 25 widths, ≈ 20 ms).
+    pub fn shared() -> &'static LobeMoments {
+        static TABLE: std::sync::OnceLock<LobeMoments> = std::sync::OnceLock::new();
+        TABLE.get_or_init(LobeMoments::new)
+    }
+
+    fn new() -> LobeMoments {
+        let (mut bend, mut width) = (vec![0.0; NC * NW], vec![0.0; NC * NW]);
+        for i in 0..NC {
+            let c = node_c(i);
+            let s = (1.0 - c * c).sqrt();
+            let m = [-s, 0.0, c];
+            for j in 0..NW {
+                let w = node_w(j);
+                let (b, we) = lobe_moments([s, 0.0, c], m, w);
+                bend[i * NW + j] = b;
+                width[i * NW + j] = we;
+            }
+        }
+        LobeMoments { bend, width }
+    }
+
+    /// (bend towards the normal in radians, w') at view cosine `c` and width `w`.
+    pub fn at(&self, c: f64, w: f64) -> (f64, f64) {
+        (Albedo::at(&self.bend, c, w), Albedo::at(&self.width, c, w).min(w))
+    }
+}
+
+/// [`LobeMoments`] of one view `wo` (x–z plane) with mirror direction `m`: by the midpoint rule
+/// about m over Θ ≤ min(6w, π) (φ over the half circle, the product being symmetric about the
+/// plane), the mean resultant length's κ by bisection in log κ.
+fn lobe_moments(wo: [f64; 3], m: [f64; 3], w: f64) -> (f64, f64) {
+    let e1 = [wo[2], 0.0, wo[0]];
+    let theta_max = (6.0 * w).min(PI);
+    let (nt, np) = (96, 32);
+    let (dt, dp) = (theta_max / nt as f64, PI / np as f64);
+    let (mut p0, mut px, mut pz) = (0.0, 0.0, 0.0);
+    for a in 0..nt {
+        let th = (a as f64 + 0.5) * dt;
+        let (st, ct) = th.sin_cos();
+        let k = ((ct - 1.0) / (w * w)).exp() * st;
+        for b in 0..np {
+            let cp = ((b as f64 + 0.5) * dp).cos();
+            let wi = [ct * m[0] + st * cp * e1[0], ct * m[2] + st * cp * e1[2]];
+            if wi[1] <= 0.0 {
+                continue;
+            }
+            let p = k * wi[1];
+            p0 += p;
+            px += p * wi[0];
+            pz += p * wi[1];
+        }
+    }
+    let len = (px * px + pz * pz).sqrt();
+    if !(p0 > 0.0 && len > 0.0) {
+        return (0.0, w);
+    }
+    // The mean direction (in the plane of m and the normal) and its angle from m.
+    let bend = ((px * m[0] + pz * m[2]) / len).clamp(-1.0, 1.0).acos();
+    let r = (len / p0).min(1.0 - 1e-15);
+    let mean_len = |kappa: f64| 1.0 / kappa.tanh() - 1.0 / kappa;
+    let (mut lo, mut hi) = (1e-4f64.ln(), 1e12f64.ln());
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if mean_len(mid.exp()) < r {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    // w' = κ^{−1/2}, ln κ = (lo + hi)/2.
+    (bend, (-0.25 * (lo + hi)).exp())
+}
 
 /// A paint's w as two rungs of `widths` (increasing) and the second's weight.
 pub fn blend_in(widths: &[f64], w: f64) -> (usize, usize, f32) {
@@ -115,6 +209,17 @@ impl Prefiltered {
     }
 
     /// The prefiltered radiance along world direction `d` at rung `k` (bilinear).
+    /// The world averaged by a kernel of width `w`: the rungs about it blended in log w
+    /// ([`blend_in`]).
+    pub fn lookup_width(&self, w: f64, d: [f64; 3]) -> [f64; 3] {
+        let (a, b, t) = blend_in(&WIDTHS, w);
+        if t == 0.0 {
+            return self.lookup(a, d);
+        }
+        let (u, v, t) = (self.lookup(a, d), self.lookup(b, d), t as f64);
+        std::array::from_fn(|c| u[c] * (1.0 - t) + v[c] * t)
+    }
+
     pub fn lookup(&self, k: usize, d: [f64; 3]) -> [f64; 3] {
         if let Some(u) = self.uniform {
             return u;
@@ -344,62 +449,4 @@ fn integrate_about_mirror(wo: [f64; 3], theta_max: f64, g: impl Fn([f64; 3], f64
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn image(w: usize, h: usize, f: impl Fn([f64; 3]) -> f64) -> Vec<f32> {
-        let mut px = Vec::with_capacity(w * h * 3);
-        for y in 0..h {
-            for x in 0..w {
-                let (d, _) = texel_direction(x, y, w, h);
-                let v = f(d) as f32;
-                px.extend_from_slice(&[v, 0.5 * v, 0.25]);
-            }
-        }
-        px
-    }
-
-    #[test]
-    fn a_uniform_image_stays_uniform_at_every_width() {
-        let px = image(256, 128, |_| 2.0);
-        let env = Environment { pixels: &px, width: 256, height: 128, channels: 3 };
-        let p = Prefiltered::new(&env, [1.0, 2.0, 0.5], 0.3, 2);
-        for k in 0..WIDTHS.len() {
-            for d in [[0.0, 0.0, 1.0], [0.6, 0.0, 0.8], [0.0, -1.0, 0.0], [0.3, 0.4, -0.866]] {
-                let v = p.lookup(k, d);
-                assert!((v[0] - 2.0).abs() < 1e-9 && (v[1] - 2.0).abs() < 1e-9 && (v[2] - 0.125).abs() < 1e-9, "{k}: {v:?}");
-            }
-        }
-    }
-
-    #[test]
-    fn the_prefiltered_radiance_is_the_lobe_average_of_a_smooth_world() {
-        // L = 1 + z (elevation's sine): the kernel's mean about m of a linear function is
-        // 1 + m_z·⟨cos Θ⟩, ⟨cos Θ⟩ = coth(1/w²) − w² over the sphere (exact for the full kernel).
-        let px = image(1024, 512, |d| 1.0 + d[2]);
-        let env = Environment { pixels: &px, width: 1024, height: 512, channels: 3 };
-        let p = Prefiltered::new(&env, [1.0; 3], 0.0, 2);
-        for (k, &w) in WIDTHS.iter().enumerate().skip(1).take(4) {
-            let mean_cos = 1.0 / (1.0 / (w * w)).tanh() - w * w;
-            for m in [[0.0f64, 0.0, 1.0], [0.8, 0.0, 0.6], [0.0, 0.96, 0.28], [0.6, 0.0, -0.8]] {
-                let want = 1.0 + m[2] * mean_cos;
-                let got = p.lookup(k, m)[0];
-                // The kernel cut at 4w and the texels' grid, of a world between 0 and 2: 0.01
-                // (measured up to 0.006, at the pole of the 32 × 16 rung of w = 0.35).
-                assert!((got - want).abs() < 0.01, "w {w} m {m:?}: {got} against {want}");
-            }
-        }
-    }
-
-    #[test]
-    fn blend_takes_the_rungs_around_w_in_log_w() {
-        assert_eq!(blend_in(&WIDTHS, 0.005), (0, 0, 0.0));
-        assert_eq!(blend_in(&WIDTHS, 2.0), (5, 5, 0.0));
-        let (a, b, t) = blend_in(&WIDTHS, (WIDTHS[2] * WIDTHS[3]).sqrt());
-        assert_eq!((a, b), (2, 3));
-        assert!((t - 0.5).abs() < 1e-6);
-        let (l0, inv) = log_ladder(&WIDTHS).expect("the ladder is log-uniform");
-        assert!((((WIDTHS[4].ln() as f32) - l0) * inv - 4.0).abs() < 1e-5);
-        assert!(log_ladder(&[0.01, 0.02, 0.05]).is_none());
-    }
-}
+mod tests;

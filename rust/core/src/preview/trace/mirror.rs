@@ -27,11 +27,12 @@ impl Scene<'_> {
         let t = scale(t, -1.0);
         let sin_v = norm(t);
         let turn = rng.uniform() * 2.0 * PI;
+        let moments = super::super::envgloss::LobeMoments::shared();
         std::array::from_fn(|k| {
-            let w = WIDTHS[k];
-            // The lobe weighs the light by cos σ as well: to first order its centre moves from m
-            // towards the normal by atan(w² tan ϑ) (at most to the normal).
-            let bend = if sin_v > 1e-9 { (w * w * sin_v / c).atan().min(c.clamp(-1.0, 1.0).acos()) } else { 0.0 };
+            // The lobe weighs the light by cos σ as well, cut at the horizon: the product's mean
+            // direction (from m towards the normal) and its width (`envgloss::LobeMoments`).
+            let (bend, w) = moments.at(c, WIDTHS[k]);
+            let bend = if sin_v > 1e-9 { bend.min(c.clamp(-1.0, 1.0).acos()) } else { 0.0 };
             let mk = if bend > 0.0 { unit(add(scale(m, bend.cos()), scale(t, bend.sin() / sin_v))) } else { m };
             let v = if w <= 0.03 {
                 v_mirror
@@ -49,7 +50,7 @@ impl Scene<'_> {
                     if dot(d, pt.n) <= 0.0 {
                         continue;
                     }
-                    let y = Rgb(pre.lookup(k, d)).luminance().max(1e-12);
+                    let y = Rgb(pre.lookup_width(w, d)).luminance().max(1e-12);
                     den += y;
                     if open(d) {
                         num += y;
@@ -61,7 +62,7 @@ impl Scene<'_> {
                     v_mirror
                 }
             };
-            f32s(scale(pre.lookup(k, mk), v))
+            f32s(scale(pre.lookup_width(w, mk), v))
         })
     }
 }
