@@ -1,6 +1,7 @@
 //! Cycles' Beckmann Glossy BSDF, written as Cycles computes it (the reference the Blender tests
 //! check Cycles renders against).
 
+use super::fidelity::FURNACE_NODES;
 use std::f64::consts::PI;
 
 /// Cycles' rational approximation of the Beckmann Λ at a = 1/(α tan θ) (0 for a ≥ 1.6).
@@ -182,34 +183,6 @@ impl BeckmannBatch {
     }
 }
 
-/// Directions about the mirror direction of a view `wo` (in the x–z plane, x ≥ 0) and their
-/// weights dωi·cos σ, for the reflection of a uniform white world (the directional albedo):
-/// Θ from the mirror direction as π u³ (dense where the lobes are: the first node within 10⁻⁵
-/// rad, a tenth of the nodes within 0.5°), φ over the half circle doubled (every lobe the
-/// table uses is symmetric about the plane of incidence); below the horizon left out.
-pub(super) fn furnace_quadrature(wo: [f64; 3]) -> (Vec<[f64; 3]>, Vec<f64>) {
-    const NT: usize = 48;
-    const NP: usize = 16;
-    let m = [-wo[0], -wo[1], wo[2]];
-    let e1 = [wo[2], 0.0, wo[0]];
-    let (mut dirs, mut weights) = (Vec::with_capacity(NT * NP), Vec::with_capacity(NT * NP));
-    let dp = PI / NP as f64;
-    for a in 0..NT {
-        let u = (a as f64 + 0.5) / NT as f64;
-        let (th, dth) = (PI * u * u * u, 3.0 * PI * u * u / NT as f64);
-        let (st, ct) = th.sin_cos();
-        for b in 0..NP {
-            let (sp, cp) = ((b as f64 + 0.5) * dp).sin_cos();
-            let wi = [ct * m[0] + st * cp * e1[0], st * sp, ct * m[2] + st * cp * e1[2]];
-            if wi[2] > 0.0 {
-                dirs.push(wi);
-                weights.push(2.0 * st * dth * dp * wi[2]);
-            }
-        }
-    }
-    (dirs, weights)
-}
-
 const ALB_NC: usize = 33;
 const ALB_NA: usize = 19;
 const ALB_NR: usize = 25;
@@ -230,7 +203,7 @@ fn alb_alpha(k: usize) -> f64 {
 /// The directional albedo of Cycles' anisotropic Beckmann lobe (tangent the view, as in
 /// [`beckmann_aniso`]): ∫ f cos σ dωi at view cosine `cos_view` (clamped to 0.02–1), roughness
 /// α (10⁻³–1) and anisotropy `aniso` (±0.9), interpolated in a table computed once per process
-/// (33 view cosines × 19 anisotropies × 25 roughnesses by [`furnace_quadrature`], ≈ 40 ms):
+/// (33 view cosines × 19 anisotropies × 25 roughnesses by `fidelity::mirror_quadrature`, ≈ 80 ms):
 /// what the closure reflects of a uniform world, which the table's fit matches to the model's.
 pub(super) fn beckmann_albedo(cos_view: f64, alpha: f64, aniso: f64) -> f64 {
     use std::sync::OnceLock;
@@ -240,7 +213,7 @@ pub(super) fn beckmann_albedo(cos_view: f64, alpha: f64, aniso: f64) -> f64 {
         for i in 0..ALB_NC {
             let c = alb_cos(i);
             let wo = [(1.0 - c * c).sqrt(), 0.0, c];
-            let (dirs, weights) = furnace_quadrature(wo);
+            let (dirs, weights) = super::fidelity::mirror_quadrature(wo, FURNACE_NODES.0, FURNACE_NODES.1, true);
             for j in 0..ALB_NA {
                 let batch = BeckmannBatch::new(&dirs, wo, alb_aniso(j));
                 for k in 0..ALB_NR {

@@ -92,28 +92,45 @@ pub fn fidelity(p: &Effective, lut: &MaterialTable) -> Vec<(f64, f64, f64)> {
 /// The view angles (degrees) of [`uniform_world`]'s sweep, up to the silhouette's grazing views.
 pub const UNIFORM_WORLD_VIEWS_DEG: [f64; 12] = [0.0, 20.0, 40.0, 55.0, 65.0, 70.0, 75.0, 80.0, 82.0, 84.0, 86.0, 88.0];
 
-/// What a BRDF `f(wi, wo)` reflects of a uniform white world (radiance 1) at view angle
-/// `view_deg`: ∫ f cos σ dωi by the midpoint rule about the mirror direction (Θ = π u³, 160 × 96
-/// nodes over the whole circle, dense where the lobes are), the directional albedo that an
-/// environment-lit render shows wherever its world is smooth — at a silhouette's grazing views
-/// above all. The table's fit is held to the model's (README "The paint material").
-pub fn uniform_world(f: impl Fn([f64; 3], [f64; 3]) -> Rgb, view_deg: f64) -> Rgb {
-    let (s, c) = view_deg.to_radians().sin_cos();
-    let wo = [s, 0.0, c];
-    let (m, e1) = ([-s, 0.0, c], [c, 0.0, s]);
-    let (nt, np) = (160, 96);
-    let mut a = Rgb::ZERO;
-    for i in 0..nt {
-        let u = (i as f64 + 0.5) / nt as f64;
+/// Nodes and weights for integrating a BRDF about the mirror direction of a view `wo` (in the
+/// x–z plane, x ≥ 0): directions and dωi·cos σ, Θ from the mirror direction as π u³ over `nt`
+/// nodes (dense where the lobes are: with 48, the first node within 10⁻⁵ rad and a tenth of them
+/// within 0.5°), φ over `np` nodes of the whole circle or, for an integrand `symmetric` about
+/// the plane of incidence (the model, every closure of the table), of the half circle doubled;
+/// below the horizon left out.
+pub(super) fn mirror_quadrature(wo: [f64; 3], nt: usize, np: usize, symmetric: bool) -> (Vec<[f64; 3]>, Vec<f64>) {
+    let (m, e1) = ([-wo[0], -wo[1], wo[2]], [wo[2], 0.0, wo[0]]);
+    let (span, fold) = if symmetric { (PI, 2.0) } else { (2.0 * PI, 1.0) };
+    let dp = span / np as f64;
+    let (mut dirs, mut weights) = (Vec::with_capacity(nt * np), Vec::with_capacity(nt * np));
+    for a in 0..nt {
+        let u = (a as f64 + 0.5) / nt as f64;
         let (th, dth) = (PI * u * u * u, 3.0 * PI * u * u / nt as f64);
         let (st, ct) = th.sin_cos();
-        for j in 0..np {
-            let (sp, cp) = (2.0 * PI * (j as f64 + 0.5) / np as f64).sin_cos();
+        for b in 0..np {
+            let (sp, cp) = ((b as f64 + 0.5) * dp).sin_cos();
             let wi = [ct * m[0] + st * cp * e1[0], st * sp, ct * m[2] + st * cp * e1[2]];
             if wi[2] > 0.0 {
-                a = a + f(wi, wo) * (st * dth * 2.0 * PI / np as f64 * wi[2]);
+                dirs.push(wi);
+                weights.push(fold * st * dth * dp * wi[2]);
             }
         }
     }
-    a
+    (dirs, weights)
+}
+
+/// The nodes (Θ, φ over the half circle) of the fit's reflection of a uniform world
+/// ([`mirror_quadrature`]): the closures' albedo table and the model's albedo per view angle.
+pub(super) const FURNACE_NODES: (usize, usize) = (48, 16);
+
+/// What a BRDF `f(wi, wo)` reflects of a uniform white world (radiance 1) at view angle
+/// `view_deg`: ∫ f cos σ dωi by [`mirror_quadrature`] (160 × 96 nodes over the whole circle), the
+/// directional albedo that an environment-lit render shows wherever its world is smooth — at a
+/// silhouette's grazing views above all. The table's fit is held to the model's (README "The
+/// paint material").
+pub fn uniform_world(f: impl Fn([f64; 3], [f64; 3]) -> Rgb, view_deg: f64) -> Rgb {
+    let (s, c) = view_deg.to_radians().sin_cos();
+    let wo = [s, 0.0, c];
+    let (dirs, weights) = mirror_quadrature(wo, 160, 96, false);
+    dirs.iter().zip(&weights).fold(Rgb::ZERO, |a, (&wi, &w)| a + f(wi, wo) * w)
 }

@@ -17,7 +17,8 @@
 //! lobe's peak, not its energy; an environment-lit render sees the energy (README "The paint
 //! material").
 
-use super::closure::{beckmann_albedo, furnace_quadrature, BeckmannBatch};
+use super::closure::{beckmann_albedo, BeckmannBatch};
+use super::fidelity::{mirror_quadrature, FURNACE_NODES};
 use super::table::{cycles_alpha, gloss_ratio, GlossShape, BROAD};
 use crate::fit::nnls::Nnls;
 use crate::geometry::specular_centred;
@@ -177,10 +178,10 @@ type Key = (u64, u64, u64);
 struct Normal<'a> {
     weights: Vec<Rgb>,
     target: &'a [Rgb],
-    /// The weight of the directional albedo's error (a row of the least squares: what the
-    /// closures reflect of a uniform white world against the model's `albedo`), per channel.
-    energy: Rgb,
-    albedo: Rgb,
+    /// For a sharp gloss lobe, the row of the least squares that holds what the closures
+    /// reflect of a uniform white world to the model's: (its weight, the model's albedo) per
+    /// channel.
+    energy: Option<(Rgb, Rgb)>,
     /// Σ w s², Σ w s y, Σ w y² with the shade's basis s = 1/π.
     ss: Rgb,
     sy: Rgb,
@@ -194,7 +195,7 @@ struct Normal<'a> {
 }
 
 impl<'a> Normal<'a> {
-    fn new(weights: Vec<Rgb>, target: &'a [Rgb], albedo: Rgb, energy: f64) -> Normal<'a> {
+    fn new(weights: Vec<Rgb>, target: &'a [Rgb], albedo: Option<Rgb>) -> Normal<'a> {
         let (mut ss, mut sy, mut yy) = (Rgb::ZERO, Rgb::ZERO, Rgb::ZERO);
         for (w, y) in weights.iter().zip(target) {
             for c in 0..3 {
@@ -206,8 +207,8 @@ impl<'a> Normal<'a> {
         let nnls = RefCell::new((Nnls::new(NB), DMatrix::zeros(NB, NB), DVector::zeros(NB)));
         // A relative error ε of the albedo costs ENERGY × ε² × Σ w y², as the same relative
         // error at every probe would.
-        let energy = Rgb(std::array::from_fn(|c| energy * yy[c] / (albedo[c] * albedo[c]).max(1e-12)));
-        Normal { weights, target, energy, albedo, ss, sy, yy, moments: Default::default(), cross: Default::default(), nnls }
+        let energy = albedo.map(|a| (Rgb(std::array::from_fn(|c| ENERGY * yy[c] / (a[c] * a[c]).max(1e-12))), a));
+        Normal { weights, target, energy, ss, sy, yy, moments: Default::default(), cross: Default::default(), nnls }
     }
 
     fn moments(&self, key: Key, b: &[f64]) -> [Rgb; 3] {
@@ -252,10 +253,13 @@ impl<'a> Normal<'a> {
     }
 
     /// The non-negative colours of the gloss, flake and broad flake lobes and the shade for
-    /// fixed roughnesses (the lobes' values at the probes and their albedos), and the weighted
-    /// cost.
-    fn solve(&self, lobes: [(Key, &[f64]); 3], albedos: [f64; 3]) -> ([Rgb; NB], f64) {
-        let e = [albedos[0], albedos[1], albedos[2], 1.0];
+    /// fixed roughnesses (the lobes' values at the probes; their albedos asked for where the
+    /// energy is fitted), and the weighted cost.
+    fn solve(&self, lobes: [(Key, &[f64]); 3], albedos: impl FnOnce() -> [f64; 3]) -> ([Rgb; NB], f64) {
+        let energy = self.energy.map(|(l, y)| {
+            let a = albedos();
+            (l, y, [a[0], a[1], a[2], 1.0])
+        });
         let m = lobes.map(|(k, b)| self.moments(k, b));
         let (gf, gb, fb) = (self.cross(lobes[0], lobes[1]), self.cross(lobes[0], lobes[2]), self.cross(lobes[1], lobes[2]));
         let mut cols = [Rgb::ZERO; NB];
@@ -268,15 +272,19 @@ impl<'a> Normal<'a> {
                 [m[0][1][c], m[1][1][c], m[2][1][c], self.ss[c]],
             ];
             let mut aty = [m[0][2][c], m[1][2][c], m[2][2][c], self.sy[c]];
-            let (l, y) = (self.energy[c], self.albedo[c]);
-            for i in 0..NB {
-                aty[i] += l * e[i] * y;
-                for j in 0..NB {
-                    ata[i][j] += l * e[i] * e[j];
+            let mut yy = self.yy[c];
+            if let Some((l, y, e)) = &energy {
+                let (l, y) = (l[c], y[c]);
+                for i in 0..NB {
+                    aty[i] += l * e[i] * y;
+                    for j in 0..NB {
+                        ata[i][j] += l * e[i] * e[j];
+                    }
                 }
+                yy += l * y * y;
             }
             let x = self.nnls(&ata, &aty);
-            cost += self.yy[c] + l * y * y + quad(&ata, &aty, &x);
+            cost += yy + quad(&ata, &aty, &x);
             for i in 0..NB {
                 cols[i][c] = x[i];
             }
@@ -291,20 +299,24 @@ impl<'a> Normal<'a> {
 struct Lobes<'a> {
     lights: &'a [[f64; 3]],
     wo: [f64; 3],
-    cos_view: f64,
     geoms: RefCell<HashMap<u64, Rc<BeckmannBatch>>>,
     values: RefCell<HashMap<Key, Rc<Vec<f64>>>>,
 }
 
 impl<'a> Lobes<'a> {
     fn new(lights: &'a [[f64; 3]], wo: [f64; 3]) -> Lobes<'a> {
-        Lobes { lights, wo, cos_view: wo[2], geoms: Default::default(), values: Default::default() }
+        Lobes { lights, wo, geoms: Default::default(), values: Default::default() }
     }
 
     /// The lobe's directional albedo ([`beckmann_albedo`]).
     fn albedo(&self, alpha_x: f64, ratio: f64, scale: f64) -> f64 {
         let (alpha, a) = cycles_alpha(alpha_x, ratio);
-        beckmann_albedo(self.cos_view, (alpha * scale).min(1.0), a)
+        beckmann_albedo(self.wo[2], (alpha * scale).min(1.0), a)
+    }
+
+    /// The directional albedos of the gloss lobe and of the flake and broad flake lobes.
+    fn albedos(&self, gloss: (f64, f64), flake: (f64, f64)) -> [f64; 3] {
+        [self.albedo(gloss.0, gloss.1, 1.0), self.albedo(flake.0, flake.1, 1.0), self.albedo(flake.0, flake.1, BROAD)]
     }
 
     fn get(&self, alpha_x: f64, ratio: f64, scale: f64) -> (Key, Rc<Vec<f64>>) {
@@ -358,8 +370,7 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
         let consider = |gloss: (f64, f64), jf: usize, best: &mut ViewFit| {
             let af = af0 * SF[jf];
             let (g, f, b) = (lobes.get(gloss.0, gloss.1, 1.0), lobes.get(af, 1.0, 1.0), lobes.get(af, 1.0, BROAD));
-            let albedos = [lobes.albedo(gloss.0, gloss.1, 1.0), lobes.albedo(af, 1.0, 1.0), lobes.albedo(af, 1.0, BROAD)];
-            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], albedos);
+            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], || lobes.albedos(gloss, (af, 1.0)));
             if cost < best.cost {
                 *best = ViewFit { cols, gloss, flake: (af, 1.0), cost };
             }
@@ -392,19 +403,15 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
         let mut best = *fit;
         for &r in &FLAKE_RATIOS {
             let (f, b) = (lobes.get(fit.flake.0, r, 1.0), lobes.get(fit.flake.0, r, BROAD));
-            let albedos =
-                [lobes.albedo(fit.gloss.0, fit.gloss.1, 1.0), lobes.albedo(fit.flake.0, r, 1.0), lobes.albedo(fit.flake.0, r, BROAD)];
-            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], albedos);
+            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], || lobes.albedos(fit.gloss, (fit.flake.0, r)));
             if cost < best.cost {
                 best = ViewFit { cols, gloss: fit.gloss, flake: (fit.flake.0, r), cost };
             }
         }
         best
     };
-    let sharp = sharp_gloss(p);
-    let scoring = Scoring::new(p, wo, if sharp { FURNACE } else { 0.0 });
-    let energy = if sharp { ENERGY } else { 0.0 };
-    let normals = EMPHASES.map(|e| Normal::new(weights(&e), &target, scoring.albedo, energy));
+    let scoring = Scoring::new(p, wo, sharp_gloss(p));
+    let normals = EMPHASES.map(|e| Normal::new(weights(&e), &target, scoring.furnace.map(|(a, _)| a)));
     let scoring_lobes = Lobes::new(&scoring.lights, wo);
     let mut best: Option<(f64, ViewFit)> = None;
     for &shape in shapes {
@@ -430,15 +437,13 @@ struct Scoring {
     in_plane: usize,
     /// CIELAB of the model's π·f at each light.
     model: Vec<Lab>,
-    /// The model's directional albedo (its reflection of a uniform white world), its CIELAB,
-    /// and the weight of the candidate's ΔE00 there in the score.
-    albedo: Rgb,
-    albedo_lab: Lab,
-    furnace: f64,
+    /// For a sharp gloss lobe, the model's directional albedo (its reflection of a uniform white
+    /// world) and its CIELAB, against which a candidate's ΔE00 is scored too.
+    furnace: Option<(Rgb, Lab)>,
 }
 
 impl Scoring {
-    fn new(p: &Effective, wo: [f64; 3], furnace: f64) -> Scoring {
+    fn new(p: &Effective, wo: [f64; 3], sharp: bool) -> Scoring {
         let mut lights = Vec::new();
         for k in -16..=16 {
             let s = (5.0 * k as f64).to_radians();
@@ -455,20 +460,23 @@ impl Scoring {
             }
         }
         let model = lights.iter().map(|&wi| lab_of_reflectance(p.eval(wi, wo) * PI)).collect();
-        let (dirs, weights) = furnace_quadrature(wo);
-        let albedo = dirs.iter().zip(&weights).fold(Rgb::ZERO, |a, (&wi, &w)| a + p.eval(wi, wo) * w);
-        Scoring { lights, in_plane, model, albedo, albedo_lab: lab_of_reflectance(albedo), furnace }
+        let furnace = sharp.then(|| {
+            let (dirs, weights) = mirror_quadrature(wo, FURNACE_NODES.0, FURNACE_NODES.1, true);
+            let albedo = dirs.iter().zip(&weights).fold(Rgb::ZERO, |a, (&wi, &w)| a + p.eval(wi, wo) * w);
+            (albedo, lab_of_reflectance(albedo))
+        });
+        Scoring { lights, in_plane, model, furnace }
     }
 
     /// Mean ΔE00 in the plane of incidence plus mean ΔE00 out of it, of the fit's closures
     /// (their values at the scoring lights from `lobes`), plus the ΔE00 of their reflection of a
     /// uniform white world.
     fn score(&self, fit: &ViewFit, lobes: &Lobes) -> f64 {
-        let albedo = fit.cols[0] * lobes.albedo(fit.gloss.0, fit.gloss.1, 1.0)
-            + fit.cols[1] * lobes.albedo(fit.flake.0, fit.flake.1, 1.0)
-            + fit.cols[2] * lobes.albedo(fit.flake.0, fit.flake.1, BROAD)
-            + fit.cols[3];
-        let furnace = self.furnace * ciede2000(lab_of_reflectance(albedo), self.albedo_lab);
+        let furnace = self.furnace.map_or(0.0, |(_, model)| {
+            let a = lobes.albedos(fit.gloss, fit.flake);
+            let albedo = fit.cols[0] * a[0] + fit.cols[1] * a[1] + fit.cols[2] * a[2] + fit.cols[3];
+            FURNACE * ciede2000(lab_of_reflectance(albedo), model)
+        });
         let values = fit.values(lobes);
         let (mut sum, mut n) = ([0.0f64; 2], [0.0f64; 2]);
         for (k, (m, y)) in values.into_iter().zip(&self.model).enumerate() {

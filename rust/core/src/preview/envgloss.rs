@@ -80,10 +80,8 @@ impl LobeMoments {
         for i in 0..NC {
             let c = node_c(i);
             let s = (1.0 - c * c).sqrt();
-            let m = [-s, 0.0, c];
             for j in 0..NW {
-                let w = node_w(j);
-                let (b, we) = lobe_moments([s, 0.0, c], m, w);
+                let (b, we) = lobe_moments([s, 0.0, c], node_w(j));
                 bend[i * NW + j] = b;
                 width[i * NW + j] = we;
             }
@@ -97,31 +95,15 @@ impl LobeMoments {
     }
 }
 
-/// [`LobeMoments`] of one view `wo` (x–z plane) with mirror direction `m`: by the midpoint rule
-/// about m over Θ ≤ min(6w, π) (φ over the half circle, the product being symmetric about the
-/// plane), the mean resultant length's κ by bisection in log κ.
-fn lobe_moments(wo: [f64; 3], m: [f64; 3], w: f64) -> (f64, f64) {
-    let e1 = [wo[2], 0.0, wo[0]];
-    let theta_max = (6.0 * w).min(PI);
-    let (nt, np) = (96, 32);
-    let (dt, dp) = (theta_max / nt as f64, PI / np as f64);
-    let (mut p0, mut px, mut pz) = (0.0, 0.0, 0.0);
-    for a in 0..nt {
-        let th = (a as f64 + 0.5) * dt;
-        let (st, ct) = th.sin_cos();
-        let k = ((ct - 1.0) / (w * w)).exp() * st;
-        for b in 0..np {
-            let cp = ((b as f64 + 0.5) * dp).cos();
-            let wi = [ct * m[0] + st * cp * e1[0], ct * m[2] + st * cp * e1[2]];
-            if wi[1] <= 0.0 {
-                continue;
-            }
-            let p = k * wi[1];
-            p0 += p;
-            px += p * wi[0];
-            pz += p * wi[1];
-        }
-    }
+/// [`LobeMoments`] of one view `wo` (x–z plane): the product's integral and first moment by
+/// [`integrate_about_mirror`] over Θ ≤ min(6w, π), the mean resultant length's κ by bisection in
+/// log κ.
+fn lobe_moments(wo: [f64; 3], w: f64) -> (f64, f64) {
+    let m = [-wo[0], -wo[1], wo[2]];
+    let [p0, px, pz] = integrate_about_mirror(wo, (6.0 * w).min(PI), |wi, cos_spec| {
+        let p = ((cos_spec - 1.0) / (w * w)).exp() * wi[2];
+        [p, p * wi[0], p * wi[2]]
+    });
     let len = (px * px + pz * pz).sqrt();
     if !(p0 > 0.0 && len > 0.0) {
         return (0.0, w);
@@ -208,7 +190,6 @@ impl Prefiltered {
         Prefiltered { rungs, uniform: None, rotation }
     }
 
-    /// The prefiltered radiance along world direction `d` at rung `k` (bilinear).
     /// The world averaged by a kernel of width `w`: the rungs about it blended in log w
     /// ([`blend_in`]).
     pub fn lookup_width(&self, w: f64, d: [f64; 3]) -> [f64; 3] {
@@ -220,6 +201,7 @@ impl Prefiltered {
         std::array::from_fn(|c| u[c] * (1.0 - t) + v[c] * t)
     }
 
+    /// The prefiltered radiance along world direction `d` at rung `k` (bilinear).
     pub fn lookup(&self, k: usize, d: [f64; 3]) -> [f64; 3] {
         if let Some(u) = self.uniform {
             return u;
@@ -382,19 +364,19 @@ impl Albedo {
             for j in 0..NW {
                 let w = node_w(j);
                 // The gloss lobe: width w about the mirror direction.
-                let g = integrate_about_mirror(wo, (6.0 * w).min(PI), |wi, cos_spec| {
+                let [g] = integrate_about_mirror(wo, (6.0 * w).min(PI), |wi, cos_spec| {
                     let inv = crate::model::Invariants::new(wi, wo);
                     let (geo, _) = crate::model::Geometry::from_invariants(&inv, eta);
-                    geo.r_gloss * ((cos_spec - 1.0) / (w * w)).exp() / (2.0 * PI * w * w) * wi[2]
+                    [geo.r_gloss * ((cos_spec - 1.0) / (w * w)).exp() / (2.0 * PI * w * w) * wi[2]]
                 });
                 gloss[i * NW + j] = g / (r * c);
                 // A flake population of √δ = w: about 2η'√δ wide seen from the air.
                 let delta = w * w;
                 let norm = 1.0 / (2.0 * PI * delta * crate::model::flake_norm(delta));
-                let f = integrate_about_mirror(wo, (6.0 * mag * w).min(PI), |wi, _| {
+                let [f] = integrate_about_mirror(wo, (6.0 * mag * w).min(PI), |wi, _| {
                     let inv = crate::model::Invariants::new(wi, wo);
                     let (geo, _) = crate::model::Geometry::from_invariants(&inv, eta);
-                    geo.f * ((geo.cos_beta - 1.0) / delta).exp() * norm * wi[2]
+                    [geo.f * ((geo.cos_beta - 1.0) / delta).exp() * norm * wi[2]]
                 });
                 flakes[i * NW + j] = f / t;
             }
@@ -423,15 +405,15 @@ impl Albedo {
     }
 }
 
-/// ∫ g(ωi, cos Θ) dωi over Θ ≤ `theta_max` from the mirror direction of `wo` (in the x–z plane),
-/// by the midpoint rule in Θ and φ (φ over half the circle, doubled: g is symmetric about the
-/// plane of incidence); directions below the horizon count 0.
-fn integrate_about_mirror(wo: [f64; 3], theta_max: f64, g: impl Fn([f64; 3], f64) -> f64) -> f64 {
+/// ∫ g(ωi, cos Θ) dωi, each of g's N components, over Θ ≤ `theta_max` from the mirror direction
+/// of `wo` (in the x–z plane), by the midpoint rule in Θ and φ (φ over half the circle, doubled:
+/// g is symmetric about the plane of incidence); directions below the horizon count 0.
+fn integrate_about_mirror<const N: usize>(wo: [f64; 3], theta_max: f64, g: impl Fn([f64; 3], f64) -> [f64; N]) -> [f64; N] {
     let m = [-wo[0], -wo[1], wo[2]];
     let e1 = [wo[2], 0.0, wo[0]];
     let (nt, np) = (96, 32);
     let (dt, dp) = (theta_max / nt as f64, PI / np as f64);
-    let mut sum = 0.0;
+    let mut sum = [0.0; N];
     for a in 0..nt {
         let th = (a as f64 + 0.5) * dt;
         let (st, ct) = th.sin_cos();
@@ -442,10 +424,12 @@ fn integrate_about_mirror(wo: [f64; 3], theta_max: f64, g: impl Fn([f64; 3], f64
             if wi[2] <= 0.0 {
                 continue;
             }
-            sum += g(wi, ct) * st * dt * dp;
+            for (s, v) in sum.iter_mut().zip(g(wi, ct)) {
+                *s += v * st * dt * dp;
+            }
         }
     }
-    2.0 * sum
+    sum.map(|s| 2.0 * s)
 }
 
 #[cfg(test)]

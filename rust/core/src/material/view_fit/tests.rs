@@ -32,7 +32,7 @@ fn a_columns_closures_are_what_the_table_computes_there() {
         let cv = super::super::table::column_cos(k);
         let fit = fit_view(&p, cv, &[GlossShape::Round, GlossShape::MirrorCentred]);
         let wo = [(1.0 - cv.max(0.02).powi(2)).sqrt(), 0.0, cv.max(0.02)];
-        let scoring = Scoring::new(&p, wo, 1.0);
+        let scoring = Scoring::new(&p, wo, true);
         let lobes = Lobes::new(&scoring.lights, wo);
         for (wi, v) in scoring.lights.iter().zip(fit.values(&lobes)) {
             let t = lut.eval(*wi, wo);
