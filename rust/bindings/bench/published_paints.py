@@ -102,6 +102,29 @@ def abc_low(wi, wo, kd, a, b, c, eta):
 
 
 
+def gonio(n_random=2000, n_plane=700, max_deg=70.0, seed=1):
+    """A gonio-photometer's sampling rather than a grid about the mirror direction: `n_random`
+    pairs of directions uniform in solid angle up to `max_deg` from the normal, and `n_plane`
+    pairs in the plane of incidence (light 0–max_deg, viewer ±max_deg), at random (seeded).
+    Returns (wi, wo), n×3 arrays. Few samples fall near a sharp lobe's peak (about 1 % within
+    1.2° of the mirror direction), as on a real instrument's measurement."""
+    rng = np.random.default_rng(seed)
+
+    def dirs(n):
+        c = 1.0 - rng.uniform(0.0, 1.0 - math.cos(math.radians(max_deg)), n)
+        ph = rng.uniform(0.0, 2.0 * PI, n)
+        s = np.sqrt(1.0 - c * c)
+        return np.stack([s * np.cos(ph), s * np.sin(ph), c], 1)
+
+    wi, wo = dirs(n_random), dirs(n_random)
+    ti = np.radians(rng.uniform(0.0, max_deg, n_plane))
+    to = np.radians(rng.uniform(-max_deg, max_deg, n_plane))
+    zero = np.zeros(n_plane)
+    wi = np.vstack([wi, np.stack([np.sin(ti), zero, np.cos(ti)], 1)])
+    wo = np.vstack([wo, np.stack([np.sin(to), zero, np.cos(to)], 1)])
+    return np.ascontiguousarray(wi), np.ascontiguousarray(wo)
+
+
 def sample(name, wi, wo):
     """The published BRDF of paint `name` at directions wi, wo (n×3 arrays), n×3 RGB (1/sr)."""
     if name in GUNTHER:

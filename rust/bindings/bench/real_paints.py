@@ -1,7 +1,8 @@
 """The default fit (flake populations, η within the binder limits 1.40–1.60) against the fit
 before populations (one Gaussian lobe, η searched over 1.2–2.2 where it bought part of the flake
 lobe's shape), on BRDFs of real paints published by others as parameter tables (see
-published_paints.py and real_paints_sources.md), sampled on the paper's grid (Sect. 8.1).
+published_paints.py and real_paints_sources.md), sampled on the paper's grid (Sect. 8.1) and on a gonio-photometer's sampling (published_paints.gonio:
+2 000 random pairs up to 70° and 700 in the plane of incidence, few near the mirror direction).
 
 Prints per paint: the RMS log error of both fits and their ratio, η, the number of flake
 populations and their spreads, the total flake reflectance (max over channels), the flakes' kind
@@ -20,16 +21,16 @@ import flakelab
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from published_paints import GUNTHER, LOW_ABC, grid, sample
+from published_paints import GUNTHER, LOW_ABC, gonio, grid, sample
 
 BRIGHT = ("polaris-silber", "opel-titan", "bmw339")
 
 
-def main():
-    rows = grid()
-    wi = np.array([r[3] for r in rows])
-    wo = np.array([r[4] for r in rows])
+def table(label, wi, wo):
+    """Fits every published paint at directions wi, wo both ways; prints the table and returns
+    the failed checks."""
     native = flakelab._native
+    print(f"{label}:")
     print(f"{'paint':<30} {'old':>7} {'new':>7} {'ratio':>6} {'η old':>6} {'η':>6}  {'pops':<22} {'R_eff':>6}  kind         composition")
     failures = []
     for name in list(GUNTHER) + list(LOW_ABC):
@@ -47,13 +48,23 @@ def main():
             f"{len(pops)}: {spreads:<19} {r_total:6.3f}  {kind:<12} {'yes' if comp else 'NO: ' + new.get('composition_error', '')}"
         )
         if comp is None:
-            failures.append(f"{name}: no composition ({new.get('composition_error')})")
+            failures.append(f"{label}, {name}: no composition ({new.get('composition_error')})")
         if not 1.40 - 1e-9 <= eff["eta"] <= 1.60 + 1e-9:
-            failures.append(f"{name}: η {eff['eta']:.3f} outside 1.40–1.60")
+            failures.append(f"{label}, {name}: η {eff['eta']:.3f} outside 1.40–1.60")
         bound = 0.7 if name in BRIGHT else 1.2
         if e_new > bound * e_old:
-            failures.append(f"{name}: error {e_new:.4f} > {bound}× the old {e_old:.4f}")
+            failures.append(f"{label}, {name}: error {e_new:.4f} > {bound}× the old {e_old:.4f}")
     print()
+    return failures
+
+
+def main():
+    rows = grid()
+    wi = np.array([r[3] for r in rows])
+    wo = np.array([r[4] for r in rows])
+    failures = table(f"the paper's grid ({len(rows)} directions)", wi, wo)
+    gi, go = gonio()
+    failures += table(f"a gonio-photometer's sampling ({len(gi)} pairs)", gi, go)
     if failures:
         print("FAILED:\n  " + "\n  ".join(failures))
         return 1

@@ -158,3 +158,53 @@ fn readings_follow_every_population() {
         "green reflectance factors of three populations and of their mean-δ single lobe should differ"
     );
 }
+
+/// A gonio-photometer's sampling (directions at random up to 70° from the normal, and the plane
+/// of incidence at random angles), not a grid built around the mirror direction: few samples see
+/// a sharp lobe's peak. A near-solid paint whose only flakes are a sharp, weak, coloured
+/// population (√δ 0.4°, R ≤ 0.004) under a satin gloss (w 0.45, 26°): its peak is in 9 of 2 700
+/// samples. The population must be found with its spread and reflectance within 5 % (or
+/// 0.0003), η within 0.01, w within 5 %. (With the grid's widths ending at w = 0.3 the fit
+/// started where no gloss width fits, put the gloss into a 25° flake population and ended at
+/// w = 0.001 with three populations, log RMS 0.10 — as the published 2K Acrylack did on such
+/// sampling, 0.27 against 0.115 now.)
+#[test]
+fn a_sharp_population_between_sparse_directions_is_found() {
+    let (a, eta, w) = (Rgb([0.45, 0.35, 0.1]), 1.47, 0.45);
+    let pops = [(deg2(0.4), Rgb([0.004, 0.002, 0.001]))];
+    let mut rng = SplitMix64(2026);
+    let dir = |rng: &mut SplitMix64| {
+        let c = 1.0 - rng.uniform() * (1.0 - 70f64.to_radians().cos());
+        let (s, ph) = ((1.0 - c * c).sqrt(), 2.0 * PI * rng.uniform());
+        [s * ph.cos(), s * ph.sin(), c]
+    };
+    let mut samples = Vec::new();
+    for k in 0..2700 {
+        let (wi, wo) = if k < 2000 {
+            (dir(&mut rng), dir(&mut rng))
+        } else {
+            let (ti, to) = (rng.uniform() * 70f64.to_radians(), (2.0 * rng.uniform() - 1.0) * 70f64.to_radians());
+            ([ti.sin(), 0.0, ti.cos()], [to.sin(), 0.0, to.cos()])
+        };
+        let mut v = reference_brdf(a, &pops, eta, w, wi, wo);
+        for c in 0..3 {
+            v[c] *= 1.0 + 0.01 * rng.normal();
+        }
+        samples.push(Sample { wi, wo, value: v, coords: [0.0; 4], origin: k + 1 });
+    }
+    let peak = samples.iter().filter(|s| -s.wi[0] * s.wo[0] - s.wi[1] * s.wo[1] + s.wi[2] * s.wo[2] > 1.2f64.to_radians().cos()).count();
+    assert!(peak < 40, "{peak} samples within 1.2° of the mirror direction: not a sparse peak");
+    let r = fit(&samples, FitOptions::default()).unwrap();
+    let got = r.effective.populations();
+    eprintln!(
+        "{peak} samples near the peak; log RMS {:.4}, η {:.4}, w {:.4}, populations {got:?}",
+        r.report.log_rms, r.effective.eta, r.effective.w
+    );
+    assert_eq!(got.len(), 1, "{got:?}");
+    let (d, rr) = got[0];
+    assert!((d.sqrt() / pops[0].0.sqrt() - 1.0).abs() < 0.05, "spread {:.3}°", d.sqrt().to_degrees());
+    for c in 0..3 {
+        assert!((rr[c] - pops[0].1[c]).abs() <= (0.05 * pops[0].1[c]).max(3e-4), "R {rr:?}");
+    }
+    assert!((r.effective.eta - eta).abs() < 0.01 && (r.effective.w / w - 1.0).abs() < 0.05, "η {} w {}", r.effective.eta, r.effective.w);
+}

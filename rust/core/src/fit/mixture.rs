@@ -35,7 +35,11 @@ use report::{report, unsupported};
 pub const MAX_POPULATIONS: usize = 3;
 /// The grid's lobe spreads √δ_j (degrees): log-spaced, neighbours 1.43× apart.
 const BASIS_SPREADS: (f64, f64, usize) = (0.6, 25.0, 12);
+/// The grid's gloss widths: log-spaced 1.22× apart from a polished coat (0.17°) to a satin one
+/// (17°), and [`W_GRID_SATIN`] beyond (26°, near the upper bound of ln w below): ending at 0.3,
+/// a satin gloss's peak went to the flakes and w to its lower bound.
 const W_GRID: (f64, f64, usize) = (0.003, 0.3, 24);
+const W_GRID_SATIN: f64 = 0.45;
 const ETA_GRID: usize = 3;
 const LN_W_BOUNDS: (f64, f64) = (-6.9, -0.7); // w in [1e-3, 0.5]
 /// √δ in [0.18°, 25°]: up to the manufacturing limit of flake orientation (`design::LIMITS`);

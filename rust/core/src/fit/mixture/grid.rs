@@ -1,7 +1,7 @@
 //! Steps 1 and 2 of the default fit: variable projection on the (η, w) grid with flake lobes at
 //! fixed spreads, and the starting populations from the lobes the best cell uses.
 
-use super::{Data, Params, BASIS_SPREADS, ETA_GRID, MAX_POPULATIONS, W_GRID};
+use super::{Data, Params, BASIS_SPREADS, ETA_GRID, MAX_POPULATIONS, W_GRID, W_GRID_SATIN};
 use crate::fit::nnls::Nnls;
 use crate::model::{Geometry, Lobes};
 use crate::rgb::Rgb;
@@ -27,7 +27,9 @@ fn log_spaced((lo, hi, n): (f64, f64, usize)) -> Vec<f64> {
 /// Steps 1 and 2: the grid's best (η, w) and its populations.
 pub(super) fn grid_start(data: &Data, eta: (f64, f64)) -> Params {
     let spreads: Vec<f64> = log_spaced(BASIS_SPREADS).into_iter().map(|s| s.to_radians().powi(2)).collect();
-    let w_grid = log_spaced(W_GRID);
+    let mut w_grid = log_spaced(W_GRID);
+    w_grid.push(W_GRID_SATIN);
+    let satin = w_grid.len() - 1;
     let etas: Vec<f64> = if eta.0 == eta.1 {
         vec![eta.0]
     } else {
@@ -87,7 +89,15 @@ pub(super) fn grid_start(data: &Data, eta: (f64, f64)) -> Params {
             .collect();
         // Neighbouring w share most of their active set: each channel's solve starts from the last.
         let mut ws: [Nnls; 3] = [Nnls::new(nb), Nnls::new(nb), Nnls::new(nb)];
-        for &w in &w_grid {
+        // This η's best cell so far: its index, its cost, and whether the broadest flake lobe
+        // carries some of its flakes.
+        let mut here = (usize::MAX, f64::INFINITY, false);
+        for (j, &w) in w_grid.iter().enumerate() {
+            // The satin width only where the grid's widest won at this η, or where the
+            // broadest flake lobe stood in for a gloss wider than the grid's.
+            if j == satin && here.0 != satin - 1 && !here.2 {
+                break;
+            }
             let lobes = Lobes::new(w, 1.0);
             // The gloss lobe is below e^−45 of its peak beyond these samples: they see none of it.
             let near = &order[..order.partition_point(|&i| (1.0 - data.inv[i].cos_theta_spec) < GLOSS_REACH * w * w)];
@@ -110,6 +120,11 @@ pub(super) fn grid_start(data: &Data, eta: (f64, f64)) -> Params {
                 let (x, obj) = nnls(&mut ws[c], &grams[c], &h[c]);
                 total += zz[c] + obj;
                 xs.push(x);
+            }
+            if total < here.1 {
+                let flakes: f64 = xs.iter().map(|x| x.iter().skip(1).sum::<f64>()).sum();
+                let broadest: f64 = xs.iter().map(|x| x[nb - 1]).sum();
+                here = (j, total, broadest > 1e-3 * flakes && broadest > 0.0);
             }
             if best.as_ref().is_none_or(|b| total < b.0) {
                 let [x0, x1, x2]: [DVector<f64>; 3] = xs.try_into().expect("three channels");
