@@ -3,10 +3,12 @@
 //! material").
 
 use flakelab_core::material::{
-    beckmann, fidelity_geometries, fidelity_geometries_out_of_plane, fit_table, uniform_world, UNIFORM_WORLD_VIEWS_DEG,
+    beckmann, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, fit_table, stats, uniform_world,
+    UNIFORM_WORLD_VIEWS_DEG,
 };
 use flakelab_core::presets::{preset, PRESETS};
 use flakelab_core::rgb::Rgb;
+use flakelab_core::Effective;
 use std::f64::consts::PI;
 
 mod common;
@@ -141,4 +143,28 @@ fn the_material_reflects_a_uniform_world_as_the_model_at_every_view() {
             assert!((0.9..1.06).contains(&r), "{name} at {view}°: the material reflects {r:.3} of the model's light");
         }
     }
+}
+
+/// A paint of three flake populations spread over 9× in √δ: the red metallic's published BRDF
+/// as the default fit finds it and the design projects it into the limits (η 1.40, w 0.42°,
+/// populations 0.99°, 2.49°, 8.63°; `rust/bindings/bench/preset_refit.py` fits it). A narrow
+/// and a broad flake lobe at a fixed 2.2× apart in roughness cannot span that: the table read
+/// ΔE00 median / p95 2.31 / 6.39 in the plane, 4.28 / 13.5 out of it. With the broad lobe's
+/// roughness fitted per view angle for a paint of several populations: 1.21 / 4.36 and 2.70 /
+/// 12.3. In the plane the material must meet the bar of the presets (median ≤ 1.6, p95 ≤ 11);
+/// out of it, where the third population has no lobe of its own, no worse than measured.
+#[test]
+fn the_material_follows_a_paint_of_three_flake_populations() {
+    let pops = [
+        (0.992f64.to_radians().powi(2), Rgb([0.0513, 0.0089, 0.0058])),
+        (2.489f64.to_radians().powi(2), Rgb([0.0434, 0.0091, 0.0060])),
+        (8.628f64.to_radians().powi(2), Rgb([0.0451, 0.0092, 0.0061])),
+    ];
+    let p = Effective::with_populations(Rgb([0.0150, 0.0029, 0.0025]), &pops, 1.4, 0.00736).unwrap();
+    let lut = fit_table(&p);
+    let (median, p95, _) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
+    let (median_out, p95_out, _) = stats(fidelity_out_of_plane(&p, &lut));
+    eprintln!("three populations: in plane {median:.2} / {p95:.2}, out of it {median_out:.2} / {p95_out:.2}");
+    assert!(median <= 1.6 && p95 <= 11.0, "in the plane: median {median:.2}, p95 {p95:.2}");
+    assert!(median_out <= 2.9 && p95_out <= 13.0, "out of the plane: median {median_out:.2}, p95 {p95_out:.2}");
 }

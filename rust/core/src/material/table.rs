@@ -46,20 +46,23 @@ pub fn row_v(row: usize) -> f64 {
 pub struct MaterialTable {
     pub gloss: Vec<Rgb>,
     pub flake: Vec<Rgb>,
-    /// The broad flake lobe (roughness α_f·[`BROAD`]).
+    /// The broad flake lobe (roughness `alpha_broad`).
     pub broad: Vec<Rgb>,
     pub shade: Vec<Rgb>,
     /// Beckmann α of the gloss and flake lobes.
     /// Cycles' α (roughness²) and Anisotropy of the gloss lobe and of the flake lobes (the
-    /// broad one has α × [`BROAD`] and the flake lobe's anisotropy); the tangent is the view.
+    /// broad one has α `alpha_broad` and the flake lobe's anisotropy); the tangent is the view.
     pub alpha_gloss: Vec<f64>,
     pub alpha_flake: Vec<f64>,
+    /// Cycles' α of the broad flake lobe (its anisotropy is the flake lobe's).
+    pub alpha_broad: Vec<f64>,
     pub aniso_gloss: Vec<f64>,
     pub aniso_flake: Vec<f64>,
 }
 
-/// The broad flake lobe's roughness relative to the flake lobe's: with it, the sum of two
-/// Beckmann lobes follows the refracted Gaussian's shape seen from air (and its tails).
+/// The broad flake lobe's roughness relative to the flake lobe's for a paint of one flake
+/// population: with it, the sum of two Beckmann lobes follows the refracted Gaussian's shape
+/// seen from air (and its tails). A paint of several populations tries others (`view_fit`).
 pub const BROAD: f64 = 2.2;
 
 /// Cycles' (α, Anisotropy) of a Beckmann lobe of width `alpha_x` along the view's plane and
@@ -119,6 +122,7 @@ fn fit_columns(p: &Effective, shapes: &[GlossShape]) -> MaterialTable {
         shade: fits.iter().map(|f| f.cols[3]).collect(),
         alpha_gloss: fits.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).0).collect(),
         alpha_flake: fits.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).0).collect(),
+        alpha_broad: fits.iter().map(|f| (cycles_alpha(f.flake.0, f.flake.1).0 * f.broad).min(1.0)).collect(),
         aniso_gloss: fits.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).1).collect(),
         aniso_flake: fits.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).1).collect(),
     }
@@ -137,7 +141,7 @@ impl MaterialTable {
                     1 => self.flake[k],
                     2 => self.broad[k],
                     3 => self.shade[k],
-                    4 => Rgb([self.alpha_gloss[k].sqrt(), self.alpha_flake[k].sqrt(), (self.alpha_flake[k] * BROAD).min(1.0).sqrt()]),
+                    4 => Rgb([self.alpha_gloss[k].sqrt(), self.alpha_flake[k].sqrt(), self.alpha_broad[k].sqrt()]),
                     _ => Rgb([self.aniso_gloss[k], self.aniso_flake[k], self.aniso_flake[k]]),
                 };
                 v.extend([c[0] as f32, c[1] as f32, c[2] as f32, 1.0]);
@@ -167,11 +171,10 @@ impl MaterialTable {
             mix(self.broad[k], self.broad[k + 1]),
             mix(self.shade[k], self.shade[k + 1]),
         );
-        let broad = |a: f64| (a * BROAD).min(1.0);
         let (ag, af, ab) = (
             mixr(self.alpha_gloss[k], self.alpha_gloss[k + 1]),
             mixr(self.alpha_flake[k], self.alpha_flake[k + 1]),
-            mixr(broad(self.alpha_flake[k]), broad(self.alpha_flake[k + 1])),
+            mixr(self.alpha_broad[k], self.alpha_broad[k + 1]),
         );
         let lerp = |a: f64, b: f64| a * (1.0 - t) + b * t;
         let (ang, anf) = (lerp(self.aniso_gloss[k], self.aniso_gloss[k + 1]), lerp(self.aniso_flake[k], self.aniso_flake[k + 1]));

@@ -18,11 +18,9 @@
 //! material").
 
 use super::closure::{beckmann_albedo, BeckmannBatch};
-use super::fidelity::{mirror_quadrature, FURNACE_NODES};
 use super::table::{cycles_alpha, gloss_ratio, GlossShape, BROAD};
 use crate::fit::nnls::Nnls;
 use crate::geometry::specular_centred;
-use crate::instrument::{ciede2000, lab_of_reflectance, Lab};
 use crate::model::Effective;
 use crate::rgb::Rgb;
 use nalgebra::{DMatrix, DVector};
@@ -119,6 +117,11 @@ const EMPHASES: [[f64; 3]; 2] = [[1.0, 0.3, 0.1], [1.0, 1.0, 0.5]];
 /// grazing views, it is wider.
 const FLAKE_RATIOS: [f64; 4] = [0.8, 1.3, 1.8, 2.6];
 
+/// The broad flake lobe's roughnesses relative to the flake lobe's that a paint of several flake
+/// populations tries besides [`BROAD`] (one population keeps [`BROAD`]: the two lobes follow one
+/// refracted Gaussian; several spread over up to 25× in δ).
+const BROAD_SCALES: [f64; 5] = [1.6, 3.2, 4.6, 6.8, 10.0];
+
 /// Number of closures: gloss, flake, broad flake, shade.
 const NB: usize = 4;
 
@@ -139,6 +142,8 @@ pub(super) struct ViewFit {
     /// (in-plane α_x, across/along ratio) of the gloss lobe and of the flake lobes.
     pub gloss: (f64, f64),
     pub flake: (f64, f64),
+    /// The broad flake lobe's roughness relative to the flake lobe's.
+    pub broad: f64,
     cost: f64,
 }
 
@@ -149,7 +154,7 @@ impl ViewFit {
         let (g, f, b) = (
             lobes.get(self.gloss.0, self.gloss.1, 1.0).1,
             lobes.get(self.flake.0, self.flake.1, 1.0).1,
-            lobes.get(self.flake.0, self.flake.1, BROAD).1,
+            lobes.get(self.flake.0, self.flake.1, self.broad).1,
         );
         (0..lobes.lights.len())
             .map(|k| self.cols[0] * g[k] + self.cols[1] * f[k] + self.cols[2] * b[k] + self.cols[3] * (1.0 / PI))
@@ -315,8 +320,8 @@ impl<'a> Lobes<'a> {
     }
 
     /// The directional albedos of the gloss lobe and of the flake and broad flake lobes.
-    fn albedos(&self, gloss: (f64, f64), flake: (f64, f64)) -> [f64; 3] {
-        [self.albedo(gloss.0, gloss.1, 1.0), self.albedo(flake.0, flake.1, 1.0), self.albedo(flake.0, flake.1, BROAD)]
+    fn albedos(&self, gloss: (f64, f64), flake: (f64, f64), broad: f64) -> [f64; 3] {
+        [self.albedo(gloss.0, gloss.1, 1.0), self.albedo(flake.0, flake.1, 1.0), self.albedo(flake.0, flake.1, broad)]
     }
 
     fn get(&self, alpha_x: f64, ratio: f64, scale: f64) -> (Key, Rc<Vec<f64>>) {
@@ -362,37 +367,53 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
     let lights: Vec<[f64; 3]> = probes.iter().map(|q| q.wi).collect();
     let lobes = Lobes::new(&lights, wo);
     let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
+    let populations = p.populations().len();
     const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
     const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
     let search = |shape: GlossShape, normal: &Normal| {
         let rg0 = if shape == GlossShape::Round { 1.0 } else { gloss_ratio(cv) };
-        let mut best = ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), cost: f64::INFINITY };
-        let consider = |gloss: (f64, f64), jf: usize, best: &mut ViewFit| {
+        let mut best = ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), broad: BROAD, cost: f64::INFINITY };
+        let consider = |gloss: (f64, f64), jf: usize, broad: f64, best: &mut ViewFit| {
             let af = af0 * SF[jf];
-            let (g, f, b) = (lobes.get(gloss.0, gloss.1, 1.0), lobes.get(af, 1.0, 1.0), lobes.get(af, 1.0, BROAD));
-            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], || lobes.albedos(gloss, (af, 1.0)));
+            let (g, f, b) = (lobes.get(gloss.0, gloss.1, 1.0), lobes.get(af, 1.0, 1.0), lobes.get(af, 1.0, broad));
+            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], || lobes.albedos(gloss, (af, 1.0), broad));
             if cost < best.cost {
-                *best = ViewFit { cols, gloss, flake: (af, 1.0), cost };
+                *best = ViewFit { cols, gloss, flake: (af, 1.0), broad, cost };
             }
         };
+        let index = |best: &ViewFit| SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
         // The flake lobe's in-plane width, coarse to fine (every other multiplier, then the neighbours).
         for jf in (0..SF.len()).step_by(2) {
-            consider((ag0, rg0), jf, &mut best);
+            consider((ag0, rg0), jf, BROAD, &mut best);
         }
-        let coarse = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
+        let coarse = index(&best);
         for jf in [coarse.wrapping_sub(1), coarse + 1] {
             if jf < SF.len() {
-                consider((ag0, rg0), jf, &mut best);
+                consider((ag0, rg0), jf, BROAD, &mut best);
             }
         }
-        let jf = SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
+        // Several flake populations: the broad lobe as far from the narrow one as their spreads
+        // lie apart, and the narrow lobe's width again beside it.
+        if populations > 1 {
+            let jf = index(&best);
+            for &b in &BROAD_SCALES {
+                consider((ag0, rg0), jf, b, &mut best);
+            }
+            let broad = best.broad;
+            for jf in [jf.wrapping_sub(2), jf.wrapping_sub(1), jf + 1, jf + 2] {
+                if jf < SF.len() {
+                    consider((ag0, rg0), jf, broad, &mut best);
+                }
+            }
+        }
+        let (jf, broad) = (index(&best), best.broad);
         // The gloss lobe's in-plane width, then its width across the view's plane.
         for &m in &SG[1..] {
-            consider((ag0 * m, rg0), jf, &mut best);
+            consider((ag0 * m, rg0), jf, broad, &mut best);
         }
         let ag = best.gloss.0;
         for &k in if shape == GlossShape::Round { &[][..] } else { &GLOSS_RATIO_POWERS[..] } {
-            consider((ag, rg0 * cv.powf(k)), jf, &mut best);
+            consider((ag, rg0 * cv.powf(k)), jf, broad, &mut best);
         }
         best
     };
@@ -402,10 +423,11 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
         let g = lobes.get(fit.gloss.0, fit.gloss.1, 1.0);
         let mut best = *fit;
         for &r in &FLAKE_RATIOS {
-            let (f, b) = (lobes.get(fit.flake.0, r, 1.0), lobes.get(fit.flake.0, r, BROAD));
-            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], || lobes.albedos(fit.gloss, (fit.flake.0, r)));
+            let (f, b) = (lobes.get(fit.flake.0, r, 1.0), lobes.get(fit.flake.0, r, fit.broad));
+            let (cols, cost) =
+                normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], || lobes.albedos(fit.gloss, (fit.flake.0, r), fit.broad));
             if cost < best.cost {
-                best = ViewFit { cols, gloss: fit.gloss, flake: (fit.flake.0, r), cost };
+                best = ViewFit { cols, gloss: fit.gloss, flake: (fit.flake.0, r), broad: fit.broad, cost };
             }
         }
         best
@@ -429,64 +451,8 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
     best.expect("at least one gloss shape").1
 }
 
-/// The directions a view's candidate fits are compared at, and the model there: light in the
-/// plane of incidence every 5° (±80°) and about the mirror direction (Θ 4–45°, rotated 30–165°);
-/// apart from the fidelity measurement's geometries, which are not at the table's view angles.
-struct Scoring {
-    lights: Vec<[f64; 3]>,
-    in_plane: usize,
-    /// CIELAB of the model's π·f at each light.
-    model: Vec<Lab>,
-    /// For a sharp gloss lobe, the model's directional albedo (its reflection of a uniform white
-    /// world) and its CIELAB, against which a candidate's ΔE00 is scored too.
-    furnace: Option<(Rgb, Lab)>,
-}
-
-impl Scoring {
-    fn new(p: &Effective, wo: [f64; 3], sharp: bool) -> Scoring {
-        let mut lights = Vec::new();
-        for k in -16..=16 {
-            let s = (5.0 * k as f64).to_radians();
-            lights.push([-s.sin(), 0.0, s.cos()]);
-        }
-        let in_plane = lights.len();
-        let view_deg = wo[2].clamp(-1.0, 1.0).acos().to_degrees();
-        for &t in &[4.0, 10.0, 18.0, 30.0, 45.0] {
-            for &ph in &[30.0, 75.0, 120.0, 165.0] {
-                let (_, l) = specular_centred(view_deg, t, ph);
-                if l[2] > 0.05 {
-                    lights.push(l);
-                }
-            }
-        }
-        let model = lights.iter().map(|&wi| lab_of_reflectance(p.eval(wi, wo) * PI)).collect();
-        let furnace = sharp.then(|| {
-            let (dirs, weights) = mirror_quadrature(wo, FURNACE_NODES.0, FURNACE_NODES.1, true);
-            let albedo = dirs.iter().zip(&weights).fold(Rgb::ZERO, |a, (&wi, &w)| a + p.eval(wi, wo) * w);
-            (albedo, lab_of_reflectance(albedo))
-        });
-        Scoring { lights, in_plane, model, furnace }
-    }
-
-    /// Mean ΔE00 in the plane of incidence plus mean ΔE00 out of it, of the fit's closures
-    /// (their values at the scoring lights from `lobes`), plus the ΔE00 of their reflection of a
-    /// uniform white world.
-    fn score(&self, fit: &ViewFit, lobes: &Lobes) -> f64 {
-        let furnace = self.furnace.map_or(0.0, |(_, model)| {
-            let a = lobes.albedos(fit.gloss, fit.flake);
-            let albedo = fit.cols[0] * a[0] + fit.cols[1] * a[1] + fit.cols[2] * a[2] + fit.cols[3];
-            FURNACE * ciede2000(lab_of_reflectance(albedo), model)
-        });
-        let values = fit.values(lobes);
-        let (mut sum, mut n) = ([0.0f64; 2], [0.0f64; 2]);
-        for (k, (m, y)) in values.into_iter().zip(&self.model).enumerate() {
-            let i = usize::from(k >= self.in_plane);
-            sum[i] += ciede2000(lab_of_reflectance(m * PI), *y);
-            n[i] += 1.0;
-        }
-        sum[0] / n[0].max(1.0) + sum[1] / n[1].max(1.0) + furnace
-    }
-}
+mod scoring;
+use scoring::Scoring;
 
 #[cfg(test)]
 mod tests;
