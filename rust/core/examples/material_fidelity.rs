@@ -5,14 +5,16 @@
 //! largest errors), at how many view angles the gloss lobe is mirror-centred and the flakes
 //! stretched, what the material reflects of a uniform white world against the model over views
 //! 0–88° (the least and the greatest ratio of luminance, [`uniform_world`]), and with --detail
-//! every geometry, out of the plane and in it.
-//! Run: cargo run --release --example material_fidelity [-- --detail]
+//! every geometry, out of the plane and in it; with --paint FILE the paint file's paint instead of
+//! the presets (a refit, a designed paint).
+//! Run: cargo run --release --example material_fidelity [-- --detail] [--paint FILE]
 
 use flakelab_core::material::{
     delta_e_of_brdf, fidelity, fidelity_geometries, fidelity_geometries_out_of_plane, fidelity_out_of_plane, fit_table, stats,
     uniform_world, UNIFORM_WORLD_VIEWS_DEG,
 };
 use flakelab_core::model::Effective;
+use flakelab_core::paint::Paint;
 use flakelab_core::presets::{preset, PRESETS};
 
 /// ΔE00 of the table against the model over the dense in-plane sweep.
@@ -34,9 +36,18 @@ fn dense_in_plane(p: &Effective, lut: &flakelab_core::material::MaterialTable) -
 }
 
 fn main() {
-    let detail = std::env::args().any(|a| a == "--detail");
-    for (name, _) in PRESETS {
-        let p = preset(name).unwrap().effective;
+    let args: Vec<String> = std::env::args().collect();
+    let detail = args.iter().any(|a| a == "--detail");
+    let paints: Vec<(String, Effective)> = match args.iter().position(|a| a == "--paint") {
+        Some(i) => {
+            let path = args.get(i + 1).expect("--paint needs a paint file");
+            let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+            vec![(path.clone(), Paint::from_json(&text, path).unwrap_or_else(|e| panic!("{path}: {e}")).effective)]
+        }
+        None => PRESETS.iter().map(|(name, _)| (name.to_string(), preset(name).unwrap().effective)).collect(),
+    };
+    for (name, p) in &paints {
+        let p = p.clone();
         let t0 = std::time::Instant::now();
         let lut = fit_table(&p);
         let fit_ms = t0.elapsed().as_secs_f64() * 1e3;

@@ -72,7 +72,7 @@ pub const DELTA_RANGE: (f64, f64) = (1e-6, 2.0);
 impl Effective {
     /// Validates every parameter: η in (1, 3], w in [1e-4, 1], δ in [1e-6, 2], a_eff ≥ 0 (and
     /// finite; its upper bound depends on R_eff and η, see `Composition`), 0 ≤ R_eff < 1.
-    /// One flake lobe; [`Effective::with_flakes`] gives another shape.
+    /// One flake lobe; [`Effective::with_populations`] gives several.
     pub fn new(a_eff: Rgb, r_eff: Rgb, delta: f64, eta: f64, w: f64) -> Result<Self> {
         check_range("eta", eta, ETA_RANGE.0, ETA_RANGE.1, true, false)?;
         check_range("w", w, W_RANGE.0, W_RANGE.1, false, false)?;

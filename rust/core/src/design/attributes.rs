@@ -110,7 +110,7 @@ impl Attribute {
     }
 
     /// The range a slider spans by default (values outside it can still be typed, within
-    /// [`Attribute::domain`]); the feasible range of a paint is narrower and shown beside it.
+    /// `Attribute::domain`); the feasible range of a paint is narrower and shown beside it.
     pub fn slider_range(self) -> (f64, f64) {
         match self {
             ShadeHue | GlitterHue => (0.0, 360.0),
@@ -122,7 +122,7 @@ impl Attribute {
         }
     }
 
-    /// The values the attribute can take at all, for any paint: [`Attribute::domain`] with the
+    /// The values the attribute can take at all, for any paint: `Attribute::domain` with the
     /// sparkle density's upper end at the smallest flake size (a slider's hard range: a typed
     /// value beyond it is clamped there, as a drag is).
     pub fn any_domain(self) -> (f64, f64) {

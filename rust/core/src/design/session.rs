@@ -220,7 +220,7 @@ pub struct Move {
 
 impl Design {
     /// Starts a design from a composition inside the limits; fails naming the first crossed
-    /// limit otherwise (use [`project`] first to start from the nearest feasible paint).
+    /// limit otherwise (use [`project`](super::project) first to start from the nearest feasible paint).
     pub fn new(c: Composition) -> Result<Design> {
         if let Some(b) = violations(&c).into_iter().next() {
             return Err(Error::param(

@@ -124,7 +124,7 @@ pub(super) fn mirror_quadrature(wo: [f64; 3], nt: usize, np: usize, symmetric: b
 pub(super) const FURNACE_NODES: (usize, usize) = (48, 16);
 
 /// What a BRDF `f(wi, wo)` reflects of a uniform white world (radiance 1) at view angle
-/// `view_deg`: ∫ f cos σ dωi by [`mirror_quadrature`] (160 × 96 nodes over the whole circle), the
+/// `view_deg`: ∫ f cos σ dωi by `mirror_quadrature` (160 × 96 nodes over the whole circle), the
 /// directional albedo that an environment-lit render shows wherever its world is smooth — at a
 /// silhouette's grazing views above all. The table's fit is held to the model's (README "The
 /// paint material").

@@ -420,7 +420,7 @@ pub fn read_target(path: &str, geometries: &str) -> Result<(ReadingSet, Vec<u8>)
     Ok((super::parse_readings(&bytes, path)?, bytes))
 }
 
-/// The match job: the target file, the start (`None`: [`default_start`]), the geometry set for
+/// The match job: the target file, the start (`None`: [`default_starts`]), the geometry set for
 /// a paint-file target, and the name (default: the target's name or the file's stem).
 pub fn match_file(path: &str, from: Option<(&Paint, &str)>, geometries: &str, name: Option<&str>) -> Result<MatchResult> {
     let (set, bytes) = read_target(path, geometries)?;
