@@ -47,7 +47,7 @@ fn main() {
         None => PRESETS.iter().map(|(name, _)| (name.to_string(), preset(name).unwrap().effective)).collect(),
     };
     for (name, p) in &paints {
-        let p = p.clone();
+        let p = *p;
         let t0 = std::time::Instant::now();
         let lut = fit_table(&p);
         let fit_ms = t0.elapsed().as_secs_f64() * 1e3;
