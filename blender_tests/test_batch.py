@@ -187,7 +187,7 @@ def test_export_library_materialx_usd(batch, tmp_path, capsys):
     attrs, px = flakelab._native.read_material_exr(str(tables[0]))
     attrs = dict(attrs)
     paint = flakelab._native.preset("gold-metallic")
-    assert attrs["flakelab:format"] == "flakelab.material_table/1" and attrs["flakelab:paint"] == "gold-metallic"
+    assert attrs["flakelab:format"] == "flakelab.material_table/2" and attrs["flakelab:paint"] == "gold-metallic"
     assert attrs["flakelab:flakelab_version"] == flakelab.__version__ and len(attrs["flakelab:paint_sha256"]) == 64
     assert "MERL" in attrs["flakelab:source"]
     assert px == pytest.approx(flakelab._native.material_table(paint)[2], rel=1e-7)  # float32 both (measured: equal)

@@ -4,6 +4,7 @@ material against the model (ΔE00 of π·BRDF on a flat patch under a sun)."""
 
 import json
 import math
+import os
 
 import bpy
 import flakelab
@@ -30,7 +31,7 @@ def test_preset_builds_the_material(material):
     assert {"ShaderNodeGroup", "ShaderNodeTexImage", "ShaderNodeNewGeometry", "ShaderNodeOutputMaterial"} <= types
     group = closure_groups(mat)[0].node_tree
     glossy = [n for n in group.nodes if n.type == "BSDF_GLOSSY"]
-    assert len(glossy) == 4 and all(n.distribution == "BECKMANN" for n in glossy)  # gloss, flake, broad, glint
+    assert len(glossy) == 5 and all(n.distribution == "BECKMANN" for n in glossy)  # gloss, flake, broad, glint, sharp
     img = next(n for n in tree_nodes(mat) if n.bl_idname == "ShaderNodeTexImage").image
     w, h, px = _native.material_table(mat.flakelab.paint_json)
     assert tuple(img.size) == (w, h) and img.colorspace_settings.name == "Non-Color"
@@ -143,6 +144,38 @@ def test_cycles_material_matches_the_model(patch_scene, name):
     assert med <= 1.6 and p95 <= 11.0, rows
     med, p95, _, _ = rows["out of plane"]
     assert med <= OUT_OF_PLANE_BOUND[name][0] and p95 <= OUT_OF_PLANE_BOUND[name][1], rows
+
+
+#: Polaris Silber (the silver preset's published source) as the default fit finds it:
+#: `rust/bindings/bench/preset_refit.py --write DIR` writes it (DIR/silver-metallic.json).
+#: Three flake populations, 0.19°, 2.64° and 5.22°: the sharpest needs the sharp flake lobe.
+SHARP_PAINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "polaris-silber-fit.json")
+
+
+def test_cycles_renders_the_sharp_flake_lobe(patch_scene):
+    """A paint whose sharpest flake population is a peak no other lobe holds (README "The paint
+    material": the sharp flake lobe): the table uses the lobe, Cycles computes what the core's
+    reference says of it, and the material meets the presets' bar in the plane and out of it
+    (the core measures 0.74 / 5.78 and 1.57 / 7.88)."""
+    scene, obj, mat, cam, sun, path = patch_scene
+    from bl_ext.flakelab_src.flakelab import material
+
+    with open(SHARP_PAINT) as f:
+        paint = f.read()
+    w, h, px = _native.material_table(paint)
+    row = flakelab.table_axes()["rows"].index("sharp")
+    assert max(px[(row * w) * 4:(row + 1) * w * 4]) > 0.0, "the sharp flake lobe is used"
+    material.apply(mat, flakelab.PaintState.of_text(paint))
+    for where, geo in (("in plane", [g[2:] for g in geometries()]), ("out of plane", _native.fidelity_geometries_out_of_plane())):
+        cycles = [render_reflectance(scene, cam, sun, path, wi, wo) for wi, wo in geo]
+        ref, model = _native.material_eval(paint, [g[0] for g in geo], [g[1] for g in geo])
+        de, de_ref = _native.delta_e_brdf(cycles, model), _native.delta_e_brdf(cycles, ref)
+        med, p95 = percentile(de, 0.5), percentile(de, 0.95)
+        print(f"\nPolaris Silber fit {where}: ΔE00 Cycles vs model median {med:.2f}, p95 {p95:.2f}; vs the reference max {max(de_ref):.4f}")
+        assert max(de_ref) < 0.05, f"{where}: Cycles does not compute what the reference implementation says"
+        # The core's figures with 5 % for Cycles' float32 (the out-of-plane median sits at the bar).
+        want = {"in plane": (0.74, 5.78), "out of plane": (1.57, 7.88)}[where]
+        assert med <= want[0] * 1.05 and p95 <= want[1] * 1.05, (where, med, p95)
 
 
 #: The out-of-plane figures the README states (median, p95), with 5 % for Cycles' float32; the

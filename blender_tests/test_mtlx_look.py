@@ -128,7 +128,7 @@ def test_the_look_validates_and_reads_the_paints_table(modules, looks):
         words = doc.getDocString()
         assert "GGX only" in words and "Beckmann" in words and f"MaterialX {mx.getVersionString()} has no flake" in words, words
         images = [n for n in doc.getNodes() if n.getCategory() == "image"]
-        assert len(images) == len(axes["rows"]) == 6
+        assert len(images) == len(axes["rows"]) == 8
         files = {n.getInputValue("file") for n in images}
         assert files == {f"{preset}_table.exr"} and os.path.join(os.path.dirname(path), files.pop()) == exr
         # The file is the paint's table: float32 both, equal (measured: equal).
@@ -143,7 +143,7 @@ def test_the_look_validates_and_reads_the_paints_table(modules, looks):
             assert got.shape == (h, w, 4) and np.array_equal(got[::-1].ravel(), np.asarray(want, dtype=np.float32))
         # Each closure reads its own row: colour rows by name, roughness and anisotropy by channel.
         row_of = {n.getName(): axes["rows"].index(n.getName().rsplit("_table_", 1)[1]) for n in images}
-        for lobe, k in mtlx_look.LOBES:
+        for lobe, *_ in mtlx_look.LOBES:
             bsdf = doc.getNode(f"{mx.createValidName(preset)}_{lobe}_bsdf")
             assert bsdf.getCategory() == "generalized_schlick_bsdf" and bsdf.getInputValue("distribution") == "ggx"
             for key in ("color0", "color90"):
@@ -316,7 +316,7 @@ def test_the_look_as_materialx_defines_it_against_the_model(modules, looks):
             env = _env(0.0, image=bilinear(px, w, h)) | {"viewdirection": -np.asarray(wo)}
             t = evaluate(doc, f"{p}_T", env)
             shade = evaluate(doc, f"{p}_table_shade", env) / math.pi
-            lobes = [(evaluate(doc, f"{p}_table_{lobe}", env), evaluate(doc, f"{p}_{lobe}_roughness", env)) for lobe, _ in mtlx_look.LOBES]
+            lobes = [(evaluate(doc, f"{p}_table_{lobe}", env), evaluate(doc, f"{p}_{lobe}_roughness", env)) for lobe, *_ in mtlx_look.LOBES]
             look.append(list(shade + sum(c * ggx(wi, wo, t, a) for c, a in lobes)))
             # The control: the same walk with the core's Beckmann lobe. These geometries lie in the
             # plane of incidence, the view's plane, where Cycles' anisotropic Beckmann with the view

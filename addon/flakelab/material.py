@@ -2,8 +2,9 @@
 localised names) that Cycles and EEVEE both render.
 
 The numbers come from the core, in the paint's `flakelab.PaintState`: for 32 view angles, the
-colours of three Beckmann Glossy lobes (the binder's gloss, the flake lobe as a narrow plus a
-broad lobe) and a Diffuse shade, and the lobes' roughnesses, fitted there to the model
+colours of four Beckmann Glossy lobes (the binder's gloss, the flake lobe as a narrow plus a
+broad lobe, and a sharp flake lobe for a paint whose sharpest flake population is a peak the
+other two cannot hold; nil colour otherwise) and a Diffuse shade, and the lobes' roughnesses, fitted there to the model
 (rust/core/src/material/table.rs). The tree reads them from a small float image by the view
 angle cos ϑ = N·V, the one thing a shading node can know of the geometry, at the texture
 coordinates the core's `table_axes()` names; nothing here decides a number.
@@ -44,7 +45,7 @@ SPARKLE_INPUTS = ("Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint")
 #: last row; the core's `material/table.rs`).
 ANISOTROPY_INPUTS = ("Gloss Anisotropy", "Flake Anisotropy", "Broad Anisotropy")
 #: Bumped when the group's nodes or sockets change: an older group in a .blend is rebuilt.
-GROUP_VERSION = 7
+GROUP_VERSION = 8
 #: The group's input for the direction towards the viewer (world space, unit length).
 VIEW_INPUT = "View"
 #: Each material's own group of its whole tree, the one node its Surface panel shows.
@@ -66,6 +67,7 @@ def _group():
         ("Flake Color", "NodeSocketColor"), ("Flake Roughness", "NodeSocketFloat"),
         ("Broad Color", "NodeSocketColor"), ("Broad Roughness", "NodeSocketFloat"),
         ("Shade Color", "NodeSocketColor"),
+        ("Sharp Color", "NodeSocketColor"), ("Sharp Roughness", "NodeSocketFloat"),
     ] + [(n, "NodeSocketFloat") for n in ANISOTROPY_INPUTS + SPARKLE_INPUTS] + [(VIEW_INPUT, "NodeSocketVector")]:
         sock = g.interface.new_socket(name, in_out="INPUT", socket_type=kind)
         # The sparkle's parameters are the paint's (written from the core, the Sparkle checkbox
@@ -179,6 +181,8 @@ def _group():
         glossy(smooth_col, inp["Flake Roughness"], aniso=inp["Flake Anisotropy"], loc=(300, 200)),
         glossy(inp["Broad Color"], inp["Broad Roughness"], aniso=inp["Broad Anisotropy"], loc=(300, 0)),
         glossy(glint_col, glint_rough, tilted, loc=(1050, -500)),
+        # Round: its population is far sharper than the view's stretch of the other lobes.
+        glossy(inp["Sharp Color"], inp["Sharp Roughness"], loc=(300, 600)),
     ]
     d = g.nodes.new("ShaderNodeBsdfDiffuse")
     d.location = (300, -200)
@@ -256,7 +260,7 @@ def table_image(mat, width, height, pixels, reuse=True):
     img.pixels.foreach_set(pixels)
     img.file_format = "OPEN_EXR"
     img.update()
-    # Packed at once (32 × 6 floats: well under a millisecond): a packed image is not "modified",
+    # Packed at once (32 × 8 floats: well under a millisecond): a packed image is not "modified",
     # so Revert and Quit do not ask to save it, and the .blend carries the table as it is.
     img.pack()
     img["flakelab_dirty"] = 0
@@ -348,6 +352,11 @@ def _closures(nt, img, view, y):
     nt.links.new(reads["broad"], gi[4])
     nt.links.new(sep.outputs[2], gi[5])
     nt.links.new(reads["shade"], gi[6])
+    nt.links.new(reads["sharp"], gi["Sharp Color"])
+    sep_s = nt.nodes.new("ShaderNodeSeparateColor")
+    sep_s.location = (350, y - 900)
+    nt.links.new(reads["sharp_roughness"], sep_s.inputs[0])
+    nt.links.new(sep_s.outputs[0], gi["Sharp Roughness"])
     sep_a = nt.nodes.new("ShaderNodeSeparateColor")
     sep_a.location = (350, y - 700)
     nt.links.new(reads["anisotropy"], sep_a.inputs[0])

@@ -2,7 +2,7 @@
 addon/flakelab/material.py) as a MaterialX 1.39 pbrlib network that reads the paint's material
 table EXR by the view angle, as the Blender material does.
 
-The table (`flakelab.material_table/1`, the core's `write_material_exr`) is read by six `image`
+The table (`flakelab.material_table/2`, the core's `write_material_exr`) is read by eight `image`
 nodes, one per row, at u = u_scale·|N·V| + u_offset (the core's `texel_u`: texel centres,
 cos ϑ = 0 at u = 0.5/W, 1 at 1 − 0.5/W) and v = the row's centre (`row_v`; MaterialX's v = 0 is
 the image's bottom row, where the table's first row, gloss, lies). The constants are the core's
@@ -34,8 +34,9 @@ ANISO_LIMIT = 0.99
 #: view projected onto the surface vanishes, the normalised tangent stays defined (the table's
 #: anisotropy is 0 there: the gloss ratio 1/cos ϑ is 1).
 TANGENT_GUARD = 1e-6
-#: The lobes: (table row of the colour, channel of the roughness and anisotropy rows).
-LOBES = (("gloss", 0), ("flake", 1), ("broad", 2))
+#: The lobes: (table row of the colour, row and channel of the roughness, channel of the
+#: anisotropy row or None: the sharp flake lobe is round).
+LOBES = (("gloss", "roughness", 0, 0), ("flake", "roughness", 1, 1), ("broad", "roughness", 2, 2), ("sharp", "sharp_roughness", 0, None))
 
 
 def materialx():
@@ -141,13 +142,13 @@ def document(text, exr_file):
         uv = g.node("ND_combine2_vector2", f"uv_{rname}", in1=u, in2=axes["row_v"][row])
         reads[rname] = g.node("ND_image_color3", f"table_{rname}", file=exr_file, texcoord=uv, filtertype="linear",
                               uaddressmode="clamp", vaddressmode="clamp")
-    rough = g.node("ND_separate3_color3", "roughness", **{"in": reads["roughness"]})
+    rough = {r: g.node("ND_separate3_color3", r, **{"in": reads[r]}) for r in ("roughness", "sharp_roughness")}
     aniso = g.node("ND_separate3_color3", "anisotropy", **{"in": reads["anisotropy"]})
     tangent = _tangent(g, n, v)
     channel = ("outr", "outg", "outb")
     bsdfs = []
-    for lobe, k in LOBES:
-        alpha = _alpha_xy(g, lobe, (rough, channel[k]), (aniso, channel[k]))
+    for lobe, rrow, k, ka in LOBES:
+        alpha = _alpha_xy(g, lobe, (rough[rrow], channel[k]), 0.0 if ka is None else (aniso, channel[ka]))
         bsdfs.append(g.node("ND_generalized_schlick_bsdf", f"{lobe}_bsdf", weight=1.0, color0=reads[lobe], color90=reads[lobe],
                             roughness=alpha, normal=n, tangent=tangent, distribution="ggx", scatter_mode="R"))
     bsdfs.append(g.node("ND_oren_nayar_diffuse_bsdf", "shade_bsdf", weight=1.0, color=reads["shade"], roughness=0.0, normal=n))
@@ -161,8 +162,8 @@ def document(text, exr_file):
                if not flakes else f"sparkle: not carried (this MaterialX {mx.getVersionString()} has {', '.join(flakes)}; the look is the glints' average)")
     doc.setDocString(
         f"Flakelab paint '{paint['name']}' (Flakelab {paint['provenance']['flakelab_version']}): the Blender material's closures, "
-        f"read from the material table {exr_file} (flakelab.material_table/1) at u = {axes['u_scale']}·|N·V| + {axes['u_offset']}, "
-        "v = the row's centre; gloss, flake and broad lobes as generalized_schlick_bsdf without Fresnel (color0 = color90 = the row's colour, "
+        f"read from the material table {exr_file} (flakelab.material_table/2) at u = {axes['u_scale']}·|N·V| + {axes['u_offset']}, "
+        "v = the row's centre; gloss, flake, broad and sharp flake lobes as generalized_schlick_bsdf without Fresnel (color0 = color90 = the row's colour, "
         f"as Cycles' Glossy BSDF), the tangent the view projected onto the surface; the shade as oren_nayar_diffuse_bsdf, roughness 0 (Lambert). "
         f"{GGX_RULE}. {sparkle}.")
     mat.setAttribute("flakelab_table", exr_file)

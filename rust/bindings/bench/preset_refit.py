@@ -4,7 +4,10 @@ material's ΔE00 against the model (median / p95 over the core's in-plane fideli
 blender_tests/test_material.py renders, through the core's reference of Cycles' closures:
 `material_fidelity`), for the committed preset and for the refit.
 
-Run: .venv/bin/python rust/bindings/bench/preset_refit.py
+Run: .venv/bin/python rust/bindings/bench/preset_refit.py [--write DIR]
+(--write DIR also writes each refit as DIR/NAME.json, a paint file that
+`cargo run --release -p flakelab-core --example material_fidelity -- --paint FILE` measures in and
+out of the plane).
 """
 
 import json
@@ -23,6 +26,9 @@ from published_paints import grid, sample  # noqa: E402
 
 
 def main():
+    out = sys.argv[sys.argv.index("--write") + 1] if "--write" in sys.argv else None
+    if out:
+        os.makedirs(out, exist_ok=True)
     rows = grid()
     wi = np.ascontiguousarray([r[3] for r in rows], dtype=np.float64)
     wo = np.ascontiguousarray([r[4] for r in rows], dtype=np.float64)
@@ -30,6 +36,9 @@ def main():
     for name, (source, _title, _note) in PRESETS.items():
         vals = np.ascontiguousarray(sample(source, wi, wo), dtype=np.float64)
         refit = flakelab.paint_text(flakelab.fit_samples(wi, wo, vals, name=name))
+        if out:
+            with open(os.path.join(out, f"{name}.json"), "w") as f:
+                f.write(refit)
         for label, text in (("now", _native.preset(name)), ("refit", refit)):
             median, p95, _ = _native.material_fidelity(text)
             p = json.loads(text)

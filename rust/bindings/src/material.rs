@@ -51,7 +51,7 @@ pub fn write_material_exr(py: Python<'_>, paint_json: &str, path: String) -> PyR
         let lut = material::fit_table(&paint.effective);
         let sha: String = Sha256::digest(text.as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
         let prov = [
-            ("format", "flakelab.material_table/1".to_string()),
+            ("format", "flakelab.material_table/2".to_string()),
             ("paint", paint.name.clone()),
             ("paint_sha256", sha),
             ("source", paint.provenance.input.clone()),

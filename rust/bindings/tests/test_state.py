@@ -23,7 +23,7 @@ def test_a_preset_state_is_what_the_separate_calls_give(silver):
     assert silver.report == json.loads(report)
     assert silver.readings == json.loads(_native.measure(text))
     w, h, pixels = _native.material_table(text)
-    assert (silver.table["width"], silver.table["height"]) == (w, h) == (32, 6)
+    assert (silver.table["width"], silver.table["height"]) == (w, h) == (32, 8)
     got = array.array("f", silver.table["pixels"])
     assert len(got) == w * h * 4
     assert list(got) == list(array.array("f", pixels))  # the same f32 values, bit for bit
@@ -99,7 +99,7 @@ def test_the_attribute_table_is_the_attribute_list():
 def test_the_table_axes_read_texel_centres():
     ax = flakelab.table_axes()
     w, h = ax["width"], ax["height"]
-    assert ax["rows"] == ["gloss", "flake", "broad", "shade", "roughness", "anisotropy"] and h == 6
+    assert ax["rows"] == ["gloss", "flake", "broad", "shade", "roughness", "anisotropy", "sharp", "sharp_roughness"] and h == 8
     # cos ϑ = 0 reads the first texel's centre, cos ϑ = 1 the last one's (1e-15: float64 of
     # (k + 0.5)/n, measured equal).
     assert ax["u_offset"] == pytest.approx(0.5 / w, abs=1e-15)

@@ -91,7 +91,7 @@ mod tests {
         // exr crate would allocate 160 GB for its RGBA before reading a pixel).
         let seed = concat!(env!("CARGO_MANIFEST_DIR"), "/../fuzz/seeds/gbuffer/zip-claims-100000x100000");
         let e = read_table_exr(seed).unwrap_err().to_string();
-        assert!(e.contains("claims 100000×100000 pixels") && e.contains("a table has 32×6"), "{e}");
+        assert!(e.contains("claims 100000×100000 pixels") && e.contains("a table has 32×8"), "{e}");
     }
 
     #[test]

@@ -151,8 +151,9 @@ fn the_material_reflects_a_uniform_world_as_the_model_at_every_view() {
 /// and a broad flake lobe at a fixed 2.2× apart in roughness cannot span that: the table read
 /// ΔE00 median / p95 2.31 / 6.39 in the plane, 4.28 / 13.5 out of it. With the broad lobe's
 /// roughness fitted per view angle for a paint of several populations: 1.21 / 4.36 and 2.70 /
-/// 12.3. In the plane the material must meet the bar of the presets (median ≤ 1.6, p95 ≤ 11);
-/// out of it, where the third population has no lobe of its own, no worse than measured.
+/// 12.3; with the sharp flake lobe for the 0.99° population (1.4° in air, below the probes'
+/// 2° spacing) and its energy fitted: 1.27 / 4.17 and 1.27 / 5.77. The material must meet the
+/// bar of the presets (median ≤ 1.6, p95 ≤ 11) in the plane and out of it.
 #[test]
 fn the_material_follows_a_paint_of_three_flake_populations() {
     let pops = [
@@ -166,5 +167,33 @@ fn the_material_follows_a_paint_of_three_flake_populations() {
     let (median_out, p95_out, _) = stats(fidelity_out_of_plane(&p, &lut));
     eprintln!("three populations: in plane {median:.2} / {p95:.2}, out of it {median_out:.2} / {p95_out:.2}");
     assert!(median <= 1.6 && p95 <= 11.0, "in the plane: median {median:.2}, p95 {p95:.2}");
-    assert!(median_out <= 2.9 && p95_out <= 13.0, "out of the plane: median {median_out:.2}, p95 {p95_out:.2}");
+    assert!(median_out <= 1.6 && p95_out <= 11.0, "out of the plane: median {median_out:.2}, p95 {p95_out:.2}");
+}
+
+/// A paint whose sharpest flake population is a peak no probe resolves: Polaris Silber as the
+/// default fit finds it (`preset_refit.py`, the silver preset's source: η 1.40, w 5.25°,
+/// populations 0.19°, 2.64°, 5.22°). Without a lobe of its own the 0.19° population's light had
+/// nowhere to go: the table read ΔE00 1.34 / 4.84 in the plane and 2.20 / 7.91 out of it, and
+/// reflected a uniform world at 0.92–0.98 of the model's. With the sharp flake lobe and its
+/// energy fitted: 0.74 / 5.79 and 1.57 / 7.88, and 0.976–1.001 (measured).
+#[test]
+fn the_material_holds_a_flake_population_sharper_than_its_probes() {
+    let pops = [
+        (0.187f64.to_radians().powi(2), Rgb([0.0099, 0.0161, 0.0187])),
+        (2.640f64.to_radians().powi(2), Rgb([0.1072, 0.1066, 0.1342])),
+        (5.217f64.to_radians().powi(2), Rgb([0.0885, 0.1127, 0.1189])),
+    ];
+    let p = Effective::with_populations(Rgb([0.0721, 0.0828, 0.0934]), &pops, 1.4, 0.09169).unwrap();
+    let lut = fit_table(&p);
+    assert!(lut.sharp.iter().any(|c| c.luminance() > 0.0), "the sharp flake lobe is used");
+    let (median, p95, _) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
+    let (median_out, p95_out, _) = stats(fidelity_out_of_plane(&p, &lut));
+    eprintln!("a 0.19° population: in plane {median:.2} / {p95:.2}, out of it {median_out:.2} / {p95_out:.2}");
+    assert!(median <= 1.6 && p95 <= 11.0, "in the plane: median {median:.2}, p95 {p95:.2}");
+    assert!(median_out <= 1.6 && p95_out <= 11.0, "out of the plane: median {median_out:.2}, p95 {p95_out:.2}");
+    for view in UNIFORM_WORLD_VIEWS_DEG {
+        let (a, b) = (uniform_world(|wi, wo| lut.eval(wi, wo), view), uniform_world(|wi, wo| p.eval(wi, wo), view));
+        let r = a.luminance() / b.luminance();
+        assert!((0.96..1.03).contains(&r), "at {view}°: the material reflects {r:.3} of the model's light");
+    }
 }

@@ -10,12 +10,13 @@ use std::f64::consts::PI;
 /// View angles of the table: cos ϑ = k/(TABLE_COLUMNS − 1), k = 0 … TABLE_COLUMNS − 1.
 pub const TABLE_COLUMNS: usize = 32;
 /// Rows of the table image: gloss colour, flake colour, broad flake colour, shade colour,
-/// (gloss roughness, flake roughness, broad roughness) — roughness as Cycles takes it, √α —
-/// and (gloss, flake, broad) anisotropy, Cycles' Anisotropy with the view as the tangent.
-pub const TABLE_ROWS: usize = 6;
+/// (gloss roughness, flake roughness, broad roughness) — roughness as Cycles takes it, √α —,
+/// (gloss, flake, broad) anisotropy, Cycles' Anisotropy with the view as the tangent, the sharp
+/// flake lobe's colour and its roughness √α (round; in all three channels).
+pub const TABLE_ROWS: usize = 8;
 
 /// What each row of the table image holds, bottom row first.
-pub const ROW_NAMES: [&str; TABLE_ROWS] = ["gloss", "flake", "broad", "shade", "roughness", "anisotropy"];
+pub const ROW_NAMES: [&str; TABLE_ROWS] = ["gloss", "flake", "broad", "shade", "roughness", "anisotropy", "sharp", "sharp_roughness"];
 
 /// The view angle of column `k`: cos ϑ = k/(TABLE_COLUMNS − 1).
 pub fn column_cos(k: usize) -> f64 {
@@ -58,6 +59,10 @@ pub struct MaterialTable {
     pub alpha_broad: Vec<f64>,
     pub aniso_gloss: Vec<f64>,
     pub aniso_flake: Vec<f64>,
+    /// The sharp flake lobe (round, roughness `alpha_sharp`) of a paint whose sharpest flake
+    /// population neither other flake lobe reaches; nil colour otherwise.
+    pub sharp: Vec<Rgb>,
+    pub alpha_sharp: Vec<f64>,
 }
 
 /// The broad flake lobe's roughness relative to the flake lobe's for a paint of one flake
@@ -125,13 +130,29 @@ fn fit_columns(p: &Effective, shapes: &[GlossShape]) -> MaterialTable {
         alpha_broad: fits.iter().map(|f| (cycles_alpha(f.flake.0, f.flake.1).0 * f.broad).min(1.0)).collect(),
         aniso_gloss: fits.iter().map(|f| cycles_alpha(f.gloss.0, f.gloss.1).1).collect(),
         aniso_flake: fits.iter().map(|f| cycles_alpha(f.flake.0, f.flake.1).1).collect(),
+        sharp: fits.iter().map(|f| f.cols[4]).collect(),
+        alpha_sharp: sharp_roughness(&fits),
     }
+}
+
+/// The sharp flake lobe's α per column: where a column has none, the nearest column's that has
+/// one (so that between the two Cycles' interpolation fades the lobe in at its own width), and
+/// the flake lobe's where no column has one.
+fn sharp_roughness(fits: &[ViewFit]) -> Vec<f64> {
+    let with: Vec<usize> = (0..fits.len()).filter(|&k| fits[k].sharp > 0.0).collect();
+    (0..fits.len())
+        .map(|k| match with.iter().min_by_key(|&&j| j.abs_diff(k)) {
+            Some(&j) => fits[j].sharp,
+            None => cycles_alpha(fits[k].flake.0, fits[k].flake.1).0,
+        })
+        .collect()
 }
 
 impl MaterialTable {
     /// The table as an RGBA float image, row-major from the bottom row (Blender's pixel order):
     /// rows [`ROW_NAMES`]: the gloss, flake, broad flake and shade colours, then the roughnesses
-    /// (√α_g, √α_f, √α_broad) and the anisotropies (gloss, flake, broad); alpha 1.
+    /// (√α_g, √α_f, √α_broad), the anisotropies (gloss, flake, broad), the sharp flake lobe's
+    /// colour and its roughness √α_s; alpha 1.
     pub fn pixels(&self) -> Vec<f32> {
         let mut v = Vec::with_capacity(TABLE_COLUMNS * TABLE_ROWS * 4);
         for row in 0..TABLE_ROWS {
@@ -142,7 +163,9 @@ impl MaterialTable {
                     2 => self.broad[k],
                     3 => self.shade[k],
                     4 => Rgb([self.alpha_gloss[k].sqrt(), self.alpha_flake[k].sqrt(), self.alpha_broad[k].sqrt()]),
-                    _ => Rgb([self.aniso_gloss[k], self.aniso_flake[k], self.aniso_flake[k]]),
+                    5 => Rgb([self.aniso_gloss[k], self.aniso_flake[k], self.aniso_flake[k]]),
+                    6 => self.sharp[k],
+                    _ => Rgb([self.alpha_sharp[k].sqrt(); 3]),
                 };
                 v.extend([c[0] as f32, c[1] as f32, c[2] as f32, 1.0]);
             }
@@ -178,6 +201,14 @@ impl MaterialTable {
         );
         let lerp = |a: f64, b: f64| a * (1.0 - t) + b * t;
         let (ang, anf) = (lerp(self.aniso_gloss[k], self.aniso_gloss[k + 1]), lerp(self.aniso_flake[k], self.aniso_flake[k + 1]));
-        g * beckmann_aniso(wi, wo, ag, ang) + f * beckmann_aniso(wi, wo, af, anf) + b * beckmann_aniso(wi, wo, ab, anf) + s * (1.0 / PI)
+        let v = g * beckmann_aniso(wi, wo, ag, ang)
+            + f * beckmann_aniso(wi, wo, af, anf)
+            + b * beckmann_aniso(wi, wo, ab, anf)
+            + s * (1.0 / PI);
+        let sh = mix(self.sharp[k], self.sharp[k + 1]);
+        if sh == Rgb::ZERO {
+            return v;
+        }
+        v + sh * beckmann_aniso(wi, wo, mixr(self.alpha_sharp[k], self.alpha_sharp[k + 1]), 0.0)
     }
 }

@@ -55,6 +55,28 @@ fn sharp_gloss(p: &Effective) -> bool {
     p.w.to_degrees() < PLANE_STEP
 }
 
+/// For a paint of several flake populations whose sharpest is a peak the plane's probes do not
+/// resolve (its width in air η√δ_1 below their spacing) and the narrow flake lobe does not reach
+/// (√δ_1 under [`SF`]'s smallest multiplier of the mean √δ), the sharp flake lobe's base
+/// roughness η√(2δ_1): a fourth closure, round, fitted at multiples [`SHARP_SCALES`] of it with
+/// its energy, as a sharp gloss lobe's (the red refit's 0.7° beside 2.5° and 8.6°; the silver
+/// and dark grey refits' 0.2° beside 2.6° and 5.2°). A sharpest population the probes resolve
+/// (the blue and pearl refits' 4–5°) is left to the two flake lobes: a third one there, fitted
+/// at the probes alone, lowered the fit's cost but raised the pearl's out-of-plane median ΔE00
+/// 1.12 → 1.58 (measured).
+fn sharp_flakes(p: &Effective) -> Option<f64> {
+    let pops = p.populations();
+    let d1 = pops.first()?.0;
+    let resolved = (p.eta * d1.sqrt()).to_degrees() >= PLANE_STEP;
+    (pops.len() > 1 && !resolved && d1.sqrt() < SF[0] * p.delta.sqrt()).then(|| (p.eta * (2.0 * d1).sqrt()).max(1e-3))
+}
+
+/// Whether a lobe's energy must be fitted, not only its values at the probes: a gloss lobe or
+/// a flake population sharper than the plane's probes resolve.
+fn fits_energy(p: &Effective) -> bool {
+    sharp_gloss(p) || sharp_flakes(p).is_some()
+}
+
 /// Light directions for the view `wo` (in the x–z plane, x ≥ 0): the plane of incidence densely,
 /// the mirror neighbourhood at the lobes' scale, and the hemisphere coarsely.
 fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
@@ -83,12 +105,16 @@ fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
     // where it is nil, and beyond 80° from the normal nothing probed it: without these a
     // grazing view's gloss colour was fitted to nothing (silver at 84°: 157× the model's
     // reflection of a uniform world, a glowing rim on every silhouette).
-    if sharp_gloss(p) {
-        let gloss_deg = p.w.to_degrees();
+    // A sharp flake population likewise, at its width in air η√δ_1.
+    let sharp_scales = [sharp_gloss(p).then_some(p.w.to_degrees()), sharp_flakes(p).map(|a| a.to_degrees() / 2f64.sqrt())];
+    let sharp_scales: Vec<f64> = sharp_scales.into_iter().flatten().collect();
+    if !sharp_scales.is_empty() {
         v.push(Probe { wi: [-wo[0], -wo[1], wo[2]], region: Region::Mirror });
+    }
+    for scale_deg in sharp_scales {
         for &t in &[0.5, 1.0, 1.6, 2.5] {
             for j in 0..8 {
-                let (_, l) = specular_centred(view_deg, t * gloss_deg, 45.0 * j as f64);
+                let (_, l) = specular_centred(view_deg, t * scale_deg, 45.0 * j as f64);
                 if l[2] > 0.0 {
                     v.push(Probe { wi: l, region: Region::Mirror });
                 }
@@ -122,8 +148,17 @@ const FLAKE_RATIOS: [f64; 4] = [0.8, 1.3, 1.8, 2.6];
 /// refracted Gaussian; several spread over up to 25× in δ).
 const BROAD_SCALES: [f64; 5] = [1.6, 3.2, 4.6, 6.8, 10.0];
 
-/// Number of closures: gloss, flake, broad flake, shade.
-const NB: usize = 4;
+/// The sharp flake lobe's roughnesses relative to its population's η√(2δ_1) that the search
+/// tries (seen from air the refracted lobe widens towards grazing views, as the narrow one's
+/// [`SF`] multipliers allow).
+const SHARP_SCALES: [f64; 6] = [0.7, 1.0, 1.4, 2.0, 2.8, 4.0];
+
+/// The flake lobe's in-plane roughness multipliers about η√(2δ).
+const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
+
+/// Number of closures: gloss, flake, broad flake, shade, and the sharp flake lobe of a paint
+/// whose sharpest population needs one ([`sharp_flakes`]; its colour is nil otherwise).
+const NB: usize = 5;
 
 /// The weight of the directional albedo's relative error in the least squares, against the
 /// same relative error at every probe (`Normal::new`).
@@ -144,6 +179,8 @@ pub(super) struct ViewFit {
     pub flake: (f64, f64),
     /// The broad flake lobe's roughness relative to the flake lobe's.
     pub broad: f64,
+    /// The sharp flake lobe's Cycles α (round; 0 where the paint has none).
+    pub sharp: f64,
     cost: f64,
 }
 
@@ -156,18 +193,22 @@ impl ViewFit {
             lobes.get(self.flake.0, self.flake.1, 1.0).1,
             lobes.get(self.flake.0, self.flake.1, self.broad).1,
         );
+        let s = (self.sharp > 0.0).then(|| lobes.get(self.sharp, 1.0, 1.0).1);
         (0..lobes.lights.len())
-            .map(|k| self.cols[0] * g[k] + self.cols[1] * f[k] + self.cols[2] * b[k] + self.cols[3] * (1.0 / PI))
+            .map(|k| {
+                let v = self.cols[0] * g[k] + self.cols[1] * f[k] + self.cols[2] * b[k] + self.cols[3] * (1.0 / PI);
+                s.as_ref().map_or(v, |s| v + self.cols[4] * s[k])
+            })
             .collect()
     }
 }
 
-/// −2 aty·x + x·ata·x.
-fn quad(ata: &[[f64; NB]; NB], aty: &[f64; NB], x: &[f64; NB]) -> f64 {
+/// −2 aty·x + x·ata·x over the first `n` unknowns.
+fn quad(ata: &[[f64; NB]; NB], aty: &[f64; NB], x: &[f64; NB], n: usize) -> f64 {
     let mut q = 0.0;
-    for i in 0..NB {
+    for i in 0..n {
         q -= 2.0 * aty[i] * x[i];
-        for j in 0..NB {
+        for j in 0..n {
             q += x[i] * ata[i][j] * x[j];
         }
     }
@@ -194,9 +235,10 @@ struct Normal<'a> {
     /// Per lobe: Σ w b², Σ w b s, Σ w b y.
     moments: RefCell<HashMap<Key, [Rgb; 3]>>,
     cross: RefCell<HashMap<(Key, Key), Rgb>>,
-    /// The non-negative least squares' buffers, reused (a search's problems mostly share their
-    /// active set, so each solve starts from the last one's).
-    nnls: RefCell<(Nnls, DMatrix<f64>, DVector<f64>)>,
+    /// The non-negative least squares' buffers for three and four lobes (and the shade), reused
+    /// (a search's problems mostly share their active set, so each solve starts from the last
+    /// one's).
+    nnls: [RefCell<(Nnls, DMatrix<f64>, DVector<f64>)>; 2],
 }
 
 impl<'a> Normal<'a> {
@@ -209,7 +251,7 @@ impl<'a> Normal<'a> {
                 yy[c] += w[c] * y[c] * y[c];
             }
         }
-        let nnls = RefCell::new((Nnls::new(NB), DMatrix::zeros(NB, NB), DVector::zeros(NB)));
+        let nnls = [NB - 1, NB].map(|n| RefCell::new((Nnls::new(n), DMatrix::zeros(n, n), DVector::zeros(n))));
         // A relative error ε of the albedo costs ENERGY × ε² × Σ w y², as the same relative
         // error at every probe would.
         let energy = albedo.map(|a| (Rgb(std::array::from_fn(|c| ENERGY * yy[c] / (a[c] * a[c]).max(1e-12))), a));
@@ -244,54 +286,76 @@ impl<'a> Normal<'a> {
         })
     }
 
-    /// min Σ w (b·x − y)² over x ≥ 0 from its normal equations (Lawson–Hanson, `fit::nnls`).
-    fn nnls(&self, ata: &[[f64; NB]; NB], aty: &[f64; NB]) -> [f64; NB] {
-        let (ws, a, b) = &mut *self.nnls.borrow_mut();
-        for i in 0..NB {
+    /// min Σ w (b·x − y)² over x ≥ 0 from its normal equations in the first `n` unknowns
+    /// (Lawson–Hanson, `fit::nnls`).
+    fn nnls(&self, ata: &[[f64; NB]; NB], aty: &[f64; NB], n: usize) -> [f64; NB] {
+        let (ws, a, b) = &mut *self.nnls[n + 1 - NB].borrow_mut();
+        for i in 0..n {
             b[i] = aty[i];
-            for j in 0..NB {
+            for j in 0..n {
                 a[(i, j)] = ata[i][j];
             }
         }
         ws.solve(a, b, true);
-        std::array::from_fn(|i| ws.x[i])
+        std::array::from_fn(|i| if i < n { ws.x[i] } else { 0.0 })
     }
 
-    /// The non-negative colours of the gloss, flake and broad flake lobes and the shade for
-    /// fixed roughnesses (the lobes' values at the probes; their albedos asked for where the
-    /// energy is fitted), and the weighted cost.
-    fn solve(&self, lobes: [(Key, &[f64]); 3], albedos: impl FnOnce() -> [f64; 3]) -> ([Rgb; NB], f64) {
+    /// The non-negative colours of the gloss, flake and broad flake lobes (and the sharp flake
+    /// lobe, where `lobes` has a fourth) and the shade for fixed roughnesses (the lobes' values
+    /// at the probes; their albedos, in the same order, asked for where the energy is fitted),
+    /// and the weighted cost. The colours come back as [`ViewFit::cols`] orders them.
+    fn solve(&self, lobes: &[(Key, &[f64])], albedos: impl FnOnce() -> [f64; NB - 1]) -> ([Rgb; NB], f64) {
+        // The unknowns: the lobes' colours, then the shade's.
+        let n = lobes.len() + 1;
         let energy = self.energy.map(|(l, y)| {
             let a = albedos();
-            (l, y, [a[0], a[1], a[2], 1.0])
+            let mut e = [0.0; NB];
+            e[..n - 1].copy_from_slice(&a[..n - 1]);
+            e[n - 1] = 1.0;
+            (l, y, e)
         });
-        let m = lobes.map(|(k, b)| self.moments(k, b));
-        let (gf, gb, fb) = (self.cross(lobes[0], lobes[1]), self.cross(lobes[0], lobes[2]), self.cross(lobes[1], lobes[2]));
+        let m: Vec<[Rgb; 3]> = lobes.iter().map(|&(k, b)| self.moments(k, b)).collect();
+        let mut cross = [[Rgb::ZERO; NB]; NB];
+        for i in 0..n - 1 {
+            for j in i + 1..n - 1 {
+                cross[i][j] = self.cross(lobes[i], lobes[j]);
+                cross[j][i] = cross[i][j];
+            }
+        }
         let mut cols = [Rgb::ZERO; NB];
         let mut cost = 0.0;
         for c in 0..3 {
-            let mut ata = [
-                [m[0][0][c], gf[c], gb[c], m[0][1][c]],
-                [gf[c], m[1][0][c], fb[c], m[1][1][c]],
-                [gb[c], fb[c], m[2][0][c], m[2][1][c]],
-                [m[0][1][c], m[1][1][c], m[2][1][c], self.ss[c]],
-            ];
-            let mut aty = [m[0][2][c], m[1][2][c], m[2][2][c], self.sy[c]];
+            let (mut ata, mut aty) = ([[0.0; NB]; NB], [0.0; NB]);
+            for i in 0..n - 1 {
+                for j in 0..n - 1 {
+                    ata[i][j] = if i == j { m[i][0][c] } else { cross[i][j][c] };
+                }
+                ata[i][n - 1] = m[i][1][c];
+                ata[n - 1][i] = m[i][1][c];
+                aty[i] = m[i][2][c];
+            }
+            ata[n - 1][n - 1] = self.ss[c];
+            aty[n - 1] = self.sy[c];
             let mut yy = self.yy[c];
             if let Some((l, y, e)) = &energy {
                 let (l, y) = (l[c], y[c]);
-                for i in 0..NB {
+                for i in 0..n {
                     aty[i] += l * e[i] * y;
-                    for j in 0..NB {
+                    for j in 0..n {
                         ata[i][j] += l * e[i] * e[j];
                     }
                 }
                 yy += l * y * y;
             }
-            let x = self.nnls(&ata, &aty);
-            cost += yy + quad(&ata, &aty, &x);
-            for i in 0..NB {
+            let x = self.nnls(&ata, &aty, n);
+            cost += yy + quad(&ata, &aty, &x, n);
+            // (gloss, flake, broad, [sharp,] shade) → cols' (gloss, flake, broad, shade, sharp).
+            for i in 0..3 {
                 cols[i][c] = x[i];
+            }
+            cols[3][c] = x[n - 1];
+            if n == NB {
+                cols[4][c] = x[3];
             }
         }
         (cols, cost)
@@ -319,9 +383,15 @@ impl<'a> Lobes<'a> {
         beckmann_albedo(self.wo[2], (alpha * scale).min(1.0), a)
     }
 
-    /// The directional albedos of the gloss lobe and of the flake and broad flake lobes.
-    fn albedos(&self, gloss: (f64, f64), flake: (f64, f64), broad: f64) -> [f64; 3] {
-        [self.albedo(gloss.0, gloss.1, 1.0), self.albedo(flake.0, flake.1, 1.0), self.albedo(flake.0, flake.1, broad)]
+    /// The directional albedos of the gloss lobe, of the flake and broad flake lobes and of the
+    /// sharp flake lobe (0 where `sharp` is 0: none).
+    fn albedos(&self, gloss: (f64, f64), flake: (f64, f64), broad: f64, sharp: f64) -> [f64; NB - 1] {
+        [
+            self.albedo(gloss.0, gloss.1, 1.0),
+            self.albedo(flake.0, flake.1, 1.0),
+            self.albedo(flake.0, flake.1, broad),
+            if sharp > 0.0 { self.albedo(sharp, 1.0, 1.0) } else { 0.0 },
+        ]
     }
 
     fn get(&self, alpha_x: f64, ratio: f64, scale: f64) -> (Key, Rc<Vec<f64>>) {
@@ -368,28 +438,34 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
     let lobes = Lobes::new(&lights, wo);
     let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
     let populations = p.populations().len();
+    let sharp = sharp_flakes(p);
     const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
-    const SF: [f64; 15] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 1.8, 2.2, 2.8, 3.6, 4.8];
     let search = |shape: GlossShape, normal: &Normal| {
         let rg0 = if shape == GlossShape::Round { 1.0 } else { gloss_ratio(cv) };
-        let mut best = ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), broad: BROAD, cost: f64::INFINITY };
-        let consider = |gloss: (f64, f64), jf: usize, broad: f64, best: &mut ViewFit| {
+        let mut best =
+            ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), broad: BROAD, sharp: 0.0, cost: f64::INFINITY };
+        let consider = |gloss: (f64, f64), jf: usize, broad: f64, sharp: f64, best: &mut ViewFit| {
             let af = af0 * SF[jf];
             let (g, f, b) = (lobes.get(gloss.0, gloss.1, 1.0), lobes.get(af, 1.0, 1.0), lobes.get(af, 1.0, broad));
-            let (cols, cost) = normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], || lobes.albedos(gloss, (af, 1.0), broad));
+            let s = (sharp > 0.0).then(|| lobes.get(sharp, 1.0, 1.0));
+            let mut fitted = vec![(g.0, &g.1[..]), (f.0, &f.1[..]), (b.0, &b.1[..])];
+            if let Some(s) = &s {
+                fitted.push((s.0, &s.1[..]));
+            }
+            let (cols, cost) = normal.solve(&fitted, || lobes.albedos(gloss, (af, 1.0), broad, sharp));
             if cost < best.cost {
-                *best = ViewFit { cols, gloss, flake: (af, 1.0), broad, cost };
+                *best = ViewFit { cols, gloss, flake: (af, 1.0), broad, sharp, cost };
             }
         };
         let index = |best: &ViewFit| SF.iter().position(|&m| (af0 * m - best.flake.0).abs() < 1e-15).unwrap_or(6);
         // The flake lobe's in-plane width, coarse to fine (every other multiplier, then the neighbours).
         for jf in (0..SF.len()).step_by(2) {
-            consider((ag0, rg0), jf, BROAD, &mut best);
+            consider((ag0, rg0), jf, BROAD, 0.0, &mut best);
         }
         let coarse = index(&best);
         for jf in [coarse.wrapping_sub(1), coarse + 1] {
             if jf < SF.len() {
-                consider((ag0, rg0), jf, BROAD, &mut best);
+                consider((ag0, rg0), jf, BROAD, 0.0, &mut best);
             }
         }
         // Several flake populations: the broad lobe as far from the narrow one as their spreads
@@ -397,23 +473,43 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
         if populations > 1 {
             let jf = index(&best);
             for &b in &BROAD_SCALES {
-                consider((ag0, rg0), jf, b, &mut best);
+                consider((ag0, rg0), jf, b, 0.0, &mut best);
             }
             let broad = best.broad;
             for jf in [jf.wrapping_sub(2), jf.wrapping_sub(1), jf + 1, jf + 2] {
                 if jf < SF.len() {
-                    consider((ag0, rg0), jf, broad, &mut best);
+                    consider((ag0, rg0), jf, broad, 0.0, &mut best);
                 }
             }
         }
-        let (jf, broad) = (index(&best), best.broad);
+        // A sharp flake population: the sharp flake lobe at its scale, then the other two
+        // flake lobes again beside it, their widths together (the narrow lobe's ±2 steps, the
+        // broad one's ratio ×1.5^±1: searched one after the other instead, the dark grey
+        // refit's in-plane median ΔE00 was 1.58, not 0.78). Every candidate of such a paint has
+        // the lobe, so that the table's columns interpolate between lobes of one kind.
+        if let Some(as0) = sharp {
+            let (jf, broad) = (index(&best), best.broad);
+            best.cost = f64::INFINITY;
+            for &m in &SHARP_SCALES {
+                consider((ag0, rg0), jf, broad, as0 * m, &mut best);
+            }
+            let sharp = best.sharp;
+            for jf in [jf.wrapping_sub(2), jf.wrapping_sub(1), jf, jf + 1, jf + 2] {
+                if jf < SF.len() {
+                    for b in [broad, broad / 1.5, broad * 1.5] {
+                        consider((ag0, rg0), jf, b, sharp, &mut best);
+                    }
+                }
+            }
+        }
+        let (jf, broad, sharp) = (index(&best), best.broad, best.sharp);
         // The gloss lobe's in-plane width, then its width across the view's plane.
         for &m in &SG[1..] {
-            consider((ag0 * m, rg0), jf, broad, &mut best);
+            consider((ag0 * m, rg0), jf, broad, sharp, &mut best);
         }
         let ag = best.gloss.0;
         for &k in if shape == GlossShape::Round { &[][..] } else { &GLOSS_RATIO_POWERS[..] } {
-            consider((ag, rg0 * cv.powf(k)), jf, broad, &mut best);
+            consider((ag, rg0 * cv.powf(k)), jf, broad, sharp, &mut best);
         }
         best
     };
@@ -421,25 +517,32 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
     // by the fit's own measure.
     let stretched = |fit: &ViewFit, normal: &Normal| {
         let g = lobes.get(fit.gloss.0, fit.gloss.1, 1.0);
+        let s = (fit.sharp > 0.0).then(|| lobes.get(fit.sharp, 1.0, 1.0));
         let mut best = *fit;
         for &r in &FLAKE_RATIOS {
             let (f, b) = (lobes.get(fit.flake.0, r, 1.0), lobes.get(fit.flake.0, r, fit.broad));
-            let (cols, cost) =
-                normal.solve([(g.0, &g.1), (f.0, &f.1), (b.0, &b.1)], || lobes.albedos(fit.gloss, (fit.flake.0, r), fit.broad));
+            let mut fitted = vec![(g.0, &g.1[..]), (f.0, &f.1[..]), (b.0, &b.1[..])];
+            if let Some(s) = &s {
+                fitted.push((s.0, &s.1[..]));
+            }
+            let (cols, cost) = normal.solve(&fitted, || lobes.albedos(fit.gloss, (fit.flake.0, r), fit.broad, fit.sharp));
             if cost < best.cost {
-                best = ViewFit { cols, gloss: fit.gloss, flake: (fit.flake.0, r), broad: fit.broad, cost };
+                best = ViewFit { cols, flake: (fit.flake.0, r), cost, ..*fit };
             }
         }
         best
     };
-    let scoring = Scoring::new(p, wo, sharp_gloss(p));
+    let scoring = Scoring::new(p, wo, fits_energy(p));
     let normals = EMPHASES.map(|e| Normal::new(weights(&e), &target, scoring.furnace.map(|(a, _)| a)));
     let scoring_lobes = Lobes::new(&scoring.lights, wo);
     let mut best: Option<(f64, ViewFit)> = None;
     for &shape in shapes {
         for normal in &normals {
             let round = search(shape, normal);
-            let stretched = stretched(&round, normal);
+            // At the normal view the view's plane, and so a stretch across it, is undefined (the
+            // material's tangent, the view projected onto the surface, vanishes there: Cycles
+            // rendered such a column black).
+            let stretched = if cv < 1.0 { stretched(&round, normal) } else { round };
             for fit in if stretched.flake.1 == 1.0 { vec![round] } else { vec![round, stretched] } {
                 let score = scoring.score(&fit, &scoring_lobes);
                 if best.as_ref().is_none_or(|b| score < b.0) {

@@ -53,8 +53,8 @@ impl Scoring {
     /// uniform white world.
     pub(super) fn score(&self, fit: &ViewFit, lobes: &Lobes) -> f64 {
         let furnace = self.furnace.map_or(0.0, |(_, model)| {
-            let a = lobes.albedos(fit.gloss, fit.flake, fit.broad);
-            let albedo = fit.cols[0] * a[0] + fit.cols[1] * a[1] + fit.cols[2] * a[2] + fit.cols[3];
+            let a = lobes.albedos(fit.gloss, fit.flake, fit.broad, fit.sharp);
+            let albedo = fit.cols[0] * a[0] + fit.cols[1] * a[1] + fit.cols[2] * a[2] + fit.cols[3] + fit.cols[4] * a[3];
             FURNACE * ciede2000(lab_of_reflectance(albedo), model)
         });
         let values = fit.values(lobes);
