@@ -194,9 +194,11 @@ def test_the_lobes_roughness_and_tangent_are_cycles(modules, looks):
     path, _ = looks["gold-metallic"]
     mx, doc = _read(mtlx_look, path)
     p = mx.createValidName("gold-metallic")
+    axes = flakelab._native.table_axes()
+    v_rough = axes["row_v"][axes["rows"].index("roughness")]
     for r, a in ((0.2, 0.0), (0.3, 0.4), (0.25, -0.3), (0.9, 0.6), (0.1, 0.995)):
         def image(file, uv, r=r, a=a):
-            return np.array([r, r, r]) if uv[1] > 0.7 and uv[1] < 0.8 else np.array([a, a, a])  # the roughness row's v is 0.75
+            return np.array([r, r, r]) if abs(uv[1] - v_rough) < 1e-9 else np.array([a, a, a])
         alpha, ac = r * r, max(-0.99, min(0.99, a))
         ax, ay = (alpha * (1 - ac), alpha / (1 - ac)) if ac >= 0 else (alpha / (1 + ac), alpha * (1 + ac))
         got = evaluate(doc, f"{p}_gloss_roughness", _env(50.0, image=image))

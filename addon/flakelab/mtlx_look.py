@@ -142,7 +142,8 @@ def document(text, exr_file):
         uv = g.node("ND_combine2_vector2", f"uv_{rname}", in1=u, in2=axes["row_v"][row])
         reads[rname] = g.node("ND_image_color3", f"table_{rname}", file=exr_file, texcoord=uv, filtertype="linear",
                               uaddressmode="clamp", vaddressmode="clamp")
-    rough = {r: g.node("ND_separate3_color3", r, **{"in": reads[r]}) for r in ("roughness", "sharp_roughness")}
+    # (The sharp lobe's split is not named after its row: "sharp_roughness" is the lobe's (α_x, α_y).)
+    rough = {r: g.node("ND_separate3_color3", name, **{"in": reads[r]}) for r, name in (("roughness", "roughness"), ("sharp_roughness", "sharp_alpha_row"))}
     aniso = g.node("ND_separate3_color3", "anisotropy", **{"in": reads["anisotropy"]})
     tangent = _tangent(g, n, v)
     channel = ("outr", "outg", "outb")
