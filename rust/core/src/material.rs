@@ -5,13 +5,16 @@
 //! No shading node sees the light direction, so the material is a sum of closures whose colours
 //! and roughnesses may depend only on the view angle ϑ (cos ϑ = N·V):
 //!
-//!   f_mat(wi, wo) = G(ϑ) · Beckmann(α_g(ϑ)) + C(ϑ) · Beckmann(α_f(ϑ)) + B(ϑ) · Beckmann(α_b(ϑ)) + A(ϑ) / π
+//!   f_mat(wi, wo) = G(ϑ) · Beckmann(α_g(ϑ)) + C(ϑ) · Beckmann(α_f(ϑ)) + B(ϑ) · Beckmann(α_b(ϑ))
+//!                 + S(ϑ) · Beckmann(α_s(ϑ)) + A(ϑ) / π
 //!
-//! with G, C, B, A RGB and three Beckmann microfacet lobes (Cycles' Glossy BSDF, no Fresnel):
+//! with G, C, B, S, A RGB and four Beckmann microfacet lobes (Cycles' Glossy BSDF, no Fresnel):
 //! the binder's gloss, and the flake lobe as the sum of a narrow and a broad lobe, which follows
 //! the refracted Gaussian seen from air better than one lobe does; α_b = 2.2 α_f for one flake
 //! population, and for several (whose spread one ratio cannot hold) α_b/α_f is searched per view
-//! angle among 1.6–10 (`view_fit::BROAD_SCALES`). Each lobe may be stretched
+//! angle among 1.6–10 (`view_fit::BROAD_SCALES`); S, the sharp flake lobe (round), is nil but
+//! for a paint whose sharpest population is a peak the probes do not resolve and the narrow lobe
+//! does not reach (`view_fit::sharp_flakes`), its energy fitted. Each other lobe may be stretched
 //! across the plane of the view (Cycles' anisotropy with the view as the tangent). For each of
 //! [`TABLE_COLUMNS`] view angles the roughnesses are searched around the model's own widths (gloss
 //! w/√2, flakes η√(2δ), the refracted lobe seen from air) and the colours are the non-negative
