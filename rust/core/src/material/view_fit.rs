@@ -26,6 +26,7 @@ use crate::rgb::Rgb;
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::f64::consts::PI;
+use std::hash::{BuildHasherDefault, Hasher};
 use std::rc::Rc;
 
 /// One light direction of a view's fit: where it lies (in the plane of incidence, about the
@@ -205,14 +206,40 @@ impl ViewFit {
 /// The key of a lobe's values at the probes: (α_x, ratio, scale) as bits.
 type Key = (u64, u64, u64);
 
+/// The caches of a view's fit, keyed by bit patterns of f64: hashed by a multiply–rotate of the
+/// words (the Firefox hash) instead of SipHash, which cost 7 % of a table fit (measured with
+/// perf; the keys are our own numbers, no input an attacker chooses).
+type Cache<K, V> = HashMap<K, V, BuildHasherDefault<WordHasher>>;
+
+#[derive(Default)]
+struct WordHasher(u64);
+
+impl Hasher for WordHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(word));
+        }
+    }
+
+    fn write_u64(&mut self, word: u64) {
+        self.0 = (self.0.rotate_left(5) ^ word).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+}
+
 /// The lobes' values at a view's light directions: Cycles' anisotropic Beckmann at in-plane
 /// width α_x, ratio and a scale of α, kept per lobe; the α-independent geometry kept per
 /// anisotropy.
 struct Lobes<'a> {
     lights: &'a [[f64; 3]],
     wo: [f64; 3],
-    geoms: RefCell<HashMap<u64, Rc<BeckmannBatch>>>,
-    values: RefCell<HashMap<Key, Rc<Vec<f64>>>>,
+    geoms: RefCell<Cache<u64, Rc<BeckmannBatch>>>,
+    values: RefCell<Cache<Key, Rc<Vec<f64>>>>,
 }
 
 impl<'a> Lobes<'a> {

@@ -1,12 +1,11 @@
 //! The least squares of a view's fit: the closures' colours for fixed roughnesses, from normal
 //! equations kept per lobe and per pair of lobes (the module notes of `view_fit`).
 
-use super::{Key, ENERGY, NB};
+use super::{Cache, Key, ENERGY, NB};
 use crate::fit::nnls::Nnls;
 use crate::rgb::Rgb;
 use nalgebra::{DMatrix, DVector};
 use std::cell::RefCell;
-use std::collections::HashMap;
 use std::f64::consts::PI;
 
 /// −2 aty·x + x·ata·x over the first `n` unknowns.
@@ -36,8 +35,8 @@ pub(super) struct Normal<'a> {
     sy: Rgb,
     yy: Rgb,
     /// Per lobe: Σ w b², Σ w b s, Σ w b y.
-    moments: RefCell<HashMap<Key, [Rgb; 3]>>,
-    cross: RefCell<HashMap<(Key, Key), Rgb>>,
+    moments: RefCell<Cache<Key, [Rgb; 3]>>,
+    cross: RefCell<Cache<(Key, Key), Rgb>>,
     /// The non-negative least squares' buffers for three and four lobes (and the shade), reused
     /// (a search's problems mostly share their active set, so each solve starts from the last
     /// one's).
