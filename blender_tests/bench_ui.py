@@ -49,8 +49,12 @@ def main():
     mat = bpy.data.materials.new("Paint")
     mesh.materials.append(mat)
     print(f"Blender {bpy.app.version_string}; medians over 40 moves each")
-    for preset in ("silver-metallic", "white-pearl"):
-        paint_ops.set_paint_text(mat, flakelab._native.preset(preset))
+    # Two presets, and Polaris Silber as the default fit finds it (a sharp flake population: the
+    # material's fourth lobe, README "The paint material").
+    with open(os.path.join(ROOT, "blender_tests", "data", "polaris-silber-fit.json")) as f:
+        paints = [(p, flakelab._native.preset(p)) for p in ("silver-metallic", "white-pearl")] + [("polaris-fit", f.read())]
+    for preset, text in paints:
+        paint_ops.set_paint_text(mat, text)
         for name in ("glitter_spread", "shade_hue", "glitter_intensity", "sparkle_size"):
             x = getattr(mat.flakelab, name)
             times, core_times = [], []
