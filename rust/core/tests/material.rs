@@ -197,3 +197,39 @@ fn the_material_holds_a_flake_population_sharper_than_its_probes() {
         assert!((0.96..1.03).contains(&r), "at {view}°: the material reflects {r:.3} of the model's light");
     }
 }
+
+/// A design move that narrows or widens the sharpest flake population carries it across the
+/// bound of the sharp flake lobe (η√δ₁ = 4° in air): the material meets the presets' bar on
+/// either side and at the bound. Before the bound was 4°, at 2° (only what the probes do not
+/// resolve), the populations (s, 2.5°, 8.6°) measured an out-of-plane median of 1.71 at s = 1.44°
+/// and 1.68 at 1.59°, and 1.75 in the plane at 2.18°.
+#[test]
+fn the_material_follows_the_sharpest_population_across_the_sharp_lobes_bound() {
+    let red = [Rgb([0.0513, 0.0089, 0.0058]), Rgb([0.0434, 0.0091, 0.0060]), Rgb([0.0451, 0.0092, 0.0061])];
+    let cases = [
+        (0.7, 2.5, 8.6),
+        (1.0, 2.5, 8.6),
+        (1.44, 2.5, 8.6),
+        (1.6, 2.5, 8.6),
+        (2.0, 2.5, 8.6),
+        (2.2, 2.5, 8.6),
+        (2.8, 5.0, 12.0),
+        (2.95, 5.0, 12.0),
+        (3.2, 5.0, 12.0),
+    ];
+    for (s, b, c) in cases {
+        let spreads = [s, b, c];
+        let pops: Vec<(f64, Rgb)> = spreads.iter().zip(red).map(|(d, r): (&f64, Rgb)| (d.to_radians().powi(2), r)).collect();
+        let p = Effective::with_populations(Rgb([0.0150, 0.0029, 0.0025]), &pops, 1.4, 0.00736).unwrap();
+        let lut = fit_table(&p);
+        let (median, p95, _) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
+        let (median_out, p95_out, _) = stats(fidelity_out_of_plane(&p, &lut));
+        let lobe = lut.sharp.iter().any(|c| c.luminance() > 0.0);
+        eprintln!(
+            "populations {s}°, {b}°, {c}° (sharp lobe {lobe}): in plane {median:.2} / {p95:.2}, out of it {median_out:.2} / {p95_out:.2}"
+        );
+        assert_eq!(lobe, 1.4 * s < 4.0, "{s}°: the sharp flake lobe where the sharpest population is under 4° in air");
+        assert!(median <= 1.6 && p95 <= 11.0, "{s}°: in the plane: median {median:.2}, p95 {p95:.2}");
+        assert!(median_out <= 1.6 && p95_out <= 11.0, "{s}°: out of the plane: median {median_out:.2}, p95 {p95_out:.2}");
+    }
+}

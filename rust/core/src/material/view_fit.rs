@@ -55,24 +55,27 @@ fn sharp_gloss(p: &Effective) -> bool {
     p.w.to_degrees() < PLANE_STEP
 }
 
-/// For a paint of several flake populations whose sharpest is a peak the plane's probes do not
-/// resolve (its width in air η√δ_1 below their spacing) and the narrow flake lobe does not reach
-/// (√δ_1 under [`SF`]'s smallest multiplier of the mean √δ), the sharp flake lobe's base
-/// roughness η√(2δ_1): a fourth closure, round, fitted at multiples [`SHARP_SCALES`] of it with
-/// its energy, as a sharp gloss lobe's (the red refit's 0.7° beside 2.5° and 8.6°; the silver
-/// and dark grey refits' 0.2° beside 2.6° and 5.2°). A sharpest population the probes resolve
-/// (the blue and pearl refits' 4–5°) is left to the two flake lobes: a third one there, fitted
-/// at the probes alone, lowered the fit's cost but raised the pearl's out-of-plane median ΔE00
+/// For a paint of several flake populations whose sharpest is narrow in air (η√δ_1 below twice
+/// the plane probes' spacing, 4°), the sharp flake lobe's base roughness η√(2δ_1): a fourth
+/// closure, round, fitted at multiples [`SHARP_SCALES`] of it with its energy, as a sharp gloss
+/// lobe's (the red refit's 0.7° beside 2.5° and 8.6°; the silver and dark grey refits' 0.2°
+/// beside 2.6° and 5.2°). Up to 2° in air the probes do not resolve such a peak; from 2° to 4°
+/// they do, but the narrow and broad lobes still cannot hold it beside the broader populations:
+/// a paint of populations s, 2.5° and 8.6° measured ΔE00 medians 1.12–1.79 in the plane and
+/// 0.98–1.71 out of it for s 1.44°–2.48° without the lobe, 0.59–1.42 and 0.62–1.10 with it; at
+/// the bound (s, 5°, 12°: s 2.8° → 2.95°) 0.57 / 0.65 → 0.66 / 0.74, no step. Broader sharpest
+/// populations (the blue and pearl refits', 5.9° and 7.4° in air) are left to the two flake
+/// lobes: a lobe there lowered the fit's cost but raised the pearl's out-of-plane median
 /// 1.12 → 1.58 (measured).
 fn sharp_flakes(p: &Effective) -> Option<f64> {
     let pops = p.populations();
     let d1 = pops.first()?.0;
-    let resolved = (p.eta * d1.sqrt()).to_degrees() >= PLANE_STEP;
-    (pops.len() > 1 && !resolved && d1.sqrt() < SF[0] * p.delta.sqrt()).then(|| (p.eta * (2.0 * d1).sqrt()).max(1e-3))
+    let narrow = (p.eta * d1.sqrt()).to_degrees() < 2.0 * PLANE_STEP;
+    (pops.len() > 1 && narrow).then(|| (p.eta * (2.0 * d1).sqrt()).max(1e-3))
 }
 
-/// Whether a lobe's energy must be fitted, not only its values at the probes: a gloss lobe or
-/// a flake population sharper than the plane's probes resolve.
+/// Whether a lobe's energy must be fitted, not only its values at the probes: a gloss lobe
+/// sharper than the plane's probes resolve, or a sharp flake lobe.
 fn fits_energy(p: &Effective) -> bool {
     sharp_gloss(p) || sharp_flakes(p).is_some()
 }
