@@ -13,8 +13,8 @@
 //! the refracted Gaussian seen from air better than one lobe does; α_b = 2.2 α_f for one flake
 //! population, and for several (whose spread one ratio cannot hold) α_b/α_f is searched per view
 //! angle among 1.6–10 (`view_fit::BROAD_SCALES`); S, the sharp flake lobe (round), is nil but
-//! for a paint whose sharpest population is a peak the probes do not resolve and the narrow lobe
-//! does not reach (`view_fit::sharp_flakes`), its energy fitted. Each other lobe may be stretched
+//! for a paint of several populations whose sharpest is narrower than 4° in air
+//! (`view_fit::sharp_flakes`), its energy fitted. Each other lobe may be stretched
 //! across the plane of the view (Cycles' anisotropy with the view as the tangent). For each of
 //! [`TABLE_COLUMNS`] view angles the roughnesses are searched around the model's own widths (gloss
 //! w/√2, flakes η√(2δ), the refracted lobe seen from air) and the colours are the non-negative
