@@ -210,8 +210,9 @@ impl ViewFit {
 type Key = (u64, u64, u64);
 
 /// The caches of a view's fit, keyed by bit patterns of f64: hashed by a multiply–rotate of the
-/// words (the Firefox hash) instead of SipHash, which cost 7 % of a table fit (measured with
-/// perf; the keys are our own numbers, no input an attacker chooses).
+/// words (the Firefox hash) instead of SipHash, which took 7–8 % of a table fit's samples under
+/// perf (the Polaris Silber fit; the criterion group "material table" could not resolve the gain
+/// on this noisy machine). The keys are our own numbers, no input an attacker chooses.
 type Cache<K, V> = HashMap<K, V, BuildHasherDefault<WordHasher>>;
 
 #[derive(Default)]
