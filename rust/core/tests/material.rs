@@ -136,12 +136,28 @@ fn the_material_reflects_a_uniform_world_as_the_model_at_every_view() {
     // at 84–87° (a glowing rim); now within 1–7 % for every preset (measured: 0.93–1.02).
     for (name, _) in PRESETS {
         let p = preset(name).unwrap().effective;
-        let lut = fit_table(&p);
-        for view in UNIFORM_WORLD_VIEWS_DEG {
-            let (a, b) = (uniform_world(|wi, wo| lut.eval(wi, wo), view), uniform_world(|wi, wo| p.eval(wi, wo), view));
-            let r = a.luminance() / b.luminance();
-            assert!((0.9..1.06).contains(&r), "{name} at {view}°: the material reflects {r:.3} of the model's light");
-        }
+        assert_uniform_world(name, &p, &fit_table(&p), 0.9..1.06);
+    }
+}
+
+/// The table fitted to `p`, after checking that it meets the presets' bar (ΔE00 median ≤ 1.6,
+/// p95 ≤ 11) in the plane and out of it; `what` names the paint in the printed figures.
+fn fitted_within_the_bar(what: &str, p: &Effective) -> flakelab_core::material::MaterialTable {
+    let lut = fit_table(p);
+    let (median, p95, _) = stats(fidelity(p, &lut).iter().map(|x| x.2).collect());
+    let (median_out, p95_out, _) = stats(fidelity_out_of_plane(p, &lut));
+    eprintln!("{what}: in plane {median:.2} / {p95:.2}, out of it {median_out:.2} / {p95_out:.2}");
+    assert!(median <= 1.6 && p95 <= 11.0, "{what}, in the plane: median {median:.2}, p95 {p95:.2}");
+    assert!(median_out <= 1.6 && p95_out <= 11.0, "{what}, out of the plane: median {median_out:.2}, p95 {p95_out:.2}");
+    lut
+}
+
+/// Whether the table reflects a uniform world within `range` of the model's light at every view.
+fn assert_uniform_world(what: &str, p: &Effective, lut: &flakelab_core::material::MaterialTable, range: std::ops::Range<f64>) {
+    for view in UNIFORM_WORLD_VIEWS_DEG {
+        let (a, b) = (uniform_world(|wi, wo| lut.eval(wi, wo), view), uniform_world(|wi, wo| p.eval(wi, wo), view));
+        let r = a.luminance() / b.luminance();
+        assert!(range.contains(&r), "{what} at {view}°: the material reflects {r:.3} of the model's light");
     }
 }
 
@@ -162,12 +178,7 @@ fn the_material_follows_a_paint_of_three_flake_populations() {
         (8.628f64.to_radians().powi(2), Rgb([0.0451, 0.0092, 0.0061])),
     ];
     let p = Effective::with_populations(Rgb([0.0150, 0.0029, 0.0025]), &pops, 1.4, 0.00736).unwrap();
-    let lut = fit_table(&p);
-    let (median, p95, _) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
-    let (median_out, p95_out, _) = stats(fidelity_out_of_plane(&p, &lut));
-    eprintln!("three populations: in plane {median:.2} / {p95:.2}, out of it {median_out:.2} / {p95_out:.2}");
-    assert!(median <= 1.6 && p95 <= 11.0, "in the plane: median {median:.2}, p95 {p95:.2}");
-    assert!(median_out <= 1.6 && p95_out <= 11.0, "out of the plane: median {median_out:.2}, p95 {p95_out:.2}");
+    fitted_within_the_bar("three populations", &p);
 }
 
 /// A paint whose sharpest flake population is a peak no probe resolves: Polaris Silber as the
@@ -184,18 +195,9 @@ fn the_material_holds_a_flake_population_sharper_than_its_probes() {
         (5.217f64.to_radians().powi(2), Rgb([0.0885, 0.1127, 0.1189])),
     ];
     let p = Effective::with_populations(Rgb([0.0721, 0.0828, 0.0934]), &pops, 1.4, 0.09169).unwrap();
-    let lut = fit_table(&p);
+    let lut = fitted_within_the_bar("a 0.19° population", &p);
     assert!(lut.sharp.iter().any(|c| c.luminance() > 0.0), "the sharp flake lobe is used");
-    let (median, p95, _) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
-    let (median_out, p95_out, _) = stats(fidelity_out_of_plane(&p, &lut));
-    eprintln!("a 0.19° population: in plane {median:.2} / {p95:.2}, out of it {median_out:.2} / {p95_out:.2}");
-    assert!(median <= 1.6 && p95 <= 11.0, "in the plane: median {median:.2}, p95 {p95:.2}");
-    assert!(median_out <= 1.6 && p95_out <= 11.0, "out of the plane: median {median_out:.2}, p95 {p95_out:.2}");
-    for view in UNIFORM_WORLD_VIEWS_DEG {
-        let (a, b) = (uniform_world(|wi, wo| lut.eval(wi, wo), view), uniform_world(|wi, wo| p.eval(wi, wo), view));
-        let r = a.luminance() / b.luminance();
-        assert!((0.96..1.03).contains(&r), "at {view}°: the material reflects {r:.3} of the model's light");
-    }
+    assert_uniform_world("a 0.19° population", &p, &lut, 0.96..1.03);
 }
 
 /// A design move that narrows or widens the sharpest flake population carries it across the
@@ -221,15 +223,8 @@ fn the_material_follows_the_sharpest_population_across_the_sharp_lobes_bound() {
         let spreads = [s, b, c];
         let pops: Vec<(f64, Rgb)> = spreads.iter().zip(red).map(|(d, r): (&f64, Rgb)| (d.to_radians().powi(2), r)).collect();
         let p = Effective::with_populations(Rgb([0.0150, 0.0029, 0.0025]), &pops, 1.4, 0.00736).unwrap();
-        let lut = fit_table(&p);
-        let (median, p95, _) = stats(fidelity(&p, &lut).iter().map(|x| x.2).collect());
-        let (median_out, p95_out, _) = stats(fidelity_out_of_plane(&p, &lut));
+        let lut = fitted_within_the_bar(&format!("populations {s}°, {b}°, {c}°"), &p);
         let lobe = lut.sharp.iter().any(|c| c.luminance() > 0.0);
-        eprintln!(
-            "populations {s}°, {b}°, {c}° (sharp lobe {lobe}): in plane {median:.2} / {p95:.2}, out of it {median_out:.2} / {p95_out:.2}"
-        );
         assert_eq!(lobe, 1.4 * s < 4.0, "{s}°: the sharp flake lobe where the sharpest population is under 4° in air");
-        assert!(median <= 1.6 && p95 <= 11.0, "{s}°: in the plane: median {median:.2}, p95 {p95:.2}");
-        assert!(median_out <= 1.6 && p95_out <= 11.0, "{s}°: out of the plane: median {median_out:.2}, p95 {p95_out:.2}");
     }
 }
