@@ -365,6 +365,33 @@ def test_an_older_single_output_tree_is_rebuilt(material):
     assert len(closure_groups(mat)) == 2 and all(n.inputs["View"].is_linked for n in closure_groups(mat))
 
 
+def test_an_older_closures_group_stays_with_the_materials_that_use_it(material):
+    """A .blend of an older Flakelab with two paint materials: changing one paint builds this
+    version's closures for it, and the other material keeps its older group with every link into
+    it (rebuilt in place, Blender would drop them and the other paint render grey), until its own
+    paint changes."""
+    from bl_ext.flakelab_src.flakelab import material as material_mod
+
+    obj, mat = material
+    other = bpy.data.materials.new("Other")
+    obj.data.materials.append(other)
+    for m, preset in ((mat, "silver-metallic"), (other, "gold-metallic")):
+        with bpy.context.temp_override(object=obj, active_object=obj, material=m):
+            bpy.ops.flakelab.load_preset(preset=preset)
+    old = bpy.data.node_groups["Flakelab Paint Closures"]
+    old["flakelab_version"] = material_mod.GROUP_VERSION - 1  # as an older Flakelab saved it
+    linked = sorted((n.name, s.identifier) for n in closure_groups(other) for s in n.inputs if s.is_linked)
+    assert len(linked) >= 2 * 8, linked
+    with bpy.context.temp_override(object=obj, active_object=obj, material=mat):
+        bpy.ops.flakelab.load_preset(preset="blue-metallic")
+    assert all(n.node_tree.get("flakelab_version") == material_mod.GROUP_VERSION and n.node_tree != old for n in closure_groups(mat))
+    assert all(n.node_tree == old for n in closure_groups(other))
+    assert sorted((n.name, s.identifier) for n in closure_groups(other) for s in n.inputs if s.is_linked) == linked
+    with bpy.context.temp_override(object=obj, active_object=obj, material=other):
+        bpy.ops.flakelab.load_preset(preset="white-pearl")
+    assert all(n.node_tree.get("flakelab_version") == material_mod.GROUP_VERSION for n in closure_groups(other))
+
+
 def test_built_zip_installs_and_enables(tmp_path):
     """The zip made by addon/build.py passes Blender's validator, installs with its wheel, and enables."""
     import subprocess

@@ -58,10 +58,13 @@ def _group():
     g = bpy.data.node_groups.get(GROUP)
     if g is not None and g.get("flakelab_version") == GROUP_VERSION:
         return g
-    if g is None:
-        g = bpy.data.node_groups.new(GROUP, "ShaderNodeTree")
-    g.nodes.clear()
-    g.interface.clear()
+    if g is not None:
+        # An older Flakelab's closures stay with the materials that use them, under a name of their
+        # own: rebuilt in place, every other paint material of the file would lose the links into
+        # it (Blender drops a group node's links when its sockets are remade) and render grey until
+        # its paint changes. Each such material gets this version's group on its next change.
+        g.name = f"{GROUP} (version {g.get('flakelab_version', 0)})"
+    g = bpy.data.node_groups.new(GROUP, "ShaderNodeTree")
     for name, kind in [
         ("Gloss Color", "NodeSocketColor"), ("Gloss Roughness", "NodeSocketFloat"),
         ("Flake Color", "NodeSocketColor"), ("Flake Roughness", "NodeSocketFloat"),
