@@ -191,18 +191,21 @@ impl ViewFit {
     /// What the table's closures compute at this view angle (`MaterialTable::eval` at a column)
     /// for each of `lobes`' lights.
     fn values(&self, lobes: &Lobes) -> Vec<Rgb> {
-        let (g, f, b) = (
-            lobes.get(self.gloss.0, self.gloss.1, 1.0).1,
-            lobes.get(self.flake.0, self.flake.1, 1.0).1,
-            lobes.get(self.flake.0, self.flake.1, self.broad).1,
-        );
-        let s = (self.sharp > 0.0).then(|| lobes.get(self.sharp, 1.0, 1.0).1);
+        let set = lobes.set(self.gloss, self.flake, self.broad, self.sharp);
+        let (g, f, b) = (&set[0].1, &set[1].1, &set[2].1);
         (0..lobes.lights.len())
             .map(|k| {
                 let v = self.cols[0] * g[k] + self.cols[1] * f[k] + self.cols[2] * b[k] + self.cols[3] * (1.0 / PI);
-                s.as_ref().map_or(v, |s| v + self.cols[4] * s[k])
+                set.get(3).map_or(v, |s| v + self.cols[4] * s.1[k])
             })
             .collect()
+    }
+
+    /// What the closures reflect of a uniform white world: Σ colour × the lobe's directional
+    /// albedo, plus the shade's colour.
+    fn albedo(&self, lobes: &Lobes) -> Rgb {
+        let a = lobes.albedos(self.gloss, self.flake, self.broad, self.sharp);
+        self.cols[0] * a[0] + self.cols[1] * a[1] + self.cols[2] * a[2] + self.cols[3] + self.cols[4] * a[3]
     }
 }
 
@@ -268,6 +271,24 @@ impl<'a> Lobes<'a> {
         ]
     }
 
+    /// The values of a candidate's lobes, in the least squares' order: the gloss lobe, the flake
+    /// and broad flake lobes (the broad one `broad` × the flake lobe's roughness, its ratio the
+    /// flake lobe's), and the sharp flake lobe where `sharp` > 0.
+    fn set(&self, gloss: (f64, f64), flake: (f64, f64), broad: f64, sharp: f64) -> Vec<(Key, Rc<Vec<f64>>)> {
+        let mut v = vec![self.get(gloss.0, gloss.1, 1.0), self.get(flake.0, flake.1, 1.0), self.get(flake.0, flake.1, broad)];
+        if sharp > 0.0 {
+            v.push(self.get(sharp, 1.0, 1.0));
+        }
+        v
+    }
+
+    /// The least squares' fit of a candidate's lobes under `normal`: their colours and its cost.
+    fn solve(&self, normal: &Normal, gloss: (f64, f64), flake: (f64, f64), broad: f64, sharp: f64) -> ([Rgb; NB], f64) {
+        let set = self.set(gloss, flake, broad, sharp);
+        let fitted: Vec<(Key, &[f64])> = set.iter().map(|(k, v)| (*k, &v[..])).collect();
+        normal.solve(&fitted, || self.albedos(gloss, flake, broad, sharp))
+    }
+
     fn get(&self, alpha_x: f64, ratio: f64, scale: f64) -> (Key, Rc<Vec<f64>>) {
         let key = (alpha_x.to_bits(), ratio.to_bits(), scale.to_bits());
         if let Some(v) = self.values.borrow().get(&key) {
@@ -320,13 +341,7 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
             ViewFit { cols: [Rgb::ZERO; NB], gloss: (ag0, rg0), flake: (af0, 1.0), broad: BROAD, sharp: 0.0, cost: f64::INFINITY };
         let consider = |gloss: (f64, f64), jf: usize, broad: f64, sharp: f64, best: &mut ViewFit| {
             let af = af0 * SF[jf];
-            let (g, f, b) = (lobes.get(gloss.0, gloss.1, 1.0), lobes.get(af, 1.0, 1.0), lobes.get(af, 1.0, broad));
-            let s = (sharp > 0.0).then(|| lobes.get(sharp, 1.0, 1.0));
-            let mut fitted = vec![(g.0, &g.1[..]), (f.0, &f.1[..]), (b.0, &b.1[..])];
-            if let Some(s) = &s {
-                fitted.push((s.0, &s.1[..]));
-            }
-            let (cols, cost) = normal.solve(&fitted, || lobes.albedos(gloss, (af, 1.0), broad, sharp));
+            let (cols, cost) = lobes.solve(normal, gloss, (af, 1.0), broad, sharp);
             if cost < best.cost {
                 *best = ViewFit { cols, gloss, flake: (af, 1.0), broad, sharp, cost };
             }
@@ -390,16 +405,9 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
     // The same fit with the flake lobes stretched across the view's plane, where that is nearer
     // by the fit's own measure.
     let stretched = |fit: &ViewFit, normal: &Normal| {
-        let g = lobes.get(fit.gloss.0, fit.gloss.1, 1.0);
-        let s = (fit.sharp > 0.0).then(|| lobes.get(fit.sharp, 1.0, 1.0));
         let mut best = *fit;
         for &r in &FLAKE_RATIOS {
-            let (f, b) = (lobes.get(fit.flake.0, r, 1.0), lobes.get(fit.flake.0, r, fit.broad));
-            let mut fitted = vec![(g.0, &g.1[..]), (f.0, &f.1[..]), (b.0, &b.1[..])];
-            if let Some(s) = &s {
-                fitted.push((s.0, &s.1[..]));
-            }
-            let (cols, cost) = normal.solve(&fitted, || lobes.albedos(fit.gloss, (fit.flake.0, r), fit.broad, fit.sharp));
+            let (cols, cost) = lobes.solve(normal, fit.gloss, (fit.flake.0, r), fit.broad, fit.sharp);
             if cost < best.cost {
                 best = ViewFit { cols, flake: (fit.flake.0, r), cost, ..*fit };
             }

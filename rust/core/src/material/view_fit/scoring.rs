@@ -52,11 +52,7 @@ impl Scoring {
     /// (their values at the scoring lights from `lobes`), plus the ΔE00 of their reflection of a
     /// uniform white world.
     pub(super) fn score(&self, fit: &ViewFit, lobes: &Lobes) -> f64 {
-        let furnace = self.furnace.map_or(0.0, |(_, model)| {
-            let a = lobes.albedos(fit.gloss, fit.flake, fit.broad, fit.sharp);
-            let albedo = fit.cols[0] * a[0] + fit.cols[1] * a[1] + fit.cols[2] * a[2] + fit.cols[3] + fit.cols[4] * a[3];
-            FURNACE * ciede2000(lab_of_reflectance(albedo), model)
-        });
+        let furnace = self.furnace.map_or(0.0, |(_, model)| FURNACE * ciede2000(lab_of_reflectance(fit.albedo(lobes)), model));
         let values = fit.values(lobes);
         let (mut sum, mut n) = ([0.0f64; 2], [0.0f64; 2]);
         for (k, (m, y)) in values.into_iter().zip(&self.model).enumerate() {
