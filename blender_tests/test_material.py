@@ -112,17 +112,13 @@ def test_several_paint_materials_save_and_reload(material, tmp_path):
 FIDELITY = {}
 
 
-@pytest.mark.parametrize("name", PRESETS)
-def test_cycles_material_matches_the_model(patch_scene, name):
-    """The material's fidelity (README, "The paint material"), in the plane of incidence and out of
-    it (the core's out-of-plane set: views rotated about the mirror direction, the instruments'
-    out-of-plane geometries): median and p95 of ΔE00 ≤ 1.6 and ≤ 11 in the plane for every
-    preset, and out of it the same bar and no worse than the README's table states; and Cycles computes what the
-    core's reference says (the anisotropic lobes with the view as the tangent included)."""
+def fidelity_in_cycles(patch_scene, paint, label):
+    """The paint rendered by Cycles at the core's in-plane and out-of-plane fidelity geometries:
+    per set, (median, p95, max) of ΔE00 against the model and the largest ΔE00 against the core's
+    reference of the closures; printed under `label`."""
     scene, obj, mat, cam, sun, path = patch_scene
     from bl_ext.flakelab_src.flakelab import material
 
-    paint = _native.preset(name)
     material.apply(mat, flakelab.PaintState.of_text(paint))
     rows = {}
     for where, geo in (("in plane", [g[2:] for g in geometries()]), ("out of plane", _native.fidelity_geometries_out_of_plane())):
@@ -131,11 +127,22 @@ def test_cycles_material_matches_the_model(patch_scene, name):
         de = _native.delta_e_brdf(cycles, model)
         de_ref = _native.delta_e_brdf(cycles, ref)
         rows[where] = (percentile(de, 0.5), percentile(de, 0.95), max(de), max(de_ref))
-
-    FIDELITY[name] = rows["in plane"][:3]
-    for where, (med, p95, mx, ref_max) in rows.items():
-        print(f"\n{name} {where}: ΔE00 Cycles vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}; "
+        med, p95, mx, ref_max = rows[where]
+        print(f"\n{label} {where}: ΔE00 Cycles vs model median {med:.2f}, p95 {p95:.2f}, max {mx:.2f}; "
               f"Cycles vs the core's reference of it: max {ref_max:.4f}")
+    return rows
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_cycles_material_matches_the_model(patch_scene, name):
+    """The material's fidelity (README, "The paint material"), in the plane of incidence and out of
+    it (the core's out-of-plane set: views rotated about the mirror direction, the instruments'
+    out-of-plane geometries): median and p95 of ΔE00 ≤ 1.6 and ≤ 11 in the plane for every
+    preset, and out of it the same bar and no worse than the README's table states; and Cycles computes what the
+    core's reference says (the anisotropic lobes with the view as the tangent included)."""
+    rows = fidelity_in_cycles(patch_scene, _native.preset(name), name)
+    FIDELITY[name] = rows["in plane"][:3]
+    for where, (_, _, _, ref_max) in rows.items():
         # 0.05: Cycles' float32 against the core's f64 reference of the same BSDF (measured 0.026,
         # solid yellow out of plane; ≤ 0.0031 for the others).
         assert ref_max < 0.05, f"{where}: Cycles does not compute what the reference implementation says"
@@ -157,22 +164,15 @@ def test_cycles_renders_the_sharp_flake_lobe(patch_scene):
     material": the sharp flake lobe): the table uses the lobe, Cycles computes what the core's
     reference says of it, and the material meets the presets' bar in the plane and out of it
     (the core measures 0.74 / 5.78 and 1.57 / 7.88)."""
-    scene, obj, mat, cam, sun, path = patch_scene
-    from bl_ext.flakelab_src.flakelab import material
-
     with open(SHARP_PAINT) as f:
         paint = f.read()
     w, h, px = _native.material_table(paint)
     row = flakelab.table_axes()["rows"].index("sharp")
-    assert max(px[(row * w) * 4:(row + 1) * w * 4]) > 0.0, "the sharp flake lobe is used"
-    material.apply(mat, flakelab.PaintState.of_text(paint))
-    for where, geo in (("in plane", [g[2:] for g in geometries()]), ("out of plane", _native.fidelity_geometries_out_of_plane())):
-        cycles = [render_reflectance(scene, cam, sun, path, wi, wo) for wi, wo in geo]
-        ref, model = _native.material_eval(paint, [g[0] for g in geo], [g[1] for g in geo])
-        de, de_ref = _native.delta_e_brdf(cycles, model), _native.delta_e_brdf(cycles, ref)
-        med, p95 = percentile(de, 0.5), percentile(de, 0.95)
-        print(f"\nPolaris Silber fit {where}: ΔE00 Cycles vs model median {med:.2f}, p95 {p95:.2f}; vs the reference max {max(de_ref):.4f}")
-        assert max(de_ref) < 0.05, f"{where}: Cycles does not compute what the reference implementation says"
+    # The row's colour channels (its alpha is 1 in every row).
+    colours = [px[(row * w + k) * 4 + c] for k in range(w) for c in range(3)]
+    assert max(colours) > 0.0, "the sharp flake lobe is used"
+    for where, (med, p95, _, ref_max) in fidelity_in_cycles(patch_scene, paint, "Polaris Silber fit").items():
+        assert ref_max < 0.05, f"{where}: Cycles does not compute what the reference implementation says"
         # The core's figures with 5 % for Cycles' float32 (the out-of-plane median sits at the bar).
         want = {"in plane": (0.74, 5.78), "out of plane": (1.57, 7.88)}[where]
         assert med <= want[0] * 1.05 and p95 <= want[1] * 1.05, (where, med, p95)
