@@ -74,15 +74,10 @@ fn sharp_flakes(p: &Effective) -> Option<f64> {
     (pops.len() > 1 && narrow).then(|| (p.eta * (2.0 * d1).sqrt()).max(1e-3))
 }
 
-/// Whether a lobe's energy must be fitted, not only its values at the probes: a gloss lobe
-/// sharper than the plane's probes resolve, or a sharp flake lobe.
-fn fits_energy(p: &Effective) -> bool {
-    sharp_gloss(p) || sharp_flakes(p).is_some()
-}
-
 /// Light directions for the view `wo` (in the x–z plane, x ≥ 0): the plane of incidence densely,
-/// the mirror neighbourhood at the lobes' scale, and the hemisphere coarsely.
-fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
+/// the mirror neighbourhood at the lobes' scale, and the hemisphere coarsely; `sharp` is the
+/// sharp flake lobe's base roughness ([`sharp_flakes`]).
+fn probes(wo: [f64; 3], p: &Effective, sharp: Option<f64>) -> Vec<Probe> {
     let mut v = Vec::new();
     // In the plane of incidence, light on the far side (the mirror side) and the near side.
     for k in -40..=40 {
@@ -109,7 +104,7 @@ fn probes(wo: [f64; 3], p: &Effective) -> Vec<Probe> {
     // grazing view's gloss colour was fitted to nothing (silver at 84°: 157× the model's
     // reflection of a uniform world, a glowing rim on every silhouette).
     // A sharp flake population likewise, at its width in air η√δ_1.
-    let sharp_scales = [sharp_gloss(p).then_some(p.w.to_degrees()), sharp_flakes(p).map(|a| a.to_degrees() / 2f64.sqrt())];
+    let sharp_scales = [sharp_gloss(p).then_some(p.w.to_degrees()), sharp.map(|a| a.to_degrees() / 2f64.sqrt())];
     let sharp_scales: Vec<f64> = sharp_scales.into_iter().flatten().collect();
     if !sharp_scales.is_empty() {
         v.push(Probe { wi: [-wo[0], -wo[1], wo[2]], region: Region::Mirror });
@@ -315,7 +310,8 @@ const GLOSS_RATIO_POWERS: [f64; 4] = [1.0, 0.5, -0.5, -1.0];
 pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> ViewFit {
     let cv = cos_view.clamp(0.02, 1.0);
     let wo = [(1.0 - cv * cv).sqrt(), 0.0, cv];
-    let probes = probes(wo, p);
+    let sharp = sharp_flakes(p);
+    let probes = probes(wo, p, sharp);
     let target: Vec<Rgb> = probes.iter().map(|q| p.eval(q.wi, wo)).collect();
     // ΔE00 follows L* ∝ Y^⅓ of the pixel, Y ∝ f cos σ: an error dY weighs as dY / Y^⅔, so a
     // squared error of f as cos^⅔ σ / f^{4/3} (the module notes).
@@ -333,7 +329,6 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
     let lobes = Lobes::new(&lights, wo);
     let (ag0, af0) = ((p.w / 2f64.sqrt()).max(1e-3), (p.eta * (2.0 * p.delta).sqrt()).max(1e-3));
     let populations = p.populations().len();
-    let sharp = sharp_flakes(p);
     const SG: [f64; 8] = [1.0, 0.6, 0.7, 0.85, 1.2, 1.45, 1.75, 2.1];
     let search = |shape: GlossShape, normal: &Normal| {
         let rg0 = if shape == GlossShape::Round { 1.0 } else { gloss_ratio(cv) };
@@ -414,7 +409,9 @@ pub(super) fn fit_view(p: &Effective, cos_view: f64, shapes: &[GlossShape]) -> V
         }
         best
     };
-    let scoring = Scoring::new(p, wo, fits_energy(p));
+    // A lobe's energy is fitted, not only its values at the probes, for a gloss lobe sharper than
+    // the plane's probes resolve and for a sharp flake lobe.
+    let scoring = Scoring::new(p, wo, sharp_gloss(p) || sharp.is_some());
     let normals = EMPHASES.map(|e| Normal::new(weights(&e), &target, scoring.furnace.map(|(a, _)| a)));
     let scoring_lobes = Lobes::new(&scoring.lights, wo);
     let mut best: Option<(f64, ViewFit)> = None;
