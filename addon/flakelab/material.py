@@ -44,7 +44,8 @@ SPARKLE_INPUTS = ("Sparkle", "Cell Scale", "Flake Radius", "Coverage", "Glint")
 #: Cycles' Anisotropy of the three lobes, with the view direction as the tangent (the table's
 #: last row; the core's `material/table.rs`).
 ANISOTROPY_INPUTS = ("Gloss Anisotropy", "Flake Anisotropy", "Broad Anisotropy")
-#: Bumped when the group's nodes or sockets change: an older group in a .blend is rebuilt.
+#: Bumped when the group's nodes or sockets change: an older group in a .blend stays, renamed,
+#: with the materials that use it, each rebuilt on its next paint change (`_group`).
 GROUP_VERSION = 8
 #: The group's input for the direction towards the viewer (world space, unit length).
 VIEW_INPUT = "View"
