@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod closed_form;
 #[macro_use]
-mod lanes;
+pub(crate) mod lanes;
 pub mod mixture;
 pub(crate) mod nnls;
 mod packed;

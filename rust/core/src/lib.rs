@@ -11,8 +11,9 @@
 //!
 //! References are cited by key; see REFERENCES.md at the repository root.
 
-// No unsafe code, except the calls of the fit's AVX2 loops after the CPU was checked for AVX2
-// (fit/single.rs: the one `lanes_dispatch!` macro, used for `linearise`, `grid_table`, `fitted_values`).
+// No unsafe code, except the calls of the AVX2 loops after the CPU was checked for AVX2 (the one
+// `lanes_dispatch!` macro of fit/lanes.rs: the fits' `linearise`, `grid_table`, `fitted_values`,
+// and the material table fit's inner products, material/view_fit/normal.rs).
 #![deny(unsafe_code)]
 
 pub mod atomic;
@@ -20,6 +21,7 @@ pub mod colorimetry;
 pub mod composition;
 pub mod design;
 pub mod error;
+#[macro_use]
 pub mod fit;
 pub mod flakes;
 pub mod fresnel;

@@ -44,6 +44,8 @@ pub(crate) trait Lanes: Real + AddAssign {
     /// (l0 + l1) + (l2 + l3), the fit's fixed order of summing lanes.
     fn sum(self) -> f64;
     fn to_array(self) -> [f64; 4];
+    /// Per lane, `t` where self < `bound`, else `f` (wide's `cmp_lt` and `blend`).
+    fn select_lt(self, bound: Self, t: Self, f: Self) -> Self;
 }
 
 impl Lanes for f64x4 {
@@ -64,6 +66,11 @@ impl Lanes for f64x4 {
     #[inline(always)]
     fn to_array(self) -> [f64; 4] {
         f64x4::to_array(self)
+    }
+    #[inline(always)]
+    fn select_lt(self, bound: f64x4, t: f64x4, f: f64x4) -> f64x4 {
+        use wide::CmpLt;
+        self.cmp_lt(bound).blend(t, f)
     }
 }
 
@@ -136,6 +143,10 @@ impl Lanes for L4 {
     #[inline(always)]
     fn to_array(self) -> [f64; 4] {
         self.0
+    }
+    #[inline(always)]
+    fn select_lt(self, bound: L4, t: L4, f: L4) -> L4 {
+        self.lt(bound).blend(t, f)
     }
 }
 

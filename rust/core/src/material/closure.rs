@@ -2,7 +2,9 @@
 //! check Cycles renders against).
 
 use super::fidelity::FURNACE_NODES;
+use crate::fit::lanes::Lanes;
 use std::f64::consts::PI;
+use wide::f64x4;
 
 /// Cycles' rational approximation of the Beckmann Λ at a = 1/(α tan θ) (0 for a ≥ 1.6).
 #[inline]
@@ -163,24 +165,37 @@ impl BeckmannBatch {
     /// Cycles' Beckmann lobe of roughness α at each of the first `len` lights given to
     /// [`BeckmannBatch::new`].
     pub(super) fn eval(&self, alpha: f64, len: usize) -> Vec<f64> {
-        use wide::{f64x4, CmpLt};
-        let (inv_a, inv_a2) = (f64x4::splat(1.0 / alpha), f64x4::splat(1.0 / (alpha * alpha)));
-        let lambda = |inv_t: f64x4| {
-            let a = inv_t * inv_a;
-            let l = (f64x4::splat(1.0) - f64x4::splat(1.259) * a + f64x4::splat(0.396) * a * a)
-                / (f64x4::splat(3.535) * a + f64x4::splat(2.181) * a * a);
-            a.cmp_lt(f64x4::splat(1.6)).blend(l, f64x4::splat(0.0))
-        };
-        let load = |v: &[f64], k: usize| f64x4::from([v[k], v[k + 1], v[k + 2], v[k + 3]]);
-        let mut out = Vec::with_capacity(self.scale.len());
-        for k in (0..self.scale.len()).step_by(4) {
-            let d = (-load(&self.tan2_h, k) * inv_a2).exp() * load(&self.scale, k) * inv_a2;
-            let g = f64x4::splat(1.0) + lambda(load(&self.inv_tan_i, k)) + lambda(load(&self.inv_tan_o, k));
-            out.extend_from_slice(&(d / g).to_array());
-        }
+        let mut out = beckmann_batch(self, alpha);
         out.truncate(len);
         out
     }
+}
+
+lanes_dispatch! {
+    /// [`BeckmannBatch::eval`] at every (padded) light, four at a time: 256-bit on AVX2, the same
+    /// bits on SSE2 (it took a fifth of a table fit's time).
+    fn beckmann_batch / beckmann_batch_avx2 (b: &BeckmannBatch, alpha: f64) -> Vec<f64> = beckmann_batch_with
+}
+
+#[inline(always)]
+fn beckmann_batch_with<V: Lanes>(b: &BeckmannBatch, alpha: f64) -> Vec<f64> {
+    let s = V::splat;
+    let (inv_a, inv_a2) = (s(1.0 / alpha), s(1.0 / (alpha * alpha)));
+    let lambda = |inv_t: V| {
+        let a = inv_t * inv_a;
+        let l = (s(1.0) - s(1.259) * a + s(0.396) * a * a) / (s(3.535) * a + s(2.181) * a * a);
+        a.select_lt(s(1.6), l, s(0.0))
+    };
+    let load = |v: &[f64]| V::of(&f64x4::from(<[f64; 4]>::try_from(v).expect("four lanes")));
+    let mut out = Vec::with_capacity(b.scale.len());
+    for (((t2, sc), ti), to) in
+        b.tan2_h.chunks_exact(4).zip(b.scale.chunks_exact(4)).zip(b.inv_tan_i.chunks_exact(4)).zip(b.inv_tan_o.chunks_exact(4))
+    {
+        let d = (-load(t2) * inv_a2).exp() * load(sc) * inv_a2;
+        let g = s(1.0) + lambda(load(ti)) + lambda(load(to));
+        out.extend_from_slice(&(d / g).to_array());
+    }
+    out
 }
 
 const ALB_NC: usize = 33;
@@ -262,6 +277,9 @@ mod tests {
             for a in [0.0, 0.4, -0.3] {
                 let batch = BeckmannBatch::new(&lights, wo, a);
                 for alpha in [0.02, 0.15, 0.6] {
+                    // The SSE2 way and the way this CPU takes (AVX2 where it has it): the same bits.
+                    let (sse2, here) = (beckmann_batch_with::<f64x4>(&batch, alpha), beckmann_batch(&batch, alpha));
+                    assert!(sse2.iter().zip(&here).all(|(x, y)| x.to_bits() == y.to_bits()));
                     for (wi, got) in lights.iter().zip(batch.eval(alpha, lights.len())) {
                         let want = beckmann_aniso(*wi, wo, alpha, a);
                         assert!((got - want).abs() <= 1e-12 * (1.0 + want), "view {view}, a {a}, α {alpha}, wi {wi:?}: {got} vs {want}");

@@ -186,12 +186,16 @@ impl ViewFit {
     /// What the table's closures compute at this view angle (`MaterialTable::eval` at a column)
     /// for each of `lobes`' lights.
     fn values(&self, lobes: &Lobes) -> Vec<Rgb> {
-        let set = lobes.set(self.gloss, self.flake, self.broad, self.sharp);
+        let (set, n) = lobes.set(self.gloss, self.flake, self.broad, self.sharp);
         let (g, f, b) = (&set[0].1, &set[1].1, &set[2].1);
         (0..lobes.lights.len())
             .map(|k| {
                 let v = self.cols[0] * g[k] + self.cols[1] * f[k] + self.cols[2] * b[k] + self.cols[3] * (1.0 / PI);
-                set.get(3).map_or(v, |s| v + self.cols[4] * s.1[k])
+                if n == NB - 1 {
+                    v + self.cols[4] * set[3].1[k]
+                } else {
+                    v
+                }
             })
             .collect()
     }
@@ -242,17 +246,21 @@ struct Lobes<'a> {
     wo: [f64; 3],
     geoms: RefCell<Cache<u64, Rc<BeckmannBatch>>>,
     values: RefCell<Cache<Key, Rc<Vec<f64>>>>,
+    albedos: RefCell<Cache<Key, f64>>,
 }
 
 impl<'a> Lobes<'a> {
     fn new(lights: &'a [[f64; 3]], wo: [f64; 3]) -> Lobes<'a> {
-        Lobes { lights, wo, geoms: Default::default(), values: Default::default() }
+        Lobes { lights, wo, geoms: Default::default(), values: Default::default(), albedos: Default::default() }
     }
 
-    /// The lobe's directional albedo ([`beckmann_albedo`]).
+    /// The lobe's directional albedo ([`beckmann_albedo`]), kept per lobe.
     fn albedo(&self, alpha_x: f64, ratio: f64, scale: f64) -> f64 {
-        let (alpha, a) = cycles_alpha(alpha_x, ratio);
-        beckmann_albedo(self.wo[2], (alpha * scale).min(1.0), a)
+        let key = (alpha_x.to_bits(), ratio.to_bits(), scale.to_bits());
+        *self.albedos.borrow_mut().entry(key).or_insert_with(|| {
+            let (alpha, a) = cycles_alpha(alpha_x, ratio);
+            beckmann_albedo(self.wo[2], (alpha * scale).min(1.0), a)
+        })
     }
 
     /// The directional albedos of the gloss lobe, of the flake and broad flake lobes and of the
@@ -268,20 +276,22 @@ impl<'a> Lobes<'a> {
 
     /// The values of a candidate's lobes, in the least squares' order: the gloss lobe, the flake
     /// and broad flake lobes (the broad one `broad` × the flake lobe's roughness, its ratio the
-    /// flake lobe's), and the sharp flake lobe where `sharp` > 0.
-    fn set(&self, gloss: (f64, f64), flake: (f64, f64), broad: f64, sharp: f64) -> Vec<(Key, Rc<Vec<f64>>)> {
-        let mut v = vec![self.get(gloss.0, gloss.1, 1.0), self.get(flake.0, flake.1, 1.0), self.get(flake.0, flake.1, broad)];
+    /// flake lobe's), and the sharp flake lobe where `sharp` > 0 (the count of lobes second).
+    fn set(&self, gloss: (f64, f64), flake: (f64, f64), broad: f64, sharp: f64) -> ([(Key, Rc<Vec<f64>>); NB - 1], usize) {
+        let (g, f, b) = (self.get(gloss.0, gloss.1, 1.0), self.get(flake.0, flake.1, 1.0), self.get(flake.0, flake.1, broad));
         if sharp > 0.0 {
-            v.push(self.get(sharp, 1.0, 1.0));
+            ([g, f, b, self.get(sharp, 1.0, 1.0)], NB - 1)
+        } else {
+            let nil = ((0, 0, 0), Rc::clone(&g.1));
+            ([g, f, b, nil], NB - 2)
         }
-        v
     }
 
     /// The least squares' fit of a candidate's lobes under `normal`: their colours and its cost.
     fn solve(&self, normal: &Normal, gloss: (f64, f64), flake: (f64, f64), broad: f64, sharp: f64) -> ([Rgb; NB], f64) {
-        let set = self.set(gloss, flake, broad, sharp);
-        let fitted: Vec<(Key, &[f64])> = set.iter().map(|(k, v)| (*k, &v[..])).collect();
-        normal.solve(&fitted, || self.albedos(gloss, flake, broad, sharp))
+        let (set, n) = self.set(gloss, flake, broad, sharp);
+        let fitted: [(Key, &[f64]); NB - 1] = std::array::from_fn(|i| (set[i].0, &set[i].1[..]));
+        normal.solve(&fitted[..n], || self.albedos(gloss, flake, broad, sharp))
     }
 
     fn get(&self, alpha_x: f64, ratio: f64, scale: f64) -> (Key, Rc<Vec<f64>>) {
