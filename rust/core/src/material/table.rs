@@ -6,6 +6,7 @@ use super::view_fit::{fit_view, ViewFit};
 use crate::model::Effective;
 use crate::rgb::Rgb;
 use std::f64::consts::PI;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// View angles of the table: cos ϑ = k/(TABLE_COLUMNS − 1), k = 0 … TABLE_COLUMNS − 1.
 pub const TABLE_COLUMNS: usize = 32;
@@ -101,7 +102,7 @@ pub enum GlossShape {
 
 /// Fits the material's table to a paint's model: each view angle's closures, the gloss lobe
 /// round or mirror-centred and the rest of the fit as `view_fit` describes, whichever is nearer
-/// the model at that view angle in ΔE00; the view angles on two threads.
+/// the model at that view angle in ΔE00; the view angles on a thread per core.
 pub fn fit_table(p: &Effective) -> MaterialTable {
     fit_columns(p, &[GlossShape::Round, GlossShape::MirrorCentred])
 }
@@ -112,14 +113,30 @@ pub fn fit_table_with(p: &Effective, shape: GlossShape) -> MaterialTable {
 }
 
 fn fit_columns(p: &Effective, shapes: &[GlossShape]) -> MaterialTable {
-    // The odd view angles on a second thread, the even ones here: grazing and steep views cost
-    // differently (how many probes lie above the horizon), so the two halves would not.
-    let fits: Vec<ViewFit> = std::thread::scope(|scope| {
-        let other = scope.spawn(move || (1..TABLE_COLUMNS).step_by(2).map(|k| fit_view(p, column_cos(k), shapes)).collect::<Vec<_>>());
-        let even: Vec<ViewFit> = (0..TABLE_COLUMNS).step_by(2).map(|k| fit_view(p, column_cos(k), shapes)).collect();
-        let odd = other.join().expect("the table's second thread");
-        even.into_iter().zip(odd).flat_map(|(a, b)| [a, b]).collect()
+    // Each view angle is a fit of its own: the columns handed out one at a time to a thread per
+    // core, so that grazing and steep views (which cost differently: how many probes lie above
+    // the horizon) balance. Every column is fitted the same way on any thread: the same table.
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, TABLE_COLUMNS);
+    let next = AtomicUsize::new(0);
+    let work = || {
+        let mut done = Vec::new();
+        loop {
+            let k = next.fetch_add(1, Ordering::Relaxed);
+            if k >= TABLE_COLUMNS {
+                return done;
+            }
+            done.push((k, fit_view(p, column_cos(k), shapes)));
+        }
+    };
+    let mut fits: Vec<Option<ViewFit>> = vec![None; TABLE_COLUMNS];
+    std::thread::scope(|scope| {
+        let others: Vec<_> = (1..threads).map(|_| scope.spawn(work)).collect();
+        let here = work();
+        for (k, fit) in here.into_iter().chain(others.into_iter().flat_map(|t| t.join().expect("a thread of the table's fit"))) {
+            fits[k] = Some(fit);
+        }
     });
+    let fits: Vec<ViewFit> = fits.into_iter().map(|f| f.expect("every view angle fitted")).collect();
     MaterialTable {
         gloss: fits.iter().map(|f| f.cols[0]).collect(),
         flake: fits.iter().map(|f| f.cols[1]).collect(),
