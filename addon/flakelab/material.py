@@ -427,7 +427,7 @@ def set_sparkle(mat, sparkle, on):
     for grp in _group_nodes(mat):
         for sock in grp.inputs:
             if sock.name in values:
-                sock.default_value = values[sock.name]
+                _set_input(sock, values[sock.name])
 
 
 def set_sparkle_on(mat, on):
@@ -435,7 +435,14 @@ def set_sparkle_on(mat, on):
     for grp in _group_nodes(mat):
         for sock in grp.inputs:
             if sock.name == "Sparkle":
-                sock.default_value = 1.0 if on and mat.get("flakelab_sparkle_ok") == 1 else 0.0
+                _set_input(sock, 1.0 if on and mat.get("flakelab_sparkle_ok") == 1 else 0.0)
+
+
+def _set_input(sock, value):
+    """Sets a float input where its value changes: each write tags the material for a redraw
+    (a tenth of a millisecond each; a slider move mostly leaves the sparkle as it was)."""
+    if sock.default_value != float(np.float32(value)):
+        sock.default_value = value
 
 
 #: Glint parameters that draw nothing (a paint without a composition has no flakes to sparkle).
