@@ -39,8 +39,9 @@ def test_the_core_traces_the_pass_cycles_renders(tmp_path):
     inner paint, positions agree to 1e-4 m (measured median 2.7e-5), normals to 0.02 (4.4e-4),
     each area light's irradiance summed over the paint to 2 % (measured within 1.1 %), and the
     total irradiance per pixel to 1 % in the median (0.997) and 5 % at p5 and p95 (0.973, 1.021:
-    Cycles' own noise). The backdrop is Lambertian (README "Exact preview"): the floor is 11 %
-    darker than Cycles' (its gloss and the bounced light), tested within 20 %."""
+    Cycles' own noise). The floor, a Principled BSDF (roughness 0.8), is its base colour under a
+    GGX specular layer (README "Exact preview"): in the median within 5 % of Cycles' (measured
+    1.006; 0.874 while the backdrop was Lambertian, its gloss left out)."""
     preview = addon("preview")
     scene, mat, built = _default_scene("silver-metallic")
     cam = built["cameras"]["three_quarter"]
@@ -78,7 +79,7 @@ def test_the_core_traces_the_pass_cycles_renders(tmp_path):
           f"(p5 {np.percentile(r, 5):.3f}, p95 {np.percentile(r, 95):.3f}), backdrop {back:.3f}")
     assert np.median(dp) < 1e-4 and np.median(dn) < 0.02
     assert abs(np.median(r) - 1) < 0.01 and np.percentile(r, 5) > 0.95 and np.percentile(r, 95) < 1.05
-    assert 0.8 < back < 1.0
+    assert 0.95 < back < 1.05
 
 
 def test_a_rig_the_core_does_not_light_goes_to_cycles(tmp_path):

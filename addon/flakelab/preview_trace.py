@@ -110,27 +110,32 @@ def frame(scene, camera, size):
             "clip_start": float(d.clip_start), "clip_end": float(d.clip_end)}
 
 
-def _albedo(mat):
-    """A backdrop surface's base colour: its Principled or Diffuse BSDF's colour where it is not
-    textured, else the material's viewport colour; 0.8 grey without a material (Cycles' default)."""
+def _backdrop(mat):
+    """A backdrop surface as the core shades it: its Principled or Diffuse BSDF's colour where it
+    is not textured, else the material's viewport colour (0.8 grey without a material, Cycles'
+    default), and a Principled BSDF's specular inputs where none of them is textured."""
     if mat is None:
-        return [0.8, 0.8, 0.8]
+        return {"paint": False, "albedo": [0.8, 0.8, 0.8]}
     # Blender 5 always uses a material's nodes (and warns that `use_nodes` goes away).
     uses_nodes = bpy.app.version >= (5, 0, 0) or mat.use_nodes
     nt = mat.node_tree if uses_nodes else None
     for n in (nt.nodes if nt is not None else []):
         if n.bl_idname in {"ShaderNodeBsdfPrincipled", "ShaderNodeBsdfDiffuse"}:
             sock = n.inputs["Base Color" if n.bl_idname == "ShaderNodeBsdfPrincipled" else "Color"]
-            if not sock.is_linked:
-                return list(sock.default_value[:3])
-            break
-    return list(mat.diffuse_color[:3])
+            if sock.is_linked:
+                break
+            out = {"paint": False, "albedo": list(sock.default_value[:3])}
+            spec = [n.inputs.get(name) for name in ("Roughness", "IOR", "Specular IOR Level")]
+            if n.bl_idname == "ShaderNodeBsdfPrincipled" and all(s is not None and not s.is_linked for s in spec):
+                out["specular"] = {"roughness": spec[0].default_value, "ior": spec[1].default_value, "ior_level": spec[2].default_value}
+            return out
+    return {"paint": False, "albedo": list(mat.diffuse_color[:3])}
 
 
 def triangles(scene, paint_material):
     """Every render-visible surface of `scene` as triangles (instances included): world-space
     corners and shading normals (nine float32 per triangle each), per triangle its surface
-    index (uint32), and the surfaces (paint, or a backdrop colour per material)."""
+    index (uint32), and the surfaces (paint, or a backdrop per material: `_backdrop`)."""
     depsgraph = bpy.context.evaluated_depsgraph_get()
     surfaces = [{"paint": True, "albedo": [0.0, 0.0, 0.0]}]
     by_material = {}
@@ -169,7 +174,7 @@ def triangles(scene, paint_material):
                 key = mat.original.name if mat is not None else None
                 if key not in by_material:
                     by_material[key] = len(surfaces)
-                    surfaces.append({"paint": False, "albedo": _albedo(mat)})
+                    surfaces.append(_backdrop(mat))
                 ids.append(by_material[key])
             verts.append(p.astype(np.float32).ravel())
             norms.append(n.astype(np.float32).ravel())

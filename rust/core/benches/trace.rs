@@ -8,7 +8,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use flakelab_core::preview::envmap::median_cut;
 use flakelab_core::preview::gbuffer::{Camera, Light, Meta, FORMAT};
-use flakelab_core::preview::trace::{trace, Frame, Setup, Source, Surface};
+use flakelab_core::preview::trace::{trace, Frame, Setup, Source, Specular, Surface};
 use std::f64::consts::PI;
 use std::hint::black_box;
 
@@ -88,7 +88,10 @@ fn setup(eye: [f64; 3], w: usize, h: usize) -> (Setup, Meta) {
         clip_start: 0.1,
         clip_end: 1000.0,
     };
-    let objects = vec![Surface { paint: true, albedo: [0.0; 3] }, Surface { paint: false, albedo: [0.18; 3] }];
+    let objects = vec![
+        Surface { paint: true, albedo: [0.0; 3], specular: None },
+        Surface { paint: false, albedo: [0.18; 3], specular: Some(Specular { roughness: 0.8, ior: 1.5, ior_level: 0.5 }) },
+    ];
     let setup = Setup {
         frame,
         sources,

@@ -22,11 +22,13 @@
 //! What noise a penumbra has is then filtered: each light's unshadowed share is averaged over the
 //! pixel's neighbours on the same surface (`trace/denoise.rs`), as a shadow denoiser does.
 //!
-//! Deviation from a Cycles pass, named: the backdrop (every pixel or part of a pixel that is not
-//! paint) is Lambertian — the surface's base colour under the same lights and shadows, the
-//! world's colour where nothing is hit. The floor's faint gloss and the light the paint bounces
-//! onto it, which a Cycles backdrop has, are not in it; the paint itself is shaded exactly.
+//! The backdrop (every pixel or part of a pixel that is not paint): a surface's base colour and,
+//! for a Principled BSDF, its specular layer under the same lights and shadows
+//! (`trace/backdrop.rs`), the world's colour where nothing is hit. Deviation from a Cycles pass,
+//! named: the light the paint bounces onto the floor is not in it (on the default scene it moved
+//! the floor's median by under 1 %); the paint itself is shaded exactly.
 
+mod backdrop;
 mod bvh;
 mod denoise;
 mod lights;
@@ -62,12 +64,24 @@ pub struct Frame {
     pub clip_end: f64,
 }
 
-/// What an object is: paint, or a backdrop surface of a base colour.
+/// What an object is: paint, or a backdrop surface of a base colour and, for a Principled BSDF,
+/// its specular layer (`trace/backdrop.rs`); without `specular`, Lambertian.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Surface {
     pub paint: bool,
     pub albedo: [f64; 3],
+    #[serde(default)]
+    pub specular: Option<Specular>,
+}
+
+/// A Principled BSDF's specular inputs: Roughness, IOR and Specular IOR Level.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Specular {
+    pub roughness: f64,
+    pub ior: f64,
+    pub ior_level: f64,
 }
 
 /// The tracer's settings and scene description (JSON from the add-on).
@@ -126,6 +140,8 @@ struct Scene<'a> {
     normals: &'a [[f32; 3]],
     objects: &'a [u32],
     surfaces: &'a [Surface],
+    /// Per surface, its specular layer (a backdrop's Principled BSDF).
+    layers: Vec<Option<backdrop::Layer>>,
     lights: Vec<Prepared>,
     env: Option<Environment<'a>>,
     /// The world prefiltered for the gloss, where the setup names environment lights.
@@ -262,7 +278,7 @@ impl Scene<'_> {
         let aa = if full { setup.aa.max(1) } else { 1 };
         let mut rng = SplitMix64(((y as u64) << 32 | x as u64) ^ 0x5EED_F1A4_E1AB);
         let centre = (aa * aa) / 2;
-        let (mut paint, mut surface): (Option<(usize, Point)>, Option<(usize, Point)>) = (None, None);
+        let (mut paint, mut surface): (Option<(usize, Point)>, Option<(usize, Point, V3)>) = (None, None);
         let (mut n_paint, mut n_surface) = (0usize, 0usize);
         let mut sky = [0.0; 3];
         for j in 0..aa {
@@ -279,8 +295,8 @@ impl Scene<'_> {
                     }
                     Some(pt) => {
                         n_surface += 1;
-                        if surface.as_ref().is_none_or(|(k, _)| dist < *k) {
-                            surface = Some((dist, pt));
+                        if surface.as_ref().is_none_or(|(k, _, _)| dist < *k) {
+                            surface = Some((dist, pt, d));
                         }
                     }
                     None => sky = add(sky, self.background(d)),
@@ -290,17 +306,10 @@ impl Scene<'_> {
         let total = (aa * aa) as f64;
         let mut px = Pixel::default();
         let backdrop = scale(sky, 1.0 / total);
-        if let Some((_, pt)) = &surface {
-            let albedo = self.surfaces[pt.object].albedo;
-            let (mut e0, mut e) = ([0.0; 3], [0.0; 3]);
-            self.lighting(pt, setup.sun_samples, setup.area_samples, &mut rng, |_, l0, v| {
-                e0 = add(e0, l0);
-                e = add(e, scale(l0, v));
-            });
-            let lambert = scale([albedo[0] * e0[0], albedo[1] * e0[1], albedo[2] * e0[2]], n_surface as f64 / (PI * total));
-            let share = if Rgb(e0).luminance() > 0.0 { Rgb(e).luminance() / Rgb(e0).luminance() } else { 0.0 };
+        if let Some((_, pt, d)) = &surface {
+            let (lit, share) = self.backdrop_light(pt, *d, &mut rng);
             px.surface = Some((f32s(pt.p), f32s(pt.n)));
-            px.surface_lit = (f32s(lambert), share as f32);
+            px.surface_lit = (f32s(scale(lit, n_surface as f64 / total)), share as f32);
         }
         px.backdrop = f32s(backdrop);
         if let Some((_, pt)) = &paint {
@@ -390,6 +399,17 @@ pub fn trace(
     }) {
         return Err(param("lights", "a light with a position, direction, size or strength that is not finite".into()));
     }
+    if let Some((k, _)) = setup.objects.iter().enumerate().find(|(_, o)| {
+        !o.albedo.iter().all(|c| c.is_finite())
+            || o.specular.as_ref().is_some_and(|s| {
+                !((0.0..=1.0).contains(&s.roughness) && s.ior > 0.0 && s.ior.is_finite() && s.ior_level >= 0.0 && s.ior_level.is_finite())
+            })
+    }) {
+        return Err(param(
+            "objects",
+            format!("object {k}: a colour that is not finite, or a roughness outside 0–1, an IOR not above 0 or a specular level below 0"),
+        ));
+    }
     if let Some(&k) = setup.environment_lights.iter().find(|&&k| k >= setup.sources.len()) {
         return Err(param("lights", format!("environment light {k} of {} sources", setup.sources.len())));
     }
@@ -415,6 +435,7 @@ pub fn trace(
         normals,
         objects,
         surfaces: &setup.objects,
+        layers: setup.objects.iter().map(|s| s.specular.as_ref().and_then(backdrop::Layer::new)).collect(),
         lights: setup.sources.iter().map(Prepared::new).collect(),
         env,
         prefiltered,

@@ -254,6 +254,23 @@ fn grid_first(k: usize) -> [usize; 4] {
 }
 
 impl Prepared {
+    /// The direction from `p` towards the light's centre.
+    pub(super) fn direction(&self, p: V3) -> V3 {
+        match self {
+            Prepared::Area { centre, .. } => unit(sub(*centre, p)),
+            Prepared::Point { position, .. } => unit(sub(*position, p)),
+            Prepared::Sun { direction, .. } => *direction,
+        }
+    }
+
+    /// A sun's solid angle 2π(1 − cos α) and strength; None for another light.
+    pub(super) fn region(&self) -> Option<(f64, V3)> {
+        match self {
+            Prepared::Sun { half_angle, strength, .. } => Some((2.0 * PI * (1.0 - half_angle.cos()), *strength)),
+            _ => None,
+        }
+    }
+
     /// E₀, the light's irradiance (RGB) at `p` with shading normal `ns`, unshadowed.
     pub(super) fn unshadowed(&self, p: V3, ns: V3) -> V3 {
         match self {

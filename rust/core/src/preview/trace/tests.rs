@@ -143,7 +143,7 @@ fn a_flat_panel_under_an_area_light_a_sun_and_a_point_light() {
             strength: [50.0; 3],
         },
     ];
-    let s = setup(sources, vec![Surface { paint: true, albedo: [0.5; 3] }]);
+    let s = setup(sources, vec![Surface { paint: true, albedo: [0.5; 3], specular: None }]);
     let g = trace(meta(4), &s, &v, &n, &objects, None, 2).unwrap();
     // Pixel (10, 10)'s centre ray lands at (0.05, −0.05).
     let i = pixel(10, 10);
@@ -178,9 +178,9 @@ fn shadows_coverage_backdrop_and_sky() {
     let s = setup(
         vec![Source::Sun { direction: [0.0, 0.0, 1.0], angle: 0.0, strength: [2.0, 2.0, 2.0] }],
         vec![
-            Surface { paint: true, albedo: [0.0; 3] },
-            Surface { paint: false, albedo: [0.5, 0.5, 0.5] },
-            Surface { paint: false, albedo: [0.0; 3] },
+            Surface { paint: true, albedo: [0.0; 3], specular: None },
+            Surface { paint: false, albedo: [0.5, 0.5, 0.5], specular: None },
+            Surface { paint: false, albedo: [0.0; 3], specular: None },
         ],
     );
     let mut s = s;
@@ -220,7 +220,7 @@ fn a_penumbra_lies_between_light_and_shadow() {
             ellipse: false,
             strength: [1.0; 3],
         }],
-        vec![Surface { paint: true, albedo: [0.0; 3] }, Surface { paint: false, albedo: [0.0; 3] }],
+        vec![Surface { paint: true, albedo: [0.0; 3], specular: None }, Surface { paint: false, albedo: [0.0; 3], specular: None }],
     );
     s.frame.top_left[2] = 0.4;
     s.area_samples = 64;
@@ -245,7 +245,7 @@ fn the_sky_is_the_environment_image_in_cycles_mapping() {
     let (bx, by) = (5, 6);
     px[(by * w + bx) * 3] = 7.0;
     let d = equirect_direction(bx as f64 + 0.5, by as f64 + 0.5, w, h);
-    let s = setup(vec![], vec![Surface { paint: true, albedo: [0.0; 3] }]);
+    let s = setup(vec![], vec![Surface { paint: true, albedo: [0.0; 3], specular: None }]);
     let env = Environment { pixels: &px, width: w, height: h, channels: 3 };
     let scene = Scene {
         bvh: Bvh::new(&[]),
@@ -253,6 +253,7 @@ fn the_sky_is_the_environment_image_in_cycles_mapping() {
         normals: &[],
         objects: &[],
         surfaces: &s.objects,
+        layers: vec![None],
         lights: vec![],
         env: Some(env),
         prefiltered: None,
@@ -276,7 +277,7 @@ fn the_sky_is_the_environment_image_in_cycles_mapping() {
 fn bad_scenes_are_refused_with_the_reason() {
     let (mut v, mut n) = (Vec::new(), Vec::new());
     quad(-1.0, 1.0, -1.0, 1.0, 0.0, &mut v, &mut n);
-    let s = setup(vec![], vec![Surface { paint: true, albedo: [0.0; 3] }]);
+    let s = setup(vec![], vec![Surface { paint: true, albedo: [0.0; 3], specular: None }]);
     let err = |r: Result<GBuffer>| r.err().map(|e| e.to_string()).unwrap_or_default();
     assert!(err(trace(meta(0), &s, &v, &n, &[0, 3], None, 1)).contains("names object 3"));
     assert!(err(trace(meta(0), &s, &v[..5], &n, &[0, 0], None, 1)).contains("for 2 triangles"));
@@ -294,7 +295,7 @@ fn bad_scenes_are_refused_with_the_reason() {
 fn a_scene_without_lights_shows_its_sky_and_unlit_paint() {
     let (mut v, mut n) = (Vec::new(), Vec::new());
     quad(-1.0, 0.0, -1.0, 1.0, 0.0, &mut v, &mut n);
-    let s = setup(vec![], vec![Surface { paint: true, albedo: [0.0; 3] }]);
+    let s = setup(vec![], vec![Surface { paint: true, albedo: [0.0; 3], specular: None }]);
     let g = trace(meta(0), &s, &v, &n, &[0, 0], None, 2).unwrap();
     assert_eq!((g.mask[pixel(5, 5)], g.irradiance.len()), (1.0, 0));
     assert_eq!(g.backdrop[pixel(15, 5)], [0.1, 0.2, 0.3]);
@@ -311,7 +312,7 @@ fn the_environment_s_reflection_is_the_world_where_the_mirror_direction_is_open(
     let objects = vec![0u32, 0, 1, 1];
     let mut s = setup(
         vec![Source::Sun { direction: [0.0, 0.0, 1.0], angle: 0.5, strength: [1.0; 3] }],
-        vec![Surface { paint: true, albedo: [0.5; 3] }, Surface { paint: false, albedo: [0.5; 3] }],
+        vec![Surface { paint: true, albedo: [0.5; 3], specular: None }, Surface { paint: false, albedo: [0.5; 3], specular: None }],
     );
     s.environment_lights = vec![0];
     let g = trace(meta(1), &s, &v[..6], &n[..6], &objects[..2], None, 2).unwrap();
