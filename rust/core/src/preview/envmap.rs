@@ -1,8 +1,8 @@
 //! An environment map importance-sampled into a fixed set of distant lights: median cut
 //! [Debevec2005] on the equirectangular image in Cycles' mapping, each region's energy split at
 //! its median along its longer angular side until there are `k` regions. Each region becomes a
-//! light at its energy centroid carrying its irradiance ∫ L dω (normal incidence, RGB) and its
-//! solid angle, so a uniform sky gives `k` lights of equal solid angle.
+//! light at its energy centroid carrying its irradiance ∫ L (ω·d) dω (normal incidence to the
+//! centroid d, RGB) and its solid angle, so a uniform sky gives `k` lights of equal solid angle.
 
 use crate::error::{Error, Result};
 use crate::rgb::Rgb;
@@ -49,7 +49,8 @@ pub fn upward_irradiance(rgb: &[f32], w: usize, h: usize, channels: usize) -> Re
 pub struct EnvLight {
     /// Unit vector towards the light (world, z up).
     pub direction: [f64; 3],
-    /// ∫ L dω over the region (RGB): the irradiance it gives a surface facing it.
+    /// ∫ L (ω·d) dω over the region (RGB), d the light's direction: the irradiance it gives a
+    /// surface facing it.
     pub irradiance: [f64; 3],
     /// The region's solid angle (sr).
     pub solid_angle: f64,
@@ -133,13 +134,12 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
     Ok(regions
         .iter()
         .map(|r| {
-            let (mut e, mut omega, mut c) = ([0.0; 3], 0.0, [0.0; 3]);
+            let (mut omega, mut c) = (0.0, [0.0; 3]);
             for y in r.2..r.3 {
                 for x in r.0..r.1 {
                     let i = y * w + x;
                     let d = equirect_direction(x as f64 + 0.5, y as f64 + 0.5, w, h);
                     for j in 0..3 {
-                        e[j] += energy[i][j];
                         c[j] += d[j] * lum[i];
                     }
                     omega += d_omega(y);
@@ -148,7 +148,21 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
             let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
             let direction =
                 if n > 0.0 { c.map(|v| v / n) } else { equirect_direction(0.5 * (r.0 + r.1) as f64, 0.5 * (r.2 + r.3) as f64, w, h) };
-            EnvLight { direction, irradiance: e, solid_angle: omega }
+            // The irradiance at normal incidence to the centroid, ∫ L (ω·d) dω: a surface whose
+            // horizon the region lies above gets ∫ L (ω·n) dω = that × cos θ exactly, as from a
+            // sun of that strength (∫ L dω, used before, lit a floor under a uniform world 10 %
+            // brighter than Cycles, which samples the world itself, with 16 regions).
+            let mut irradiance = [0.0; 3];
+            for y in r.2..r.3 {
+                for x in r.0..r.1 {
+                    let d = equirect_direction(x as f64 + 0.5, y as f64 + 0.5, w, h);
+                    let cos = (d[0] * direction[0] + d[1] * direction[1] + d[2] * direction[2]).max(0.0);
+                    for j in 0..3 {
+                        irradiance[j] += energy[y * w + x][j] * cos;
+                    }
+                }
+            }
+            EnvLight { direction, irradiance, solid_angle: omega }
         })
         .collect())
 }
@@ -218,8 +232,14 @@ mod tests {
         for l in &lights {
             // Cuts fall between pixels: equal to a few per cent.
             assert!((l.solid_angle - 4.0 * PI / 16.0).abs() < 0.05 * 4.0 * PI / 16.0, "{}", l.solid_angle);
-            assert!((l.irradiance[0] - 0.5 * l.solid_angle).abs() < 1e-9);
+            // ∫ L (ω·d) dω of a region of a few tenths of a steradian: a few per cent under ∫ L dω.
+            assert!(l.irradiance[0] < 0.5 * l.solid_angle && l.irradiance[0] > 0.85 * 0.5 * l.solid_angle, "{l:?}");
         }
+        // The lights as suns light a floor as the sky does, π L (the pixel-by-pixel integral;
+        // no region straddles the horizon), where ∫ L dω per light lit it 10 % brighter.
+        let floor: f64 = lights.iter().map(|l| l.irradiance[0] * l.direction[2].max(0.0)).sum();
+        let sky = upward_irradiance(&px, w, h, 3).unwrap();
+        assert!((floor - sky).abs() < 1e-4 * sky, "the suns {floor}, the sky {sky}");
         // The energy centroids of a uniform sky are spread over both hemispheres evenly.
         let mean_z: f64 = lights.iter().map(|l| l.direction[2]).sum::<f64>() / 16.0;
         assert!(mean_z.abs() < 0.05, "{mean_z}");

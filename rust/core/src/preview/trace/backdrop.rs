@@ -139,19 +139,20 @@ impl Scene<'_> {
         let layer = self.layers[pt.object].as_ref();
         let base = scale(self.surfaces[pt.object].albedo, (1.0 - layer.map_or(0.0, |l| l.albedo(dot(view, pt.n)))) / PI);
         // The environment's regions are too large for the layer's lobe at a grazing view to be
-        // read at their centres: their reflection is E_s(cos ϑ_o) times their radiance averaged
-        // with the lobe's weights f Ω cos ϑ (exact under a uniform world; read at the centres,
-        // the default floor came out up to 1.4× Cycles' towards the horizon).
+        // read at their centres: their reflection is E_s(cos ϑ_o) times their radiance
+        // L = S / (π sin²α) averaged with the lobe's weights f · E₀ / L (exact under a uniform
+        // world; read at the centres, the default floor came out up to 1.4× Cycles' towards the
+        // horizon).
         let (mut e0, mut e) = ([0.0; 3], [0.0; 3]);
         let (mut env0, mut env, mut weight) = ([0.0; 3], [0.0; 3], 0.0);
         self.lighting(pt, setup.sun_samples, setup.area_samples, rng, |k, l0, v| {
             let f = layer.map_or(0.0, |l| l.brdf(self.lights[k].direction(pt.p), view, pt.n));
             let region = if f > 0.0 && setup.environment_lights.contains(&k) { self.lights[k].region() } else { None };
             let reflected: V3 = match region {
-                Some((omega, strength)) => {
+                Some((per_radiance, strength)) => {
                     let s = Rgb(strength).luminance();
                     if s > 0.0 {
-                        weight += f * omega * Rgb(l0).luminance() / s;
+                        weight += f * per_radiance * Rgb(l0).luminance() / s;
                     }
                     env0 = add(env0, scale(l0, f));
                     env = add(env, scale(l0, f * v));

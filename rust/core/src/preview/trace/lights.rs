@@ -263,10 +263,10 @@ impl Prepared {
         }
     }
 
-    /// A sun's solid angle 2π(1 − cos α) and strength; None for another light.
+    /// A sun's π sin²α (its strength over its radiance) and strength; None for another light.
     pub(super) fn region(&self) -> Option<(f64, V3)> {
         match self {
-            Prepared::Sun { half_angle, strength, .. } => Some((2.0 * PI * (1.0 - half_angle.cos()), *strength)),
+            Prepared::Sun { half_angle, strength, .. } => Some((PI * half_angle.sin().powi(2), *strength)),
             _ => None,
         }
     }

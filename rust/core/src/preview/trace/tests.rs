@@ -337,3 +337,29 @@ fn the_environment_s_reflection_is_the_world_where_the_mirror_direction_is_open(
     s.environment_lights.clear();
     assert!(trace(meta(1), &s, &v, &n, &objects, None, 2).unwrap().env.is_none());
 }
+
+/// The white furnace: a white floor under its specular layer (the default floor's: roughness
+/// 0.8, IOR 1.5, level ½) lit by a uniform world of radiance L (one environment region, a cap of
+/// 89° about the zenith) reflects L: what the layer reflects, E_s, the base below it does not.
+/// (to the 3e-4 of the hemisphere the cap leaves out: the base sees S/π = L sin²89°). Without the
+/// layer, the same floor of colour 0.5 reflects 0.5 S/π.
+#[test]
+fn a_white_floor_under_its_gloss_reflects_a_uniform_world() {
+    let (mut v, mut n) = (Vec::new(), Vec::new());
+    quad(-1.0, 1.0, -1.0, 1.0, 0.0, &mut v, &mut n);
+    let (alpha, strength) = (89f64.to_radians(), 2.0);
+    let radiance = strength / (PI * alpha.sin().powi(2));
+    let sources = vec![Source::Sun { direction: [0.0, 0.0, 1.0], angle: 2.0 * alpha, strength: [strength; 3] }];
+    let gloss = Specular { roughness: 0.8, ior: 1.5, ior_level: 0.5 };
+    for (albedo, specular, want) in [(1.0, Some(gloss), radiance), (0.5, None, 0.5 * strength / PI)] {
+        let objects =
+            vec![Surface { paint: true, albedo: [0.0; 3], specular: None }, Surface { paint: false, albedo: [albedo; 3], specular }];
+        let mut s = setup(sources.clone(), objects);
+        s.environment_lights = vec![0];
+        let g = trace(meta(1), &s, &v, &n, &[1, 1], None, 1).unwrap();
+        for p in [pixel(3, 4), pixel(10, 10), pixel(17, 12)] {
+            let got = g.backdrop[p][1] as f64;
+            assert!((got - want).abs() < 4e-4 * want, "albedo {albedo}: {got} vs {want}");
+        }
+    }
+}
