@@ -1,8 +1,8 @@
 """Benchmark: the exact preview against Cycles on the default scene's four views under an
 environment (default `studio`, the panel's), per preset: ΔE00 median / p95 over the inner paint
 pixels, over the silhouette pixels (the mask's 0.5: paint and backdrop share the pixel), and the
-backdrop's luminance against Cycles' (the preview's backdrop is Lambertian, README "Exact
-preview"). Cycles renders the same view and lights with direct light only, sparkle off, no
+backdrop's luminance against Cycles' (the preview's backdrop: each surface's base colour and a
+Principled BSDF's specular layer, README "Exact preview"). Cycles renders the same view and lights with direct light only, sparkle off, no
 denoiser, and a box filter one pixel wide, so that a silhouette pixel is the area average the
 preview's coverage stands for. The inner pixels' difference split as in
 `test_preview.py`: lighting (Cycles against the G-buffer shaded with the Cycles material's own

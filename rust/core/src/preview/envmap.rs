@@ -1,6 +1,7 @@
 //! An environment map importance-sampled into a fixed set of distant lights: median cut
-//! [Debevec2005] on the equirectangular image in Cycles' mapping, each region's energy split at
-//! its median along its longer angular side until there are `k` regions. Each region becomes a
+//! [Debevec2005] on the equirectangular image in Cycles' mapping, cut at the horizon first, then
+//! each region's energy split at its median along its longer angular side until there are `k`
+//! regions. Each region becomes a
 //! light at its energy centroid carrying its irradiance ∫ L (ω·d) dω (normal incidence to the
 //! centroid d, RGB) and its solid angle, so a uniform sky gives `k` lights of equal solid angle.
 
@@ -105,7 +106,11 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
     let sum = |r: &(usize, usize, usize, usize)| -> f64 {
         (r.2..r.3).flat_map(|y| (r.0..r.1).map(move |x| (x, y))).map(|(x, y)| lum[y * w + x]).sum()
     };
-    let mut regions = vec![(0usize, w, 0usize, h)];
+    // The two hemispheres first: a region across the horizon, lit as a cap about its centroid,
+    // put the light of its upper part below the horizon and the lower part's above it — under a
+    // floor at the horizon (the default scene's) that dimmed a tilted surface by up to a quarter
+    // of what the world gives it (the studio HDRI, regions of 1–2 sr).
+    let mut regions = if k >= 2 && h >= 2 { vec![(0usize, w, 0usize, h / 2), (0, w, h / 2, h)] } else { vec![(0usize, w, 0usize, h)] };
     while regions.len() < k {
         let (idx, _) = regions
             .iter()
