@@ -44,6 +44,22 @@ pub fn half_diff(theta_h: f64, theta_d: f64, phi_d: f64) -> ([f64; 3], [f64; 3])
     (wi, wo)
 }
 
+/// ∫ f(ω) dω over the upper hemisphere (z ≥ 0) by the midpoint rule, uniform in cos θ (`nc`
+/// nodes) and φ (`np`): a reference for the tests' lobe integrals.
+#[cfg(test)]
+pub(crate) fn hemisphere_midpoint(nc: usize, np: usize, mut f: impl FnMut([f64; 3]) -> f64) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..nc {
+        let c = (i as f64 + 0.5) / nc as f64;
+        let s = (1.0 - c * c).sqrt();
+        for j in 0..np {
+            let ph = 2.0 * std::f64::consts::PI * (j as f64 + 0.5) / np as f64;
+            sum += f([s * ph.cos(), s * ph.sin(), c]);
+        }
+    }
+    sum * 2.0 * std::f64::consts::PI / (nc * np) as f64
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -299,17 +299,7 @@ mod tests {
         {
             let v = view.to_radians();
             let wo = [v.sin(), 0.0, v.cos()];
-            let (nc, np) = (1200, 720);
-            let mut want = 0.0;
-            for i in 0..nc {
-                let c = (i as f64 + 0.5) / nc as f64;
-                let s = (1.0 - c * c).sqrt();
-                for j in 0..np {
-                    let ph = 2.0 * PI * (j as f64 + 0.5) / np as f64;
-                    want += beckmann_aniso([s * ph.cos(), s * ph.sin(), c], wo, alpha, a) * c;
-                }
-            }
-            want *= 2.0 * PI / (nc * np) as f64;
+            let want = crate::geometry::hemisphere_midpoint(1200, 720, |wi| beckmann_aniso(wi, wo, alpha, a) * wi[2]);
             let got = beckmann_albedo(v.cos(), alpha, a);
             assert!((got - want).abs() < 0.01 * want + 2e-3, "view {view}, α {alpha}, a {a}: table {got:.4}, quadrature {want:.4}");
         }

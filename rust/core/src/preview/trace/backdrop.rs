@@ -12,6 +12,7 @@
 
 use super::lights::{add, dot, scale, unit, V3};
 use super::{Point, Scene, Specular};
+use crate::fresnel::fresnel;
 use crate::random::SplitMix64;
 use crate::rgb::Rgb;
 use std::f64::consts::PI;
@@ -27,19 +28,6 @@ pub(super) struct Layer {
     eta: f64,
     /// E_s(cos ϑ_o) at [`NODES`] view cosines.
     albedo: Vec<f64>,
-}
-
-/// The dielectric Fresnel reflectance of unpolarised light at cos θ (relative index η > 1).
-fn fresnel(cos: f64, eta: f64) -> f64 {
-    let c = cos.abs();
-    let g2 = eta * eta - 1.0 + c * c;
-    if g2 <= 0.0 {
-        return 1.0;
-    }
-    let g = g2.sqrt();
-    let a = (g - c) / (g + c);
-    let b = (c * (g + c) - 1.0) / (c * (g - c) + 1.0);
-    0.5 * a * a * (1.0 + b * b)
 }
 
 impl Layer {
@@ -188,17 +176,7 @@ mod tests {
         for (r, ior, cos_o) in [(0.8, 1.5, 1.0), (0.8, 1.5, 0.3), (0.5, 1.5, 0.7), (0.9, 1.33, 0.15), (0.6, 2.0, 0.5)] {
             let l = layer(r, ior, 0.5);
             let wo = [(1.0f64 - cos_o * cos_o).sqrt(), 0.0, cos_o];
-            let (nc, np) = (1600, 800);
-            let mut want = 0.0;
-            for i in 0..nc {
-                let c = (i as f64 + 0.5) / nc as f64;
-                let s = (1.0 - c * c).sqrt();
-                for j in 0..np {
-                    let ph = 2.0 * PI * (j as f64 + 0.5) / np as f64;
-                    want += l.reflect_cos([s * ph.cos(), s * ph.sin(), c], wo);
-                }
-            }
-            want *= 2.0 * PI / (nc * np) as f64;
+            let want = crate::geometry::hemisphere_midpoint(1600, 800, |wi| l.reflect_cos(wi, wo));
             let got = l.albedo(cos_o);
             assert!((got - want).abs() < 0.01 * want + 2e-4, "r {r}, IOR {ior}, cos {cos_o}: table {got:.5}, quadrature {want:.5}");
         }
