@@ -305,11 +305,12 @@ impl Scene<'_> {
         }
         let total = (aa * aa) as f64;
         let mut px = Pixel::default();
-        let backdrop = scale(sky, 1.0 / total);
+        let mut backdrop = scale(sky, 1.0 / total);
         if let Some((_, pt, d)) = &surface {
             let (lit, share) = self.backdrop_light(pt, *d, &mut rng);
             px.surface = Some((f32s(pt.p), f32s(pt.n)));
             px.surface_lit = (f32s(scale(lit, n_surface as f64 / total)), share as f32);
+            backdrop = add(backdrop, scale(self.layer_world(pt, *d), n_surface as f64 / total));
         }
         px.backdrop = f32s(backdrop);
         if let Some((_, pt)) = &paint {

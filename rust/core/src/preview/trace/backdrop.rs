@@ -10,7 +10,7 @@
 //! the lobe: ≈ 2 % of it at r 0.8 and IOR 1.5, a fraction of a percent of the floor); each light
 //! reflected as from its centre's direction; the tint, coat, sheen and subsurface inputs left out.
 
-use super::lights::{add, dot, scale, unit, V3};
+use super::lights::{add, dot, f32s, scale, unit, V3};
 use super::{Point, Scene, Specular};
 use crate::fresnel::fresnel;
 use crate::random::SplitMix64;
@@ -68,26 +68,33 @@ impl Layer {
     /// its two variables): E_s = mean of F G₂ (ω_o·h) / (cos ϑ_o cos θ_h) over those with ω_i
     /// above the surface.
     fn directional_albedo(&self, cos_o: f64) -> f64 {
-        let wo = [(1.0 - cos_o * cos_o).sqrt(), 0.0, cos_o];
-        let a2 = self.alpha * self.alpha;
         let mut sum = 0.0;
         for i in 0..STRATA {
-            let u = (i as f64 + 0.5) / STRATA as f64;
-            let ct = ((1.0 - u) / (1.0 + (a2 - 1.0) * u)).sqrt();
-            let st = (1.0 - ct * ct).max(0.0).sqrt();
             for j in 0..STRATA {
-                let phi = 2.0 * PI * (j as f64 + 0.5) / STRATA as f64;
-                let h = [st * phi.cos(), st * phi.sin(), ct];
-                let oh = dot(wo, h);
-                let wi = [2.0 * oh * h[0] - wo[0], 2.0 * oh * h[1] - wo[1], 2.0 * oh * h[2] - wo[2]];
-                if wi[2] <= 0.0 || oh <= 0.0 {
-                    continue;
-                }
-                let g = 1.0 / (1.0 + self.lambda(wi[2]) + self.lambda(cos_o));
-                sum += fresnel(oh, self.eta) * g * oh / (cos_o * ct);
+                let (u, phi) = ((i as f64 + 0.5) / STRATA as f64, 2.0 * PI * (j as f64 + 0.5) / STRATA as f64);
+                sum += self.draw(cos_o, u, phi).map_or(0.0, |(_, w)| w);
             }
         }
         sum / (STRATA * STRATA) as f64
+    }
+
+    /// A light direction drawn from the layer's lobe for the view of cosine `co` (in the frame
+    /// where the view lies in the x–z plane), from the half vector's distribution D(h) cos θ_h at
+    /// (`u`, `phi`), and its weight f_s cos ϑ_i over the draw's density: the mean of the weights
+    /// of draws of u uniform is E_s. None below the surface.
+    fn draw(&self, co: f64, u: f64, phi: f64) -> Option<(V3, f64)> {
+        let wo = [(1.0 - co * co).max(0.0).sqrt(), 0.0, co];
+        let a2 = self.alpha * self.alpha;
+        let ct = ((1.0 - u) / (1.0 + (a2 - 1.0) * u)).sqrt();
+        let st = (1.0 - ct * ct).max(0.0).sqrt();
+        let h = [st * phi.cos(), st * phi.sin(), ct];
+        let oh = dot(wo, h);
+        let wi = [2.0 * oh * h[0] - wo[0], 2.0 * oh * h[1] - wo[1], 2.0 * oh * h[2] - wo[2]];
+        if wi[2] <= 0.0 || oh <= 0.0 || co <= 0.0 {
+            return None;
+        }
+        let g = 1.0 / (1.0 + self.lambda(wi[2]) + self.lambda(co));
+        Some((wi, fresnel(oh, self.eta) * g * oh / (co * ct)))
     }
 
     /// What the layer reflects at the view, E_s(cos ϑ_o), linear between the nodes.
@@ -106,16 +113,23 @@ impl Layer {
         if ci <= 0.0 {
             return 0.0;
         }
-        // The surface's frame: z along n, x in the plane of n and the view.
-        let co = dot(v, n);
-        let t = [v[0] - co * n[0], v[1] - co * n[1], v[2] - co * n[2]];
-        let tl = dot(t, t).sqrt();
-        let x = if tl > 1e-12 { [t[0] / tl, t[1] / tl, t[2] / tl] } else { super::lights::basis(n).0 };
-        let y = super::lights::cross(n, x);
+        let (x, y) = view_frame(v, n);
         let local = |w: V3| [dot(w, x), dot(w, y), dot(w, n)];
         self.reflect_cos(local(l), local(v)) / ci
     }
 }
+
+/// The surface's frame for the view `v` at normal `n`: x in the plane of n and the view, y = n × x.
+fn view_frame(v: V3, n: V3) -> (V3, V3) {
+    let co = dot(v, n);
+    let t = [v[0] - co * n[0], v[1] - co * n[1], v[2] - co * n[2]];
+    let tl = dot(t, t).sqrt();
+    let x = if tl > 1e-12 { [t[0] / tl, t[1] / tl, t[2] / tl] } else { super::lights::basis(n).0 };
+    (x, super::lights::cross(n, x))
+}
+
+/// Draws of the layer's lobe per backdrop point for the world's reflection.
+const WORLD_DRAWS: usize = 16;
 
 impl Scene<'_> {
     /// What the backdrop surface at `pt`, seen along `d`, reflects of the lights unshadowed, and
@@ -126,38 +140,53 @@ impl Scene<'_> {
         let view = scale(d, -1.0);
         let layer = self.layers[pt.object].as_ref();
         let base = scale(self.surfaces[pt.object].albedo, (1.0 - layer.map_or(0.0, |l| l.albedo(dot(view, pt.n)))) / PI);
-        // The environment's regions are too large for the layer's lobe at a grazing view to be
-        // read at their centres: their reflection is E_s(cos ϑ_o) times their radiance
-        // L = S / (π sin²α) averaged with the lobe's weights f · E₀ / L (exact under a uniform
-        // world; read at the centres, the default floor came out up to 1.4× Cycles' towards the
-        // horizon).
+        // A lamp's reflection is read at its centre; the environment's regions, too large for
+        // that (read at their centres, or as their radiance averaged with the lobe's weights
+        // there, the studio HDRI's floor came out up to 1.5× Cycles'), light the base alone, and
+        // the layer reflects the world itself (`layer_world`).
         let (mut e0, mut e) = ([0.0; 3], [0.0; 3]);
-        let (mut env0, mut env, mut weight) = ([0.0; 3], [0.0; 3], 0.0);
         self.lighting(pt, setup.sun_samples, setup.area_samples, rng, |k, l0, v| {
-            let f = layer.map_or(0.0, |l| l.brdf(self.lights[k].direction(pt.p), view, pt.n));
-            let region = if f > 0.0 && setup.environment_lights.contains(&k) { self.lights[k].region() } else { None };
-            let reflected: V3 = match region {
-                Some((per_radiance, strength)) => {
-                    let s = Rgb(strength).luminance();
-                    if s > 0.0 {
-                        weight += f * per_radiance * Rgb(l0).luminance() / s;
-                    }
-                    env0 = add(env0, scale(l0, f));
-                    env = add(env, scale(l0, f * v));
-                    std::array::from_fn(|c| base[c] * l0[c])
-                }
-                None => std::array::from_fn(|c| (base[c] + f) * l0[c]),
+            let region = setup.environment_lights.contains(&k);
+            let f = match layer {
+                Some(l) if !region => l.brdf(self.lights[k].direction(pt.p), view, pt.n),
+                _ => 0.0,
             };
+            let reflected: V3 = std::array::from_fn(|c| (base[c] + f) * l0[c]);
             e0 = add(e0, reflected);
             e = add(e, scale(reflected, v));
         });
-        let k = match layer {
-            Some(l) if weight > 0.0 => l.albedo(dot(view, pt.n)) / weight,
-            _ => 1.0,
-        };
-        (e0, e) = (add(e0, scale(env0, k)), add(e, scale(env, k)));
         let share = if Rgb(e0).luminance() > 0.0 { Rgb(e).luminance() / Rgb(e0).luminance() } else { 0.0 };
         (e0, share)
+    }
+
+    /// What the specular layer at `pt`, seen along `d`, reflects of the world: the mean over
+    /// [`WORLD_DRAWS`] draws of its lobe (the strata's midpoints in the half vector's polar
+    /// variable, the azimuth by the golden angle: the same draws at every point, so that the
+    /// floor shows no grain; jittered per point, they speckled it) of the draw's weight times
+    /// the world along it, prefiltered at half the lobe's α, where nothing in the scene hides
+    /// it. Zero without a layer or an environment.
+    pub(super) fn layer_world(&self, pt: &Point, d: V3) -> V3 {
+        let (Some(layer), Some(pre)) = (self.layers[pt.object].as_ref(), self.prefiltered.as_ref()) else {
+            return [0.0; 3];
+        };
+        let view = scale(d, -1.0);
+        let co = dot(view, pt.n);
+        if co <= 0.0 {
+            return [0.0; 3];
+        }
+        let (x, y) = view_frame(view, pt.n);
+        let origin = add(pt.p, scale(pt.ng, self.offset));
+        let mut sum = [0.0; 3];
+        for j in 0..WORLD_DRAWS {
+            let u = (j as f64 + 0.5) / WORLD_DRAWS as f64;
+            let Some((wi, weight)) = layer.draw(co, u, 2.399_963 * j as f64) else { continue };
+            let w = add(add(scale(x, wi[0]), scale(y, wi[1])), scale(pt.n, wi[2]));
+            if dot(w, pt.ng) <= 0.0 || self.bvh.occluded(f32s(origin), f32s(w), 0.0, f32::MAX) {
+                continue;
+            }
+            sum = add(sum, scale(pre.lookup_width(0.5 * layer.alpha, w), weight));
+        }
+        scale(sum, 1.0 / WORLD_DRAWS as f64)
     }
 }
 

@@ -263,14 +263,6 @@ impl Prepared {
         }
     }
 
-    /// A sun's π sin²α (its strength over its radiance) and strength; None for another light.
-    pub(super) fn region(&self) -> Option<(f64, V3)> {
-        match self {
-            Prepared::Sun { half_angle, strength, .. } => Some((PI * half_angle.sin().powi(2), *strength)),
-            _ => None,
-        }
-    }
-
     /// E₀, the light's irradiance (RGB) at `p` with shading normal `ns`, unshadowed.
     pub(super) fn unshadowed(&self, p: V3, ns: V3) -> V3 {
         match self {

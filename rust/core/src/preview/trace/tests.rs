@@ -340,9 +340,10 @@ fn the_environment_s_reflection_is_the_world_where_the_mirror_direction_is_open(
 
 /// The white furnace: a white floor under its specular layer (the default floor's: roughness
 /// 0.8, IOR 1.5, level ½) lit by a uniform world of radiance L (one environment region, a cap of
-/// 89° about the zenith) reflects L: what the layer reflects, E_s, the base below it does not.
-/// (to the 3e-4 of the hemisphere the cap leaves out: the base sees S/π = L sin²89°). Without the
-/// layer, the same floor of colour 0.5 reflects 0.5 S/π.
+/// 89° about the zenith, for the base; the world itself for the layer) reflects L: what the layer
+/// reflects, E_s, the base below it does not (to the layer's 16 draws a point and the 3e-4 of the
+/// hemisphere the cap leaves out). Without the layer, the same floor of colour 0.5 reflects
+/// 0.5 S/π.
 #[test]
 fn a_white_floor_under_its_gloss_reflects_a_uniform_world() {
     let (mut v, mut n) = (Vec::new(), Vec::new());
@@ -355,11 +356,11 @@ fn a_white_floor_under_its_gloss_reflects_a_uniform_world() {
         let objects =
             vec![Surface { paint: true, albedo: [0.0; 3], specular: None }, Surface { paint: false, albedo: [albedo; 3], specular }];
         let mut s = setup(sources.clone(), objects);
-        s.environment_lights = vec![0];
+        (s.environment_lights, s.world) = (vec![0], [radiance; 3]);
         let g = trace(meta(1), &s, &v, &n, &[1, 1], None, 1).unwrap();
         for p in [pixel(3, 4), pixel(10, 10), pixel(17, 12)] {
             let got = g.backdrop[p][1] as f64;
-            assert!((got - want).abs() < 4e-4 * want, "albedo {albedo}: {got} vs {want}");
+            assert!((got - want).abs() < 0.005 * want, "albedo {albedo}: {got} vs {want}");
         }
     }
 }
