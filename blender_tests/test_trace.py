@@ -41,7 +41,7 @@ def test_the_core_traces_the_pass_cycles_renders(tmp_path):
     total irradiance per pixel to 1 % in the median (0.997) and 5 % at p5 and p95 (0.973, 1.021:
     Cycles' own noise). The floor, a Principled BSDF (roughness 0.8), is its base colour under a
     GGX specular layer (README "Exact preview"): in the median within 5 % of Cycles' (measured
-    1.006; 0.874 while the backdrop was Lambertian, its gloss left out)."""
+    1.000; 0.874 while the backdrop was Lambertian, its gloss left out)."""
     preview = addon("preview")
     scene, mat, built = _default_scene("silver-metallic")
     cam = built["cameras"]["three_quarter"]
