@@ -40,6 +40,11 @@ use wide::f64x4;
 pub(crate) trait Lanes: Real + AddAssign {
     const ZERO: Self;
     fn of(v: &f64x4) -> Self;
+    /// Four consecutive values (a slice of exactly four, e.g. from `chunks_exact(4)`).
+    #[inline(always)]
+    fn load(v: &[f64]) -> Self {
+        Self::of(&f64x4::from(<[f64; 4]>::try_from(v).expect("four lanes")))
+    }
     fn store(self) -> f64x4;
     /// (l0 + l1) + (l2 + l3), the fit's fixed order of summing lanes.
     fn sum(self) -> f64;

@@ -4,7 +4,6 @@
 use super::fidelity::FURNACE_NODES;
 use crate::fit::lanes::Lanes;
 use std::f64::consts::PI;
-use wide::f64x4;
 
 /// Cycles' rational approximation of the Beckmann Λ at a = 1/(α tan θ) (0 for a ≥ 1.6).
 #[inline]
@@ -186,13 +185,12 @@ fn beckmann_batch_with<V: Lanes>(b: &BeckmannBatch, alpha: f64) -> Vec<f64> {
         let l = (s(1.0) - s(1.259) * a + s(0.396) * a * a) / (s(3.535) * a + s(2.181) * a * a);
         a.select_lt(s(1.6), l, s(0.0))
     };
-    let load = |v: &[f64]| V::of(&f64x4::from(<[f64; 4]>::try_from(v).expect("four lanes")));
     let mut out = Vec::with_capacity(b.scale.len());
     for (((t2, sc), ti), to) in
         b.tan2_h.chunks_exact(4).zip(b.scale.chunks_exact(4)).zip(b.inv_tan_i.chunks_exact(4)).zip(b.inv_tan_o.chunks_exact(4))
     {
-        let d = (-load(t2) * inv_a2).exp() * load(sc) * inv_a2;
-        let g = s(1.0) + lambda(load(ti)) + lambda(load(to));
+        let d = (-V::load(t2) * inv_a2).exp() * V::load(sc) * inv_a2;
+        let g = s(1.0) + lambda(V::load(ti)) + lambda(V::load(to));
         out.extend_from_slice(&(d / g).to_array());
     }
     out
@@ -259,6 +257,7 @@ pub(super) fn beckmann_albedo(cos_view: f64, alpha: f64, aniso: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use wide::f64x4;
 
     #[test]
     fn the_batch_computes_cycles_beckmann_lobe() {

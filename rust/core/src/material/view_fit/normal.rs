@@ -8,7 +8,6 @@ use crate::rgb::Rgb;
 use nalgebra::{DMatrix, DVector};
 use std::cell::RefCell;
 use std::f64::consts::PI;
-use wide::f64x4;
 
 lanes_dispatch! {
     /// Per channel c: Σ w_c b², Σ w_c b and Σ (w y)_c b over the probes, in one pass, four probes
@@ -20,11 +19,6 @@ lanes_dispatch! {
 lanes_dispatch! {
     /// Per channel c: Σ w_c a b over the probes, as [`moments_of`].
     fn cross_of / cross_avx2 (w: &[Vec<f64>; 3], a: &[f64], b: &[f64]) -> [f64; 3] = cross_with
-}
-
-#[inline(always)]
-fn lanes<V: Lanes>(v: &[f64]) -> V {
-    V::of(&f64x4::from(<[f64; 4]>::try_from(v).expect("four lanes")))
 }
 
 /// The first `n / 4 * 4` values of each slice as chunks of four (no bounds checks in the loops).
@@ -39,12 +33,12 @@ fn moments_with<V: Lanes>(w: &[Vec<f64>; 3], wy: &[Vec<f64>; 3], b: &[f64]) -> [
     let ws = quads(&w[0], n).zip(quads(&w[1], n)).zip(quads(&w[2], n));
     let wys = quads(&wy[0], n).zip(quads(&wy[1], n)).zip(quads(&wy[2], n));
     for ((bq, ((w0, w1), w2)), ((y0, y1), y2)) in quads(b, n).zip(ws).zip(wys) {
-        let v = lanes::<V>(bq);
+        let v = V::load(bq);
         for (c, (wc, yc)) in [(w0, y0), (w1, y1), (w2, y2)].into_iter().enumerate() {
-            let wv = lanes::<V>(wc) * v;
+            let wv = V::load(wc) * v;
             acc[0][c] += wv * v;
             acc[1][c] += wv;
-            acc[2][c] += lanes::<V>(yc) * v;
+            acc[2][c] += V::load(yc) * v;
         }
     }
     std::array::from_fn(|i| {
@@ -61,10 +55,10 @@ fn cross_with<V: Lanes>(w: &[Vec<f64>; 3], a: &[f64], b: &[f64]) -> [f64; 3] {
     let mut acc = [V::ZERO; 3];
     let ws = quads(&w[0], n).zip(quads(&w[1], n)).zip(quads(&w[2], n));
     for ((aq, bq), ((w0, w1), w2)) in quads(a, n).zip(quads(b, n)).zip(ws) {
-        let ab = lanes::<V>(aq) * lanes::<V>(bq);
-        acc[0] += lanes::<V>(w0) * ab;
-        acc[1] += lanes::<V>(w1) * ab;
-        acc[2] += lanes::<V>(w2) * ab;
+        let ab = V::load(aq) * V::load(bq);
+        acc[0] += V::load(w0) * ab;
+        acc[1] += V::load(w1) * ab;
+        acc[2] += V::load(w2) * ab;
     }
     std::array::from_fn(|c| acc[c].sum() + (n / 4 * 4..n).map(|k| w[c][k] * a[k] * b[k]).sum::<f64>())
 }
@@ -217,6 +211,7 @@ impl Normal {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use wide::f64x4;
 
     /// The inner products four probes at a time: the plain sums to rounding, and the same bits
     /// the SSE2 way as the way this CPU takes (AVX2 where it has it). 37 probes: a scalar tail.
