@@ -139,13 +139,17 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
     Ok(regions
         .iter()
         .map(|r| {
-            let (mut omega, mut c) = (0.0, [0.0; 3]);
+            // c: the luminance's ∫ L ω dω (its direction the centroid); m[j]: channel j's.
+            let (mut omega, mut c, mut m) = (0.0, [0.0; 3], [[0.0; 3]; 3]);
             for y in r.2..r.3 {
                 for x in r.0..r.1 {
                     let i = y * w + x;
                     let d = equirect_direction(x as f64 + 0.5, y as f64 + 0.5, w, h);
                     for j in 0..3 {
                         c[j] += d[j] * lum[i];
+                        for (mj, e) in m[j].iter_mut().zip(d) {
+                            *mj += energy[i][j] * e;
+                        }
                     }
                     omega += d_omega(y);
                 }
@@ -153,20 +157,12 @@ pub fn median_cut(rgb: &[f32], w: usize, h: usize, channels: usize, k: usize) ->
             let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
             let direction =
                 if n > 0.0 { c.map(|v| v / n) } else { equirect_direction(0.5 * (r.0 + r.1) as f64, 0.5 * (r.2 + r.3) as f64, w, h) };
-            // The irradiance at normal incidence to the centroid, ∫ L (ω·d) dω: a surface whose
-            // horizon the region lies above gets ∫ L (ω·n) dω = that × cos θ exactly, as from a
-            // sun of that strength (∫ L dω, used before, lit a floor under a uniform world 10 %
-            // brighter than Cycles, which samples the world itself, with 16 regions).
-            let mut irradiance = [0.0; 3];
-            for y in r.2..r.3 {
-                for x in r.0..r.1 {
-                    let d = equirect_direction(x as f64 + 0.5, y as f64 + 0.5, w, h);
-                    let cos = (d[0] * direction[0] + d[1] * direction[1] + d[2] * direction[2]).max(0.0);
-                    for j in 0..3 {
-                        irradiance[j] += energy[y * w + x][j] * cos;
-                    }
-                }
-            }
+            // The irradiance at normal incidence to the centroid, ∫ L (ω·d) dω = m·d: a surface
+            // whose horizon the region lies above gets ∫ L (ω·n) dω = m·n, that × cos θ for the
+            // luminance exactly, as from a sun of that strength (∫ L dω, used before, lit a floor
+            // under a uniform world 10 % brighter than Cycles, which samples the world itself,
+            // with 16 regions).
+            let irradiance = m.map(|mj| (mj[0] * direction[0] + mj[1] * direction[1] + mj[2] * direction[2]).max(0.0));
             EnvLight { direction, irradiance, solid_angle: omega }
         })
         .collect())

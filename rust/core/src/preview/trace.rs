@@ -143,6 +143,8 @@ struct Scene<'a> {
     /// Per surface, its specular layer (a backdrop's Principled BSDF).
     layers: Vec<Option<backdrop::Layer>>,
     lights: Vec<Prepared>,
+    /// Per light, whether it is a region of the environment (`Setup::environment_lights`).
+    regions: Vec<bool>,
     env: Option<Environment<'a>>,
     /// The world prefiltered for the gloss, where the setup names environment lights.
     prefiltered: Option<Prefiltered>,
@@ -438,6 +440,7 @@ pub fn trace(
         surfaces: &setup.objects,
         layers: setup.objects.iter().map(|s| s.specular.as_ref().and_then(backdrop::Layer::new)).collect(),
         lights: setup.sources.iter().map(Prepared::new).collect(),
+        regions: (0..setup.sources.len()).map(|k| setup.environment_lights.contains(&k)).collect(),
         env,
         prefiltered,
         setup,

@@ -6,9 +6,12 @@
 //! 1 − E_s(cos ϑ_o), as Cycles layers its closures. Without a specular layer (a Diffuse BSDF, a
 //! textured or missing material) the surface is Lambertian.
 //!
+//! The layer reflects a lamp as from its centre's direction, and the world by draws of its lobe
+//! ([`Scene::layer_world`]); the environment's regions light the base alone.
+//!
 //! Deviations, named: single scattering (Cycles' multiscatter GGX adds about F_avg (1 − E)/E of
-//! the lobe: ≈ 2 % of it at r 0.8 and IOR 1.5, a fraction of a percent of the floor); each light
-//! reflected as from its centre's direction; the tint, coat, sheen and subsurface inputs left out.
+//! the lobe: ≈ 2 % of it at r 0.8 and IOR 1.5, a fraction of a percent of the floor); a lamp
+//! reflected as a point at its centre; the tint, coat, sheen and subsurface inputs left out.
 
 use super::lights::{add, dot, f32s, scale, unit, V3};
 use super::{Point, Scene, Specular};
@@ -146,9 +149,8 @@ impl Scene<'_> {
         // the layer reflects the world itself (`layer_world`).
         let (mut e0, mut e) = ([0.0; 3], [0.0; 3]);
         self.lighting(pt, setup.sun_samples, setup.area_samples, rng, |k, l0, v| {
-            let region = setup.environment_lights.contains(&k);
             let f = match layer {
-                Some(l) if !region => l.brdf(self.lights[k].direction(pt.p), view, pt.n),
+                Some(l) if !self.regions[k] => l.brdf(self.lights[k].direction(pt.p), view, pt.n),
                 _ => 0.0,
             };
             let reflected: V3 = std::array::from_fn(|c| (base[c] + f) * l0[c]);

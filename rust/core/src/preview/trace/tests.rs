@@ -255,6 +255,7 @@ fn the_sky_is_the_environment_image_in_cycles_mapping() {
         surfaces: &s.objects,
         layers: vec![None],
         lights: vec![],
+        regions: vec![],
         env: Some(env),
         prefiltered: None,
         setup: &s,
